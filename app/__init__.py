@@ -1,0 +1,1 @@
+"""hexaplan application layer: translates between the world and planning."""

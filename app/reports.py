@@ -1,0 +1,52 @@
+"""Plain-JSON views of core results (mm and degrees), shared by the CLI and the API."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from planning.pose import Pose
+from planning.robot import HexapodGeometry, PoseReport, pose_report
+from planning.units import EULER_CONVENTION
+
+HINGE_ORDER = [f"base {i}" for i in range(1, 7)] + [f"platform {i}" for i in range(1, 7)]
+
+
+def _r(x: Any, nd: int = 6) -> Any:
+    return np.round(np.asarray(x, dtype=float), nd).tolist()
+
+
+def geometry_json(geometry: HexapodGeometry) -> dict[str, Any]:
+    return {
+        "base_joints_mm": _r(geometry.base_joints_mm),
+        "platform_joints_mm": _r(geometry.platform_joints_mm),
+        "euler_convention": EULER_CONVENTION,
+        "euler_note": "intrinsic Z-Y-X: euler_deg = [about Z, about Y', about X'']",
+        "rod_length_min_mm": geometry.rod_length_min_mm,
+        "rod_length_max_mm": geometry.rod_length_max_mm,
+        "hinge_angle_max_deg": round(geometry.hinge_max_deg, 9),
+        "rod_diameter_mm": geometry.rod_diameter_mm,
+        "hinge_order": HINGE_ORDER,
+    }
+
+
+def pose_report_json(report: PoseReport, where: str) -> dict[str, Any]:
+    return {
+        "position_mm": _r(report.pose.position_mm),
+        "euler_deg": _r(report.pose.euler_deg),
+        "euler_convention": EULER_CONVENTION,
+        "rod_lengths_mm": _r(report.rod_lengths_mm),
+        "hinge_angles_deg": _r(report.hinge_deg),
+        "condition_number": round(report.condition_number, 6),
+        "feasible": report.feasible,
+        "violations": [{**v.as_dict(), "message": v.message(where)} for v in report.violations],
+    }
+
+
+def kinematics_json(geometry: HexapodGeometry, start: Pose, goal: Pose) -> dict[str, Any]:
+    return {
+        "geometry": geometry_json(geometry),
+        "start": pose_report_json(pose_report(geometry, start), "the start pose"),
+        "goal": pose_report_json(pose_report(geometry, goal), "the goal pose"),
+    }

@@ -1,0 +1,322 @@
+"""The one JSON shape of a planning case, shared by the CLI and the REST API.
+
+Units at this edge: millimetres and degrees. Euler angles are intrinsic Z-Y-X
+(``planning.units.EULER_CONVENTION``): ``[about Z, about Y', about X'']``.
+A case may state ``euler_convention``; anything but ``"ZYX"`` is rejected
+rather than silently reinterpreted.
+
+Validation happens in two layers, both reported as :class:`FieldProblem`
+(field path, value, limit, message):
+
+1. shape and ranges (pydantic): finite numbers, positive radii, min < max,
+   bounded list sizes, unknown fields rejected;
+2. reachability (the kinematics core): rods and hinges within limits at the
+   start and goal poses, poses inside the workspace box, both clear of the
+   keep-out spheres.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+)
+
+from planning.pose import Pose
+from planning.robot import (
+    DEFAULT_BASE_JOINT_ANGLES_DEG,
+    DEFAULT_BASE_RADIUS_MM,
+    DEFAULT_PLATFORM_JOINT_ANGLES_DEG,
+    DEFAULT_PLATFORM_RADIUS_MM,
+    HINGE_ANGLE_MAX_DEG,
+    ROD_LENGTH_MAX_MM,
+    ROD_LENGTH_MIN_MM,
+    HexapodGeometry,
+    pose_report,
+)
+
+MAX_OBSTACLES = 200
+COORD_LIMIT_MM = 1.0e4  # |coordinate| bound: a case is a few hundred mm across
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Coord = Annotated[float, Field(allow_inf_nan=False, ge=-COORD_LIMIT_MM, le=COORD_LIMIT_MM)]
+PositiveMm = Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=COORD_LIMIT_MM)]
+NonNegMm = Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=COORD_LIMIT_MM)]
+Vec3 = Annotated[list[Coord], Field(min_length=3, max_length=3)]
+Angle = Annotated[float, Field(allow_inf_nan=False, ge=-360.0, le=360.0)]
+Euler3 = Annotated[list[Angle], Field(min_length=3, max_length=3)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class PoseSpec(_Strict):
+    """A fragment pose: position of the reference point (mm) and Euler angles (deg, ZYX)."""
+
+    position_mm: Vec3
+    euler_deg: Euler3 = Field(
+        description="intrinsic Z-Y-X Euler angles in degrees: [about Z, about Y', about X'']"
+    )
+
+    @field_validator("euler_deg")
+    @classmethod
+    def _away_from_gimbal_lock(cls, v: list[float]) -> list[float]:
+        # |Y'| = 90 deg is the Z-Y-X singularity: the angles no longer name one rotation uniquely.
+        if abs(abs(v[1]) - 90.0) < 1e-6 or abs(abs(v[1]) - 270.0) < 1e-6:
+            raise ValueError(
+                f"euler_deg[1] = {v[1]} deg is at the Z-Y-X gimbal lock (+-90 deg); "
+                "give the rotation with Y' strictly between -90 and 90 deg"
+            )
+        return v
+
+    def to_pose(self) -> Pose:
+        return Pose.from_euler_deg(self.position_mm, self.euler_deg)
+
+
+class SphereObstacle(_Strict):
+    """Keep-out sphere around soft tissue, a nerve or a vessel."""
+
+    name: str = Field(default="", max_length=80)
+    center_mm: Vec3
+    radius_mm: PositiveMm
+    safety_margin_mm: NonNegMm = 0.0
+
+    @property
+    def effective_radius_mm(self) -> float:
+        """Radius plus safety margin: the paper's a_safe."""
+        return self.radius_mm + self.safety_margin_mm
+
+
+class BoneCylinder(_Strict):
+    """Proximal bone as a cylinder along the base z axis (paper eq. 1)."""
+
+    center_xy_mm: Annotated[list[Coord], Field(min_length=2, max_length=2)]
+    radius_mm: PositiveMm
+    z_min_mm: Coord
+    z_max_mm: Coord
+    safety_distance_mm: NonNegMm = 0.0
+
+    @field_validator("z_max_mm")
+    @classmethod
+    def _z_range(cls, v: float, info: ValidationInfo) -> float:
+        lo = info.data.get("z_min_mm")
+        if lo is not None and not lo < v:
+            raise ValueError(f"z_max_mm {v} must be above z_min_mm {lo}")
+        return v
+
+
+class Workspace(_Strict):
+    """Axis-aligned box (base frame) the fragment reference point must stay in."""
+
+    low_mm: Vec3
+    high_mm: Vec3
+
+    @field_validator("high_mm")
+    @classmethod
+    def _ordered(cls, v: list[float], info: ValidationInfo) -> list[float]:
+        low = info.data.get("low_mm")
+        for axis, lo, hi in zip("xyz", low or [], v, strict=False):
+            if not lo < hi:
+                raise ValueError(f"high_mm {axis} = {hi} must be above low_mm {axis} = {lo}")
+        return v
+
+
+class FragmentSpec(_Strict):
+    """Distal fragment as a cylinder fixed to the platform (solid collision model)."""
+
+    radius_mm: PositiveMm = 12.0
+    length_mm: PositiveMm = 60.0
+
+
+class RobotSpec(_Strict):
+    """Hexapod geometry: joints on two rings, rod and hinge limits."""
+
+    base_radius_mm: PositiveMm = DEFAULT_BASE_RADIUS_MM
+    platform_radius_mm: PositiveMm = DEFAULT_PLATFORM_RADIUS_MM
+    base_joint_angles_deg: Annotated[list[Angle], Field(min_length=6, max_length=6)] = Field(
+        default_factory=lambda: list(DEFAULT_BASE_JOINT_ANGLES_DEG)
+    )
+    platform_joint_angles_deg: Annotated[list[Angle], Field(min_length=6, max_length=6)] = Field(
+        default_factory=lambda: list(DEFAULT_PLATFORM_JOINT_ANGLES_DEG)
+    )
+    rod_length_min_mm: PositiveMm = ROD_LENGTH_MIN_MM
+    rod_length_max_mm: PositiveMm = ROD_LENGTH_MAX_MM
+    hinge_angle_max_deg: Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=90.0)] = (
+        HINGE_ANGLE_MAX_DEG
+    )
+    rod_diameter_mm: NonNegMm = 20.0
+
+    @field_validator("rod_length_max_mm")
+    @classmethod
+    def _lengths(cls, v: float, info: ValidationInfo) -> float:
+        lo = info.data.get("rod_length_min_mm")
+        if lo is not None and not lo < v:
+            raise ValueError(f"rod_length_max_mm {v} must be above rod_length_min_mm {lo}")
+        return v
+
+    def to_geometry(self) -> HexapodGeometry:
+        return HexapodGeometry.from_rings(
+            base_radius_mm=self.base_radius_mm,
+            platform_radius_mm=self.platform_radius_mm,
+            base_joint_angles_deg=self.base_joint_angles_deg,
+            platform_joint_angles_deg=self.platform_joint_angles_deg,
+            rod_length_min_mm=self.rod_length_min_mm,
+            rod_length_max_mm=self.rod_length_max_mm,
+            hinge_max_deg=self.hinge_angle_max_deg,
+            rod_diameter_mm=self.rod_diameter_mm,
+        )
+
+
+class CaseSpec(_Strict):
+    """A planning case: where the distal fragment is, where it must go, what to avoid."""
+
+    name: str = Field(default="case", min_length=1, max_length=120)
+    description: str = Field(default="", max_length=2000)
+    euler_convention: Literal["ZYX"] = Field(
+        default="ZYX",
+        description="intrinsic Z-Y-X, scipy Rotation.from_euler spelling; the only one accepted",
+    )
+    start: PoseSpec = Field(description="distal fragment pose now (the start)")
+    goal: PoseSpec = Field(description="target pose: reduced onto the proximal fragment")
+    obstacles: Annotated[list[SphereObstacle], Field(max_length=MAX_OBSTACLES)] = Field(
+        default_factory=list
+    )
+    bone_cylinder: BoneCylinder | None = None
+    workspace: Workspace
+    goal_tolerance_mm: Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=50.0)] = 1.0
+    fragment: FragmentSpec | None = None
+    robot: RobotSpec = Field(default_factory=RobotSpec)
+
+
+class FieldProblem(BaseModel):
+    """One reason a case is rejected: which field, what value, which limit."""
+
+    field: str
+    message: str
+    value: Any = None
+    limit: Any = None
+
+
+class CaseValidationError(ValueError):
+    """A case failed validation; ``problems`` lists every reason."""
+
+    def __init__(self, problems: list[FieldProblem]):
+        self.problems = problems
+        super().__init__("; ".join(f"{p.field}: {p.message}" for p in problems))
+
+
+def _loc(loc: tuple[int | str, ...]) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+_LIMIT_KEYS = ("gt", "ge", "lt", "le", "min_length", "max_length", "expected")
+
+
+def _problems_from_pydantic(err: ValidationError) -> list[FieldProblem]:
+    out = []
+    for e in err.errors(include_url=False):
+        ctx = e.get("ctx") or {}
+        limit = next((ctx[k] for k in _LIMIT_KEYS if k in ctx), None)
+        value = e.get("input")
+        if isinstance(value, float) and not math.isfinite(value):
+            value = str(value)
+        if isinstance(value, dict | list) and len(json.dumps(value, default=str)) > 200:
+            value = None
+        out.append(
+            FieldProblem(
+                field=_loc(tuple(e["loc"])) or "case",
+                message=str(e["msg"]).removeprefix("Value error, "),
+                value=value,
+                limit=limit if limit is None or isinstance(limit, int | float) else str(limit),
+            )
+        )
+    return out
+
+
+def reachability_problems(case: CaseSpec) -> list[FieldProblem]:
+    """Kinematic and geometric checks of the start and goal poses."""
+    geometry = case.robot.to_geometry()
+    problems: list[FieldProblem] = []
+    for field in ("start", "goal"):
+        spec: PoseSpec = getattr(case, field)
+        where = "the start pose" if field == "start" else "the goal pose"
+        report = pose_report(geometry, spec.to_pose())
+        for v in report.violations:
+            sub = "rod_lengths" if v.unit == "mm" else "hinge_angles"
+            problems.append(
+                FieldProblem(
+                    field=f"{field}.{sub}[{v.rod}]",
+                    message=v.message(where),
+                    value=round(v.value, 3),
+                    limit=v.limit,
+                )
+            )
+        p = np.asarray(spec.position_mm)
+        for axis, lo, hi, x in zip(
+            "xyz", case.workspace.low_mm, case.workspace.high_mm, p, strict=True
+        ):
+            if not lo <= x <= hi:
+                problems.append(
+                    FieldProblem(
+                        field=f"{field}.position_mm",
+                        message=f"{where} {axis} = {x} mm lies outside the workspace "
+                        f"[{lo}, {hi}] mm",
+                        value=float(x),
+                        limit=[lo, hi],
+                    )
+                )
+        for k, ob in enumerate(case.obstacles):
+            d = float(np.linalg.norm(p - np.asarray(ob.center_mm)))
+            if d <= ob.effective_radius_mm:
+                label = f" ({ob.name})" if ob.name else ""
+                problems.append(
+                    FieldProblem(
+                        field=f"{field}.position_mm",
+                        message=(
+                            f"{where} is {d:.2f} mm from the centre of obstacle {k}{label}, "
+                            f"inside its keep-out radius {ob.effective_radius_mm:g} mm "
+                            "(radius + safety margin)"
+                        ),
+                        value=round(d, 3),
+                        limit=ob.effective_radius_mm,
+                    )
+                )
+    return problems
+
+
+def validate_case(data: Any) -> CaseSpec:
+    """Parse and fully validate a case; raise :class:`CaseValidationError` listing every problem."""
+    try:
+        case = CaseSpec.model_validate(data)
+    except ValidationError as err:
+        raise CaseValidationError(_problems_from_pydantic(err)) from None
+    problems = reachability_problems(case)
+    if problems:
+        raise CaseValidationError(problems)
+    return case
+
+
+def load_case(path: str | Path) -> CaseSpec:
+    """Read a case JSON file and validate it."""
+    text = Path(path).read_text(encoding="utf-8")
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise CaseValidationError(
+            [FieldProblem(field="case", message=f"not valid JSON: {err.msg} at line {err.lineno}")]
+        ) from None
+    return validate_case(data)

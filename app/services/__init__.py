@@ -1,0 +1,1 @@
+"""Domain services: translate validated schemas into `planning` calls and back."""

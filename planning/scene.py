@@ -1,0 +1,153 @@
+"""What a planner must avoid and respect: the planning scene, pure data.
+
+All lengths in mm, base frame. Safety margins are already added in: a
+``Sphere.radius_mm`` here is the *effective* keep-out radius (the paper's
+a_safe = anatomical radius + safety margin) and ``BoneCylinder.radius_mm`` is
+the paper's r_safe (bone radius + safety distance).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planning.errors import InvalidInputError
+from planning.pose import Pose, as_points_mm
+from planning.robot import HexapodGeometry, default_geometry
+from planning.units import FloatArray
+
+
+def _frozen(a: FloatArray) -> FloatArray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class Sphere:
+    """Keep-out sphere. ``radius_mm`` is effective (radius + safety margin)."""
+
+    center_mm: FloatArray
+    radius_mm: float
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        c = as_points_mm(self.center_mm, "center_mm")
+        if c.shape != (3,):
+            raise InvalidInputError(f"sphere center_mm must have shape (3,), got {c.shape}")
+        if not (np.isfinite(self.radius_mm) and self.radius_mm > 0):
+            raise InvalidInputError(f"sphere radius_mm must be > 0, got {self.radius_mm}")
+        object.__setattr__(self, "center_mm", _frozen(c))
+
+
+@dataclass(frozen=True)
+class BoneCylinder:
+    """Proximal bone as a cylinder parallel to base z (paper eq. 1).
+
+    A point is inside when ``(x - x_f)^2 + (y - y_f)^2 < radius_mm^2`` and
+    ``z_min_mm < z < z_max_mm``. ``radius_mm`` is effective (r_safe).
+    """
+
+    center_xy_mm: FloatArray
+    radius_mm: float
+    z_min_mm: float
+    z_max_mm: float
+
+    def __post_init__(self) -> None:
+        c = np.asarray(self.center_xy_mm, dtype=float)
+        if c.shape != (2,) or not np.all(np.isfinite(c)):
+            raise InvalidInputError(f"center_xy_mm must be 2 finite numbers, got {c.tolist()}")
+        if not (np.isfinite(self.radius_mm) and self.radius_mm > 0):
+            raise InvalidInputError(f"cylinder radius_mm must be > 0, got {self.radius_mm}")
+        if not self.z_min_mm < self.z_max_mm:
+            raise InvalidInputError(
+                f"cylinder z_min_mm {self.z_min_mm} must be below z_max_mm {self.z_max_mm}"
+            )
+        object.__setattr__(self, "center_xy_mm", _frozen(c))
+
+
+@dataclass(frozen=True)
+class Box:
+    """Axis-aligned workspace box for the fragment reference point."""
+
+    low_mm: FloatArray
+    high_mm: FloatArray
+
+    def __post_init__(self) -> None:
+        lo = as_points_mm(self.low_mm, "low_mm")
+        hi = as_points_mm(self.high_mm, "high_mm")
+        if lo.shape != (3,) or hi.shape != (3,) or not np.all(lo < hi):
+            raise InvalidInputError(f"workspace needs low < high per axis, got {lo} and {hi}")
+        object.__setattr__(self, "low_mm", _frozen(lo))
+        object.__setattr__(self, "high_mm", _frozen(hi))
+
+    def contains(self, points_mm: FloatArray) -> np.ndarray:
+        p = np.asarray(points_mm, dtype=float)
+        return np.asarray(np.all((p >= self.low_mm) & (p <= self.high_mm), axis=-1))
+
+
+@dataclass(frozen=True)
+class FragmentCylinder:
+    """The distal fragment as a solid cylinder fixed to the platform.
+
+    Its axis runs from the platform origin (the fragment reference point, the
+    fracture end) along platform ``-z`` for ``length_mm``: the fragment lies on
+    the far side of the reference point from the goal.
+    """
+
+    radius_mm: float
+    length_mm: float
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.radius_mm) and self.radius_mm > 0):
+            raise InvalidInputError(f"fragment radius_mm must be > 0, got {self.radius_mm}")
+        if not (np.isfinite(self.length_mm) and self.length_mm > 0):
+            raise InvalidInputError(f"fragment length_mm must be > 0, got {self.length_mm}")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything a validity check needs.
+
+    Attributes
+    ----------
+    geometry : HexapodGeometry
+        Robot, with rod and hinge limits and rod diameter.
+    workspace : Box
+    spheres : tuple of Sphere
+    bone : BoneCylinder or None
+    fragment : FragmentCylinder or None
+        When given, the solid model is checked as well as the point model.
+    goal_tolerance_mm : float
+        A tree planner may stop within this distance of the goal (paper's u);
+        the final connection to the goal is still part of the path.
+    """
+
+    workspace: Box
+    geometry: HexapodGeometry = field(default_factory=default_geometry)
+    spheres: tuple[Sphere, ...] = ()
+    bone: BoneCylinder | None = None
+    fragment: FragmentCylinder | None = None
+    goal_tolerance_mm: float = 1.0
+
+    @property
+    def sphere_centers_mm(self) -> FloatArray:
+        """``(K, 3)`` centres (``K`` may be 0)."""
+        if not self.spheres:
+            return np.zeros((0, 3))
+        return np.stack([s.center_mm for s in self.spheres])
+
+    @property
+    def sphere_radii_mm(self) -> FloatArray:
+        """``(K,)`` effective radii."""
+        return np.array([s.radius_mm for s in self.spheres], dtype=float)
+
+
+@dataclass(frozen=True)
+class PlanningProblem:
+    """A scene plus the start and goal poses."""
+
+    scene: Scene
+    start: Pose
+    goal: Pose
