@@ -97,9 +97,15 @@ def rotation_angle_rad(r_a: ArrayLike, r_b: ArrayLike) -> FloatArray:
     """Geodesic angle between rotation matrices, broadcasting over ``(..., 3, 3)``."""
     a = np.asarray(r_a, dtype=float)
     b = np.asarray(r_b, dtype=float)
-    trace = np.einsum("...ji,...ji->...", a, b)  # trace(a^T b)
-    cos = np.clip((trace - 1.0) / 2.0, -1.0, 1.0)
-    return np.asarray(np.arccos(cos), dtype=float)
+    d = np.swapaxes(a, -1, -2) @ b
+    cos = (np.trace(d, axis1=-2, axis2=-1) - 1.0) / 2.0
+    skew = np.stack(
+        [d[..., 2, 1] - d[..., 1, 2], d[..., 0, 2] - d[..., 2, 0], d[..., 1, 0] - d[..., 0, 1]],
+        axis=-1,
+    )
+    sin = 0.5 * np.linalg.norm(skew, axis=-1)
+    # atan2 keeps full precision near 0 where arccos(trace) loses half the digits
+    return np.asarray(np.arctan2(sin, cos), dtype=float)
 
 
 @dataclass(frozen=True)

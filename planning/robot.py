@@ -259,15 +259,20 @@ def inverse_kinematics(
         ``base_R_platform``.
     """
     p, r = _batch_pose(position_mm, rotation)
-    q, _ = rod_vectors_mm(geometry, p, r)
-    lengths = np.sqrt(np.einsum("nki,nki->nk", q, q))
-    unit = q / lengths[..., None]
-    cos_base = np.einsum("nki,ki->nk", unit, geometry.base_neutral_axes)
-    axes_platform = np.einsum("nij,kj->nki", r, geometry.platform_neutral_axes)
-    cos_platform = np.einsum("nki,nki->nk", unit, axes_platform)
+    n = p.shape[0]
+    r3 = np.ascontiguousarray(r).reshape(3 * n, 3)
+    # (N, 3, 6) layout: matrix products instead of batched einsums (about 3x faster)
+    q = (r3 @ geometry.platform_joints_mm.T).reshape(n, 3, 6)
+    q += p[:, :, None]
+    q -= geometry.base_joints_mm.T[None, :, :]
+    lengths = np.sqrt(np.sum(q * q, axis=1))
+    q /= lengths[:, None, :]
+    cos_base = np.sum(q * geometry.base_neutral_axes.T[None, :, :], axis=1)
+    axes_platform = (r3 @ geometry.platform_neutral_axes.T).reshape(n, 3, 6)
+    cos_platform = np.sum(q * axes_platform, axis=1)
     return InverseKinematics(
         rod_lengths_mm=lengths,
-        rod_unit=unit,
+        rod_unit=q.transpose(0, 2, 1),
         base_hinge_rad=np.arccos(np.clip(cos_base, -1.0, 1.0)),
         platform_hinge_rad=np.arccos(np.clip(cos_platform, -1.0, 1.0)),
     )

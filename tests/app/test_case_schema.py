@@ -1,0 +1,136 @@
+"""The case schema: the example loads, bad input is rejected naming field, value and limit."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from app.schemas.case import CaseValidationError, load_case, validate_case
+from app.services.cases import problem_from_case
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER = json.loads((ROOT / "examples" / "paper_case.json").read_text())
+SHARED = ROOT.parent / "shared" / "cases" / "paper.json"
+
+
+def _problems(data: dict[str, Any]) -> list[Any]:
+    with pytest.raises(CaseValidationError) as info:
+        validate_case(data)
+    return info.value.problems
+
+
+def test_example_is_the_paper_case() -> None:
+    case = load_case(ROOT / "examples" / "paper_case.json")
+    assert case.euler_convention == "ZYX"
+    assert case.start.position_mm == [10.0, 10.0, 560.0]
+    assert case.start.euler_deg == [12.0, 15.0, 10.0]
+    assert case.goal.position_mm == [0.0, 0.0, 600.0]
+    problem = problem_from_case(case)
+    assert len(problem.scene.spheres) == 1
+    assert problem.scene.spheres[0].radius_mm == pytest.approx(7.5)
+    assert problem.scene.spheres[0].center_mm.tolist() == [5.0, 5.0, 580.0]
+
+
+@pytest.mark.skipif(not SHARED.exists(), reason="shared/ reference cases not present")
+def test_example_matches_shared_reference_case() -> None:
+    ref = json.loads(SHARED.read_text())
+    assert PAPER["start"] == ref["distal_start"]
+    assert PAPER["goal"] == ref["proximal_goal"]
+    box = ref["point_model"]["workspace_box_mm"]
+    assert PAPER["workspace"] == {"low_mm": box["low"], "high_mm": box["high"]}
+    (sphere,) = ref["point_model"]["spheres"]
+    ob = PAPER["obstacles"][0]
+    assert ob["center_mm"] == sphere["center_mm"]
+    assert ob["radius_mm"] + ob["safety_margin_mm"] == sphere["radius_mm"]
+    robot = ref["robot"]
+    assert PAPER["robot"]["rod_length_min_mm"] == robot["rod_length_min_mm"]
+    assert PAPER["robot"]["rod_length_max_mm"] == robot["rod_length_max_mm"]
+    assert PAPER["robot"]["hinge_angle_max_deg"] == robot["hinge_angle_max_deg"]
+
+
+def _mutated(path: list[Any], value: Any) -> dict[str, Any]:
+    data = copy.deepcopy(PAPER)
+    node: Any = data
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value
+    return data
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "field", "limit"),
+    [
+        (["obstacles", 0, "radius_mm"], -1.0, "obstacles[0].radius_mm", 0.0),
+        (["obstacles", 0, "safety_margin_mm"], -0.5, "obstacles[0].safety_margin_mm", 0.0),
+        (["start", "position_mm"], [1.0, 2.0], "start.position_mm", 3),
+        (["goal_tolerance_mm"], 0.0, "goal_tolerance_mm", 0.0),
+        (["robot", "hinge_angle_max_deg"], 95.0, "robot.hinge_angle_max_deg", 90.0),
+        (["robot", "platform_joint_angles_deg"], [0.0] * 5, "robot.platform_joint_angles_deg", 6),
+        (["obstacles"], [PAPER["obstacles"][0]] * 201, "obstacles", 200),
+    ],
+)
+def test_out_of_range_values_name_field_value_and_limit(
+    path: list[Any], value: Any, field: str, limit: Any
+) -> None:
+    problems = _problems(_mutated(path, value))
+    match = [p for p in problems if p.field == field]
+    assert match, [p.field for p in problems]
+    assert match[0].limit == limit
+
+
+def test_non_finite_numbers_are_rejected() -> None:
+    data = _mutated(["start", "position_mm"], [float("nan"), 0.0, 560.0])
+    (p,) = _problems(data)
+    assert p.field == "start.position_mm[0]"
+    assert "finite" in p.message
+
+
+def test_min_below_max_is_enforced() -> None:
+    problems = _problems(_mutated(["robot", "rod_length_min_mm"], 900.0))
+    assert problems[0].field == "robot.rod_length_max_mm"
+    assert "900" in problems[0].message
+    problems = _problems(_mutated(["workspace", "high_mm"], [45.0, 45.0, 500.0]))
+    assert problems[0].field == "workspace.high_mm"
+
+
+def test_unknown_fields_and_other_conventions_rejected() -> None:
+    assert _problems(_mutated(["colour"], "red"))[0].field == "colour"
+    assert _problems(_mutated(["euler_convention"], "XYZ"))[0].field == "euler_convention"
+
+
+def test_gimbal_lock_rejected() -> None:
+    problems = _problems(_mutated(["start", "euler_deg"], [0.0, 90.0, 0.0]))
+    assert problems[0].field == "start.euler_deg"
+    assert "gimbal" in problems[0].message
+
+
+def test_unreachable_start_names_rod_value_and_limit() -> None:
+    data = _mutated(["robot", "rod_length_max_mm"], 700.0)
+    problems = _problems(data)
+    (p,) = [p for p in problems if p.field.startswith("start.rod_lengths")]
+    assert p.field == "start.rod_lengths[4]"
+    assert p.value == pytest.approx(706.548, abs=1e-3)
+    assert p.limit == 700.0
+    assert p.message == "rod 4 length 706.5 mm exceeds the 700 mm maximum at the start pose"
+
+
+def test_start_inside_obstacle_or_outside_workspace_rejected() -> None:
+    data = _mutated(["start", "position_mm"], [5.0, 5.0, 575.0])
+    (p,) = _problems(data)
+    assert p.field == "start.position_mm"
+    assert "keep-out radius 7.5 mm" in p.message
+    data = _mutated(["goal", "position_mm"], [0.0, 0.0, 630.0])
+    problems = _problems(data)
+    assert any(q.field == "goal.position_mm" and q.limit == [540.0, 620.0] for q in problems)
+
+
+def test_invalid_json_file(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(CaseValidationError) as info:
+        load_case(bad)
+    assert info.value.problems[0].field == "case"
