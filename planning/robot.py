@@ -379,6 +379,19 @@ def limit_violations(
     return out
 
 
+def feasibility_reports(
+    geometry: HexapodGeometry, ik: InverseKinematics
+) -> list[list[LimitViolation]]:
+    """Per pose of a batched IK, the list of broken limits (empty: feasible)."""
+    bad = np.flatnonzero(~feasible_mask(geometry, ik))
+    out: list[list[LimitViolation]] = [[] for _ in range(ik.rod_lengths_mm.shape[0])]
+    for k in bad:
+        out[k] = limit_violations(
+            geometry, ik.rod_lengths_mm[k], ik.base_hinge_rad[k], ik.platform_hinge_rad[k]
+        )
+    return out
+
+
 def feasible_mask(geometry: HexapodGeometry, ik: InverseKinematics) -> FloatArray:
     """``(N,)`` bool: all rods and hinges within limits (inclusive)."""
     ok = np.all(ik.rod_lengths_mm <= geometry.rod_length_max_mm, axis=1)

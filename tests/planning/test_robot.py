@@ -17,6 +17,7 @@ from planning.robot import (
     LimitKind,
     condition_number,
     default_geometry,
+    feasibility_reports,
     feasible_mask,
     forward_kinematics,
     forward_kinematics_path,
@@ -190,3 +191,14 @@ def test_geometry_rejects_bad_input() -> None:
         HexapodGeometry(base_joints_mm=np.zeros((5, 3)), platform_joints_mm=np.zeros((6, 3)))
     with pytest.raises(InvalidInputError):
         forward_kinematics(GEOM, np.full(6, np.nan), [0.0, 0.0, 600.0])
+
+
+def test_batched_feasibility_report_per_pose() -> None:
+    g = _vertical_geometry()
+    z = np.array([600.0, 812.0, 560.0, 800.0])
+    ik = inverse_kinematics(g, np.stack([np.zeros(4), np.zeros(4), z], axis=1), np.eye(3))
+    reports = feasibility_reports(g, ik)
+    assert [len(r) for r in reports] == [0, 6, 6, 0]
+    assert reports[1][0].kind is LimitKind.ROD_TOO_LONG
+    assert reports[2][0].kind is LimitKind.ROD_TOO_SHORT
+    np.testing.assert_array_equal(feasible_mask(g, ik), [True, False, False, True])
