@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from planning.errors import InvalidInputError
 from planning.pose import Pose, as_points_mm
@@ -383,7 +383,7 @@ def feasibility_reports(
     geometry: HexapodGeometry, ik: InverseKinematics
 ) -> list[list[LimitViolation]]:
     """Per pose of a batched IK, the list of broken limits (empty: feasible)."""
-    bad = np.flatnonzero(~feasible_mask(geometry, ik))
+    bad = np.flatnonzero(np.logical_not(feasible_mask(geometry, ik)))
     out: list[list[LimitViolation]] = [[] for _ in range(ik.rod_lengths_mm.shape[0])]
     for k in bad:
         out[k] = limit_violations(
@@ -392,7 +392,7 @@ def feasibility_reports(
     return out
 
 
-def feasible_mask(geometry: HexapodGeometry, ik: InverseKinematics) -> FloatArray:
+def feasible_mask(geometry: HexapodGeometry, ik: InverseKinematics) -> NDArray[np.bool_]:
     """``(N,)`` bool: all rods and hinges within limits (inclusive)."""
     ok = np.all(ik.rod_lengths_mm <= geometry.rod_length_max_mm, axis=1)
     ok &= np.all(ik.rod_lengths_mm >= geometry.rod_length_min_mm, axis=1)
