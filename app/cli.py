@@ -10,7 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from app.commands import kinematics
+from app.commands import bench, kinematics, plan
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -19,6 +19,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
     kinematics.register(sub)
+    plan.register(sub)
+    bench.register(sub)
     return parser
 
 

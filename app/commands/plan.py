@@ -1,0 +1,96 @@
+"""``hexaplan plan CASE.json --planner NAME --seed N [--json] [--raw] [--edges]``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from app.commands.common import EXIT_INVALID, print_problems
+from app.schemas.case import CaseSpec, CaseValidationError, FieldProblem, validate_case
+from app.services.planning import plan_case, plan_json
+from planning.planners import PLANNER_NAMES, PostprocessConfig
+
+EXIT_NOT_FOUND = 1
+
+
+def load_case_for_planning(path: str, as_json: bool) -> CaseSpec | None:
+    """Parse a case, checking shapes and ranges only.
+
+    Reachability of the start and goal is left to the planner, which reports
+    INVALID_START / INVALID_GOAL with the reason (obstacle, rod or hinge) in the plan.
+    """
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        print(f"error: case file {path} not found", file=sys.stderr)
+        return None
+    except json.JSONDecodeError as err:
+        problem = FieldProblem(
+            field="case", message=f"not valid JSON: {err.msg} at line {err.lineno}"
+        )
+        print_problems(CaseValidationError([problem]), as_json)
+        return None
+    try:
+        return CaseSpec.model_validate(data)
+    except ValidationError:
+        try:
+            validate_case(data)  # the same failure, reported field by field
+        except CaseValidationError as err:
+            print_problems(err, as_json)
+        return None
+
+
+def _text(data: dict[str, Any]) -> str:
+    lines = [
+        f"planner {data['planner']} (seed {data['seed']}): {data['status']} - {data['reason']}",
+    ]
+    if data["path_length_mm"] is not None:
+        raw = data["raw"]
+        lines += [
+            f"path length {data['path_length_mm']:.4f} mm, rotation {data['rotation_deg']:.3f} deg"
+            + (
+                f" (post-processed; raw {raw['path_length_mm']:.4f} mm)"
+                if data["postprocessed"]
+                else ""
+            ),
+            f"nodes: path {data['path_nodes']}, total {data['total_nodes']}, "
+            f"utilization {data['node_utilization_pct']:.2f} %",
+            f"time {data['time_s']:.4f} s (plan {data['plan_time_s']:.4f} s); "
+            f"{data['states_checked']} states, {data['motions_checked']} motions checked",
+            "waypoints (x, y, z mm | about Z, Y', X'' deg):",
+        ]
+        wp = data["waypoints"]
+        for p, e in zip(wp["position_mm"], wp["euler_deg"], strict=True):
+            lines.append(
+                "  " + " ".join(f"{x:9.3f}" for x in p) + " | " + " ".join(f"{x:8.3f}" for x in e)
+            )
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    case = load_case_for_planning(args.case, args.json)
+    if case is None:
+        return EXIT_INVALID
+    post = PostprocessConfig(enabled=not args.raw)
+    result = plan_case(case, args.planner, args.seed, post)
+    data = plan_json(result, include_edges=args.edges)
+    print(json.dumps(data, indent=2) if args.json else _text(data))
+    return 0 if result.solved else EXIT_NOT_FOUND
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser("plan", help="plan a path with one planner")
+    p.add_argument("case", help="case JSON file (see examples/paper_case.json)")
+    p.add_argument("--planner", choices=PLANNER_NAMES, default="improved-rrt-star")
+    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same result)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.add_argument(
+        "--raw", action="store_true", help="skip the post-processing (raw planner path only)"
+    )
+    p.add_argument("--edges", action="store_true", help="include the tree/roadmap edges")
+    p.set_defaults(func=run)

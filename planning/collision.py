@@ -1,0 +1,518 @@
+"""Exact distances and signed clearances between the primitives of a planning scene.
+
+Everything is in mm in the base frame, vectorised over leading batch axes.
+Sign convention, everywhere in this module: a *clearance* is the distance
+between two bodies when they are apart (> 0) and minus the penetration depth
+when they overlap (< 0); 0 is touching.
+
+Primitives
+----------
+* keep-out sphere: centre ``c``, effective radius ``r`` (radius + safety margin);
+* proximal bone (paper eq. 1): a solid cylinder parallel to base z, centre
+  ``(x_f, y_f)``, radius ``r_safe``, occupying ``z_min < z < z_max``;
+* distal fragment (solid model): a cylinder of radius ``r`` whose axis runs
+  from ``e0`` to ``e1`` (see :class:`planning.scene.FragmentCylinder`);
+* rods: capsules (segment joint centre to joint centre, radius = diameter / 2).
+
+Methods
+-------
+Point and segment against sphere and against the z-cylinder are closed form
+(the segment-cylinder *intersection* test is exact; its *distance* is the
+minimum of a convex function along the segment, found by golden-section search
+to 1e-9 mm). Point against a finite cylinder is the exact signed distance.
+Cylinder against cylinder is computed as a certified bracket: alternating
+projections give a pair of points (an upper bound on the distance), and
+support-function separations along candidate directions give a lower bound
+(for convex bodies ``A``, ``B``: ``sd(A, B) = max_|d|=1 -(h_A(d) + h_B(-d))``,
+so every direction yields a lower bound of the signed distance, and a positive
+one is a separating-axis certificate). The *lower* bound is reported, so a
+clearance is never overstated; when the bodies overlap it is minus the depth
+along the best of the candidate directions (at least the true depth).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from planning.units import FloatArray
+
+_EPS = 1e-12
+
+
+def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
+    return np.asarray(np.einsum("...i,...i->...", a, b), dtype=float)
+
+
+def _norm(a: FloatArray) -> FloatArray:
+    return np.asarray(np.sqrt(_dot(a, a)), dtype=float)
+
+
+# ---------------------------------------------------------------------------- spheres
+
+
+def point_sphere_clearance_mm(
+    points_mm: ArrayLike, centers_mm: ArrayLike, radii_mm: ArrayLike
+) -> FloatArray:
+    """Signed clearance of points from spheres.
+
+    Parameters
+    ----------
+    points_mm : (N, 3) float
+    centers_mm : (K, 3) float
+    radii_mm : (K,) float
+
+    Returns
+    -------
+    (N, K) float
+        ``|p - c| - r``: negative inside (minus the depth below the surface).
+    """
+    p = np.asarray(points_mm, dtype=float).reshape(-1, 3)
+    c = np.asarray(centers_mm, dtype=float).reshape(-1, 3)
+    r = np.asarray(radii_mm, dtype=float).reshape(-1)
+    return np.asarray(_norm(p[:, None, :] - c[None, :, :]) - r[None, :], dtype=float)
+
+
+def segment_point_distance_mm(a_mm: ArrayLike, b_mm: ArrayLike, q_mm: ArrayLike) -> FloatArray:
+    """Exact distance from segments ``a -> b`` to points ``q``, broadcasting over ``(..., 3)``."""
+    a = np.asarray(a_mm, dtype=float)
+    b = np.asarray(b_mm, dtype=float)
+    q = np.asarray(q_mm, dtype=float)
+    ab = b - a
+    denom = _dot(ab, ab)
+    t = np.where(denom > _EPS, _dot(q - a, ab) / np.where(denom > _EPS, denom, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return _norm(a + t[..., None] * ab - q)
+
+
+def segment_sphere_clearance_mm(
+    a_mm: ArrayLike, b_mm: ArrayLike, centers_mm: ArrayLike, radii_mm: ArrayLike
+) -> FloatArray:
+    """Exact signed clearance of straight segments from spheres.
+
+    Parameters
+    ----------
+    a_mm, b_mm : (M, 3) float
+        Segment end points.
+    centers_mm : (K, 3) float
+    radii_mm : (K,) float
+
+    Returns
+    -------
+    (M, K) float
+        Closest distance of the segment to the centre minus the radius.
+    """
+    a = np.asarray(a_mm, dtype=float).reshape(-1, 1, 3)
+    b = np.asarray(b_mm, dtype=float).reshape(-1, 1, 3)
+    c = np.asarray(centers_mm, dtype=float).reshape(1, -1, 3)
+    r = np.asarray(radii_mm, dtype=float).reshape(1, -1)
+    return np.asarray(segment_point_distance_mm(a, b, c) - r, dtype=float)
+
+
+# ------------------------------------------------------------------------ z-cylinder
+
+
+def point_zcylinder_clearance_mm(
+    points_mm: ArrayLike,
+    center_xy_mm: ArrayLike,
+    radius_mm: float,
+    z_min_mm: float,
+    z_max_mm: float,
+) -> FloatArray:
+    """Exact signed distance of points from a solid cylinder parallel to base z.
+
+    Returns
+    -------
+    (N,) float
+        Distance to the cylinder outside, minus the distance to its surface inside.
+    """
+    p = np.asarray(points_mm, dtype=float).reshape(-1, 3)
+    c = np.asarray(center_xy_mm, dtype=float).reshape(2)
+    rho = np.hypot(p[:, 0] - c[0], p[:, 1] - c[1])
+    dr = rho - radius_mm
+    dz = np.maximum(z_min_mm - p[:, 2], p[:, 2] - z_max_mm)
+    outside = np.hypot(np.maximum(dr, 0.0), np.maximum(dz, 0.0))
+    inside = np.minimum(np.maximum(dr, dz), 0.0)
+    return np.asarray(outside + inside, dtype=float)
+
+
+def point_in_zcylinder(
+    points_mm: ArrayLike,
+    center_xy_mm: ArrayLike,
+    radius_mm: float,
+    z_min_mm: float,
+    z_max_mm: float,
+) -> np.ndarray:
+    """Paper eq. 1, negated: ``(x-x_f)^2 + (y-y_f)^2 < r^2`` and ``z_min < z < z_max``. ``(N,)``."""
+    p = np.asarray(points_mm, dtype=float).reshape(-1, 3)
+    c = np.asarray(center_xy_mm, dtype=float).reshape(2)
+    rho2 = (p[:, 0] - c[0]) ** 2 + (p[:, 1] - c[1]) ** 2
+    return np.asarray((rho2 < radius_mm**2) & (p[:, 2] > z_min_mm) & (p[:, 2] < z_max_mm))
+
+
+def segment_hits_zcylinder(
+    a_mm: ArrayLike,
+    b_mm: ArrayLike,
+    center_xy_mm: ArrayLike,
+    radius_mm: float,
+    z_min_mm: float,
+    z_max_mm: float,
+) -> np.ndarray:
+    """Exact test whether segments enter the open cylinder of paper eq. 1.
+
+    The segment is clipped to the open slab ``z_min < z < z_max``; it enters the
+    cylinder iff the clipped piece passes closer than ``radius_mm`` to the axis
+    (a closed-form 2-D point-segment distance).
+
+    Returns
+    -------
+    (M,) bool
+    """
+    a = np.asarray(a_mm, dtype=float).reshape(-1, 3)
+    b = np.asarray(b_mm, dtype=float).reshape(-1, 3)
+    c = np.asarray(center_xy_mm, dtype=float).reshape(2)
+    dz = b[:, 2] - a[:, 2]
+    flat = np.abs(dz) < _EPS
+    safe = np.where(flat, 1.0, dz)
+    t_lo = np.where(flat, 0.0, np.minimum((z_min_mm - a[:, 2]) / safe, (z_max_mm - a[:, 2]) / safe))
+    t_hi = np.where(flat, 1.0, np.maximum((z_min_mm - a[:, 2]) / safe, (z_max_mm - a[:, 2]) / safe))
+    in_slab_flat = (a[:, 2] > z_min_mm) & (a[:, 2] < z_max_mm)
+    t0 = np.maximum(t_lo, 0.0)
+    t1 = np.minimum(t_hi, 1.0)
+    overlaps = np.where(flat, in_slab_flat, t0 < t1)
+    a2 = a[:, :2] + t0[:, None] * (b[:, :2] - a[:, :2])
+    b2 = a[:, :2] + t1[:, None] * (b[:, :2] - a[:, :2])
+    d = segment_point_distance_mm(
+        np.concatenate([a2, np.zeros((a.shape[0], 1))], axis=1),
+        np.concatenate([b2, np.zeros((a.shape[0], 1))], axis=1),
+        np.array([c[0], c[1], 0.0]),
+    )
+    return np.asarray(overlaps & (d < radius_mm))
+
+
+_GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+def segment_zcylinder_clearance_mm(
+    a_mm: ArrayLike,
+    b_mm: ArrayLike,
+    center_xy_mm: ArrayLike,
+    radius_mm: float,
+    z_min_mm: float,
+    z_max_mm: float,
+    iterations: int = 80,
+) -> FloatArray:
+    """Signed clearance of segments from the z-cylinder: ``min_t sd(a + t (b - a))``.
+
+    The signed distance of a convex body is convex, so its minimum along a
+    segment is found by golden-section search (80 iterations shrink the bracket
+    by ``0.618**80 ~ 2e-17``: exact to rounding). Use :func:`segment_hits_zcylinder`
+    for the yes/no question; it is closed form and cheaper.
+
+    Returns
+    -------
+    (M,) float
+    """
+    a = np.asarray(a_mm, dtype=float).reshape(-1, 3)
+    b = np.asarray(b_mm, dtype=float).reshape(-1, 3)
+
+    def f(t: FloatArray) -> FloatArray:
+        pts = a + t[:, None] * (b - a)
+        return point_zcylinder_clearance_mm(pts, center_xy_mm, radius_mm, z_min_mm, z_max_mm)
+
+    lo = np.zeros(a.shape[0])
+    hi = np.ones(a.shape[0])
+    x1 = hi - _GOLDEN * (hi - lo)
+    x2 = lo + _GOLDEN * (hi - lo)
+    f1, f2 = f(x1), f(x2)
+    for _ in range(iterations):
+        left = f1 <= f2
+        hi = np.where(left, x2, hi)
+        lo = np.where(left, lo, x1)
+        x1n = hi - _GOLDEN * (hi - lo)
+        x2n = lo + _GOLDEN * (hi - lo)
+        x1, x2 = x1n, x2n
+        f1, f2 = f(x1), f(x2)
+    ends = np.minimum(f(np.zeros(a.shape[0])), f(np.ones(a.shape[0])))
+    return np.asarray(np.minimum(np.minimum(f1, f2), ends), dtype=float)
+
+
+# ------------------------------------------------------------- arbitrary cylinders
+
+
+def cylinder_support_mm(
+    e0_mm: FloatArray, e1_mm: FloatArray, radius_mm: ArrayLike, d: FloatArray
+) -> FloatArray:
+    """Support function ``h(d) = max_{x in cylinder} d . x`` of solid cylinders.
+
+    Parameters
+    ----------
+    e0_mm, e1_mm : (..., 3) float
+        Centres of the two end discs.
+    radius_mm : float or (...,) float
+    d : (..., 3) float
+        Directions (need not be unit; ``h`` is positively homogeneous).
+    """
+    axis = e1_mm - e0_mm
+    length = _norm(axis)
+    u = axis / np.maximum(length, _EPS)[..., None]
+    du = _dot(d, u)
+    perp = np.sqrt(np.maximum(_dot(d, d) - du**2, 0.0))
+    return np.asarray(
+        np.maximum(_dot(d, e0_mm), _dot(d, e1_mm)) + np.asarray(radius_mm) * perp, dtype=float
+    )
+
+
+def project_onto_cylinder_mm(
+    points_mm: FloatArray, e0_mm: FloatArray, e1_mm: FloatArray, radius_mm: ArrayLike
+) -> FloatArray:
+    """Closest points of solid cylinders to ``points_mm`` (the points themselves inside)."""
+    axis = e1_mm - e0_mm
+    length = _norm(axis)
+    u = axis / np.maximum(length, _EPS)[..., None]
+    rel = points_mm - e0_mm
+    s = _dot(rel, u)
+    radial = rel - s[..., None] * u
+    rho = _norm(radial)
+    scale = np.minimum(1.0, np.asarray(radius_mm) / np.maximum(rho, _EPS))
+    s_clipped = np.clip(s, 0.0, length)
+    return np.asarray(e0_mm + s_clipped[..., None] * u + scale[..., None] * radial, dtype=float)
+
+
+def point_cylinder_clearance_mm(
+    points_mm: ArrayLike, e0_mm: ArrayLike, e1_mm: ArrayLike, radius_mm: ArrayLike
+) -> FloatArray:
+    """Exact signed distance of points from solid cylinders (broadcast over ``(..., 3)``)."""
+    p = np.asarray(points_mm, dtype=float)
+    e0 = np.asarray(e0_mm, dtype=float)
+    e1 = np.asarray(e1_mm, dtype=float)
+    axis = e1 - e0
+    length = _norm(axis)
+    u = axis / np.maximum(length, _EPS)[..., None]
+    rel = p - e0
+    s = _dot(rel, u)
+    rho = _norm(rel - s[..., None] * u)
+    dr = rho - np.asarray(radius_mm)
+    ds = np.maximum(-s, s - length)
+    outside = np.hypot(np.maximum(dr, 0.0), np.maximum(ds, 0.0))
+    inside = np.minimum(np.maximum(dr, ds), 0.0)
+    return np.asarray(outside + inside, dtype=float)
+
+
+def cylinder_sphere_clearance_mm(
+    e0_mm: ArrayLike,
+    e1_mm: ArrayLike,
+    cylinder_radius_mm: float,
+    centers_mm: ArrayLike,
+    radii_mm: ArrayLike,
+) -> FloatArray:
+    """Exact signed clearance between cylinders and spheres.
+
+    For a convex body and a ball, ``sd(body, ball) = sd_body(centre) - r``
+    holds inside as well as outside, so this is exact including the depth.
+
+    Parameters
+    ----------
+    e0_mm, e1_mm : (N, 3) float
+        End-disc centres of ``N`` cylinders (e.g. the fragment at ``N`` poses).
+    centers_mm : (K, 3) float
+    radii_mm : (K,) float
+
+    Returns
+    -------
+    (N, K) float
+    """
+    e0 = np.asarray(e0_mm, dtype=float).reshape(-1, 1, 3)
+    e1 = np.asarray(e1_mm, dtype=float).reshape(-1, 1, 3)
+    c = np.asarray(centers_mm, dtype=float).reshape(1, -1, 3)
+    r = np.asarray(radii_mm, dtype=float).reshape(1, -1)
+    return np.asarray(point_cylinder_clearance_mm(c, e0, e1, cylinder_radius_mm) - r, dtype=float)
+
+
+def _fibonacci_directions(n: int) -> FloatArray:
+    k = np.arange(n) + 0.5
+    phi = np.arccos(1.0 - 2.0 * k / n)
+    theta = np.pi * (1.0 + 5.0**0.5) * k
+    return np.stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)], axis=1)
+
+
+_DIRECTIONS = _fibonacci_directions(96)
+
+
+def cylinder_cylinder_clearance_mm(
+    a0_mm: ArrayLike,
+    a1_mm: ArrayLike,
+    radius_a_mm: float,
+    b0_mm: ArrayLike,
+    b1_mm: ArrayLike,
+    radius_b_mm: float,
+    iterations: int = 40,
+) -> tuple[FloatArray, FloatArray]:
+    """Certified bracket ``(lower, upper)`` of the signed clearance of cylinder pairs.
+
+    Parameters
+    ----------
+    a0_mm, a1_mm : (N, 3) float
+        End-disc centres of the first cylinders.
+    b0_mm, b1_mm : (N, 3) or (3,) float
+        End-disc centres of the second cylinders.
+    radius_a_mm, radius_b_mm : float
+    iterations : int
+        Alternating-projection steps.
+
+    Returns
+    -------
+    lower : (N,) float
+        A lower bound of the signed clearance (``max_d -(h_A(d) + h_B(-d))`` over the
+        direction joining the closest-point estimates, the two axes, their cross
+        product and 96 fixed directions). ``lower > 0`` certifies separation.
+    upper : (N,) float
+        ``|a - b|`` for the final point pair (``0`` when they meet): an upper bound
+        of the distance, and ``<= 1e-9`` certifies contact or overlap.
+    """
+    a0 = np.asarray(a0_mm, dtype=float).reshape(-1, 3)
+    a1 = np.asarray(a1_mm, dtype=float).reshape(-1, 3)
+    n = a0.shape[0]
+    b0 = np.broadcast_to(np.asarray(b0_mm, dtype=float).reshape(-1, 3), (n, 3))
+    b1 = np.broadcast_to(np.asarray(b1_mm, dtype=float).reshape(-1, 3), (n, 3))
+    pa = 0.5 * (a0 + a1)
+    pb = project_onto_cylinder_mm(pa, b0, b1, radius_b_mm)
+    for _ in range(iterations):
+        pa = project_onto_cylinder_mm(pb, a0, a1, radius_a_mm)
+        pb = project_onto_cylinder_mm(pa, b0, b1, radius_b_mm)
+    gap = pb - pa
+    upper = _norm(gap)
+    ua = a1 - a0
+    ub = b1 - b0
+    cross = np.cross(ua, ub)
+    cands = [gap, ua, -ua, ub, -ub, cross, -cross]
+    dirs = np.concatenate(
+        [np.stack(cands, axis=1), np.broadcast_to(_DIRECTIONS, (n, *_DIRECTIONS.shape))], axis=1
+    )
+    norms = _norm(dirs)
+    ok = norms > 1e-9
+    unit = dirs / np.where(ok, norms, 1.0)[..., None]
+    sep = -(
+        cylinder_support_mm(b0[:, None, :], b1[:, None, :], radius_b_mm, -unit)
+        + cylinder_support_mm(a0[:, None, :], a1[:, None, :], radius_a_mm, unit)
+    )
+    # sep is, per direction d (from A towards B), min_B d.x - max_A d.x
+    sep = np.where(ok, sep, -np.inf)
+    lower = np.max(sep, axis=1)
+    return np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+
+
+# -------------------------------------------------------------------------- capsules
+
+
+def segment_segment_distance_mm(
+    p0_mm: ArrayLike, p1_mm: ArrayLike, q0_mm: ArrayLike, q1_mm: ArrayLike
+) -> FloatArray:
+    """Exact closest distance between segments ``p0 -> p1`` and ``q0 -> q1`` (``(..., 3)``).
+
+    Ericson, *Real-Time Collision Detection*, 5.1.9, vectorised (parallel and
+    degenerate segments handled).
+    """
+    p0 = np.asarray(p0_mm, dtype=float)
+    p1 = np.asarray(p1_mm, dtype=float)
+    q0 = np.asarray(q0_mm, dtype=float)
+    q1 = np.asarray(q1_mm, dtype=float)
+    d1 = p1 - p0
+    d2 = q1 - q0
+    r = p0 - q0
+    a = _dot(d1, d1)
+    e = _dot(d2, d2)
+    f = _dot(d2, r)
+    c = _dot(d1, r)
+    b = _dot(d1, d2)
+    a_ok = a > _EPS
+    e_ok = e > _EPS
+    a_safe = np.where(a_ok, a, 1.0)
+    e_safe = np.where(e_ok, e, 1.0)
+    denom = a * e - b * b
+    general = denom > 1e-12 * a * e
+    s = np.where(general, (b * f - c * e) / np.where(general, denom, 1.0), 0.0)
+    s = np.minimum(np.maximum(s, 0.0), 1.0)
+    t = (b * s + f) / e_safe
+    s = np.where(t < 0.0, -c / a_safe, np.where(t > 1.0, (b - c) / a_safe, s))
+    s = np.minimum(np.maximum(s, 0.0), 1.0)
+    t = np.minimum(np.maximum(t, 0.0), 1.0)
+    # degenerate segments (points)
+    s = np.where(a_ok, np.where(e_ok, s, np.minimum(np.maximum(-c / a_safe, 0.0), 1.0)), 0.0)
+    t = np.where(e_ok, np.where(a_ok, t, np.minimum(np.maximum(f / e_safe, 0.0), 1.0)), 0.0)
+    diff = r + s[..., None] * d1 - t[..., None] * d2
+    return _norm(diff)
+
+
+ROD_PAIRS = np.array([(i, j) for i in range(6) for j in range(i + 1, 6)], dtype=int)
+"""The 15 rod pairs ``(i, j)``, ``i < j``, 0-based, in the order of :func:`rod_capsule_gaps_mm`."""
+
+
+def rod_capsule_gaps_mm(
+    base_joints_mm: ArrayLike, platform_joints_base_mm: ArrayLike, rod_diameter_mm: float
+) -> FloatArray:
+    """Surface gaps between the six rods modelled as capsules, for every pair.
+
+    Parameters
+    ----------
+    base_joints_mm : (6, 3) float
+        Rod start points (base hinge centres), base frame.
+    platform_joints_base_mm : (N, 6, 3) float
+        Rod end points (platform hinge centres) in the base frame.
+    rod_diameter_mm : float
+
+    Returns
+    -------
+    (N, 15) float
+        Axis-to-axis distance minus the diameter, pair order :data:`ROD_PAIRS`.
+        Negative: the rods interpenetrate by that much.
+    """
+    b = np.asarray(base_joints_mm, dtype=float).reshape(6, 3)
+    p = np.asarray(platform_joints_base_mm, dtype=float).reshape(-1, 6, 3)
+    return rod_capsule_gaps_from_rods_mm(b, p - b[None], rod_diameter_mm)
+
+
+_PI, _PJ = ROD_PAIRS[:, 0], ROD_PAIRS[:, 1]
+# flat (k * 12 + l) indices into [q_k . q_l | q_k . B_l] for a, e, b, qb_ii, qb_ij, qb_ji, qb_jj
+_GATHER = (
+    _PI * 12 + _PI,
+    _PJ * 12 + _PJ,
+    _PI * 12 + _PJ,
+    _PI * 12 + 6 + _PI,
+    _PI * 12 + 6 + _PJ,
+    _PJ * 12 + 6 + _PI,
+    _PJ * 12 + 6 + _PJ,
+)
+
+
+def rod_capsule_gaps_from_rods_mm(
+    base_joints_mm: FloatArray, rods_mm: FloatArray, rod_diameter_mm: float
+) -> FloatArray:
+    """:func:`rod_capsule_gaps_mm` from the rod vectors ``q_i = P_i - B_i`` ``(N, 6, 3)``.
+
+    The fast kernel: the Ericson closest-point parameters need only the dot
+    products of rods and base offsets, so everything is computed from the Gram
+    matrix ``q_k . q_l`` and ``q_k . B_l`` -- a few ``(N, 15)`` scalar operations.
+    Rods have lengths >= the rod minimum, so no segment is degenerate.
+    """
+    base = np.asarray(base_joints_mm, dtype=float)
+    q = np.asarray(rods_mm, dtype=float)
+    n = q.shape[0]
+    # one (N, 6, 12) product gives q_k . q_l and q_k . B_l
+    prods = q @ np.concatenate([q.transpose(0, 2, 1), np.broadcast_to(base.T, (n, 3, 6))], axis=2)
+    flat = prods.reshape(n, 72)
+    a, e, bb, qbii, qbij, qbji, qbjj = (flat[:, k] for k in _GATHER)
+    c = qbii - qbij  # d1 . r, r = B_i - B_j
+    f = qbji - qbjj  # d2 . r
+    rvec = base[_PI] - base[_PJ]
+    rr = (rvec * rvec).sum(axis=1)
+    denom = a * e - bb * bb
+    general = denom > 1e-12 * a * e
+    s = (bb * f - c * e) / np.where(general, denom, np.inf)
+    np.clip(s, 0.0, 1.0, out=s)
+    t = (bb * s + f) / e
+    s = np.where(t < 0.0, -c / a, np.where(t > 1.0, (bb - c) / a, s))
+    np.clip(s, 0.0, 1.0, out=s)
+    np.clip(t, 0.0, 1.0, out=t)
+    d2 = rr + s * (a * s - 2.0 * bb * t + 2.0 * c) + t * (e * t - 2.0 * f)
+    return np.asarray(np.sqrt(np.maximum(d2, 0.0)) - rod_diameter_mm, dtype=float)

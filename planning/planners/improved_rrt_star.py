@@ -1,0 +1,193 @@
+"""Improved RRT* of the seed paper (section 3, Algorithm 1).
+
+On top of the RRT* loop of :mod:`planning.planners.rrt_star`:
+
+* target-bias sampling (eq. 2) with a larger ``p_a``;
+* sampling constraint (3.1): a new random sample may not be farther from the goal,
+  measured along the start-goal axis, than the last accepted random sample; it is
+  re-sampled until that holds. Re-sampling uniformly in the box until the
+  constraint holds is the same distribution as sampling uniformly in the part of
+  the box inside the slab ``|(x_goal - x) . e| <= a_last``, which is how it is drawn
+  (rejection from that slab's bounding prism, so it stays fast when the slab is thin);
+* extension strategy (eq. 3-5): ``x_new = x_nearest + s (xi n_goal + (1 - xi) n_rand)``
+  with ``s = min(sigma, |x_rand - x_nearest|)``;
+* variable weight (eq. 6): after iteration ``K``, ``xi <- xi (attempt_max - K) / attempt_max``
+  (the recursion as printed, so ``xi_K = xi_0 prod_k (1 - k / attempt_max)``).
+
+One addition, not in the paper: **stall reset**. Each accepted sample is uniform in
+the allowed slab, so the slab half-width ``a_last`` shrinks geometrically (about a
+factor e per sample) and after some twenty random samples every sample lies on the
+plane through the goal normal to the start-goal axis. When an obstacle sits on
+that axis (as in the paper case's stand-in sphere, whose centre is on the
+start-goal segment) the tree's frontier node behind it is then the nearest node to
+every sample and every extension from it is blocked: the literal method stalls
+for good (on the paper case 72 of 100 seeds end APPROXIMATE after
+attempt_max; see ``benchmarks/bench_planners.py``). With
+``stall_reset_iterations = n > 0``, after ``n`` consecutive iterations that add no
+node, ``a_last`` is reset to the start's axial distance (the whole box) and the
+shrinking begins again. ``0`` is the literal paper method.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planning.planners.base import CommonConfig, Context, PlanResult, bounded
+from planning.planners.rrt_star import RRTStarConfig, grow_rrt_star
+from planning.units import FloatArray
+
+
+@dataclass(frozen=True)
+class ImprovedRRTStarConfig:
+    """Improved RRT* settings (paper names in brackets).
+
+    Attributes
+    ----------
+    step_mm, rewire_radius_mm, attempt_max, goal_tolerance_mm :
+        As :class:`~planning.planners.rrt_star.RRTStarConfig` (same defaults, so the
+        comparison with RRT* isolates the improvements).
+    goal_bias : float in [0, 1)
+        Target bias [p_a], "set larger" than RRT*'s: 0.2.
+    xi0 : float in [0, 1]
+        Initial goal weight [xi] of the extension strategy.
+    sampling_constraint : bool
+        Apply the axial sampling constraint of section 3.1.
+    max_resample_batches : int
+        Safety cap on re-sampling (16 draws per batch); when exhausted the goal is
+        used as the target. Not reached in practice.
+    stall_reset_iterations : int in [0, 10^6]
+        Reset the sampling constraint after this many consecutive iterations without
+        a new node (see the module docstring); 0 disables (the literal paper method).
+    """
+
+    step_mm: float = 2.0
+    rewire_radius_mm: float = 10.0
+    goal_bias: float = 0.2
+    attempt_max: int = 5000
+    goal_tolerance_mm: float | None = None
+    xi0: float = 0.5
+    sampling_constraint: bool = True
+    max_resample_batches: int = 1000
+    stall_reset_iterations: int = 25
+    common: CommonConfig = field(default_factory=CommonConfig)
+
+    def __post_init__(self) -> None:
+        bounded("xi0", self.xi0, 0.0, 1.0)
+        bounded("max_resample_batches", self.max_resample_batches, 1, 10**6)
+        bounded("stall_reset_iterations", self.stall_reset_iterations, 0, 10**6)
+        self.as_rrt_star()  # validates the shared fields
+
+    def as_rrt_star(self) -> RRTStarConfig:
+        return RRTStarConfig(
+            step_mm=self.step_mm,
+            rewire_radius_mm=self.rewire_radius_mm,
+            goal_bias=self.goal_bias,
+            attempt_max=self.attempt_max,
+            goal_tolerance_mm=self.goal_tolerance_mm,
+            common=self.common,
+        )
+
+
+class AxialSampler:
+    """Uniform samples in the box, constrained to ``|(x_goal - x) . e| <= a_last``.
+
+    ``e`` is the unit start-goal direction, ``a_last`` the axial distance of the last
+    accepted sample (initially the start's).
+    """
+
+    def __init__(self, ctx: Context, rng: np.random.Generator, max_batches: int) -> None:
+        self.ctx = ctx
+        self.rng = rng
+        self.max_batches = max_batches
+        e = ctx.axis
+        helper = np.eye(3)[int(np.argmin(np.abs(e)))]
+        u = np.cross(e, helper)
+        u /= np.linalg.norm(u)
+        v = np.cross(e, u)
+        self.frame = np.stack([e, u, v])  # rows
+        corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
+        corners = ctx.low + corners * (ctx.high - ctx.low)
+        local = (corners - ctx.goal_mm) @ self.frame.T
+        self.lo = local.min(axis=0)
+        self.hi = local.max(axis=0)
+        self.a_start = float(abs((ctx.goal_mm - ctx.start_mm) @ e))
+        self.a_last = self.a_start
+        self.resets = 0
+
+    def reset(self) -> None:
+        """Lift the constraint back to the whole box (stall reset)."""
+        self.a_last = self.a_start
+        self.resets += 1
+
+    def axial(self, x: FloatArray) -> float:
+        return float(abs((self.ctx.goal_mm - x) @ self.ctx.axis))
+
+    def sample(self) -> FloatArray | None:
+        lo = self.lo.copy()
+        hi = self.hi.copy()
+        lo[0] = max(lo[0], -self.a_last)
+        hi[0] = min(hi[0], self.a_last)
+        for _ in range(self.max_batches):
+            local = self.rng.uniform(lo, hi, size=(16, 3))
+            pts = self.ctx.goal_mm + local @ self.frame
+            inside = np.flatnonzero(((pts >= self.ctx.low) & (pts <= self.ctx.high)).all(axis=1))
+            if inside.size:
+                x = np.asarray(pts[inside[0]], dtype=float)
+                self.a_last = self.axial(x)
+                return x
+        return None
+
+
+def improved_rrt_star(
+    ctx: Context,
+    rng: np.random.Generator,
+    cfg: ImprovedRRTStarConfig,
+    name: str,
+    seed: int | None,
+) -> PlanResult:
+    """Improved RRT* (paper Algorithm 1)."""
+    sampler = AxialSampler(ctx, rng, cfg.max_resample_batches)
+    goal = ctx.goal_mm
+    state = {"xi": cfg.xi0, "stalled": 0.0}
+    a = float(cfg.attempt_max)
+
+    def target(k: int) -> tuple[FloatArray, bool]:
+        if rng.random() < cfg.goal_bias:
+            return goal, True
+        if cfg.sampling_constraint:
+            x = sampler.sample()
+            if x is None:  # pragma: no cover - cap not reached in practice
+                return goal, True
+            return x, False
+        return ctx.sample_uniform(rng, 1)[0], False
+
+    def extend(x_near: FloatArray, x_rand: FloatArray, is_goal: bool, k: int) -> FloatArray:
+        xi = state["xi"]
+        state["xi"] = xi * max(a - k, 0.0) / a  # eq. 6, for the next iteration
+        to_goal = goal - x_near
+        dg = float(np.sqrt(to_goal @ to_goal))
+        to_rand = x_rand - x_near
+        dr = float(np.sqrt(to_rand @ to_rand))
+        if dg < 1e-12 or dr < 1e-12:
+            return np.array(x_near, dtype=float)
+        n_goal = to_goal / dg
+        n_rand = to_rand / dr
+        direction = xi * n_goal + (1.0 - xi) * n_rand
+        return np.asarray(x_near + min(cfg.step_mm, dr) * direction, dtype=float)
+
+    def feedback(added: bool) -> None:
+        state["stalled"] = 0.0 if added else state["stalled"] + 1.0
+        n = cfg.stall_reset_iterations
+        if n and state["stalled"] >= n:
+            sampler.reset()
+            state["stalled"] = 0.0
+
+    result = grow_rrt_star(ctx, name, seed, cfg.as_rrt_star(), target, extend, feedback)
+    if sampler.resets:
+        result = dataclasses.replace(
+            result, reason=f"{result.reason} ({sampler.resets} stall resets)"
+        )
+    return result

@@ -1,0 +1,143 @@
+"""Optional post-processing of a planner's path that keeps validity.
+
+Reported apart from the raw planner figures (``PlanResult.raw`` versus
+``PlanResult.path``). Every change is accepted only when the motion validator
+passes the new edges, so the output is valid whenever the input is, it starts
+and ends at the same poses, and it is never longer than the input.
+
+Steps
+-----
+1. **Shortcut** (greedy string pulling over vertices): from each vertex jump to
+   the farthest later vertex reachable by one valid motion (all candidates
+   checked in one batch).
+2. ``rounds`` times: **densify** (insert the midpoint of every edge longer than
+   ``min_edge_mm``), **relax** (red-black sweeps moving each interior vertex a
+   fraction ``alpha`` of the way to the midpoint of its neighbours -- this never
+   lengthens the path, by convexity of ``|v - a| + |v - b|`` -- accepting a move only
+   when both new edges are valid; ``alpha`` doubles on success and halves on
+   rejection, so vertices settle taut against obstacles), then **shortcut** again.
+
+Rotations follow the positions through the planners' progress coupling
+(:mod:`planning.planners.base`), so a moved vertex keeps a consistent orientation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planning.planners.base import Context, bounded
+from planning.units import FloatArray
+
+
+@dataclass(frozen=True)
+class PostprocessConfig:
+    """Post-processing settings.
+
+    Attributes
+    ----------
+    enabled : bool
+    rounds : int in [0, 10]
+        Densify-relax-shortcut rounds after the first shortcut.
+    sweeps : int in [1, 500]
+        Relaxation sweeps per round (stops early when a sweep gains < ``tolerance_mm``).
+    min_edge_mm : float in (0, 50]
+        Edges shorter than this are not split.
+    tolerance_mm : float in (0, 1]
+        Convergence threshold of a relaxation sweep (path length gain).
+    """
+
+    enabled: bool = True
+    rounds: int = 4
+    sweeps: int = 25
+    min_edge_mm: float = 0.5
+    tolerance_mm: float = 1e-3
+
+    def __post_init__(self) -> None:
+        bounded("rounds", self.rounds, 0, 10)
+        bounded("sweeps", self.sweeps, 1, 500)
+        bounded("min_edge_mm", self.min_edge_mm, 0.0, 50.0, low_open=True)
+        bounded("tolerance_mm", self.tolerance_mm, 0.0, 1.0, low_open=True)
+
+
+def _length(p: FloatArray) -> float:
+    return float(np.sqrt((np.diff(p, axis=0) ** 2).sum(axis=1)).sum())
+
+
+def shortcut(ctx: Context, p: FloatArray) -> FloatArray:
+    """Greedy farthest-valid-jump simplification; keeps the two ends."""
+    n = p.shape[0]
+    if n <= 2:
+        return p
+    lam = ctx.progress(p)
+    keep = [0]
+    i = 0
+    while i < n - 1:
+        js = np.arange(n - 1, i + 1, -1)
+        j = i + 1
+        if js.size:
+            ok = ctx.motions_valid(np.broadcast_to(p[i], (js.size, 3)), lam[i], p[js], lam[js])
+            if ok.any():
+                j = int(js[int(np.argmax(ok))])
+        keep.append(j)
+        i = j
+    return np.asarray(p[keep], dtype=float)
+
+
+def densify(p: FloatArray, min_edge_mm: float) -> FloatArray:
+    """Insert the midpoint of every edge longer than ``min_edge_mm``."""
+    seg = np.sqrt((np.diff(p, axis=0) ** 2).sum(axis=1))
+    out = [p[0]]
+    for k in range(p.shape[0] - 1):
+        if seg[k] > min_edge_mm:
+            out.append(0.5 * (p[k] + p[k + 1]))
+        out.append(p[k + 1])
+    return np.asarray(np.stack(out), dtype=float)
+
+
+def relax(ctx: Context, p: FloatArray, sweeps: int, tolerance_mm: float) -> FloatArray:
+    """Red-black validity-keeping relaxation of the interior vertices (see module doc)."""
+    p = np.array(p, dtype=float)
+    n = p.shape[0]
+    if n <= 2:
+        return p
+    alpha = np.ones(n)
+    lam = ctx.progress(p)
+    for _ in range(sweeps):
+        before = _length(p)
+        for first in (1, 2):
+            idx = np.arange(first, n - 1, 2)
+            if idx.size == 0:
+                continue
+            goal = 0.5 * (p[idx - 1] + p[idx + 1])
+            cand = p[idx] + alpha[idx, None] * (goal - p[idx])
+            lc = ctx.progress(cand)
+            m = idx.size
+            ok = ctx.motions_valid(
+                np.concatenate([p[idx - 1], cand]),
+                np.concatenate([lam[idx - 1], lc]),
+                np.concatenate([cand, p[idx + 1]]),
+                np.concatenate([lc, lam[idx + 1]]),
+            )
+            good = ok[:m] & ok[m:]
+            moved = idx[good]
+            p[moved] = cand[good]
+            lam[moved] = lc[good]
+            alpha[moved] = np.minimum(1.0, alpha[moved] * 2.0)
+            alpha[idx[~good]] *= 0.5
+        if before - _length(p) < tolerance_mm:
+            break
+    return p
+
+
+def postprocess(ctx: Context, positions_mm: FloatArray, cfg: PostprocessConfig) -> FloatArray:
+    """The full post-processing pipeline; returns ``(N', 3)`` positions with the same ends."""
+    p = np.asarray(positions_mm, dtype=float)
+    if not cfg.enabled or p.shape[0] < 2:
+        return p
+    q = shortcut(ctx, p)
+    for _ in range(cfg.rounds):
+        q = densify(q, cfg.min_edge_mm)
+        q = relax(ctx, q, cfg.sweeps, cfg.tolerance_mm)
+    return shortcut(ctx, q)

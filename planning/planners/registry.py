@@ -1,0 +1,135 @@
+"""The six planners by CLI name, each with its frozen config, and :func:`plan`."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from planning.errors import InvalidInputError
+from planning.planners.base import (
+    Context,
+    PlanResult,
+    Status,
+    pure_rotation_result,
+    trivial_result,
+)
+from planning.planners.improved_rrt_star import ImprovedRRTStarConfig, improved_rrt_star
+from planning.planners.lazy_prm import LazyPRMConfig, lazy_prm
+from planning.planners.lazy_rrt import LazyRRTConfig, lazy_rrt
+from planning.planners.postprocess import PostprocessConfig, postprocess
+from planning.planners.prm import PRMConfig, prm
+from planning.planners.rrt_connect import RRTConnectConfig, rrt_connect
+from planning.planners.rrt_star import RRTStarConfig, rrt_star
+from planning.scene import PlanningProblem
+
+PlannerFn = Callable[[Context, np.random.Generator, Any, str, "int | None"], PlanResult]
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """A registered planner.
+
+    Attributes
+    ----------
+    name : str
+        CLI name.
+    label : str
+        Name as in the paper's tables.
+    config : frozen dataclass
+        Default settings (each has a ``common`` :class:`~planning.planners.base.CommonConfig`).
+    run : callable
+        ``run(ctx, rng, config, name, seed) -> PlanResult``.
+    """
+
+    name: str
+    label: str
+    config: Any
+    run: PlannerFn
+
+
+PLANNERS: dict[str, PlannerSpec] = {
+    s.name: s
+    for s in (
+        PlannerSpec("rrt-star", "RRT*", RRTStarConfig(), rrt_star),
+        PlannerSpec(
+            "improved-rrt-star", "improved RRT*", ImprovedRRTStarConfig(), improved_rrt_star
+        ),
+        PlannerSpec("prm", "PRM", PRMConfig(), prm),
+        PlannerSpec("lazy-prm", "LazyPRM", LazyPRMConfig(), lazy_prm),
+        PlannerSpec("rrt-connect", "RRT-Connect", RRTConnectConfig(), rrt_connect),
+        PlannerSpec("lazy-rrt", "LazyRRT", LazyRRTConfig(), lazy_rrt),
+    )
+}
+PLANNER_NAMES: tuple[str, ...] = tuple(PLANNERS)
+
+
+def get_planner(name: str) -> PlannerSpec:
+    try:
+        return PLANNERS[name]
+    except KeyError:
+        raise InvalidInputError(
+            f"unknown planner {name!r}; expected one of {', '.join(PLANNER_NAMES)}"
+        ) from None
+
+
+def plan(
+    problem: PlanningProblem,
+    planner: str = "improved-rrt-star",
+    seed: int | None = 0,
+    config: Any = None,
+    postprocessing: PostprocessConfig | None = None,
+    rng: np.random.Generator | None = None,
+) -> PlanResult:
+    """Run one planner on ``problem``.
+
+    Parameters
+    ----------
+    planner : str
+        One of :data:`PLANNER_NAMES`.
+    seed : int or None
+        Seeds ``numpy.random.default_rng`` (ignored when ``rng`` is given): same
+        seed, same result.
+    config : the planner's config dataclass, optional
+        Defaults to the registered one.
+    postprocessing : PostprocessConfig, optional
+        ``None`` or ``enabled=False``: raw planner output only.
+    """
+    spec = get_planner(planner)
+    cfg = spec.config if config is None else config
+    if type(cfg) is not type(spec.config):
+        raise InvalidInputError(
+            f"planner {planner!r} takes a {type(spec.config).__name__}, got {type(cfg).__name__}"
+        )
+    gen = rng if rng is not None else np.random.default_rng(seed)
+    ctx = Context(problem, cfg.common)
+    bad = ctx.end_problems()
+    if bad is not None:
+        return trivial_result(ctx, planner, seed, bad[0], bad[1])
+    if ctx.span2 <= 1e-18:
+        result = pure_rotation_result(ctx, planner, seed)
+    else:
+        result = spec.run(ctx, gen, cfg, planner, seed)
+    if (
+        postprocessing is None
+        or not postprocessing.enabled
+        or result.status is not Status.EXACT
+        or result.raw is None
+    ):
+        return result
+    t0 = time.perf_counter()
+    pts = postprocess(ctx, result.raw.positions_mm, postprocessing)
+    t_post = time.perf_counter() - t0
+    return dataclasses.replace(
+        result,
+        path=ctx.summary(pts),
+        postprocessed=True,
+        postprocess_time_s=t_post,
+        time_s=result.plan_time_s + t_post,
+        states_checked=ctx.validator.states_checked,
+        motions_checked=ctx.validator.motions_checked,
+    )

@@ -1,0 +1,218 @@
+"""RRT* (Karaman & Frazzoli), the paper's baseline, and the tree core it shares with
+improved RRT* (:mod:`planning.planners.improved_rrt_star`).
+
+One iteration (paper Algorithm 1 without the two improvements):
+
+1. target: the goal with probability ``goal_bias`` (eq. 2), else uniform in the box;
+2. ``x_nearest``: the tree node nearest to the target (pose metric);
+3. ``x_new``: a step of at most ``step_mm`` (sigma) from ``x_nearest`` towards the target;
+4. discard unless the motion ``x_nearest -> x_new`` is valid;
+5. choose-parent: among the nodes within ``rewire_radius_mm`` (r), the one giving
+   ``x_new`` the lowest cost through a valid motion;
+6. rewire: nodes within r that get cheaper through ``x_new`` (valid motion) are re-parented;
+7. stop when ``|x_new - x_goal| < u`` (the goal tolerance) and the final motion to
+   the goal is valid; the goal becomes the last node of the path.
+
+After ``attempt_max`` iterations without reaching the goal the result is APPROXIMATE
+(path to the node nearest the goal).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planning.planners.base import (
+    CommonConfig,
+    Context,
+    PlanResult,
+    Status,
+    Tree,
+    bounded,
+    finish,
+)
+from planning.units import FloatArray
+
+Target = Callable[[int], tuple[FloatArray, bool]]
+"""``target(k) -> (x_rand, is_goal)`` for iteration ``k`` (1-based)."""
+Extend = Callable[[FloatArray, FloatArray, bool, int], FloatArray]
+"""``extend(x_nearest, x_rand, is_goal, k) -> x_new``."""
+
+
+@dataclass(frozen=True)
+class RRTStarConfig:
+    """RRT* settings (paper section 3 names in brackets).
+
+    Attributes
+    ----------
+    step_mm : float in (0, 100]
+        Extension step [sigma]. The paper does not give it; 2 mm with r = 10 mm gives
+        rewired paths of about nine nodes on the paper case, as its Table 2 reports.
+    rewire_radius_mm : float in (0, 200]
+        Choose-parent and rewire radius [r] in the pose metric.
+    goal_bias : float in [0, 1)
+        Target-bias probability [p_a]; 0.05 is the common RRT default.
+    attempt_max : int in [1, 10^6]
+        Iterations [attempt_max].
+    goal_tolerance_mm : float or None
+        Stop distance [u]; ``None`` takes the scene's ``goal_tolerance_mm``.
+    common : CommonConfig
+    """
+
+    step_mm: float = 2.0
+    rewire_radius_mm: float = 10.0
+    goal_bias: float = 0.05
+    attempt_max: int = 5000
+    goal_tolerance_mm: float | None = None
+    common: CommonConfig = field(default_factory=CommonConfig)
+
+    def __post_init__(self) -> None:
+        bounded("step_mm", self.step_mm, 0.0, 100.0, low_open=True)
+        bounded("rewire_radius_mm", self.rewire_radius_mm, 0.0, 200.0, low_open=True)
+        bounded("goal_bias", self.goal_bias, 0.0, 0.999)
+        bounded("attempt_max", self.attempt_max, 1, 1_000_000)
+        if self.goal_tolerance_mm is not None:
+            bounded("goal_tolerance_mm", self.goal_tolerance_mm, 0.0, 50.0, low_open=True)
+
+
+def steer(x_from: FloatArray, x_to: FloatArray, step_mm: float) -> FloatArray:
+    """At most ``step_mm`` from ``x_from`` towards ``x_to`` (``x_to`` itself when closer)."""
+    d = x_to - x_from
+    dist = float(np.sqrt(d @ d))
+    if dist <= step_mm:
+        return np.array(x_to, dtype=float)
+    return np.asarray(x_from + (step_mm / dist) * d, dtype=float)
+
+
+def uniform_target(ctx: Context, rng: np.random.Generator, goal_bias: float) -> Target:
+    """Eq. 2 with uniform random samples: the goal with probability ``goal_bias``."""
+
+    def target(k: int) -> tuple[FloatArray, bool]:
+        if rng.random() < goal_bias:
+            return ctx.goal_mm, True
+        return ctx.sample_uniform(rng, 1)[0], False
+
+    return target
+
+
+def grow_rrt_star(
+    ctx: Context,
+    name: str,
+    seed: int | None,
+    cfg: RRTStarConfig,
+    target: Target,
+    extend: Extend,
+    feedback: Callable[[bool], None] | None = None,
+) -> PlanResult:
+    """The RRT* loop shared by RRT* and improved RRT* (see the module docstring).
+
+    ``feedback(added)`` is told after every iteration whether it added a node.
+    """
+    tree = Tree(ctx, ctx.start_mm)
+    goal = ctx.goal_mm
+    u = (
+        cfg.goal_tolerance_mm
+        if cfg.goal_tolerance_mm is not None
+        else ctx.problem.scene.goal_tolerance_mm
+    )
+    r = cfg.rewire_radius_mm
+    leaf = -1
+    status = Status.APPROXIMATE
+    k = 0
+    for k in range(1, cfg.attempt_max + 1):
+        if (k & 15) == 0 and ctx.timed_out():
+            status = Status.TIMEOUT
+            break
+        x_rand, is_goal = target(k)
+        lam_rand = 1.0 if is_goal else float(ctx.progress(x_rand[None])[0])
+        i_near = tree.nearest(x_rand, lam_rand)
+        x_near = tree.pos[i_near]
+        x_new = extend(x_near, x_rand, is_goal, k)
+        if float(np.sum((x_new - x_near) ** 2)) < 1e-18:
+            if feedback is not None:
+                feedback(False)
+            continue
+        lam_new = float(ctx.progress(x_new[None])[0])
+        d = tree.distances(x_new, lam_new)
+        near = np.flatnonzero(d <= r)
+        if not np.any(near == i_near):
+            near = np.append(near, i_near)
+        # one batch: the nearest's motion (must be valid) and every near node's
+        # (motions are symmetric, so this serves choose-parent and rewire alike)
+        ok = ctx.motions_valid(tree.pos[near], tree.lam[near], x_new, lam_new)
+        if not ok[near == i_near][0]:
+            if feedback is not None:
+                feedback(False)
+            continue
+        if feedback is not None:
+            feedback(True)
+        good = near[ok]
+        via = tree.cost[good] + d[good]
+        pick = int(np.argmin(via))
+        best, best_cost = int(good[pick]), float(via[pick])
+        new = tree.add(x_new, lam_new, best, best_cost)
+        rew = good[(good != best) & (best_cost + d[good] < tree.cost[good] - 1e-12)]
+        for j in rew:
+            tree.reparent(int(j), new, best_cost + float(d[j]))
+        # stop within u of the goal; the final connection is part of the path
+        gap = float(np.sqrt(np.sum((x_new - goal) ** 2)))
+        if gap < u:
+            if gap == 0.0:
+                leaf = new
+            elif ctx.motions_valid(x_new, lam_new, goal, 1.0)[0]:
+                to_goal = float(ctx.metric(x_new, lam_new, goal, 1.0))
+                leaf = tree.add(goal, 1.0, new, best_cost + to_goal)
+            if leaf >= 0:
+                status = Status.EXACT
+                break
+    return tree_result(ctx, name, seed, tree, leaf, status, k, cfg.attempt_max)
+
+
+def tree_result(
+    ctx: Context,
+    name: str,
+    seed: int | None,
+    tree: Tree,
+    leaf: int,
+    status: Status,
+    iterations: int,
+    attempt_max: int,
+) -> PlanResult:
+    """Result of a single-tree run: the path to ``leaf`` or to the node nearest the goal."""
+    if leaf >= 0:
+        reason = f"reached the goal after {iterations} iterations"
+    else:
+        gaps = np.linalg.norm(tree.pos[: tree.n] - ctx.goal_mm, axis=1)
+        leaf = int(np.argmin(gaps))
+        what = "time limit" if status is Status.TIMEOUT else f"attempt_max = {attempt_max}"
+        reason = (
+            f"{what} reached after {iterations} iterations; the closest node is "
+            f"{gaps[leaf]:.3f} mm from the goal"
+        )
+    return finish(
+        ctx,
+        name,
+        seed,
+        status,
+        reason,
+        ctx.summary(tree.path_to(leaf)),
+        total_nodes=tree.n,
+        iterations=iterations,
+        edges_mm=tree.edges(),
+    )
+
+
+def rrt_star(
+    ctx: Context, rng: np.random.Generator, cfg: RRTStarConfig, name: str, seed: int | None
+) -> PlanResult:
+    """Baseline RRT*: uniform sampling with goal bias, straight-line steering."""
+    return grow_rrt_star(
+        ctx,
+        name,
+        seed,
+        cfg,
+        uniform_target(ctx, rng, cfg.goal_bias),
+        lambda x_near, x_rand, is_goal, k: steer(x_near, x_rand, cfg.step_mm),
+    )

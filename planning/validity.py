@@ -1,0 +1,745 @@
+"""State validity and motion validation over a :class:`~planning.scene.Scene`.
+
+A *state* is a full platform pose (position of the fragment reference point in
+mm, ``base_R_platform``). It is **valid** when every one of these holds:
+
+1. point model (paper eq. 1): the reference point lies in the workspace box,
+   strictly outside every keep-out sphere (effective radius, i.e. radius plus
+   a_safe margin) and, when a bone cylinder is given, not inside it
+   (``rho < r_safe`` and ``z_min < z < z_max``);
+2. solid model (when the scene has a fragment cylinder): the fragment
+   cylinder is strictly clear of every keep-out sphere and does not penetrate
+   the proximal (bone) cylinder by more than ``contact_tolerance_mm``
+   (docking ends in face contact, so touching is allowed);
+3. kinematics: every rod length within ``[min, max]`` and all twelve hinge
+   angles within the limit (inclusive, as :func:`planning.robot.feasible_mask`);
+4. rod interference: no two rods, modelled as capsules of the geometry's
+   ``rod_diameter_mm``, touch (surface gap > 0).
+
+``clearance_mm`` of a state is the smallest signed obstacle clearance over the
+point model and the solid model (mm; > 0 free, < 0 minus the penetration
+depth, see :mod:`planning.collision`); it is ``+inf`` in an empty scene.
+Kinematic margins are reported separately.
+
+A *motion* between two poses is linear in position and slerp in rotation
+(:func:`planning.pose.interpolate`). It is valid when both ends are valid and
+
+* point model: the straight segment is clear of every sphere and of the bone
+  cylinder -- exact, closed form (the workspace is a box, hence convex, so the
+  segment is inside when its ends are);
+* everything else (kinematics, rod interference, solid model) is *certified*
+  from the margins at the two ends: along the motion every platform joint moves
+  at most ``|dp| + rho * angle``, which bounds how fast each margin can shrink
+  (Lipschitz), so ``g0 + g1 >= L`` proves the margin stays >= 0 throughout (see
+  :meth:`MotionValidator.certified`). Motions the certificate cannot prove are
+  sampled so that consecutive states are at most ``Resolution.translation_mm``
+  apart in position and ``Resolution.rotation_rad`` in rotation (defaults 0.5 mm
+  and 0.5 deg, the largest allowed), and every sampled interval must pass the
+  same Lipschitz test -- except fragment-to-proximal-bone contact, which docking
+  makes tight and which is judged at the samples alone.
+
+All checks are pure functions of the scene and the poses (no global state), so
+validators pickle and run in worker processes; the counters
+``states_checked`` / ``motions_checked`` are plain attributes of the validator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from planning.collision import (
+    ROD_PAIRS,
+    cylinder_cylinder_clearance_mm,
+    cylinder_sphere_clearance_mm,
+    point_in_zcylinder,
+    point_sphere_clearance_mm,
+    point_zcylinder_clearance_mm,
+    rod_capsule_gaps_from_rods_mm,
+    rod_capsule_gaps_mm,
+    segment_hits_zcylinder,
+)
+from planning.errors import InvalidInputError
+from planning.pose import Pose
+from planning.robot import LimitViolation, limit_violations, rod_vectors_mm
+from planning.scene import Scene
+from planning.units import FloatArray
+
+MAX_RESOLUTION_MM = 0.5
+MAX_RESOLUTION_RAD = float(np.deg2rad(0.5))
+
+
+@dataclass(frozen=True)
+class Resolution:
+    """Sampling resolution of motion checks (largest spacing between checked states).
+
+    Attributes
+    ----------
+    translation_mm : float in (0, 0.5]
+    rotation_rad : float in (0, 0.5 deg]
+    """
+
+    translation_mm: float = MAX_RESOLUTION_MM
+    rotation_rad: float = MAX_RESOLUTION_RAD
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.translation_mm <= MAX_RESOLUTION_MM:
+            raise InvalidInputError(
+                f"translation resolution {self.translation_mm} mm must be in (0, 0.5] mm"
+            )
+        if not 0.0 < self.rotation_rad <= MAX_RESOLUTION_RAD + 1e-15:
+            raise InvalidInputError(
+                f"rotation resolution {np.rad2deg(self.rotation_rad)} deg must be in (0, 0.5] deg"
+            )
+
+    @property
+    def rotation_deg(self) -> float:
+        return float(np.rad2deg(self.rotation_rad))
+
+
+@dataclass(frozen=True)
+class StateCheck:
+    """Every condition of ``N`` states (see the module docstring for the rules).
+
+    Attributes
+    ----------
+    in_workspace : (N,) bool
+    sphere_clearance_mm : (N, K) float
+        Point model: reference point to each keep-out sphere.
+    in_bone : (N,) bool
+        Point model: reference point inside the bone cylinder (eq. 1).
+    bone_clearance_mm : (N,) float
+        Point model: signed distance to the bone cylinder (``inf`` without one).
+    fragment_sphere_clearance_mm : (N, K) float
+        Solid model: fragment cylinder to each sphere (``inf`` without a fragment).
+    fragment_bone_clearance_mm : (N,) float
+        Solid model: certified lower bound of the fragment-bone signed clearance.
+    rod_lengths_mm : (N, 6) float
+    base_hinge_rad, platform_hinge_rad : (N, 6) float
+    rod_gap_mm : (N, 15) float
+        Capsule surface gaps, pair order :data:`planning.collision.ROD_PAIRS`.
+    valid : (N,) bool
+    """
+
+    in_workspace: np.ndarray
+    sphere_clearance_mm: FloatArray
+    in_bone: np.ndarray
+    bone_clearance_mm: FloatArray
+    fragment_sphere_clearance_mm: FloatArray
+    fragment_bone_clearance_mm: FloatArray
+    rod_lengths_mm: FloatArray
+    base_hinge_rad: FloatArray
+    platform_hinge_rad: FloatArray
+    rod_gap_mm: FloatArray
+    rods_ok: np.ndarray
+    hinges_ok: np.ndarray
+    rod_gaps_ok: np.ndarray
+    obstacles_ok: np.ndarray
+    valid: np.ndarray
+
+    @property
+    def clearance_mm(self) -> FloatArray:
+        """``(N,)`` smallest signed obstacle clearance (point and solid model), mm."""
+        parts = [self.bone_clearance_mm, self.fragment_bone_clearance_mm]
+        if self.sphere_clearance_mm.shape[1]:
+            parts.append(np.min(self.sphere_clearance_mm, axis=1))
+            parts.append(np.min(self.fragment_sphere_clearance_mm, axis=1))
+        return np.asarray(np.min(np.stack(parts), axis=0), dtype=float)
+
+
+def _as_batch(positions_mm: ArrayLike, rotations: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    p = np.asarray(positions_mm, dtype=float).reshape(-1, 3)
+    r = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
+    if p.shape[0] != r.shape[0]:
+        raise InvalidInputError(f"{p.shape[0]} positions do not match {r.shape[0]} rotations")
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(r))):
+        raise InvalidInputError("poses must be finite")
+    return p, r
+
+
+@dataclass
+class StateValidator:
+    """Validity of poses in ``scene``; counts the states it checks.
+
+    Attributes
+    ----------
+    scene : Scene
+    contact_tolerance_mm : float
+        Allowed fragment-bone penetration (docking ends in contact), default 1e-6 mm.
+    states_checked : int
+    """
+
+    scene: Scene
+    contact_tolerance_mm: float = 1e-6
+    states_checked: int = 0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.contact_tolerance_mm) and self.contact_tolerance_mm >= 0.0):
+            raise InvalidInputError(
+                f"contact_tolerance_mm must be >= 0, got {self.contact_tolerance_mm}"
+            )
+        s = self.scene
+        self._centers = s.sphere_centers_mm
+        self._radii = s.sphere_radii_mm
+        self._radii2 = self._radii**2
+        self._k = len(s.spheres)
+
+    # --------------------------------------------------------------- the pieces
+    def _fragment_ends(self, p: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
+        frag = self.scene.fragment
+        assert frag is not None
+        return p, p - frag.length_mm * r[:, :, 2]
+
+    def _bone_ends(self) -> tuple[FloatArray, FloatArray]:
+        bone = self.scene.bone
+        assert bone is not None
+        c = bone.center_xy_mm
+        return (
+            np.array([c[0], c[1], bone.z_min_mm]),
+            np.array([c[0], c[1], bone.z_max_mm]),
+        )
+
+    def _robot(self, p: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Rod lengths ``(N, 6)``, hinge angles ``(N, 12)`` (base then platform, rad), gaps."""
+        g = self.scene.geometry
+        q, rp = rod_vectors_mm(g, p, r)
+        lengths = np.sqrt(np.einsum("nki,nki->nk", q, q))
+        unit = q / lengths[..., None]
+        cos_base = np.einsum("nki,ki->nk", unit, g.base_neutral_axes)
+        axes_platform = np.einsum("nij,kj->nki", r, g.platform_neutral_axes)
+        cos_platform = np.einsum("nki,nki->nk", unit, axes_platform)
+        hinges = np.arccos(np.clip(np.concatenate([cos_base, cos_platform], axis=1), -1.0, 1.0))
+        gaps = rod_capsule_gaps_mm(g.base_joints_mm, p[:, None, :] + rp, g.rod_diameter_mm)
+        return lengths, hinges, gaps
+
+    # ------------------------------------------------------------------ public
+    def check(self, positions_mm: ArrayLike, rotations: ArrayLike) -> StateCheck:
+        """Every condition of ``N`` states.
+
+        Parameters
+        ----------
+        positions_mm : (N, 3) float
+            Reference point, base frame.
+        rotations : (N, 3, 3) float
+            ``base_R_platform``.
+        """
+        p, r = _as_batch(positions_mm, rotations)
+        n = p.shape[0]
+        self.states_checked += n
+        s = self.scene
+        g = s.geometry
+        in_ws = np.asarray(s.workspace.contains(p))
+        sph = point_sphere_clearance_mm(p, self._centers, self._radii)
+        if s.bone is not None:
+            b = s.bone
+            in_bone = point_in_zcylinder(p, b.center_xy_mm, b.radius_mm, b.z_min_mm, b.z_max_mm)
+            bone_cl = point_zcylinder_clearance_mm(
+                p, b.center_xy_mm, b.radius_mm, b.z_min_mm, b.z_max_mm
+            )
+        else:
+            in_bone = np.zeros(n, dtype=bool)
+            bone_cl = np.full(n, np.inf)
+        frag_sph = np.full((n, self._k), np.inf)
+        frag_bone = np.full(n, np.inf)
+        if s.fragment is not None:
+            e0, e1 = self._fragment_ends(p, r)
+            if self._k:
+                frag_sph = cylinder_sphere_clearance_mm(
+                    e0, e1, s.fragment.radius_mm, self._centers, self._radii
+                )
+            if s.bone is not None:
+                b0, b1 = self._bone_ends()
+                frag_bone, _ = cylinder_cylinder_clearance_mm(
+                    e0, e1, s.fragment.radius_mm, b0, b1, s.bone.radius_mm
+                )
+        lengths, hinges, gaps = self._robot(p, r)
+        rods_ok = np.all(
+            (lengths >= g.rod_length_min_mm) & (lengths <= g.rod_length_max_mm), axis=1
+        )
+        hinges_ok = np.all(hinges <= g.hinge_max_rad, axis=1)
+        gaps_ok = np.all(gaps > 0.0, axis=1)
+        obstacles_ok = (
+            in_ws
+            & np.all(sph > 0.0, axis=1)
+            & ~in_bone
+            & np.all(frag_sph > 0.0, axis=1)
+            & (frag_bone >= -self.contact_tolerance_mm)
+        )
+        valid = obstacles_ok & rods_ok & hinges_ok & gaps_ok
+        return StateCheck(
+            in_workspace=in_ws,
+            sphere_clearance_mm=sph,
+            in_bone=in_bone,
+            bone_clearance_mm=bone_cl,
+            fragment_sphere_clearance_mm=frag_sph,
+            fragment_bone_clearance_mm=frag_bone,
+            rod_lengths_mm=lengths,
+            base_hinge_rad=hinges[:, :6],
+            platform_hinge_rad=hinges[:, 6:],
+            rod_gap_mm=gaps,
+            rods_ok=rods_ok,
+            hinges_ok=hinges_ok,
+            rod_gaps_ok=gaps_ok,
+            obstacles_ok=obstacles_ok,
+            valid=valid,
+        )
+
+    def valid_mask(self, positions_mm: ArrayLike, rotations: ArrayLike) -> np.ndarray:
+        """``(N,)`` bool: the states that are valid."""
+        return self.check(positions_mm, rotations).valid
+
+    def margins(self, p: FloatArray, r: FloatArray) -> FloatArray:
+        """``(N, 7)`` margins of conditions 2-4 (the sampled part of a motion check).
+
+        Columns (:data:`MARGIN_COLUMNS`): rod length margin (mm, to the nearer limit,
+        worst rod), shortest rod (mm), base hinge margin (rad), platform hinge
+        margin (rad), smallest rod capsule gap (mm), fragment-sphere clearance (mm),
+        fragment-bone clearance plus the contact tolerance (mm); the last two are
+        ``inf`` without a fragment (or bone). A state satisfies conditions 2-4 iff
+        columns 0, 2, 3 are ``>= 0`` and 4, 5, 6 are ``> 0``.
+        """
+        self.states_checked += p.shape[0]
+        s = self.scene
+        g = s.geometry
+        n = p.shape[0]
+        rp = (np.ascontiguousarray(r).reshape(3 * n, 3) @ g.platform_joints_mm.T).reshape(n, 3, 6)
+        q = p[:, None, :] + rp.transpose(0, 2, 1) - g.base_joints_mm[None]
+        lengths = np.sqrt(np.einsum("nki,nki->nk", q, q))
+        out = np.empty((p.shape[0], 7))
+        out[:, 0] = np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths).min(
+            axis=1
+        )
+        out[:, 1] = lengths.min(axis=1)
+        unit = q / lengths[..., None]
+        cos_base = np.einsum("nki,ki->nk", unit, g.base_neutral_axes)
+        axes_platform = np.einsum("nij,kj->nki", r, g.platform_neutral_axes)
+        cos_platform = np.einsum("nki,nki->nk", unit, axes_platform)
+        out[:, 2] = g.hinge_max_rad - np.arccos(
+            np.minimum(np.maximum(cos_base.min(axis=1), -1.0), 1.0)
+        )
+        out[:, 3] = g.hinge_max_rad - np.arccos(
+            np.minimum(np.maximum(cos_platform.min(axis=1), -1.0), 1.0)
+        )
+        out[:, 4] = rod_capsule_gaps_from_rods_mm(g.base_joints_mm, q, g.rod_diameter_mm).min(
+            axis=1
+        )
+        out[:, 5] = np.inf
+        out[:, 6] = np.inf
+        if s.fragment is not None:
+            e0, e1 = self._fragment_ends(p, r)
+            if self._k:
+                fs = cylinder_sphere_clearance_mm(
+                    e0, e1, s.fragment.radius_mm, self._centers, self._radii
+                )
+                out[:, 5] = fs.min(axis=1)
+            if s.bone is not None:
+                b0, b1 = self._bone_ends()
+                lower, _ = cylinder_cylinder_clearance_mm(
+                    e0, e1, s.fragment.radius_mm, b0, b1, s.bone.radius_mm
+                )
+                # contact within the tolerance counts as clear: shift so that it is > 0
+                out[:, 6] = lower + self.contact_tolerance_mm + 1e-12
+        return out
+
+    def robot_and_solid_ok(self, p: FloatArray, r: FloatArray) -> np.ndarray:
+        """``(N,)`` bool: conditions 2-4 only (see :meth:`margins`)."""
+        return margins_ok(self.margins(p, r))
+
+    def is_valid(self, pose: Pose) -> bool:
+        """Whether one pose is valid."""
+        return bool(self.check(pose.position_mm, pose.rotation).valid[0])
+
+    def clearance_mm(self, pose: Pose) -> float:
+        """Smallest signed obstacle clearance of one pose, mm (> 0 free, < 0 penetration)."""
+        return float(self.check(pose.position_mm, pose.rotation).clearance_mm[0])
+
+    def reasons(self, pose: Pose, where: str = "") -> list[str]:
+        """Why a pose is invalid, one sentence per broken condition (empty list: valid)."""
+        c = self.check(pose.position_mm, pose.rotation)
+        s = self.scene
+        suffix = f" at {where}" if where else ""
+        out: list[str] = []
+        if not c.in_workspace[0]:
+            p = pose.position_mm
+            for axis, lo, hi, x in zip(
+                "xyz", s.workspace.low_mm, s.workspace.high_mm, p, strict=True
+            ):
+                if not lo <= x <= hi:
+                    out.append(
+                        f"{axis} = {x:.3f} mm lies outside the workspace "
+                        f"[{lo:g}, {hi:g}] mm{suffix}"
+                    )
+        for k, sphere in enumerate(s.spheres):
+            cl = float(c.sphere_clearance_mm[0, k])
+            label = f" ({sphere.name})" if sphere.name else ""
+            if cl <= 0.0:
+                out.append(
+                    f"the fragment reference point is {-cl:.3f} mm inside keep-out sphere {k}"
+                    f"{label} (effective radius {sphere.radius_mm:g} mm){suffix}"
+                )
+            fcl = float(c.fragment_sphere_clearance_mm[0, k])
+            if fcl <= 0.0:
+                out.append(
+                    f"the fragment cylinder penetrates keep-out sphere {k}{label} by "
+                    f"{-fcl:.3f} mm{suffix}"
+                )
+        if c.in_bone[0]:
+            out.append(
+                f"the fragment reference point is {-float(c.bone_clearance_mm[0]):.3f} mm inside "
+                f"the proximal bone cylinder (r_safe {s.bone.radius_mm if s.bone else 0:g} mm)"
+                f"{suffix}"
+            )
+        if c.fragment_bone_clearance_mm[0] < -self.contact_tolerance_mm:
+            out.append(
+                "the fragment cylinder penetrates the proximal bone cylinder by at least "
+                f"{-float(c.fragment_bone_clearance_mm[0]):.3f} mm{suffix}"
+            )
+        violations: list[LimitViolation] = limit_violations(
+            s.geometry, c.rod_lengths_mm[0], c.base_hinge_rad[0], c.platform_hinge_rad[0]
+        )
+        out.extend(v.message(where) for v in violations)
+        for (i, j), gap in zip(ROD_PAIRS, c.rod_gap_mm[0], strict=True):
+            if gap <= 0.0:
+                out.append(
+                    f"rods {i + 1} and {j + 1} touch: capsule gap {gap:.3f} mm with rod "
+                    f"diameter {s.geometry.rod_diameter_mm:g} mm{suffix}"
+                )
+        return out
+
+    def reason(self, pose: Pose, where: str = "") -> str:
+        """All reasons joined with ``"; "`` (empty string: valid)."""
+        return "; ".join(self.reasons(pose, where))
+
+
+MARGIN_COLUMNS = (
+    "rod_length_margin_mm",
+    "shortest_rod_mm",
+    "base_hinge_margin_rad",
+    "platform_hinge_margin_rad",
+    "rod_gap_mm",
+    "fragment_sphere_clearance_mm",
+    "fragment_bone_clearance_mm",
+)
+
+
+def margins_ok(m: FloatArray) -> np.ndarray:
+    """``(N,)`` bool from :meth:`StateValidator.margins` rows."""
+    return np.asarray(
+        (m[:, 0] >= 0.0)
+        & (m[:, 2] >= 0.0)
+        & (m[:, 3] >= 0.0)
+        & (m[:, 4] > 0.0)
+        & (m[:, 5] > 0.0)
+        & (m[:, 6] > 0.0)
+    )
+
+
+def _quat_xyzw_from_matrix(r: FloatArray) -> FloatArray:
+    """``(M, 3, 3) -> (M, 4)`` unit quaternions ``[x, y, z, w]`` (scipy's order).
+
+    Shepperd's method: of the four algebraically equal formulas the one with the
+    largest pivot is used, so the result is accurate for every rotation.
+    """
+    m = r
+    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
+    piv = np.stack([m[:, 0, 0], m[:, 1, 1], m[:, 2, 2], tr], axis=1)
+    k = np.argmax(piv, axis=1)
+    q = np.empty((m.shape[0], 4))
+    # w largest
+    w = k == 3
+    if np.any(w):
+        mm = m[w]
+        s4 = 2.0 * np.sqrt(1.0 + tr[w])
+        q[w] = np.stack(
+            [
+                (mm[:, 2, 1] - mm[:, 1, 2]) / s4,
+                (mm[:, 0, 2] - mm[:, 2, 0]) / s4,
+                (mm[:, 1, 0] - mm[:, 0, 1]) / s4,
+                0.25 * s4,
+            ],
+            axis=1,
+        )
+    for axis in range(3):
+        sel = k == axis
+        if not np.any(sel):
+            continue
+        mm = m[sel]
+        i, j, kk = axis, (axis + 1) % 3, (axis + 2) % 3
+        s4 = 2.0 * np.sqrt(np.maximum(1.0 + mm[:, i, i] - mm[:, j, j] - mm[:, kk, kk], 0.0))
+        out = np.empty((mm.shape[0], 4))
+        out[:, i] = 0.25 * s4
+        out[:, j] = (mm[:, j, i] + mm[:, i, j]) / s4
+        out[:, kk] = (mm[:, kk, i] + mm[:, i, kk]) / s4
+        out[:, 3] = (mm[:, kk, j] - mm[:, j, kk]) / s4
+        q[sel] = out
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return q
+
+
+def _matrix_from_quat_xyzw(q: FloatArray) -> FloatArray:
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    out = np.empty((q.shape[0], 3, 3))
+    out[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    out[:, 0, 1] = 2 * (x * y - z * w)
+    out[:, 0, 2] = 2 * (x * z + y * w)
+    out[:, 1, 0] = 2 * (x * y + z * w)
+    out[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    out[:, 1, 2] = 2 * (y * z - x * w)
+    out[:, 2, 0] = 2 * (x * z - y * w)
+    out[:, 2, 1] = 2 * (y * z + x * w)
+    out[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def slerp_rotations(
+    r0: ArrayLike, r1: ArrayLike, fractions: ArrayLike, index: ArrayLike | None = None
+) -> FloatArray:
+    """Batched slerp: ``R(t) = R0 exp(t log(R0^T R1))`` along the shorter arc.
+
+    Parameters
+    ----------
+    r0, r1 : (M, 3, 3) float
+        Rotations at the ends of ``M`` motions.
+    fractions : (S,) float in [0, 1]
+    index : (S,) int, optional
+        Motion of each fraction (default ``arange(S)``, i.e. ``S == M``).
+
+    Returns
+    -------
+    (S, 3, 3) float
+    """
+    a = np.asarray(r0, dtype=float).reshape(-1, 3, 3)
+    b = np.asarray(r1, dtype=float).reshape(-1, 3, 3)
+    t = np.asarray(fractions, dtype=float).reshape(-1)
+    idx = np.arange(t.shape[0]) if index is None else np.asarray(index, dtype=int).reshape(-1)
+    qa = _quat_xyzw_from_matrix(a)
+    qb = _quat_xyzw_from_matrix(b)
+    dot = np.einsum("mi,mi->m", qa, qb)
+    qb = np.where(dot[:, None] < 0.0, -qb, qb)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin = np.sin(theta)
+    th = theta[idx]
+    sn = sin[idx]
+    small = sn < 1e-9
+    safe = np.where(small, 1.0, sn)
+    wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * th) / safe)
+    wb = np.where(small, t, np.sin(t * th) / safe)
+    q = wa[:, None] * qa[idx] + wb[:, None] * qb[idx]
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return _matrix_from_quat_xyzw(q)
+
+
+def rotation_angles_rad(r0: ArrayLike, r1: ArrayLike) -> FloatArray:
+    """``(M,)`` geodesic angles between rotation pairs."""
+    a = np.asarray(r0, dtype=float).reshape(-1, 3, 3)
+    b = np.asarray(r1, dtype=float).reshape(-1, 3, 3)
+    tr = np.einsum("mji,mji->m", a, b)
+    return np.asarray(np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0)), dtype=float)
+
+
+@dataclass
+class MotionValidator:
+    """Continuous validity of straight motions (linear position, slerp rotation).
+
+    Attributes
+    ----------
+    states : StateValidator
+    resolution : Resolution
+    motions_checked : int
+    """
+
+    states: StateValidator
+    resolution: Resolution = field(default_factory=Resolution)
+    motions_checked: int = 0
+
+    @property
+    def scene(self) -> Scene:
+        return self.states.scene
+
+    @property
+    def states_checked(self) -> int:
+        return self.states.states_checked
+
+    def point_model_ok(self, p0: FloatArray, p1: FloatArray) -> np.ndarray:
+        """``(M,)`` bool: exact, closed-form point-model check of segments ``p0 -> p1``.
+
+        Covers spheres and the bone cylinder; the box is convex, so the ends decide it.
+        """
+        s = self.scene
+        lo, hi = s.workspace.low_mm, s.workspace.high_mm
+        ok = ((p0 >= lo) & (p0 <= hi) & (p1 >= lo) & (p1 <= hi)).all(axis=1)
+        if s.spheres:
+            # closest point of each segment to each centre, squared distance vs r^2
+            c = self.states._centers[None]
+            ab = (p1 - p0)[:, None, :]
+            ac = c - p0[:, None, :]
+            den = (ab * ab).sum(axis=2)
+            t = (ac * ab).sum(axis=2) / np.where(den > 0.0, den, 1.0)
+            np.clip(t, 0.0, 1.0, out=t)
+            diff = ac - t[..., None] * ab
+            ok = ok & ((diff * diff).sum(axis=2) > self.states._radii2).all(axis=1)
+        if s.bone is not None:
+            b = s.bone
+            ok = ok & ~segment_hits_zcylinder(
+                p0, p1, b.center_xy_mm, b.radius_mm, b.z_min_mm, b.z_max_mm
+            )
+        return np.asarray(ok)
+
+    def check_motions(
+        self,
+        positions0_mm: ArrayLike,
+        rotations0: ArrayLike,
+        positions1_mm: ArrayLike,
+        rotations1: ArrayLike,
+    ) -> np.ndarray:
+        """``(M,)`` bool: which of ``M`` motions are valid over their whole length.
+
+        Parameters
+        ----------
+        positions0_mm, positions1_mm : (M, 3) float
+        rotations0, rotations1 : (M, 3, 3) float
+        """
+        p0, r0 = _as_batch(positions0_mm, rotations0)
+        p1, r1 = _as_batch(positions1_mm, rotations1)
+        if p0.shape[0] != p1.shape[0]:
+            raise InvalidInputError(f"{p0.shape[0]} motion starts but {p1.shape[0]} ends")
+
+        def rotations_at(sub: np.ndarray, owner: np.ndarray, frac: FloatArray) -> FloatArray:
+            return slerp_rotations(r0[sub], r1[sub], frac, owner)
+
+        return self.check_sampled(p0, p1, rotation_angles_rad(r0, r1), rotations_at)
+
+    def check_sampled(
+        self,
+        p0: FloatArray,
+        p1: FloatArray,
+        angles_rad: FloatArray,
+        rotations_at: Callable[[np.ndarray, np.ndarray, FloatArray], FloatArray],
+    ) -> np.ndarray:
+        """Motion check with the caller's rotation interpolation (the shared kernel).
+
+        Parameters
+        ----------
+        p0, p1 : (M, 3) float
+            Motion ends (positions are interpolated linearly).
+        angles_rad : (M,) float
+            Rotation angle of each motion (sets the number of samples).
+        rotations_at : callable
+            ``rotations_at(sub, owner, frac) -> (S, 3, 3)``: rotations of the samples at
+            fractions ``frac`` of motions ``sub[owner]`` (``sub`` indexes the ``M`` motions).
+            Planners whose motions lie on one geodesic pass a cheap closed form; for
+            general motions it is slerp (:meth:`check_motions`).
+
+        Returns
+        -------
+        (M,) bool
+        """
+        m = p0.shape[0]
+        self.motions_checked += m
+        ok = self.point_model_ok(p0, p1)
+        todo = np.flatnonzero(ok)
+        if todo.size == 0:
+            return ok
+        # 1. both ends, and the Lipschitz certificate for the whole motion
+        t = todo.size
+        owner = np.concatenate([np.arange(t), np.arange(t)])
+        frac = np.concatenate([np.zeros(t), np.ones(t)])
+        ends_p = np.concatenate([p0[todo], p1[todo]])
+        ends_m = self.states.margins(ends_p, rotations_at(todo, owner, frac))
+        ends_ok = margins_ok(ends_m)
+        ends_ok = ends_ok[:t] & ends_ok[t:]
+        cert = ends_ok & self.certified(
+            ends_m[:t], ends_m[t:], p1[todo] - p0[todo], angles_rad[todo]
+        )
+        ok[todo[~ends_ok]] = False
+        dense = todo[ends_ok & ~cert]
+        if dense.size == 0:
+            return ok
+        # 2. the rest: states sampled at the resolution, every interval certified by
+        #    the same Lipschitz cone (fragment-bone contact excepted: sampled only)
+        length = np.sqrt(((p1[dense] - p0[dense]) ** 2).sum(axis=1))
+        counts = np.maximum(
+            np.ceil(length / self.resolution.translation_mm),
+            np.ceil(angles_rad[dense] / self.resolution.rotation_rad),
+        )
+        counts = np.maximum(counts, 1).astype(int)
+        per = counts + 1
+        owner = np.repeat(np.arange(dense.size), per)
+        starts = np.cumsum(per) - per
+        step = np.arange(owner.size) - starts[owner]
+        frac = step / counts[owner]
+        sel = dense[owner]
+        pos = p0[sel] + frac[:, None] * (p1[sel] - p0[sel])
+        rot = rotations_at(dense, owner, frac)
+        mar = self.states.margins(pos, rot)
+        good = margins_ok(mar)
+        k = np.flatnonzero(step[1:] > 0)  # interval k: samples k -> k + 1 of one motion
+        inv = 1.0 / counts[owner[k + 1]]
+        cone = self.certified(
+            mar[k],
+            mar[k + 1],
+            (p1[sel[k]] - p0[sel[k]]) * inv[:, None],
+            angles_rad[sel[k]] * inv,
+            contact=False,
+        )
+        bad = np.concatenate([owner[~good], owner[k + 1][~cone]])
+        if bad.size:
+            ok[dense[np.unique(bad)]] = False
+        return ok
+
+    def certified(
+        self,
+        m0: FloatArray,
+        m1: FloatArray,
+        dp_mm: FloatArray,
+        angle_rad: FloatArray,
+        contact: bool = True,
+    ) -> np.ndarray:
+        """``(M,)`` bool: the end margins prove conditions 2-4 along the whole motion.
+
+        Along a motion (linear position, constant-rate slerp) every platform joint
+        moves at most ``delta = |dp| + rho_p * angle`` and every fragment point at most
+        ``|dp| + rho_f * angle`` (``rho`` the largest distance from the platform origin).
+        Each margin ``g`` is then Lipschitz in the motion parameter with a known
+        constant ``L`` (rod length: ``delta``; rod gap: ``2 delta``; hinge angles:
+        ``(pi / 2) delta / l_low`` (+ ``angle`` on the platform side), ``l_low`` a lower
+        bound of the rod lengths; solid clearance: the fragment bound), and
+        ``g(t) >= max(g0 - L t, g1 - L (1 - t)) >= 0`` when ``g0 + g1 >= L``.
+        Motions that fail the certificate are sampled instead, and every sampled
+        interval must pass the same test (``contact=False``: fragment-bone contact,
+        where docking leaves no margin, is then judged by the samples alone).
+        """
+        g = self.scene.geometry
+        rho_p = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
+        move = np.sqrt((dp_mm**2).sum(axis=1))
+        delta = move + rho_p * angle_rad
+        l_low = np.minimum(m0[:, 1], m1[:, 1]) - delta
+        safe_l = np.where(l_low > 0.0, l_low, 1.0)
+        turn = np.where(l_low > 0.0, (np.pi / 2.0) * delta / safe_l, np.inf)
+        cert = m0[:, 0] + m1[:, 0] >= delta
+        cert &= m0[:, 2] + m1[:, 2] >= turn
+        cert &= m0[:, 3] + m1[:, 3] >= turn + angle_rad
+        cert &= m0[:, 4] + m1[:, 4] > 2.0 * delta
+        frag = self.scene.fragment
+        if frag is not None:
+            rho_f = float(np.hypot(frag.length_mm, frag.radius_mm))
+            reach = move + rho_f * angle_rad
+            cert &= m0[:, 5] + m1[:, 5] > reach
+            if contact:
+                cert &= m0[:, 6] + m1[:, 6] > reach
+        return np.asarray(cert)
+
+    def check_motion(self, a: Pose, b: Pose) -> bool:
+        """Whether the motion from ``a`` to ``b`` is valid."""
+        return bool(self.check_motions(a.position_mm, a.rotation, b.position_mm, b.rotation)[0])
+
+
+def make_validators(
+    scene: Scene, resolution: Resolution | None = None, contact_tolerance_mm: float = 1e-6
+) -> MotionValidator:
+    """A fresh :class:`MotionValidator` (with its :class:`StateValidator`) over ``scene``."""
+    return MotionValidator(StateValidator(scene, contact_tolerance_mm), resolution or Resolution())

@@ -1,0 +1,111 @@
+"""``hexaplan plan`` and ``hexaplan bench`` end to end."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from planning.planners import PLANNER_NAMES
+
+REQUIRED = {
+    "status",
+    "planner",
+    "seed",
+    "path_length_mm",
+    "rotation_deg",
+    "path_nodes",
+    "total_nodes",
+    "node_utilization_pct",
+    "time_s",
+    "waypoints",
+}
+
+
+@pytest.mark.parametrize("planner", PLANNER_NAMES)
+def test_plan_json(paper_case_path, capsys, planner):
+    code = main(["plan", str(paper_case_path), "--planner", planner, "--seed", "3", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert set(data) >= REQUIRED
+    assert data["status"] == "exact" and data["planner"] == planner and data["seed"] == 3
+    pos = np.array(data["waypoints"]["position_mm"])
+    eul = np.array(data["waypoints"]["euler_deg"])
+    assert pos.shape == eul.shape and pos.shape[1] == 3
+    np.testing.assert_allclose(pos[0], [10, 10, 560])
+    np.testing.assert_allclose(pos[-1], [0, 0, 600])
+    np.testing.assert_allclose(eul[0], [12, 15, 10], atol=1e-6)
+    np.testing.assert_allclose(eul[-1], [0, 0, 0], atol=1e-6)
+    assert data["path_length_mm"] >= 45.10678
+    assert data["raw"]["path_length_mm"] >= data["path_length_mm"] - 1e-9
+    assert data["node_utilization_pct"] == pytest.approx(
+        100 * data["path_nodes"] / data["total_nodes"], abs=1e-3
+    )
+
+
+def test_plan_same_seed_same_json(paper_case_path, capsys):
+    main(["plan", str(paper_case_path), "--seed", "5", "--json", "--raw"])
+    a = json.loads(capsys.readouterr().out)
+    main(["plan", str(paper_case_path), "--seed", "5", "--json", "--raw"])
+    b = json.loads(capsys.readouterr().out)
+    assert a["waypoints"] == b["waypoints"] and a["postprocessed"] is False
+
+
+def test_plan_invalid_start_reports_status_and_reason(tmp_path, paper_case_path, capsys):
+    case = json.loads(paper_case_path.read_text())
+    case["start"]["position_mm"] = [5.0, 5.0, 583.0]  # inside the keep-out sphere
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(case))
+    code = main(["plan", str(path), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 1
+    assert data["status"] == "invalid_start"
+    assert "keep-out sphere 0" in data["reason"]
+    assert data["waypoints"]["position_mm"] == []
+
+
+def test_plan_text_and_bad_case(tmp_path, paper_case_path, capsys):
+    assert main(["plan", str(paper_case_path), "--planner", "rrt-connect"]) == 0
+    assert "waypoints" in capsys.readouterr().out
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"start": 1}')
+    assert main(["plan", str(bad), "--json"]) == 2
+    assert "problems" in json.loads(capsys.readouterr().out)
+
+
+def test_bench_json_and_csv(tmp_path, paper_case_path, capsys):
+    out = tmp_path / "bench.json"
+    code = main(
+        [
+            "bench",
+            str(paper_case_path),
+            "--repetitions",
+            "2",
+            "--json",
+            str(out),
+            "--no-ompl",
+            "--workers",
+            "1",
+            "--planners",
+            "rrt-star,improved-rrt-star",
+        ]
+    )
+    assert code == 0
+    printed = capsys.readouterr()
+    assert "Table 1" in printed.out and "Table 2" in printed.out
+    data = json.loads(out.read_text())
+    assert [r["planner"] for r in data["rows"]] == ["rrt-star", "improved-rrt-star"]
+    for row in data["rows"]:
+        for key in (
+            "mean_path_length_mm",
+            "mean_path_nodes",
+            "mean_total_nodes",
+            "node_utilization_pct",
+            "success_rate",
+            "median_time_s",
+        ):
+            assert key in row
+        assert 0 <= row["success_rate"] <= 1
+    assert out.with_suffix(".csv").read_text().startswith("planner,")
