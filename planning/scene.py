@@ -8,7 +8,7 @@ the paper's r_safe (bone radius + safety distance).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -151,3 +151,27 @@ class PlanningProblem:
     scene: Scene
     start: Pose
     goal: Pose
+
+
+def inflated(scene: Scene, buffer_mm: float) -> Scene:
+    """The scene with every keep-out sphere and the bone cylinder grown by ``buffer_mm``.
+
+    Used to plan and smooth with room for execution error (e.g. a fixator's
+    strut graduation) while certificates and schedules check the real scene.
+    """
+    if not (np.isfinite(buffer_mm) and buffer_mm >= 0.0):
+        raise InvalidInputError(f"buffer_mm must be finite and >= 0, got {buffer_mm}")
+    if buffer_mm == 0.0:
+        return scene
+    spheres = tuple(Sphere(s.center_mm, s.radius_mm + buffer_mm, s.name) for s in scene.spheres)
+    bone = (
+        None
+        if scene.bone is None
+        else replace(scene.bone, radius_mm=scene.bone.radius_mm + buffer_mm)
+    )
+    return replace(scene, spheres=spheres, bone=bone)
+
+
+def inflated_problem(problem: PlanningProblem, buffer_mm: float) -> PlanningProblem:
+    """:func:`inflated` applied to a problem's scene."""
+    return replace(problem, scene=inflated(problem.scene, buffer_mm))

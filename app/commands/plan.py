@@ -1,4 +1,10 @@
-"""``hexaplan plan CASE.json --planner NAME --seed N [--json] [--raw] [--edges]``."""
+"""``hexaplan plan CASE.json --planner NAME --seed N [--json] [--raw] [--edges]
+[--smooth] [--schedule robot|fixator] ...``.
+
+With ``--smooth`` or ``--schedule`` the planned path is smoothed, timed, fitted,
+verified by forward kinematics and certified (:mod:`app.services.motion`); the
+exit code is 1 unless the path was found *and* the motion certified.
+"""
 
 from __future__ import annotations
 
@@ -12,8 +18,18 @@ from pydantic import ValidationError
 
 from app.commands.common import EXIT_INVALID, print_problems
 from app.schemas.case import CaseSpec, CaseValidationError, FieldProblem, validate_case
-from app.services.planning import plan_case, plan_json
-from planning.planners import PLANNER_NAMES, PostprocessConfig
+from app.services.cases import problem_from_case
+from app.services.motion import (
+    add_motion_arguments,
+    motion_json,
+    motion_ok,
+    motion_options_from_args,
+    motion_requested,
+    write_schedule_csv,
+)
+from app.services.planning import plan_json
+from planning.planners import PLANNER_NAMES, PostprocessConfig, plan
+from planning.scene import inflated_problem
 
 EXIT_NOT_FOUND = 1
 
@@ -77,10 +93,38 @@ def run(args: argparse.Namespace) -> int:
     if case is None:
         return EXIT_INVALID
     post = PostprocessConfig(enabled=not args.raw)
-    result = plan_case(case, args.planner, args.seed, post)
+    problem = problem_from_case(case)
+    options = motion_options_from_args(args) if motion_requested(args) else None
+    buffer_mm = options.buffer_mm if options is not None else 0.0
+    # plan with room for execution error; the motion is certified on the real scene
+    result = plan(
+        inflated_problem(problem, buffer_mm), args.planner, args.seed, postprocessing=post
+    )
     data = plan_json(result, include_edges=args.edges)
+    data["clearance_buffer_mm"] = buffer_mm
+    code = 0 if result.solved else EXIT_NOT_FOUND
+    if options is not None:
+        if result.solved and result.path is not None:
+            motion = motion_json(problem, result.path.positions_mm, result.path.rotations, options)
+            write_schedule_csv(motion, args.schedule_csv)
+            if not motion_ok(motion):
+                code = EXIT_NOT_FOUND
+        else:
+            motion = unplanned_motion_json(data["status"], data["reason"])
+        data.update(motion)
     print(json.dumps(data, indent=2) if args.json else _text(data))
-    return 0 if result.solved else EXIT_NOT_FOUND
+    return code
+
+
+def unplanned_motion_json(status: str, reason: str) -> dict[str, Any]:
+    """The motion keys when there is no path to smooth: an error that says why."""
+    why = f"no path was planned ({status}: {reason})"
+    return {
+        "smoothed": None,
+        "trajectory": None,
+        "certificate": {"passed": False, "failed": ["path"], "reason": why},
+        "schedule": None,
+    }
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -93,4 +137,5 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--raw", action="store_true", help="skip the post-processing (raw planner path only)"
     )
     p.add_argument("--edges", action="store_true", help="include the tree/roadmap edges")
+    add_motion_arguments(p)
     p.set_defaults(func=run)

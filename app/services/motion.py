@@ -43,7 +43,7 @@ from planning.certify import (
 )
 from planning.pose import euler_deg_from_matrix
 from planning.robot import forward_kinematics_path, rod_lengths_mm
-from planning.scene import PlanningProblem
+from planning.scene import PlanningProblem, inflated
 from planning.schedule import (
     DEFAULT_ADJUSTMENTS_PER_DAY,
     DEFAULT_GRADUATION_MM,
@@ -89,10 +89,31 @@ class MotionOptions:
     condition_number_max: float = DEFAULT_CONDITION_NUMBER_MAX
     sample_spacing_mm: float = DEFAULT_SAMPLE_SPACING_MM
     compare_fits: bool = True
+    clearance_buffer_mm: float | None = None
+    """Extra clearance kept while planning and smoothing, on top of the safety margins;
+    ``None`` = the default for the schedule (:attr:`buffer_mm`)."""
 
     def __post_init__(self) -> None:
         if self.schedule not in (None, "robot", "fixator"):
             raise ValueError(f"schedule must be 'robot' or 'fixator', got {self.schedule!r}")
+        b = self.clearance_buffer_mm
+        if b is not None and not (math.isfinite(b) and 0.0 <= b <= 10.0):
+            raise ValueError(f"clearance_buffer_mm must be in [0, 10] mm, got {b}")
+
+    @property
+    def buffer_mm(self) -> float:
+        """Execution buffer in force.
+
+        A robot follows the certified rod trajectory to within the certified FK
+        deviation, so it needs none (0 mm). A manual fixator's struts are set to
+        a graduation, which moves the fragment off the planned path by up to
+        about one graduation, so by default the fixator plan keeps one
+        graduation of extra clearance; the prescription itself is then checked
+        against the real keep-out zones.
+        """
+        if self.clearance_buffer_mm is not None:
+            return self.clearance_buffer_mm
+        return self.graduation_mm if self.schedule == "fixator" else 0.0
 
 
 def _bounded(kind: type, lo: float, hi: float, lo_open: bool = True) -> Any:
@@ -184,6 +205,14 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
         f"default {DEFAULT_CONDITION_NUMBER_MAX:g})",
     )
     g.add_argument(
+        "--clearance-buffer-mm",
+        type=_bounded(float, 0.0, 10.0, lo_open=False),
+        default=None,
+        help="extra clearance kept while planning and smoothing, on top of the case's safety "
+        "margins (default: one strut graduation for --schedule fixator, else 0); the "
+        "certificate and the schedule check the real keep-out zones",
+    )
+    g.add_argument(
         "--schedule-csv",
         default=None,
         metavar="PATH",
@@ -208,6 +237,7 @@ def motion_options_from_args(args: argparse.Namespace) -> MotionOptions:
         graduation_mm=args.graduation_mm,
         fk_tolerance_mm=args.fk_tolerance_mm,
         condition_number_max=args.condition_number_max,
+        clearance_buffer_mm=getattr(args, "clearance_buffer_mm", None),
     )
 
 
@@ -255,12 +285,18 @@ def run_motion(
     """Smooth, fit, certify and (optionally) schedule a planned polyline."""
     opts = options or MotionOptions()
     margins = scene_state_margins(problem.scene, opts.condition_number_max)
+    # smoothing keeps the execution buffer; certificate and schedules check the real scene
+    smoothing_margins = (
+        scene_state_margins(inflated(problem.scene, opts.buffer_mm), opts.condition_number_max)
+        if opts.buffer_mm > 0.0
+        else margins
+    )
     smoothing = smooth_path(
         problem.start,
         problem.goal,
         waypoint_positions_mm,
         waypoint_rotations,
-        margins,
+        smoothing_margins,
         SmoothingSettings(),
     )
     path = smoothing.path
@@ -328,6 +364,7 @@ def motion_result_json(
     _, sp, sr = path.at_arc_length(np.linspace(0.0, 1.0, n_out))
     smoothed = {
         **sm.as_dict(),
+        "clearance_buffer_mm": options.buffer_mm,
         "position_mm": _r(sp),
         "euler_deg": _r(euler_deg_from_matrix(sr)),
     }
@@ -383,6 +420,8 @@ def motion_result_json(
     certificate["passed"] = bool(cert.passed and sm.passed)
     if not sm.passed:
         certificate["failed"] = [*certificate["failed"], "smoothed_path"]  # type: ignore[misc]
+    # the arrays stay for inspection and the 3D view, but only a certified one is usable
+    trajectory["usable"] = certificate["passed"]
 
     schedule: dict[str, Any] | None = None
     if options.schedule == "robot":
