@@ -276,6 +276,10 @@ class Context:
         self.deadline = self.t0 + self.config.time_limit_s
 
     # ---- states
+    def goal_tolerance_mm(self, configured_mm: float | None) -> float:
+        """The stop radius u: a planner's configured value, else the scene's."""
+        return self.problem.scene.goal_tolerance_mm if configured_mm is None else configured_mm
+
     def progress(self, p: FloatArray) -> FloatArray:
         """``(N,)`` progress ``lam`` of positions ``(N, 3)``."""
         if self.span2 <= 0.0:

@@ -96,11 +96,7 @@ def lazy_rrt(
     """LazyRRT."""
     tree = _LazyTree(ctx, ctx.start_mm)
     goal = ctx.goal_mm
-    u = (
-        cfg.goal_tolerance_mm
-        if cfg.goal_tolerance_mm is not None
-        else ctx.problem.scene.goal_tolerance_mm
-    )
+    u = ctx.goal_tolerance_mm(cfg.goal_tolerance_mm)
     status = Status.APPROXIMATE
     leaf = -1
     k = 0

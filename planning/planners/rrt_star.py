@@ -112,11 +112,7 @@ def grow_rrt_star(
     """
     tree = Tree(ctx, ctx.start_mm)
     goal = ctx.goal_mm
-    u = (
-        cfg.goal_tolerance_mm
-        if cfg.goal_tolerance_mm is not None
-        else ctx.problem.scene.goal_tolerance_mm
-    )
+    u = ctx.goal_tolerance_mm(cfg.goal_tolerance_mm)
     r = cfg.rewire_radius_mm
     leaf = -1
     status = Status.APPROXIMATE
