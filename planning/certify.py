@@ -18,13 +18,20 @@ State conditions (functions of one pose, :func:`state_margins`)
     ``hinge_max - angle`` over the twelve universal hinges.
 ``obstacle_clearance`` (mm)
     Fragment reference point (platform origin) to every keep-out sphere
-    (``|p - c| - r_eff``), to the bone cylinder of paper eq. 1 (exact signed
-    distance to the capped z-cylinder, so the eq. 1 inside test is ``< 0``) and,
-    when a fragment cylinder is given, the solid fragment to every sphere (exact
-    signed distance from the sphere centre to the capped cylinder minus the
-    radius). Effective radii already contain the safety distances. The
-    fragment is *not* checked against the bone: a reduction ends with the two
-    fragments in contact; the bone is checked with the paper's point model.
+    (``|p - c| - r_eff``) and, when a fragment cylinder is given, the solid
+    fragment to every sphere (exact signed distance from the sphere centre to
+    the capped cylinder minus the radius). Effective radii already contain the
+    safety distances.
+``bone_clearance`` (mm)
+    The proximal bone (a reduction *ends* in contact with it): the reference
+    point to the bone cylinder of paper eq. 1 (exact signed distance to the
+    capped z-cylinder) and, when a fragment cylinder is given, a
+    separating-axis lower bound of the signed clearance between the solid
+    distal fragment and the bone (the largest ``min_B d.x - max_A d.x`` over a
+    set of directions ``d``: both axes, their cross product, the closest-point
+    direction of the axes and 64 fixed directions; any direction gives a valid
+    lower bound, so it never overstates the clearance); plus the docking
+    contact tolerance ``CONTACT_TOLERANCE_MM``.
 ``workspace`` (mm)
     Distance of the reference point inside the workspace box (inclusive).
 ``rod_rod_gap`` (mm)
@@ -43,13 +50,23 @@ Trajectory conditions (:func:`certify_trajectory`)
 desired pose (path deviation, paper Fig. 9), and ``endpoint_position`` (mm) /
 ``endpoint_rotation`` (deg): FK at 0 and t_f against the start and goal.
 
-Resolution
-----------
+Resolution and what holds between samples
+-----------------------------------------
 The trajectory is sampled uniformly in time (``dt_s``, at least
-``min_samples``). The result reports the largest displacement of any rod or
-platform point between consecutive samples (``max_point_step_mm``): between two
-samples a geometric margin can be lower than at the samples by at most half of
-it. With the defaults on the paper case it is a few hundredths of a millimetre.
+``min_samples``). Between samples ``k`` and ``k+1`` no point of the moving body
+(platform joints, fragment, reference point) moves more than
+``delta_k = |dp| + rho * dtheta`` (``rho`` = farthest body point from the
+platform origin), so a margin ``m`` with rate bound ``L`` per mm of ``delta`` is
+at least ``(m_k + m_{k+1} - L delta_k) / 2`` on the whole interval. The
+certificate reports, per geometric condition, the worse of the sampled and of
+this interval bound: rod length and clearances ``L = 1``; rod-rod gap ``L = 2``;
+workspace ``L = 1`` on ``|dp|``; hinge angles ``delta_k / l_min + dtheta``
+(radians). Exceptions, judged at the samples: the condition number (no useful
+rate bound; it is a distance-from-singularity guard, not a collision), and the
+bone clearance on intervals that touch the bone (docking contact) (margin at
+most the contact tolerance). ``max_point_step_mm`` reports the largest
+``delta_k``. Rod velocity and acceleration are checked at the samples *and*
+against the trajectory's exact maxima when it provides them.
 """
 
 from __future__ import annotations
@@ -89,14 +106,18 @@ STATE_CONDITIONS = (
     "rod_length",
     "hinge_angle",
     "obstacle_clearance",
+    "bone_clearance",
     "workspace",
     "rod_rod_gap",
     "condition_number",
 )
+CONTACT_TOLERANCE_MM = 1e-6
+"""Fragment-bone penetration accepted as docking contact (the planner's default too)."""
 STATE_UNITS = {
     "rod_length": "mm",
     "hinge_angle": "deg",
     "obstacle_clearance": "mm",
+    "bone_clearance": "mm",
     "workspace": "mm",
     "rod_rod_gap": "mm",
     "condition_number": "1",
@@ -144,6 +165,13 @@ def segment_distance_mm(
     Closest points by clamped parameters (Ericson, *Real-Time Collision
     Detection*, 5.1.9); segments must have non-zero length (rods do).
     """
+    return _closest_points(p1, q1, p2, q2)[2]
+
+
+def _closest_points(
+    p1: FloatArray, q1: FloatArray, p2: FloatArray, q2: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Closest points of two segments and their distance (see :func:`segment_distance_mm`)."""
     d1 = q1 - p1
     d2 = q2 - p2
     r = p1 - p2
@@ -161,11 +189,63 @@ def segment_distance_mm(
     s = np.where(low, np.clip(-c / a, 0.0, 1.0), s)
     s = np.where(high, np.clip((b - c) / a, 0.0, 1.0), s)
     t = np.clip(t, 0.0, 1.0)
-    gap = (p1 + s[..., None] * d1) - (p2 + t[..., None] * d2)
-    return np.asarray(np.linalg.norm(gap, axis=-1), dtype=float)
+    c1 = p1 + s[..., None] * d1
+    c2 = p2 + t[..., None] * d2
+    return c1, c2, np.asarray(np.linalg.norm(c1 - c2, axis=-1), dtype=float)
 
 
 _ROD_PAIRS = np.array([(i, j) for i in range(6) for j in range(i + 1, 6)])
+
+
+def _fibonacci_sphere(n: int) -> FloatArray:
+    k = np.arange(n) + 0.5
+    polar = np.arccos(1.0 - 2.0 * k / n)
+    azimuth = np.pi * (1.0 + np.sqrt(5.0)) * k
+    return np.stack(
+        [np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar), np.cos(polar)], axis=-1
+    )
+
+
+_SAT_DIRECTIONS = _fibonacci_sphere(64)
+
+
+def _cylinder_support(e0: FloatArray, e1: FloatArray, radius: float, d: FloatArray) -> FloatArray:
+    """``max_{x in cylinder} d . x`` for unit ``d`` (..., 3); end-disc centres ``e0``, ``e1``."""
+    axis = e1 - e0
+    u = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    du = np.sum(d * u, axis=-1)
+    perp = np.sqrt(np.maximum(1.0 - du**2, 0.0))
+    return np.asarray(
+        np.maximum(np.sum(d * e0, axis=-1), np.sum(d * e1, axis=-1)) + radius * perp, dtype=float
+    )
+
+
+def cylinders_clearance_lower_bound_mm(
+    a0: FloatArray, a1: FloatArray, ra: float, b0: FloatArray, b1: FloatArray, rb: float
+) -> FloatArray:
+    """Separating-axis lower bound of the signed clearance of cylinder pairs ``(N,)``.
+
+    ``a0``, ``a1`` (N, 3) and ``b0``, ``b1`` (N, 3) are end-disc centres. For every
+    unit direction ``d``, ``min_B d.x - max_A d.x`` is at most the distance between
+    the solids (and at most minus the depth when they overlap), so the maximum over
+    any set of directions is a valid lower bound; the set here makes it tight in
+    the configurations that matter (coaxial docking, crossing or parallel axes).
+    """
+    n = a0.shape[0]
+    ua, ub = a1 - a0, b1 - b0
+    ca, cb, _ = _closest_points(a0, a1, b0, b1)
+    cands = [ub, -ub, ua, -ua, np.cross(ua, ub), -np.cross(ua, ub), cb - ca]
+    d = np.concatenate(
+        [np.stack(cands, axis=1), np.broadcast_to(_SAT_DIRECTIONS, (n, *_SAT_DIRECTIONS.shape))],
+        axis=1,
+    )
+    norm = np.linalg.norm(d, axis=-1, keepdims=True)
+    ok = norm[..., 0] > 1e-12
+    d = d / np.where(norm > 1e-12, norm, 1.0)
+    sep = -_cylinder_support(b0[:, None], b1[:, None], rb, -d) - _cylinder_support(
+        a0[:, None], a1[:, None], ra, d
+    )
+    return np.asarray(np.max(np.where(ok, sep, -np.inf), axis=1), dtype=float)
 
 
 def state_margins(
@@ -211,12 +291,21 @@ def state_margins(
                 local, scene.fragment.radius_mm, -scene.fragment.length_mm, 0.0
             )
             clearance = np.minimum(clearance, (frag - radii[None, :]).min(axis=1))
+    bone_clearance = np.full(n, np.inf)
     if scene.bone is not None:
         b = scene.bone
         local_b = p - np.array([b.center_xy_mm[0], b.center_xy_mm[1], 0.0])
-        clearance = np.minimum(
-            clearance, capped_cylinder_sdf_mm(local_b, b.radius_mm, b.z_min_mm, b.z_max_mm)
-        )
+        bone_clearance = capped_cylinder_sdf_mm(local_b, b.radius_mm, b.z_min_mm, b.z_max_mm)
+        if scene.fragment is not None:
+            f = scene.fragment
+            a0 = p  # fragment end face at the reference point, axis along platform -z
+            a1 = p - f.length_mm * r[:, :, 2]
+            xy = np.array([b.center_xy_mm[0], b.center_xy_mm[1]])
+            b0 = np.broadcast_to(np.array([*xy, b.z_min_mm]), (n, 3))
+            b1 = np.broadcast_to(np.array([*xy, b.z_max_mm]), (n, 3))
+            lower = cylinders_clearance_lower_bound_mm(a0, a1, f.radius_mm, b0, b1, b.radius_mm)
+            bone_clearance = np.minimum(bone_clearance, lower)
+        bone_clearance = bone_clearance + CONTACT_TOLERANCE_MM
     box = np.minimum(p - scene.workspace.low_mm, scene.workspace.high_mm - p).min(axis=1)
 
     base = np.broadcast_to(g.base_joints_mm, (n, 6, 3))
@@ -230,6 +319,7 @@ def state_margins(
         "rod_length": np.asarray(rod, dtype=float),
         "hinge_angle": np.asarray(hinge, dtype=float),
         "obstacle_clearance": np.asarray(clearance, dtype=float),
+        "bone_clearance": np.asarray(bone_clearance, dtype=float),
         "workspace": np.asarray(box, dtype=float),
         "rod_rod_gap": np.asarray(rod_gap, dtype=float),
         "condition_number": np.asarray(cond, dtype=float),
@@ -501,9 +591,16 @@ def certify_trajectory(
     acc = trajectory.evaluate(t, 2)
     out: list[ConditionResult] = []
 
-    # kinematic limits of the actuators
+    # kinematic limits of the actuators: samples, and the exact maxima when provided
     v_abs = np.abs(vel)
     a_abs = np.abs(acc)
+    exact_v = getattr(trajectory, "max_abs_velocity_mm_s", None)
+    exact_a = getattr(trajectory, "max_abs_acceleration_mm_s2", None)
+    if exact_v is not None and exact_a is not None:
+        kv = int(np.argmax(v_abs.max(axis=1)))
+        ka = int(np.argmax(a_abs.max(axis=1)))
+        v_abs[kv] = np.maximum(v_abs[kv], np.asarray(exact_v, dtype=float))
+        a_abs[ka] = np.maximum(a_abs[ka], np.asarray(exact_a, dtype=float))
     out.append(
         _worst(
             "rod_velocity",
@@ -576,12 +673,6 @@ def certify_trajectory(
         )
     )
 
-    safe_pos = np.nan_to_num(pos, nan=1e6)
-    margins = state_margins(scene, safe_pos, rot, limits.condition_number_max)
-    for name in STATE_CONDITIONS:
-        m = np.where(fk.converged, margins[name], -np.inf)
-        out.append(_worst(name, m, t, STATE_UNITS[name]))
-
     # resolution: a bound on how far any point of the moving body (platform joints,
     # fragment) travels between consecutive samples: |dp| + rho * dtheta
     rho = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
@@ -589,7 +680,38 @@ def certify_trajectory(
         rho = max(rho, float(np.hypot(scene.fragment.radius_mm, scene.fragment.length_mm)))
     dp = np.linalg.norm(np.diff(pos, axis=0), axis=1)
     dth = rotation_angle_rad(rot[:-1], rot[1:])
-    max_step = float(np.nanmax(dp + rho * dth)) if n > 1 else 0.0
+    delta = dp + rho * dth
+    max_step = float(np.nanmax(delta)) if n > 1 else 0.0
+
+    safe_pos = np.nan_to_num(pos, nan=1e6)
+    margins = state_margins(scene, safe_pos, rot, limits.condition_number_max)
+    l_min = max(float(g.rod_length_min_mm) - max_step, 1e-9)
+    rate = {  # how much each margin can drop per interval (see module docstring)
+        "rod_length": delta,
+        "hinge_angle": deg_from_rad(delta / l_min + dth),
+        "obstacle_clearance": delta,
+        "bone_clearance": delta,
+        "workspace": dp,
+        "rod_rod_gap": 2.0 * delta,
+    }
+    t_mid = 0.5 * (t[:-1] + t[1:])
+    for name in STATE_CONDITIONS:
+        m = np.where(fk.converged, margins[name], -np.inf)
+        sampled = _worst(name, m, t, STATE_UNITS[name])
+        if name not in rate or n < 2:
+            out.append(sampled)
+            continue
+        with np.errstate(invalid="ignore"):  # inf - inf where nothing is near (no obstacle)
+            between = np.where(
+                np.isinf(m[:-1]) & np.isinf(m[1:]) & (m[:-1] > 0),
+                np.inf,
+                0.5 * (m[:-1] + m[1:] - rate[name]),
+            )
+        if name == "bone_clearance":  # docking: contact intervals judged at samples
+            contact = np.minimum(m[:-1], m[1:]) <= CONTACT_TOLERANCE_MM
+            between = np.where(contact, np.inf, between)
+        interval = _worst(name, between, t_mid, STATE_UNITS[name], "between samples")
+        out.append(interval if interval.worst_margin < sampled.worst_margin else sampled)
     conv = fk.converged
     return Certificate(
         passed=all(c.passed for c in out),

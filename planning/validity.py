@@ -660,7 +660,7 @@ class MotionValidator:
         if dense.size == 0:
             return ok
         # 2. the rest: states sampled at the resolution, every interval certified by
-        #    the same Lipschitz cone (fragment-bone contact excepted: sampled only)
+        #    the same Lipschitz cone (intervals in fragment-bone contact: sampled only)
         length = np.sqrt(((p1[dense] - p0[dense]) ** 2).sum(axis=1))
         counts = np.maximum(
             np.ceil(length / self.resolution.translation_mm),
@@ -710,8 +710,9 @@ class MotionValidator:
         bound of the rod lengths; solid clearance: the fragment bound), and
         ``g(t) >= max(g0 - L t, g1 - L (1 - t)) >= 0`` when ``g0 + g1 >= L``.
         Motions that fail the certificate are sampled instead, and every sampled
-        interval must pass the same test (``contact=False``: fragment-bone contact,
-        where docking leaves no margin, is then judged by the samples alone).
+        interval must pass the same test (``contact=False``: a sampled interval that
+        touches the bone within the contact tolerance, as docking does, is judged by
+        its samples alone; every other interval by the cone).
         """
         g = self.scene.geometry
         rho_p = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
@@ -729,8 +730,13 @@ class MotionValidator:
             rho_f = float(np.hypot(frag.length_mm, frag.radius_mm))
             reach = move + rho_f * angle_rad
             cert &= m0[:, 5] + m1[:, 5] > reach
-            if contact:
-                cert &= m0[:, 6] + m1[:, 6] > reach
+            bone_ok = m0[:, 6] + m1[:, 6] > reach
+            if not contact:
+                # docking: an interval that touches the bone (an end within the contact
+                # tolerance) is judged by its samples; every other interval by the cone
+                touching = np.minimum(m0[:, 6], m1[:, 6]) <= 2.0 * self.states.contact_tolerance_mm
+                bone_ok |= touching
+            cert &= bone_ok
         return np.asarray(cert)
 
     def check_motion(self, a: Pose, b: Pose) -> bool:

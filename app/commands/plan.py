@@ -28,6 +28,7 @@ from app.services.motion import (
     write_schedule_csv,
 )
 from app.services.planning import plan_json
+from planning.errors import PlanningError
 from planning.planners import PLANNER_NAMES, PostprocessConfig, plan
 from planning.scene import inflated_problem
 
@@ -105,24 +106,28 @@ def run(args: argparse.Namespace) -> int:
     code = 0 if result.solved else EXIT_NOT_FOUND
     if options is not None:
         if result.solved and result.path is not None:
-            motion = motion_json(problem, result.path.positions_mm, result.path.rotations, options)
+            try:
+                motion = motion_json(
+                    problem, result.path.positions_mm, result.path.rotations, options
+                )
+            except PlanningError as err:  # e.g. start == goal: nothing to smooth or time
+                motion = failed_motion_json(f"no motion could be made: {err}")
             write_schedule_csv(motion, args.schedule_csv)
             if not motion_ok(motion):
                 code = EXIT_NOT_FOUND
         else:
-            motion = unplanned_motion_json(data["status"], data["reason"])
+            motion = failed_motion_json(f"no path was planned ({data['status']}: {data['reason']})")
         data.update(motion)
     print(json.dumps(data, indent=2) if args.json else _text(data))
     return code
 
 
-def unplanned_motion_json(status: str, reason: str) -> dict[str, Any]:
-    """The motion keys when there is no path to smooth: an error that says why."""
-    why = f"no path was planned ({status}: {reason})"
+def failed_motion_json(why: str) -> dict[str, Any]:
+    """The motion keys when no motion can be made: an error result that says why."""
     return {
         "smoothed": None,
         "trajectory": None,
-        "certificate": {"passed": False, "failed": ["path"], "reason": why},
+        "certificate": {"passed": False, "failed": ["motion"], "reason": why},
         "schedule": None,
     }
 

@@ -104,16 +104,18 @@ class MotionOptions:
     def buffer_mm(self) -> float:
         """Execution buffer in force.
 
-        A robot follows the certified rod trajectory to within the certified FK
-        deviation, so it needs none (0 mm). A manual fixator's struts are set to
-        a graduation, which moves the fragment off the planned path by up to
-        about one graduation, so by default the fixator plan keeps one
-        graduation of extra clearance; the prescription itself is then checked
-        against the real keep-out zones.
+        The certificate accepts an actual (FK) motion up to ``fk_tolerance_mm`` off
+        the smoothed path and then checks clearance on that actual motion, with a
+        bound for what happens between its samples; so by default a robot plan
+        keeps ``fk_tolerance_mm`` of extra clearance, and a path that hugs a
+        keep-out zone still certifies. A manual fixator's struts are set to a
+        graduation, which moves the fragment off the planned path by up to about
+        one graduation, so by default the fixator plan keeps one graduation. The
+        certificate and the prescription are checked against the real zones.
         """
         if self.clearance_buffer_mm is not None:
             return self.clearance_buffer_mm
-        return self.graduation_mm if self.schedule == "fixator" else 0.0
+        return self.graduation_mm if self.schedule == "fixator" else self.fk_tolerance_mm
 
 
 def _bounded(kind: type, lo: float, hi: float, lo_open: bool = True) -> Any:
@@ -209,8 +211,8 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
         type=_bounded(float, 0.0, 10.0, lo_open=False),
         default=None,
         help="extra clearance kept while planning and smoothing, on top of the case's safety "
-        "margins (default: one strut graduation for --schedule fixator, else 0); the "
-        "certificate and the schedule check the real keep-out zones",
+        "margins (default: one strut graduation for --schedule fixator, else the FK "
+        "tolerance); the certificate and the schedule check the real keep-out zones",
     )
     g.add_argument(
         "--schedule-csv",

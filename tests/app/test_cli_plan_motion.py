@@ -120,3 +120,17 @@ def test_no_path_no_motion(
     assert data["trajectory"] is None and data["schedule"] is None
     assert data["certificate"]["passed"] is False
     assert "invalid_goal" in data["certificate"]["reason"]
+
+
+def test_start_equal_goal_is_an_error_result_not_a_traceback(
+    tmp_path: Path, paper_case_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    case = json.loads(paper_case_path.read_text())
+    case["start"] = case["goal"]
+    path = tmp_path / "same.json"
+    path.write_text(json.dumps(case))
+    code, data = _plan(capsys, str(path), "--smooth", "--schedule", "robot")
+    assert code == 1
+    assert data["certificate"]["passed"] is False
+    assert "no motion could be made" in data["certificate"]["reason"]
+    assert data["trajectory"] is None and data["schedule"] is None

@@ -10,8 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from motion_paths import detour, paper_problem
+from scipy.spatial.transform import Rotation
 
 from planning.certify import (
+    CONTACT_TOLERANCE_MM,
     CertificateLimits,
     capped_cylinder_sdf_mm,
     certify_trajectory,
@@ -102,7 +104,18 @@ def test_state_margins_cover_bone_fragment_and_workspace() -> None:
     # platform at z = 600, identity: fragment occupies z in [570, 600], radius 12;
     # sphere at z = 540 -> 30 - 5 = 25 mm below the fragment end; bone 10 mm above
     m = state_margins(scene, np.array([[0.0, 0.0, 600.0]]), np.eye(3)[None])
-    assert m["obstacle_clearance"][0] == pytest.approx(10.0)
+    assert m["obstacle_clearance"][0] == pytest.approx(25.0)
+    assert m["bone_clearance"][0] == pytest.approx(10.0 + CONTACT_TOLERANCE_MM)
+    # the solid fragment (radius 12) reaches the bone sideways before its point does
+    m = state_margins(scene, np.array([[25.0, 0.0, 620.0]]), np.eye(3)[None])
+    assert m["bone_clearance"][0] == pytest.approx(25.0 - 12.0 - 8.0 + CONTACT_TOLERANCE_MM)
+    # tilted fragment overlapping the bone: the lower bound reports a penetration
+    tilt = Rotation.from_euler("y", 60.0, degrees=True).as_matrix()
+    m = state_margins(scene, np.array([[0.0, 0.0, 605.0]]), tilt[None])
+    assert m["bone_clearance"][0] < 0.0
+    # docking: end faces in contact count as clear (within the contact tolerance)
+    m = state_margins(scene, np.array([[0.0, 0.0, 610.0]]), np.eye(3)[None])
+    assert 0.0 <= m["bone_clearance"][0] <= 2 * CONTACT_TOLERANCE_MM
     scene_near = dataclasses.replace(scene, bone=None)
     m = state_margins(scene_near, np.array([[0.0, 0.0, 600.0]]), np.eye(3)[None])
     assert m["obstacle_clearance"][0] == pytest.approx(25.0)
@@ -286,3 +299,36 @@ def test_limits_are_validated() -> None:
     with pytest.raises(InvalidInputError):
         CertificateLimits(v_max_mm_s=1.0, a_max_mm_s2=1.0, condition_number_max=0.5)
     _ = Pose  # keep the import for readers: poses are base_R_platform + mm
+
+
+def test_a_keep_out_sphere_between_two_samples_is_caught(paper_motion) -> None:  # type: ignore[no-untyped-def]
+    """The certificate's claim holds between its samples, not only at them."""
+    piecewise, _, d_pos, d_rot = paper_motion
+    limits = LIMITS
+    cert = certify_trajectory(PROBLEM, piecewise, d_pos, d_rot, limits)
+    assert cert.passed
+    t = cert.fk_times_s
+    k = len(t) // 3
+    p = cert.fk_positions_mm
+    mid = 0.5 * (p[k] + p[k + 1])
+    radius = 0.45 * float(np.linalg.norm(p[k + 1] - p[k]))  # misses both samples
+    assert np.linalg.norm(p[k] - mid) > radius and np.linalg.norm(p[k + 1] - mid) > radius
+    scene = dataclasses.replace(
+        PROBLEM.scene, spheres=(*PROBLEM.scene.spheres, Sphere(mid, radius, "between"))
+    )
+    problem = dataclasses.replace(PROBLEM, scene=scene)
+    cert = certify_trajectory(problem, piecewise, d_pos, d_rot, limits)
+    assert not cert.passed
+    assert cert.failed == ("obstacle_clearance",)
+    worst = cert.condition("obstacle_clearance")
+    assert worst.worst_margin < 0.0 and worst.detail == "between samples"
+    assert t[k] <= worst.at_t_s <= t[k + 1]
+
+
+def test_exact_velocity_maximum_is_used_when_the_trajectory_gives_it(paper_motion) -> None:  # type: ignore[no-untyped-def]
+    piecewise, _, d_pos, d_rot = paper_motion
+    peak = float(np.max(piecewise.max_abs_velocity_mm_s))
+    # a limit just below the exact peak: the samples alone might miss it, the maxima do not
+    limits = CertificateLimits(v_max_mm_s=peak * (1 - 1e-9), a_max_mm_s2=LIMITS.a_max_mm_s2)
+    cert = certify_trajectory(PROBLEM, piecewise, d_pos, d_rot, limits)
+    assert "rod_velocity" in cert.failed
