@@ -21,16 +21,12 @@ from app.schemas.case import CaseSpec, CaseValidationError, FieldProblem, valida
 from app.services.cases import problem_from_case
 from app.services.motion import (
     add_motion_arguments,
-    motion_json,
-    motion_ok,
     motion_options_from_args,
     motion_requested,
     write_schedule_csv,
 )
-from app.services.planning import plan_json
-from planning.errors import PlanningError
-from planning.planners import PLANNER_NAMES, PostprocessConfig, plan
-from planning.scene import inflated_problem
+from app.services.planning import plan_case_json
+from planning.planners import PLANNER_NAMES, PostprocessConfig
 
 EXIT_NOT_FOUND = 1
 
@@ -93,43 +89,19 @@ def run(args: argparse.Namespace) -> int:
     case = load_case_for_planning(args.case, args.json)
     if case is None:
         return EXIT_INVALID
-    post = PostprocessConfig(enabled=not args.raw)
-    problem = problem_from_case(case)
     options = motion_options_from_args(args) if motion_requested(args) else None
-    buffer_mm = options.buffer_mm if options is not None else 0.0
-    # plan with room for execution error; the motion is certified on the real scene
-    result = plan(
-        inflated_problem(problem, buffer_mm), args.planner, args.seed, postprocessing=post
+    outcome = plan_case_json(
+        problem_from_case(case),
+        args.planner,
+        args.seed,
+        PostprocessConfig(enabled=not args.raw),
+        options,
+        include_edges=args.edges,
     )
-    data = plan_json(result, include_edges=args.edges)
-    data["clearance_buffer_mm"] = buffer_mm
-    code = 0 if result.solved else EXIT_NOT_FOUND
     if options is not None:
-        if result.solved and result.path is not None:
-            try:
-                motion = motion_json(
-                    problem, result.path.positions_mm, result.path.rotations, options
-                )
-            except PlanningError as err:  # e.g. start == goal: nothing to smooth or time
-                motion = failed_motion_json(f"no motion could be made: {err}")
-            write_schedule_csv(motion, args.schedule_csv)
-            if not motion_ok(motion):
-                code = EXIT_NOT_FOUND
-        else:
-            motion = failed_motion_json(f"no path was planned ({data['status']}: {data['reason']})")
-        data.update(motion)
-    print(json.dumps(data, indent=2) if args.json else _text(data))
-    return code
-
-
-def failed_motion_json(why: str) -> dict[str, Any]:
-    """The motion keys when no motion can be made: an error result that says why."""
-    return {
-        "smoothed": None,
-        "trajectory": None,
-        "certificate": {"passed": False, "failed": ["motion"], "reason": why},
-        "schedule": None,
-    }
+        write_schedule_csv(outcome.data, args.schedule_csv)
+    print(json.dumps(outcome.data, indent=2) if args.json else _text(outcome.data))
+    return 0 if outcome.ok else EXIT_NOT_FOUND
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -1,19 +1,24 @@
 """Planning as the CLI and the REST API see it: case in, plan JSON out.
 
-:func:`plan_json` is the one JSON shape of a plan result. Later stages (smoothing,
-trajectory, certificate, schedule) add their own top-level keys to the dict it
-returns; nothing here depends on them.
+:func:`plan_json` is the one JSON shape of a plan result; :func:`plan_case_json`
+runs the whole pipeline (plan with the execution buffer, then smoothing, timed
+trajectory, certificate and schedule from :mod:`app.services.motion`) and says
+whether the result is usable. Front ends only translate around it.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from app.schemas.case import CaseSpec
 from app.services.cases import problem_from_case
+from app.services.motion import MotionOptions, motion_json, motion_ok
+from planning.errors import PlanningError
 from planning.planners import PathSummary, PlanResult, PostprocessConfig, plan
+from planning.scene import PlanningProblem, inflated_problem
 from planning.units import EULER_CONVENTION
 
 FIGURES_NOTE = (
@@ -99,3 +104,55 @@ def plan_case(
     """Plan a validated case (post-processing on unless ``postprocessing`` says otherwise)."""
     post = PostprocessConfig() if postprocessing is None else postprocessing
     return plan(problem_from_case(case), planner, seed, postprocessing=post)
+
+
+@dataclass(frozen=True)
+class PlanOutcome:
+    """A plan (and, when asked for, its motion) as JSON, and whether it is usable."""
+
+    data: dict[str, Any]
+    ok: bool
+
+
+def failed_motion_json(why: str) -> dict[str, Any]:
+    """The motion keys when no motion can be made: an error result that says why."""
+    return {
+        "smoothed": None,
+        "trajectory": None,
+        "certificate": {"passed": False, "failed": ["motion"], "reason": why},
+        "schedule": None,
+    }
+
+
+def plan_case_json(
+    problem: PlanningProblem,
+    planner: str = "improved-rrt-star",
+    seed: int = 0,
+    postprocessing: PostprocessConfig | None = None,
+    motion: MotionOptions | None = None,
+    include_edges: bool = False,
+) -> PlanOutcome:
+    """Plan, and with ``motion`` smooth, time, certify and schedule: the whole pipeline.
+
+    With a motion the path is planned in the scene grown by the execution buffer
+    (:attr:`MotionOptions.buffer_mm`) and the motion is certified in the real
+    scene. ``ok`` is true only for an exact path and, with a motion, a certified
+    one with a usable schedule; otherwise the JSON says why.
+    """
+    post = PostprocessConfig() if postprocessing is None else postprocessing
+    buffer_mm = motion.buffer_mm if motion is not None else 0.0
+    result = plan(inflated_problem(problem, buffer_mm), planner, seed, postprocessing=post)
+    data = plan_json(result, include_edges=include_edges)
+    data["clearance_buffer_mm"] = buffer_mm
+    ok = result.solved
+    if motion is None:
+        return PlanOutcome(data, ok)
+    if result.solved and result.path is not None:
+        try:
+            m = motion_json(problem, result.path.positions_mm, result.path.rotations, motion)
+        except PlanningError as err:  # e.g. start == goal: nothing to smooth or time
+            m = failed_motion_json(f"no motion could be made: {err}")
+    else:
+        m = failed_motion_json(f"no path was planned ({data['status']}: {data['reason']})")
+    data.update(m)
+    return PlanOutcome(data, ok and motion_ok(m))
