@@ -13,8 +13,12 @@ from planning.units import EULER_CONVENTION
 HINGE_ORDER = [f"base {i}" for i in range(1, 7)] + [f"platform {i}" for i in range(1, 7)]
 
 
-def _r(x: Any, nd: int = 6) -> Any:
+def rounded(x: Any, nd: int = 6) -> Any:
+    """A float array (any shape) as nested lists rounded to ``nd`` decimals, for JSON."""
     return np.round(np.asarray(x, dtype=float), nd).tolist()
+
+
+_r = rounded
 
 
 def geometry_json(geometry: HexapodGeometry) -> dict[str, Any]:

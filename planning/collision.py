@@ -128,12 +128,9 @@ def point_zcylinder_clearance_mm(
     """
     p = np.asarray(points_mm, dtype=float).reshape(-1, 3)
     c = np.asarray(center_xy_mm, dtype=float).reshape(2)
-    rho = np.hypot(p[:, 0] - c[0], p[:, 1] - c[1])
-    dr = rho - radius_mm
-    dz = np.maximum(z_min_mm - p[:, 2], p[:, 2] - z_max_mm)
-    outside = np.hypot(np.maximum(dr, 0.0), np.maximum(dz, 0.0))
-    inside = np.minimum(np.maximum(dr, dz), 0.0)
-    return np.asarray(outside + inside, dtype=float)
+    e0 = np.array([c[0], c[1], z_min_mm])
+    e1 = np.array([c[0], c[1], z_max_mm])
+    return point_cylinder_clearance_mm(p, e0, e1, radius_mm)
 
 
 def point_in_zcylinder(

@@ -186,6 +186,16 @@ def _batch_pose(position_mm: ArrayLike, rotation: ArrayLike) -> tuple[FloatArray
     return p2, r2
 
 
+def _rotated_n36(rotation: FloatArray, vectors: FloatArray) -> FloatArray:
+    """``R_n @ v_k`` for ``N`` rotations and six vectors, in the ``(N, 3, 6)`` layout.
+
+    One ``(3N x 3) @ (3 x 6)`` matrix product: several times faster than a batched einsum.
+    """
+    n = rotation.shape[0]
+    out = np.ascontiguousarray(rotation).reshape(3 * n, 3) @ vectors.T
+    return np.asarray(out.reshape(n, 3, 6), dtype=float)
+
+
 def rod_vectors_mm(
     geometry: HexapodGeometry, position_mm: ArrayLike, rotation: ArrayLike
 ) -> tuple[FloatArray, FloatArray]:
@@ -199,12 +209,7 @@ def rod_vectors_mm(
         Platform joint relative to the platform origin, base-frame orientation.
     """
     p, r = _batch_pose(position_mm, rotation)
-    n = p.shape[0]
-    # one (3N x 3) @ (3 x 6) product is far faster than a batched einsum
-    rp = (np.ascontiguousarray(r).reshape(3 * n, 3) @ geometry.platform_joints_mm.T).reshape(
-        n, 3, 6
-    )
-    rp = rp.transpose(0, 2, 1)
+    rp = _rotated_n36(r, geometry.platform_joints_mm).transpose(0, 2, 1)
     q = p[:, None, :] + rp - geometry.base_joints_mm[None, :, :]
     return q, rp
 
@@ -214,8 +219,7 @@ def rod_lengths_mm(
 ) -> FloatArray:
     """Inverse kinematics, lengths only: ``(N, 6)`` mm (the fast path)."""
     p, r = _batch_pose(position_mm, rotation)
-    n = p.shape[0]
-    q = (np.ascontiguousarray(r).reshape(3 * n, 3) @ geometry.platform_joints_mm.T).reshape(n, 3, 6)
+    q = _rotated_n36(r, geometry.platform_joints_mm)
     q += p[:, :, None]
     q -= geometry.base_joints_mm.T[None, :, :]
     np.square(q, out=q)
@@ -259,16 +263,13 @@ def inverse_kinematics(
         ``base_R_platform``.
     """
     p, r = _batch_pose(position_mm, rotation)
-    n = p.shape[0]
-    r3 = np.ascontiguousarray(r).reshape(3 * n, 3)
-    # (N, 3, 6) layout: matrix products instead of batched einsums (about 3x faster)
-    q = (r3 @ geometry.platform_joints_mm.T).reshape(n, 3, 6)
+    q = _rotated_n36(r, geometry.platform_joints_mm)
     q += p[:, :, None]
     q -= geometry.base_joints_mm.T[None, :, :]
     lengths = np.sqrt(np.sum(q * q, axis=1))
     q /= lengths[:, None, :]
     cos_base = np.sum(q * geometry.base_neutral_axes.T[None, :, :], axis=1)
-    axes_platform = (r3 @ geometry.platform_neutral_axes.T).reshape(n, 3, 6)
+    axes_platform = _rotated_n36(r, geometry.platform_neutral_axes)
     cos_platform = np.sum(q * axes_platform, axis=1)
     return InverseKinematics(
         rod_lengths_mm=lengths,

@@ -64,7 +64,7 @@ from planning.collision import (
 )
 from planning.errors import InvalidInputError
 from planning.pose import Pose
-from planning.robot import LimitViolation, limit_violations, rod_vectors_mm
+from planning.robot import LimitViolation, inverse_kinematics, limit_violations, rod_vectors_mm
 from planning.scene import Scene
 from planning.units import FloatArray
 
@@ -304,25 +304,16 @@ class StateValidator:
         self.states_checked += p.shape[0]
         s = self.scene
         g = s.geometry
-        n = p.shape[0]
-        rp = (np.ascontiguousarray(r).reshape(3 * n, 3) @ g.platform_joints_mm.T).reshape(n, 3, 6)
-        q = p[:, None, :] + rp.transpose(0, 2, 1) - g.base_joints_mm[None]
-        lengths = np.sqrt(np.einsum("nki,nki->nk", q, q))
+        ik = inverse_kinematics(g, p, r)
+        lengths = ik.rod_lengths_mm
+        q = ik.rod_unit * lengths[..., None]
         out = np.empty((p.shape[0], 7))
         out[:, 0] = np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths).min(
             axis=1
         )
         out[:, 1] = lengths.min(axis=1)
-        unit = q / lengths[..., None]
-        cos_base = np.einsum("nki,ki->nk", unit, g.base_neutral_axes)
-        axes_platform = np.einsum("nij,kj->nki", r, g.platform_neutral_axes)
-        cos_platform = np.einsum("nki,nki->nk", unit, axes_platform)
-        out[:, 2] = g.hinge_max_rad - np.arccos(
-            np.minimum(np.maximum(cos_base.min(axis=1), -1.0), 1.0)
-        )
-        out[:, 3] = g.hinge_max_rad - np.arccos(
-            np.minimum(np.maximum(cos_platform.min(axis=1), -1.0), 1.0)
-        )
+        out[:, 2] = g.hinge_max_rad - ik.base_hinge_rad.max(axis=1)
+        out[:, 3] = g.hinge_max_rad - ik.platform_hinge_rad.max(axis=1)
         out[:, 4] = rod_capsule_gaps_from_rods_mm(g.base_joints_mm, q, g.rod_diameter_mm).min(
             axis=1
         )

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from app.reports import rounded as _r
 from planning.certify import (
     DEFAULT_CONDITION_NUMBER_MAX,
     DEFAULT_FK_TOLERANCE_DEG,
@@ -350,10 +351,6 @@ def _clean(x: Any) -> Any:
     if isinstance(x, float):
         return x if math.isfinite(x) else None
     return x
-
-
-def _r(x: ArrayLike, nd: int = 6) -> Any:
-    return np.round(np.asarray(x, dtype=float), nd).tolist()
 
 
 def motion_result_json(

@@ -13,8 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from app.schemas.case import CaseSpec
-from app.services.cases import problem_from_case
+from app.reports import rounded as _r
 from app.services.motion import MotionOptions, motion_json, motion_ok
 from planning.errors import PlanningError
 from planning.planners import PathSummary, PlanResult, PostprocessConfig, plan
@@ -26,10 +25,6 @@ FIGURES_NOTE = (
     "when postprocessed is true); path_nodes, total_nodes and node_utilization_pct are the "
     "planner's own (raw) figures, as in the paper's Table 2; raw holds the raw path."
 )
-
-
-def _r(x: Any, nd: int = 6) -> Any:
-    return np.round(np.asarray(x, dtype=float), nd).tolist()
 
 
 def waypoints_json(path: PathSummary | None) -> dict[str, Any]:
@@ -93,17 +88,6 @@ def plan_json(result: PlanResult, include_edges: bool = False) -> dict[str, Any]
     if include_edges:
         out["edges_mm"] = _r(result.edges_mm, 4)
     return out
-
-
-def plan_case(
-    case: CaseSpec,
-    planner: str = "improved-rrt-star",
-    seed: int = 0,
-    postprocessing: PostprocessConfig | None = None,
-) -> PlanResult:
-    """Plan a validated case (post-processing on unless ``postprocessing`` says otherwise)."""
-    post = PostprocessConfig() if postprocessing is None else postprocessing
-    return plan(problem_from_case(case), planner, seed, postprocessing=post)
 
 
 @dataclass(frozen=True)
