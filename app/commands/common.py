@@ -19,10 +19,10 @@ def print_problems(err: CaseValidationError, as_json: bool) -> None:
         print(f"error: {p.field}: {p.message}", file=sys.stderr)
 
 
-def load_case_or_report(path: str, as_json: bool) -> CaseSpec | None:
+def load_case_or_report(path: str, as_json: bool, reachability: bool = True) -> CaseSpec | None:
     """The validated case, or ``None`` after printing why it was rejected."""
     try:
-        return load_case(path)
+        return load_case(path, reachability)
     except FileNotFoundError:
         print(f"error: case file {path} not found", file=sys.stderr)
     except CaseValidationError as err:

@@ -10,14 +10,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
-from pathlib import Path
 from typing import Any
 
-from pydantic import ValidationError
-
-from app.commands.common import EXIT_INVALID, print_problems
-from app.schemas.case import CaseSpec, CaseValidationError, FieldProblem, validate_case
+from app.commands.common import EXIT_INVALID, load_case_or_report
 from app.services.cases import problem_from_case
 from app.services.motion import (
     add_motion_arguments,
@@ -29,33 +24,6 @@ from app.services.planning import plan_case_json
 from planning.planners import PLANNER_NAMES, PostprocessConfig
 
 EXIT_NOT_FOUND = 1
-
-
-def load_case_for_planning(path: str, as_json: bool) -> CaseSpec | None:
-    """Parse a case, checking shapes and ranges only.
-
-    Reachability of the start and goal is left to the planner, which reports
-    INVALID_START / INVALID_GOAL with the reason (obstacle, rod or hinge) in the plan.
-    """
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        print(f"error: case file {path} not found", file=sys.stderr)
-        return None
-    except json.JSONDecodeError as err:
-        problem = FieldProblem(
-            field="case", message=f"not valid JSON: {err.msg} at line {err.lineno}"
-        )
-        print_problems(CaseValidationError([problem]), as_json)
-        return None
-    try:
-        return CaseSpec.model_validate(data)
-    except ValidationError:
-        try:
-            validate_case(data)  # the same failure, reported field by field
-        except CaseValidationError as err:
-            print_problems(err, as_json)
-        return None
 
 
 def _text(data: dict[str, Any]) -> str:
@@ -86,7 +54,8 @@ def _text(data: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    case = load_case_for_planning(args.case, args.json)
+    # reachability of start and goal is left to the planner: INVALID_START / INVALID_GOAL
+    case = load_case_or_report(args.case, args.json, reachability=False)
     if case is None:
         return EXIT_INVALID
     options = motion_options_from_args(args) if motion_requested(args) else None

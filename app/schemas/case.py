@@ -298,20 +298,26 @@ def reachability_problems(case: CaseSpec) -> list[FieldProblem]:
     return problems
 
 
-def validate_case(data: Any) -> CaseSpec:
-    """Parse and fully validate a case; raise :class:`CaseValidationError` listing every problem."""
+def validate_case(data: Any, reachability: bool = True) -> CaseSpec:
+    """Parse and validate a case; raise :class:`CaseValidationError` listing every problem.
+
+    ``reachability=False`` checks shapes and ranges only (a planner then reports an
+    unreachable start or goal as its status, with the reason).
+    """
     try:
         case = CaseSpec.model_validate(data)
     except ValidationError as err:
         raise CaseValidationError(_problems_from_pydantic(err)) from None
+    if not reachability:
+        return case
     problems = reachability_problems(case)
     if problems:
         raise CaseValidationError(problems)
     return case
 
 
-def load_case(path: str | Path) -> CaseSpec:
-    """Read a case JSON file and validate it."""
+def load_case(path: str | Path, reachability: bool = True) -> CaseSpec:
+    """Read a case JSON file and validate it (see :func:`validate_case`)."""
     text = Path(path).read_text(encoding="utf-8")
     try:
         data = json.loads(text)
@@ -319,4 +325,4 @@ def load_case(path: str | Path) -> CaseSpec:
         raise CaseValidationError(
             [FieldProblem(field="case", message=f"not valid JSON: {err.msg} at line {err.lineno}")]
         ) from None
-    return validate_case(data)
+    return validate_case(data, reachability)
