@@ -547,6 +547,102 @@ def path_deviation(
     return np.asarray(dev_mm, dtype=float), np.asarray(dev_rad, dtype=float)
 
 
+@dataclass(frozen=True)
+class SequenceConditions:
+    """State conditions of a sampled continuous motion, held between samples too.
+
+    Attributes
+    ----------
+    conditions : tuple of ConditionResult
+        One per :data:`STATE_CONDITIONS`, each the worse of the sampled margin and the
+        between-samples bound (module docstring, "Resolution").
+    max_point_step_mm : float
+        Largest ``delta_k`` (how far any body point moves between two samples).
+    """
+
+    conditions: tuple[ConditionResult, ...]
+    max_point_step_mm: float
+
+
+def pose_sequence_conditions(
+    scene: Scene,
+    positions_mm: ArrayLike,
+    rotations: ArrayLike,
+    t: ArrayLike,
+    condition_number_max: float = DEFAULT_CONDITION_NUMBER_MAX,
+    valid: ArrayLike | None = None,
+) -> SequenceConditions:
+    """Check a densely sampled *continuous* motion of the platform (any parameter).
+
+    Used by the trajectory certificate (the FK motion in time) and by the fixator
+    prescription (the motion along one strut's change): the margins of every state
+    condition at the samples, and between consecutive samples the rate bound of the
+    module docstring, so the verdict holds for the whole continuous motion provided
+    consecutive samples are consecutive states of that motion.
+
+    Parameters
+    ----------
+    positions_mm : (N, 3) float
+    rotations : (N, 3, 3) float
+    t : (N,) float
+        Label of each sample (time in s, or any monotone parameter), reported as ``at_t_s``.
+    valid : (N,) bool, optional
+        Samples known to be bad (e.g. non-converged FK) count as violations.
+    """
+    g = scene.geometry
+    pos = np.asarray(positions_mm, dtype=float).reshape(-1, 3)
+    rot = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
+    t = np.asarray(t, dtype=float).reshape(-1)
+    n = pos.shape[0]
+    if rot.shape[0] != n or t.shape[0] != n or n < 1:
+        raise InvalidInputError(
+            f"pose sequence needs matching positions, rotations and labels, got {n}, "
+            f"{rot.shape[0]}, {t.shape[0]}"
+        )
+    ok = np.ones(n, dtype=bool) if valid is None else np.asarray(valid, dtype=bool).reshape(-1)
+    out: list[ConditionResult] = []
+    # resolution: a bound on how far any point of the moving body (platform joints,
+    # fragment) travels between consecutive samples: |dp| + rho * dtheta
+    rho = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
+    if scene.fragment is not None:
+        rho = max(rho, float(np.hypot(scene.fragment.radius_mm, scene.fragment.length_mm)))
+    dp = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+    dth = rotation_angle_rad(rot[:-1], rot[1:])
+    delta = dp + rho * dth
+    max_step = float(np.nanmax(delta)) if n > 1 else 0.0
+
+    safe_pos = np.nan_to_num(pos, nan=1e6)
+    margins = state_margins(scene, safe_pos, rot, condition_number_max)
+    l_min = max(float(g.rod_length_min_mm) - max_step, 1e-9)
+    rate = {  # how much each margin can drop per interval (see module docstring)
+        "rod_length": delta,
+        "hinge_angle": deg_from_rad(delta / l_min + dth),
+        "obstacle_clearance": delta,
+        "bone_clearance": delta,
+        "workspace": dp,
+        "rod_rod_gap": 2.0 * delta,
+    }
+    t_mid = 0.5 * (t[:-1] + t[1:])
+    for name in STATE_CONDITIONS:
+        m = np.where(ok, margins[name], -np.inf)
+        sampled = _worst(name, m, t, STATE_UNITS[name])
+        if name not in rate or n < 2:
+            out.append(sampled)
+            continue
+        with np.errstate(invalid="ignore"):  # inf - inf where nothing is near (no obstacle)
+            between = np.where(
+                np.isinf(m[:-1]) & np.isinf(m[1:]) & (m[:-1] > 0),
+                np.inf,
+                0.5 * (m[:-1] + m[1:] - rate[name]),
+            )
+        if name == "bone_clearance":  # docking: contact intervals judged at samples
+            contact = np.minimum(m[:-1], m[1:]) <= CONTACT_TOLERANCE_MM
+            between = np.where(contact, np.inf, between)
+        interval = _worst(name, between, t_mid, STATE_UNITS[name], "between samples")
+        out.append(interval if interval.worst_margin < sampled.worst_margin else sampled)
+    return SequenceConditions(tuple(out), max_step)
+
+
 def certify_trajectory(
     problem: PlanningProblem,
     trajectory: TimedRodTrajectory,
@@ -673,45 +769,11 @@ def certify_trajectory(
         )
     )
 
-    # resolution: a bound on how far any point of the moving body (platform joints,
-    # fragment) travels between consecutive samples: |dp| + rho * dtheta
-    rho = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
-    if scene.fragment is not None:
-        rho = max(rho, float(np.hypot(scene.fragment.radius_mm, scene.fragment.length_mm)))
-    dp = np.linalg.norm(np.diff(pos, axis=0), axis=1)
-    dth = rotation_angle_rad(rot[:-1], rot[1:])
-    delta = dp + rho * dth
-    max_step = float(np.nanmax(delta)) if n > 1 else 0.0
-
-    safe_pos = np.nan_to_num(pos, nan=1e6)
-    margins = state_margins(scene, safe_pos, rot, limits.condition_number_max)
-    l_min = max(float(g.rod_length_min_mm) - max_step, 1e-9)
-    rate = {  # how much each margin can drop per interval (see module docstring)
-        "rod_length": delta,
-        "hinge_angle": deg_from_rad(delta / l_min + dth),
-        "obstacle_clearance": delta,
-        "bone_clearance": delta,
-        "workspace": dp,
-        "rod_rod_gap": 2.0 * delta,
-    }
-    t_mid = 0.5 * (t[:-1] + t[1:])
-    for name in STATE_CONDITIONS:
-        m = np.where(fk.converged, margins[name], -np.inf)
-        sampled = _worst(name, m, t, STATE_UNITS[name])
-        if name not in rate or n < 2:
-            out.append(sampled)
-            continue
-        with np.errstate(invalid="ignore"):  # inf - inf where nothing is near (no obstacle)
-            between = np.where(
-                np.isinf(m[:-1]) & np.isinf(m[1:]) & (m[:-1] > 0),
-                np.inf,
-                0.5 * (m[:-1] + m[1:] - rate[name]),
-            )
-        if name == "bone_clearance":  # docking: contact intervals judged at samples
-            contact = np.minimum(m[:-1], m[1:]) <= CONTACT_TOLERANCE_MM
-            between = np.where(contact, np.inf, between)
-        interval = _worst(name, between, t_mid, STATE_UNITS[name], "between samples")
-        out.append(interval if interval.worst_margin < sampled.worst_margin else sampled)
+    sequence = pose_sequence_conditions(
+        scene, pos, rot, t, limits.condition_number_max, valid=fk.converged
+    )
+    out.extend(sequence.conditions)
+    max_step = sequence.max_point_step_mm
     conv = fk.converged
     return Certificate(
         passed=all(c.passed for c in out),

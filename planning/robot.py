@@ -84,7 +84,16 @@ class HexapodGeometry:
     base_neutral_axes, platform_neutral_axes : (6, 3) float
         Unit neutral axes of the base (base frame) and platform (platform frame) hinges.
     rod_diameter_mm : float
-        Rod diameter for rod-rod interference checks.
+        Rod diameter: each rod is a capsule of this diameter between its two joint
+        centres, for rod-rod and rod-obstacle checks.
+    base_ring_radius_mm, platform_ring_radius_mm : float
+        Centre-line radius of the base ring (plane z = 0 of the base frame, centred
+        on its origin) and of the moving ring (plane z = 0 of the platform frame,
+        centred on the platform origin). Only used when ``ring_tube_radius_mm > 0``.
+    ring_tube_radius_mm : float
+        Half the ring's cross-section: each ring is modelled as a torus of this
+        tube radius around its centre line. ``0`` (default) = rings not in the
+        collision model.
     """
 
     base_joints_mm: FloatArray
@@ -97,6 +106,9 @@ class HexapodGeometry:
         default_factory=lambda: np.tile([0.0, 0.0, 1.0], (6, 1))
     )
     rod_diameter_mm: float = 20.0
+    base_ring_radius_mm: float = 0.0
+    platform_ring_radius_mm: float = 0.0
+    ring_tube_radius_mm: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("base_joints_mm", "platform_joints_mm"):
@@ -120,6 +132,10 @@ class HexapodGeometry:
             raise InvalidInputError(f"hinge limit must be in (0, 90] deg, got {np.rad2deg(h)} deg")
         if not (np.isfinite(self.rod_diameter_mm) and self.rod_diameter_mm >= 0.0):
             raise InvalidInputError(f"rod diameter must be >= 0 mm, got {self.rod_diameter_mm}")
+        for name in ("base_ring_radius_mm", "platform_ring_radius_mm", "ring_tube_radius_mm"):
+            value = float(getattr(self, name))
+            if not (np.isfinite(value) and value >= 0.0):
+                raise InvalidInputError(f"{name} must be finite and >= 0, got {value}")
 
     @classmethod
     def from_rings(
@@ -132,8 +148,13 @@ class HexapodGeometry:
         rod_length_max_mm: float = ROD_LENGTH_MAX_MM,
         hinge_max_deg: float = HINGE_ANGLE_MAX_DEG,
         rod_diameter_mm: float = 20.0,
+        ring_tube_radius_mm: float = 0.0,
     ) -> HexapodGeometry:
-        """Joints on two planar rings (z = 0 of each frame) at the given polar angles."""
+        """Joints on two planar rings (z = 0 of each frame) at the given polar angles.
+
+        The rings' centre lines run through the joints; with ``ring_tube_radius_mm > 0``
+        they are tori in the collision model.
+        """
         if not (base_radius_mm > 0 and platform_radius_mm > 0):
             raise InvalidInputError(
                 "ring radii must be > 0 mm, got "
@@ -150,7 +171,15 @@ class HexapodGeometry:
             rod_length_max_mm=rod_length_max_mm,
             hinge_max_rad=float(np.deg2rad(hinge_max_deg)),
             rod_diameter_mm=rod_diameter_mm,
+            base_ring_radius_mm=base_radius_mm,
+            platform_ring_radius_mm=platform_radius_mm,
+            ring_tube_radius_mm=ring_tube_radius_mm,
         )
+
+    @property
+    def rings_modelled(self) -> bool:
+        """Whether the base and moving rings are in the collision model (tori)."""
+        return self.ring_tube_radius_mm > 0.0
 
     @property
     def hinge_max_deg(self) -> float:

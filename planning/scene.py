@@ -45,14 +45,18 @@ class Sphere:
 class BoneCylinder:
     """Proximal bone as a cylinder parallel to base z (paper eq. 1).
 
-    A point is inside when ``(x - x_f)^2 + (y - y_f)^2 < radius_mm^2`` and
-    ``z_min_mm < z < z_max_mm``. ``radius_mm`` is effective (r_safe).
+    The solid is the capped cylinder ``(x - x_f)^2 + (y - y_f)^2 <= radius_mm^2``,
+    ``z_min_mm <= z <= z_max_mm``. ``safety_distance_mm`` is a *uniform offset* of
+    that solid (its Minkowski sum with a ball: rounded edges, end faces grown as
+    much as the side): the keep-out clearance of anything is its signed distance
+    to the solid minus ``safety_distance_mm``.
     """
 
     center_xy_mm: FloatArray
     radius_mm: float
     z_min_mm: float
     z_max_mm: float
+    safety_distance_mm: float = 0.0
 
     def __post_init__(self) -> None:
         c = np.asarray(self.center_xy_mm, dtype=float)
@@ -63,6 +67,10 @@ class BoneCylinder:
         if not self.z_min_mm < self.z_max_mm:
             raise InvalidInputError(
                 f"cylinder z_min_mm {self.z_min_mm} must be below z_max_mm {self.z_max_mm}"
+            )
+        if not (np.isfinite(self.safety_distance_mm) and self.safety_distance_mm >= 0):
+            raise InvalidInputError(
+                f"bone safety_distance_mm must be >= 0, got {self.safety_distance_mm}"
             )
         object.__setattr__(self, "center_xy_mm", _frozen(c))
 
@@ -94,16 +102,24 @@ class FragmentCylinder:
     Its axis runs from the platform origin (the fragment reference point, the
     fracture end) along platform ``-z`` for ``length_mm``: the fragment lies on
     the far side of the reference point from the goal.
+
+    ``safety_distance_mm`` is a uniform offset of the solid (rounded edges): every
+    clearance of the fragment is its signed distance minus this margin.
     """
 
     radius_mm: float
     length_mm: float
+    safety_distance_mm: float = 0.0
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.radius_mm) and self.radius_mm > 0):
             raise InvalidInputError(f"fragment radius_mm must be > 0, got {self.radius_mm}")
         if not (np.isfinite(self.length_mm) and self.length_mm > 0):
             raise InvalidInputError(f"fragment length_mm must be > 0, got {self.length_mm}")
+        if not (np.isfinite(self.safety_distance_mm) and self.safety_distance_mm >= 0):
+            raise InvalidInputError(
+                f"fragment safety_distance_mm must be >= 0, got {self.safety_distance_mm}"
+            )
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from app.reports import rounded as _r
+from app.schemas.options import PlanOptions
 from app.services.motion import MotionOptions, motion_json, motion_ok
 from planning.errors import PlanningError
 from planning.planners import PathSummary, PlanResult, PostprocessConfig, plan
@@ -140,3 +141,15 @@ def plan_case_json(
         m = failed_motion_json(f"no path was planned ({data['status']}: {data['reason']})")
     data.update(m)
     return PlanOutcome(data, ok and motion_ok(m))
+
+
+def plan_with_options(problem: PlanningProblem, options: PlanOptions) -> PlanOutcome:
+    """:func:`plan_case_json` driven by the one options model (CLI and REST alike)."""
+    return plan_case_json(
+        problem,
+        options.planner,
+        options.seed,
+        options.postprocessing(),
+        options.motion_options(),
+        include_edges=options.edges,
+    )
