@@ -138,6 +138,11 @@ class Scene:
     goal_tolerance_mm : float
         A tree planner may stop within this distance of the goal (paper's u);
         the final connection to the goal is still part of the path.
+    dock_points_mm : tuple of (3,) float
+        Reference-point positions where the fragment may touch the bone (a reduction
+        starts and ends in contact: set to the problem's start and goal by
+        :func:`docking_problem`). Near them the bone margins taper (see
+        :func:`tapered_margin_mm`); with none, every margin holds everywhere.
     """
 
     workspace: Box
@@ -146,6 +151,13 @@ class Scene:
     bone: BoneCylinder | None = None
     fragment: FragmentCylinder | None = None
     goal_tolerance_mm: float = 1.0
+    dock_points_mm: tuple[FloatArray, ...] = ()
+
+    def __post_init__(self) -> None:
+        pts = tuple(_frozen(as_points_mm(d, "dock_points_mm")) for d in self.dock_points_mm)
+        if any(d.shape != (3,) for d in pts):
+            raise InvalidInputError("every dock point must have shape (3,)")
+        object.__setattr__(self, "dock_points_mm", pts)
 
     @property
     def sphere_centers_mm(self) -> FloatArray:
@@ -167,6 +179,48 @@ class PlanningProblem:
     scene: Scene
     start: Pose
     goal: Pose
+
+
+DOCKING_TAPER = 0.5
+"""Slope of the bone-margin taper near a dock point (mm of margin per mm of distance)."""
+
+
+def tapered_margin_mm(scene: Scene, positions_mm: FloatArray, margin_mm: float) -> FloatArray:
+    """Bone margin required with the reference point at ``positions_mm``.
+
+    ``min(margin_mm, DOCKING_TAPER * d)``, ``d`` the distance of the reference point from
+    the nearest dock point (``margin_mm`` everywhere when the scene has none). A
+    reduction must start and end in contact with the bone, so the full safety
+    offset cannot hold there; it is required everywhere else, reached within
+    ``margin_mm / DOCKING_TAPER`` of each end. A straight approach along the docking
+    direction has clearance ``d`` and so satisfies it with room to spare.
+    This is part of the scene's definition: the planner and the certificate both
+    apply it.
+
+    Parameters
+    ----------
+    positions_mm : (N, 3) float
+        Fragment reference points, base frame.
+
+    Returns
+    -------
+    (N,) float
+    """
+    p = np.asarray(positions_mm, dtype=float).reshape(-1, 3)
+    if not scene.dock_points_mm:
+        return np.full(p.shape[0], float(margin_mm))
+    docks = np.stack(scene.dock_points_mm)
+    d = np.linalg.norm(p[:, None, :] - docks[None, :, :], axis=-1).min(axis=1)
+    return np.asarray(np.minimum(float(margin_mm), DOCKING_TAPER * d), dtype=float)
+
+
+def docking_problem(scene: Scene, start: Pose, goal: Pose) -> PlanningProblem:
+    """A problem whose scene docks (may touch the bone) at the start and the goal."""
+    docked = replace(
+        scene,
+        dock_points_mm=(np.array(start.position_mm, float), np.array(goal.position_mm, float)),
+    )
+    return PlanningProblem(scene=docked, start=start, goal=goal)
 
 
 def inflated(scene: Scene, buffer_mm: float) -> Scene:
