@@ -54,3 +54,43 @@ def kinematics_json(geometry: HexapodGeometry, start: Pose, goal: Pose) -> dict[
         "start": pose_report_json(pose_report(geometry, start), "the start pose"),
         "goal": pose_report_json(pose_report(geometry, goal), "the goal pose"),
     }
+
+
+def schedule_csv_text(schedule: dict[str, Any] | None) -> str | None:
+    """A usable schedule (the plan JSON's ``schedule``) as CSV text; ``None`` if not usable.
+
+    Robot: ``t_s``, six rod lengths (mm), velocities (mm/s), accelerations
+    (mm/s^2). Fixator: ``day``, ``adjustment``, six strut lengths (mm), the
+    reference point ``x_mm, y_mm, z_mm`` and the ``step_mm`` of the adjustment.
+    """
+    if not schedule or not schedule.get("usable"):
+        return None
+    if schedule["kind"] == "robot":
+        header = (
+            ["t_s"]
+            + [f"rod{i}_mm" for i in range(1, 7)]
+            + [f"rod{i}_v_mm_s" for i in range(1, 7)]
+            + [f"rod{i}_a_mm_s2" for i in range(1, 7)]
+        )
+        rows = [
+            [t, *ls, *vs, *acc]
+            for t, ls, vs, acc in zip(
+                schedule["t_s"],
+                schedule["rod_lengths_mm"],
+                schedule["rod_velocities_mm_s"],
+                schedule["rod_accelerations_mm_s2"],
+                strict=True,
+            )
+        ]
+    else:
+        header = (
+            ["day", "adjustment"]
+            + [f"strut{i}_mm" for i in range(1, 7)]
+            + ["x_mm", "y_mm", "z_mm", "step_mm"]
+        )
+        rows = [
+            [r["day"], r["adjustment"], *r["strut_lengths_mm"], *r["position_mm"], r["step_mm"]]
+            for r in schedule["rows"]
+        ]
+    body = "\n".join(",".join(str(x) for x in row) for row in rows)
+    return ",".join(header) + "\n" + body + "\n"

@@ -1,13 +1,16 @@
-"""``hexaplan kinematics CASE.json [--json]``."""
+"""``hexaplan kinematics CASE.json [--json]``.
+
+The case goes through the one validation (:func:`app.schemas.case.validate_case`):
+a start or goal that ``plan`` would refuse (a rod or hinge past its limit, inside
+a keep-out sphere or the bone, rods touching, a singular robot) exits 2 here too.
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
 from typing import Any
 
-from app.commands.common import EXIT_INVALID, load_case_or_report
-from app.reports import kinematics_json
+from app.commands.common import EXIT_INVALID, dumps, load_case_or_report
 
 
 def _table(data: dict[str, Any]) -> str:
@@ -37,11 +40,14 @@ def _table(data: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    # the same validation as `plan` and POST /cases: start and goal must be valid states
     case = load_case_or_report(args.case, args.json)
     if case is None:
         return EXIT_INVALID
+    from app.reports import kinematics_json
+
     data = kinematics_json(case.robot.to_geometry(), case.start.to_pose(), case.goal.to_pose())
-    print(json.dumps(data, indent=2) if args.json else _table(data))
+    print(dumps(data) if args.json else _table(data))
     return 0
 
 

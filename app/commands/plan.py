@@ -1,87 +1,215 @@
-"""``hexaplan plan CASE.json --planner NAME --seed N [--json] [--raw] [--edges]
-[--smooth] [--schedule robot|fixator] ...``.
+"""``hexaplan plan CASE.json [--json] [--force] [--schedule-csv PATH] [plan options]``.
 
-With ``--smooth`` or ``--schedule`` the planned path is smoothed, timed, fitted,
-verified by forward kinematics and certified (:mod:`app.services.motion`); the
-exit code is 1 unless the path was found *and* the motion certified.
+The plan options are the fields of :class:`app.schemas.options.PlanOptions`,
+derived into flags by :mod:`app.commands.options_cli` (``v_max_mm_s`` ->
+``--v-max-mm-s``) and validated by the model itself, exactly as the REST body.
+Before any planning: the options, the output path, the case (the same
+validation as ``kinematics`` and ``POST /cases``) and the sizes the motion will
+produce (:meth:`PlanOptions.size_problems`) are checked; any problem exits 2.
+With ``--smooth`` or ``--schedule`` the exit code is 1 unless the path was found
+*and* the motion certified. Text mode ends with one verdict line:
+``CERTIFIED ...`` or ``NOT CERTIFIED: why``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 from typing import Any
 
-from app.commands.common import EXIT_INVALID, load_case_or_report
-from app.services.cases import problem_from_case
-from app.services.motion import (
-    add_motion_arguments,
-    motion_options_from_args,
-    motion_requested,
-    write_schedule_csv,
+from app.commands.common import (
+    EXIT_INVALID,
+    EXIT_NOT_FOUND,
+    EXIT_OK,
+    dumps,
+    load_case_or_report,
+    report_problems,
 )
-from app.services.planning import plan_case_json
-from planning.planners import PLANNER_NAMES, PostprocessConfig
+from app.commands.options_cli import add_model_arguments, flag_name, model_from_args
 
-EXIT_NOT_FOUND = 1
+MODEL_FLAGS_TITLE = "plan options (the fields of PlanOptions; the REST body has the same names)"
 
 
-def _text(data: dict[str, Any]) -> str:
+def _path_lines(data: dict[str, Any]) -> list[str]:
+    raw = data["raw"]
     lines = [
-        f"planner {data['planner']} (seed {data['seed']}): {data['status']} - {data['reason']}",
+        f"path length {data['path_length_mm']:.4f} mm, rotation {data['rotation_deg']:.3f} deg"
+        + (
+            f" (post-processed; raw {raw['path_length_mm']:.4f} mm)"
+            if data["postprocessed"] and raw["path_length_mm"] is not None
+            else ""
+        ),
+        f"nodes: path {data['path_nodes']}, total {data['total_nodes']}, "
+        f"utilization {data['node_utilization_pct']:.2f} %",
+        f"time {data['time_s']:.4f} s (plan {data['plan_time_s']:.4f} s); "
+        f"{data['states_checked']} states, {data['motions_checked']} motions checked",
+        "waypoints (x, y, z mm | about Z, Y', X'' deg):",
     ]
-    if data["path_length_mm"] is not None:
-        raw = data["raw"]
-        lines += [
-            f"path length {data['path_length_mm']:.4f} mm, rotation {data['rotation_deg']:.3f} deg"
-            + (
-                f" (post-processed; raw {raw['path_length_mm']:.4f} mm)"
-                if data["postprocessed"]
-                else ""
-            ),
-            f"nodes: path {data['path_nodes']}, total {data['total_nodes']}, "
-            f"utilization {data['node_utilization_pct']:.2f} %",
-            f"time {data['time_s']:.4f} s (plan {data['plan_time_s']:.4f} s); "
-            f"{data['states_checked']} states, {data['motions_checked']} motions checked",
-            "waypoints (x, y, z mm | about Z, Y', X'' deg):",
-        ]
-        wp = data["waypoints"]
-        for p, e in zip(wp["position_mm"], wp["euler_deg"], strict=True):
+    wp = data["waypoints"]
+    for p, e in zip(wp["position_mm"], wp["euler_deg"], strict=True):
+        lines.append(
+            "  " + " ".join(f"{x:9.3f}" for x in p) + " | " + " ".join(f"{x:8.3f}" for x in e)
+        )
+    return lines
+
+
+def _motion_lines(data: dict[str, Any]) -> list[str]:
+    lines = []
+    sm, traj, sched = data.get("smoothed"), data.get("trajectory"), data.get("schedule")
+    if sm:
+        lines.append(
+            f"smoothed: {sm.get('path_length_mm', float('nan')):.4f} mm "
+            f"(clearance buffer {data.get('clearance_buffer_mm', 0):g} mm)"
+        )
+    if traj:
+        dev = traj.get("fk_max_deviation_mm")
+        lines.append(
+            f"trajectory ({traj['fit']}): {traj['duration_s']:.3f} s, FK deviation "
+            + (f"{dev:.4f} mm" if dev is not None else "n/a")
+        )
+    if sched and sched.get("usable"):
+        if sched["kind"] == "robot":
             lines.append(
-                "  " + " ".join(f"{x:9.3f}" for x in p) + " | " + " ".join(f"{x:8.3f}" for x in e)
+                f"robot schedule: {sched['n_samples']} samples at {sched['sample_rate_hz']:g} Hz"
             )
+        else:
+            lines.append(
+                f"fixator prescription: {sched['total_days']} days, "
+                f"{sched['total_adjustments']} adjustments"
+            )
+    return lines
+
+
+def verdict(data: dict[str, Any], motion: bool, ok: bool) -> str:
+    """The one verdict line of a plan: ``CERTIFIED ...`` or ``NOT CERTIFIED: why``."""
+    if not motion:
+        if data["status"] != "exact":
+            return f"NOT CERTIFIED: no path ({data['status']}: {data['reason']})"
+        return (
+            "NOT CERTIFIED: a path only (status exact); --smooth or --schedule fits, times "
+            "and certifies a motion"
+        )
+    cert = data.get("certificate") or {}
+    sched = data.get("schedule")
+    if ok:
+        if sched and sched.get("kind") == "fixator":
+            return (
+                f"CERTIFIED: fixator prescription of {sched['total_days']} days, final error "
+                f"{sched['final_position_error_mm']:.3f} mm / "
+                f"{sched['final_rotation_error_deg']:.3f} deg"
+            )
+        traj = data.get("trajectory") or {}
+        return f"CERTIFIED: robot motion of {traj.get('duration_s', 0.0):.3f} s"
+    if cert.get("reason"):
+        return f"NOT CERTIFIED: {cert['reason']}"
+    if not cert.get("passed", False):
+        failed = ", ".join(cert.get("failed") or []) or "unknown condition"
+        return f"NOT CERTIFIED: the certificate failed ({failed})"
+    why = (sched or {}).get("reason", "the schedule is not usable")
+    if sched and sched.get("kind") == "fixator" and "total_days" in sched:
+        why += (
+            f" ({sched['total_days']} days, final error "
+            f"{sched.get('final_position_error_mm', float('nan')):.3f} mm)"
+        )
+    return f"NOT CERTIFIED: {why}"
+
+
+def text_report(data: dict[str, Any], motion: bool, ok: bool) -> str:
+    """Human-readable plan; the last line is :func:`verdict`."""
+    head = f"planner {data['planner']} (seed {data['seed']}): "
+    if motion and data["status"] == "exact" and not ok:
+        head += "a path was planned, but the motion is not certified (see the last line)"
+    else:
+        head += f"{data['status']} - {data['reason']}"
+    lines = [head]
+    if data["path_length_mm"] is not None:
+        lines += _path_lines(data)
+    if motion:
+        lines += _motion_lines(data)
+    lines.append(verdict(data, motion, ok))
     return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
-    # reachability of start and goal is left to the planner: INVALID_START / INVALID_GOAL
-    case = load_case_or_report(args.case, args.json, reachability=False)
+    from app.schemas.options import PlanOptions
+
+    options, problems = model_from_args(PlanOptions, args)
+    if options is None:
+        return report_problems(problems, args.json, "invalid options")
+    csv_path = None
+    if args.schedule_csv is not None:
+        from app.commands.output import OutputPathError, check_output_path
+
+        if options.schedule is None:
+            return report_problems(
+                [
+                    {
+                        "field": "--schedule-csv",
+                        "message": "needs --schedule robot or --schedule fixator",
+                        "value": args.schedule_csv,
+                        "limit": None,
+                    }
+                ],
+                args.json,
+                "invalid options",
+            )
+        try:
+            csv_path = check_output_path(args.schedule_csv, "--schedule-csv", args.force)
+        except OutputPathError as err:
+            return report_problems([err.as_problem()], args.json, "invalid output path")
+    # the same validation as `kinematics` and POST /cases: an unreachable start is invalid input
+    case = load_case_or_report(args.case, args.json)
     if case is None:
         return EXIT_INVALID
-    options = motion_options_from_args(args) if motion_requested(args) else None
-    outcome = plan_case_json(
-        problem_from_case(case),
-        args.planner,
-        args.seed,
-        PostprocessConfig(enabled=not args.raw),
-        options,
-        include_edges=args.edges,
-    )
-    if options is not None:
-        write_schedule_csv(outcome.data, args.schedule_csv)
-    print(json.dumps(outcome.data, indent=2) if args.json else _text(outcome.data))
-    return 0 if outcome.ok else EXIT_NOT_FOUND
+    sizes = options.size_problems(case)
+    if sizes:
+        for p in sizes:
+            p["field"] = flag_name(p["field"])
+        return report_problems(sizes, args.json, "invalid options")
+
+    from app.services.cases import problem_from_case
+    from app.services.planning import plan_with_options
+
+    outcome = plan_with_options(problem_from_case(case), options)
+    data = outcome.data
+    code = EXIT_OK if outcome.ok else EXIT_NOT_FOUND
+    if csv_path is not None:
+        from app.commands.output import write_atomic
+        from app.reports import schedule_csv_text
+
+        text = schedule_csv_text(data.get("schedule"))
+        if text is not None:
+            try:
+                write_atomic(csv_path, text, force=args.force)
+            except OSError as err:
+                report_problems(
+                    [
+                        {
+                            "field": "--schedule-csv",
+                            "message": f"could not be written: {err.strerror or err}",
+                            "value": str(csv_path),
+                            "limit": None,
+                        }
+                    ],
+                    False,
+                    "output not written",
+                )
+                code = EXIT_INVALID
+    print(dumps(data) if args.json else text_report(data, options.motion_requested, outcome.ok))
+    return code
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    p = sub.add_parser("plan", help="plan a path with one planner")
+    from app.schemas.options import PlanOptions
+
+    p = sub.add_parser("plan", help="plan a path with one planner", description=__doc__)
     p.add_argument("case", help="case JSON file (see examples/paper_case.json)")
-    p.add_argument("--planner", choices=PLANNER_NAMES, default="improved-rrt-star")
-    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same result)")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.add_argument(
-        "--raw", action="store_true", help="skip the post-processing (raw planner path only)"
+        "--schedule-csv",
+        default=None,
+        metavar="PATH",
+        help="also write the schedule as CSV to PATH (only when it is usable; atomically)",
     )
-    p.add_argument("--edges", action="store_true", help="include the tree/roadmap edges")
-    add_motion_arguments(p)
+    p.add_argument("--force", action="store_true", help="replace an existing --schedule-csv file")
+    add_model_arguments(p.add_argument_group(MODEL_FLAGS_TITLE), PlanOptions)
     p.set_defaults(func=run)

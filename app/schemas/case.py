@@ -8,11 +8,18 @@ rather than silently reinterpreted.
 Validation happens in two layers, both reported as :class:`FieldProblem`
 (field path, value, limit, message):
 
-1. shape and ranges (pydantic): finite numbers, positive radii, min < max,
-   bounded list sizes, unknown fields rejected;
-2. reachability (the kinematics core): rods and hinges within limits at the
-   start and goal poses, poses inside the workspace box, both clear of the
-   keep-out spheres.
+0. the document (:mod:`app.schemas.limits`): bytes, UTF-8, nesting depth,
+   number length, duplicate keys, no NaN/Infinity;
+1. shape and ranges (pydantic, strict types: ``true`` is not 1 mm and ``"7.5"``
+   is not a number): finite numbers, positive radii, min < max, bounded list
+   sizes, unknown fields rejected;
+2. reachability: the start and the goal must be *valid states* of the planner
+   (:class:`planning.validity.StateValidator` on the case's scene: workspace,
+   keep-out spheres for the point and the solid fragment, the proximal bone,
+   rods, twelve hinges, rod-rod gaps) and away from a singularity (Jacobian
+   condition number at most :data:`CONDITION_NUMBER_SINGULAR`). ``hexaplan
+   kinematics``, ``hexaplan plan`` and ``POST /cases`` all call
+   :func:`validate_case`, so they give the same verdict.
 """
 
 from __future__ import annotations
@@ -32,6 +39,8 @@ from pydantic import (
     field_validator,
 )
 
+from app.schemas.limits import UntrustedInputError, load_json_bytes, read_bounded
+from planning.errors import PlanningError
 from planning.pose import Pose
 from planning.robot import (
     DEFAULT_BASE_JOINT_ANGLES_DEG,
@@ -44,8 +53,13 @@ from planning.robot import (
     HexapodGeometry,
     pose_report,
 )
+from planning.validity import StateValidator
 
 MAX_OBSTACLES = 200
+CONDITION_NUMBER_SINGULAR = 1.0e6
+"""A start or goal pose whose Jacobian condition number exceeds this (or is not
+finite) is singular and rejected; it equals the largest ``condition_number_max``
+a plan accepts (:class:`app.schemas.options.PlanOptions`), so no plan could certify it."""
 COORD_LIMIT_MM = 1.0e4  # |coordinate| bound: a case is a few hundred mm across
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -58,7 +72,8 @@ Euler3 = Annotated[list[Angle], Field(min_length=3, max_length=3)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: a JSON true is not 1 mm and "7.5" is not a number (ints are accepted as floats)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 class PoseSpec(_Strict):
@@ -247,54 +262,136 @@ def _problems_from_pydantic(err: ValidationError) -> list[FieldProblem]:
     return out
 
 
-def reachability_problems(case: CaseSpec) -> list[FieldProblem]:
-    """Kinematic and geometric checks of the start and goal poses."""
-    geometry = case.robot.to_geometry()
+def _pose_problems(
+    case: CaseSpec, validator: StateValidator, field: str, spec: PoseSpec
+) -> list[FieldProblem]:
+    """Every reason the planner's state validator (and the singularity bound) refuses a pose."""
+    from planning.collision import ROD_PAIRS
+
+    where = "the start pose" if field == "start" else "the goal pose"
+    geometry = validator.scene.geometry
+    pose = spec.to_pose()
+    c = validator.check(pose.position_mm, pose.rotation)
+    report = pose_report(geometry, pose)
     problems: list[FieldProblem] = []
-    for field in ("start", "goal"):
-        spec: PoseSpec = getattr(case, field)
-        where = "the start pose" if field == "start" else "the goal pose"
-        report = pose_report(geometry, spec.to_pose())
-        for v in report.violations:
-            sub = "rod_lengths" if v.unit == "mm" else "hinge_angles"
+    for v in report.violations:
+        sub = "rod_lengths" if v.unit == "mm" else "hinge_angles"
+        problems.append(
+            FieldProblem(
+                field=f"{field}.{sub}[{v.rod}]",
+                message=v.message(where),
+                value=round(v.value, 3),
+                limit=v.limit,
+            )
+        )
+    p = np.asarray(spec.position_mm)
+    for axis, lo, hi, x in zip(
+        "xyz", case.workspace.low_mm, case.workspace.high_mm, p, strict=True
+    ):
+        if not lo <= x <= hi:
             problems.append(
                 FieldProblem(
-                    field=f"{field}.{sub}[{v.rod}]",
-                    message=v.message(where),
-                    value=round(v.value, 3),
-                    limit=v.limit,
+                    field=f"{field}.position_mm",
+                    message=f"{where} {axis} = {x} mm lies outside the workspace [{lo}, {hi}] mm",
+                    value=float(x),
+                    limit=[lo, hi],
                 )
             )
-        p = np.asarray(spec.position_mm)
-        for axis, lo, hi, x in zip(
-            "xyz", case.workspace.low_mm, case.workspace.high_mm, p, strict=True
-        ):
-            if not lo <= x <= hi:
-                problems.append(
-                    FieldProblem(
-                        field=f"{field}.position_mm",
-                        message=f"{where} {axis} = {x} mm lies outside the workspace "
-                        f"[{lo}, {hi}] mm",
-                        value=float(x),
-                        limit=[lo, hi],
-                    )
+    for k, ob in enumerate(case.obstacles):
+        label = f" ({ob.name})" if ob.name else ""
+        d = float(np.linalg.norm(p - np.asarray(ob.center_mm)))
+        if c.sphere_clearance_mm[0, k] <= 0.0:
+            problems.append(
+                FieldProblem(
+                    field=f"{field}.position_mm",
+                    message=(
+                        f"{where} is {d:.2f} mm from the centre of obstacle {k}{label}, "
+                        f"inside its keep-out radius {ob.effective_radius_mm:g} mm "
+                        "(radius + safety margin)"
+                    ),
+                    value=round(d, 3),
+                    limit=ob.effective_radius_mm,
                 )
-        for k, ob in enumerate(case.obstacles):
-            d = float(np.linalg.norm(p - np.asarray(ob.center_mm)))
-            if d <= ob.effective_radius_mm:
-                label = f" ({ob.name})" if ob.name else ""
-                problems.append(
-                    FieldProblem(
-                        field=f"{field}.position_mm",
-                        message=(
-                            f"{where} is {d:.2f} mm from the centre of obstacle {k}{label}, "
-                            f"inside its keep-out radius {ob.effective_radius_mm:g} mm "
-                            "(radius + safety margin)"
-                        ),
-                        value=round(d, 3),
-                        limit=ob.effective_radius_mm,
-                    )
+            )
+        fcl = float(c.fragment_sphere_clearance_mm[0, k])
+        if fcl <= 0.0:
+            problems.append(
+                FieldProblem(
+                    field=field,
+                    message=f"at {where} the fragment cylinder penetrates obstacle {k}{label} "
+                    f"by {-fcl:.3f} mm (clearance must be > 0 mm)",
+                    value=round(fcl, 3),
+                    limit=0.0,
                 )
+            )
+    bone = validator.scene.bone
+    if bool(c.in_bone[0]) and bone is not None:
+        problems.append(
+            FieldProblem(
+                field=f"{field}.position_mm",
+                message=f"{where} puts the fragment reference point "
+                f"{-float(c.bone_clearance_mm[0]):.3f} mm inside the proximal bone cylinder "
+                f"(radius + safety distance {bone.radius_mm:g} mm)",
+                value=round(float(c.bone_clearance_mm[0]), 3),
+                limit=0.0,
+            )
+        )
+    fb = float(c.fragment_bone_clearance_mm[0])
+    if fb < -validator.contact_tolerance_mm:
+        problems.append(
+            FieldProblem(
+                field=field,
+                message=f"at {where} the fragment cylinder penetrates the proximal bone "
+                f"cylinder by at least {-fb:.3f} mm (contact tolerance "
+                f"{validator.contact_tolerance_mm:g} mm)",
+                value=round(fb, 3),
+                limit=-validator.contact_tolerance_mm,
+            )
+        )
+    for (i, j), gap in zip(ROD_PAIRS, c.rod_gap_mm[0], strict=True):
+        if gap <= 0.0:
+            problems.append(
+                FieldProblem(
+                    field=field,
+                    message=f"at {where} rods {i + 1} and {j + 1} touch: capsule gap "
+                    f"{gap:.3f} mm with rod diameter {geometry.rod_diameter_mm:g} mm",
+                    value=round(float(gap), 3),
+                    limit=0.0,
+                )
+            )
+    cond = report.condition_number
+    if not (math.isfinite(cond) and cond <= CONDITION_NUMBER_SINGULAR):
+        problems.append(
+            FieldProblem(
+                field=field,
+                message=f"the robot is singular at {where}: Jacobian condition number "
+                f"{cond:.3g} exceeds {CONDITION_NUMBER_SINGULAR:g}",
+                value=round(cond, 3) if math.isfinite(cond) else str(cond),
+                limit=CONDITION_NUMBER_SINGULAR,
+            )
+        )
+    if not bool(c.valid[0]) and not problems:
+        # a condition the validator knows and this mapping does not (yet): its own words
+        reasons = validator.reasons(pose, where)
+        problems.extend(FieldProblem(field=field, message=m) for m in reasons)
+    return problems
+
+
+def reachability_problems(case: CaseSpec) -> list[FieldProblem]:
+    """Why the start or the goal is not a valid state of the planner (empty: both valid).
+
+    The planner's own :class:`~planning.validity.StateValidator` on the case's
+    scene decides, so a case accepted here never plans to ``invalid_start``.
+    """
+    from app.services.cases import scene_from_case
+
+    try:
+        validator = StateValidator(scene_from_case(case))
+    except PlanningError as err:
+        return [FieldProblem(field="case", message=f"the scene cannot be built: {err}")]
+    problems: list[FieldProblem] = []
+    for field in ("start", "goal"):
+        problems += _pose_problems(case, validator, field, getattr(case, field))
     return problems
 
 
@@ -316,13 +413,28 @@ def validate_case(data: Any, reachability: bool = True) -> CaseSpec:
     return case
 
 
-def load_case(path: str | Path, reachability: bool = True) -> CaseSpec:
-    """Read a case JSON file and validate it (see :func:`validate_case`)."""
-    text = Path(path).read_text(encoding="utf-8")
+def load_case_bytes(raw: bytes, reachability: bool = True) -> CaseSpec:
+    """Validate an untrusted case document (limits, then :func:`validate_case`)."""
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise CaseValidationError(
-            [FieldProblem(field="case", message=f"not valid JSON: {err.msg} at line {err.lineno}")]
-        ) from None
+        data = load_json_bytes(raw)
+    except UntrustedInputError as err:
+        raise CaseValidationError([FieldProblem(**err.as_dict())]) from None
     return validate_case(data, reachability)
+
+
+def load_case(path: str | Path, reachability: bool = True) -> CaseSpec:
+    """Read a case JSON file with the limits of :mod:`app.schemas.limits` and validate it.
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file.
+    CaseValidationError
+        Anything else: not a regular file, too large, not UTF-8, too deep, a
+        number too long, not valid JSON, or any schema or reachability problem.
+    """
+    try:
+        raw = read_bounded(path)
+    except UntrustedInputError as err:
+        raise CaseValidationError([FieldProblem(**err.as_dict())]) from None
+    return load_case_bytes(raw, reachability)

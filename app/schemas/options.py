@@ -8,29 +8,36 @@ takes the same model as its body, and services take the model, never argparse.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt
 
-from app.services.motion import MotionOptions
-from planning.certify import (
-    DEFAULT_CONDITION_NUMBER_MAX,
-    DEFAULT_FK_TOLERANCE_DEG,
-    DEFAULT_FK_TOLERANCE_MM,
-)
-from planning.planners import PostprocessConfig
-from planning.schedule import (
-    DEFAULT_ADJUSTMENTS_PER_DAY,
-    DEFAULT_GRADUATION_MM,
-    DEFAULT_RATE_MM_PER_DAY,
-    DEFAULT_SAMPLE_RATE_HZ,
-)
-from planning.trajectory import DEFAULT_A_MAX_MM_S2, DEFAULT_V_MAX_MM_S, FitKind
+if TYPE_CHECKING:
+    from app.services.motion import MotionOptions
+    from planning.planners import PostprocessConfig
+
+# The defaults of the core, spelled out so that this model (and ``hexaplan --help``)
+# loads without numpy/scipy; tests/app/test_cli_options.py asserts each equals
+# the core's constant named beside it.
+DEFAULT_V_MAX_MM_S = 2.0  # planning.trajectory.DEFAULT_V_MAX_MM_S
+DEFAULT_A_MAX_MM_S2 = 1.0  # planning.trajectory.DEFAULT_A_MAX_MM_S2
+DEFAULT_SAMPLE_RATE_HZ = 10.0  # planning.schedule.DEFAULT_SAMPLE_RATE_HZ
+DEFAULT_RATE_MM_PER_DAY = 1.0  # planning.schedule.DEFAULT_RATE_MM_PER_DAY
+DEFAULT_ADJUSTMENTS_PER_DAY = 1  # planning.schedule.DEFAULT_ADJUSTMENTS_PER_DAY
+DEFAULT_GRADUATION_MM = 0.5  # planning.schedule.DEFAULT_GRADUATION_MM
+DEFAULT_FK_TOLERANCE_MM = 0.1  # planning.certify.DEFAULT_FK_TOLERANCE_MM
+DEFAULT_FK_TOLERANCE_DEG = 0.1  # planning.certify.DEFAULT_FK_TOLERANCE_DEG
+DEFAULT_CONDITION_NUMBER_MAX = 10.0  # planning.certify.DEFAULT_CONDITION_NUMBER_MAX
+DEFAULT_FIT: Literal["piecewise"] = "piecewise"  # planning.trajectory.FitKind.PIECEWISE.value
 
 PlannerName = Literal["rrt-star", "improved-rrt-star", "prm", "lazy-prm", "rrt-connect", "lazy-rrt"]
 """Spelled out for the OpenAPI schema; a test keeps it equal to the planner registry."""
 
 SEED_MAX = 2**63 - 1
+MAX_TRAJECTORY_SAMPLES = 200_000
+"""Most samples of a timed trajectory / robot schedule a plan may produce (duration x rate)."""
+MAX_FIXATOR_DAYS = 3650
+"""Longest fixator prescription a plan may produce, days (ten years)."""
 
 
 def _num(default: float, lo: float, hi: float, lo_open: bool, help_: str) -> Any:
@@ -66,7 +73,7 @@ class PlanOptions(BaseModel):
         description="add a robot time series or a fixator day-by-day prescription (implies smooth)",
     )
     fit: Literal["piecewise", "single"] = Field(
-        FitKind.PIECEWISE.value,
+        DEFAULT_FIT,
         description="rod-length fit: piecewise 7th-degree C3 spline or the paper's single "
         "7th-degree polynomial",
     )
@@ -127,6 +134,9 @@ class PlanOptions(BaseModel):
         """The motion stage's options, ``None`` when no motion was asked for."""
         if not self.motion_requested:
             return None
+        from app.services.motion import MotionOptions
+        from planning.trajectory import FitKind
+
         return MotionOptions(
             schedule=self.schedule,
             fit=FitKind(self.fit),
@@ -143,4 +153,89 @@ class PlanOptions(BaseModel):
         )
 
     def postprocessing(self) -> PostprocessConfig:
+        from planning.planners import PostprocessConfig
+
         return PostprocessConfig(enabled=not self.raw)
+
+    def size_problems(self, case: Any) -> list[dict[str, Any]]:
+        """Requests that cannot end well, known before planning (empty list: none).
+
+        From the case's start and goal alone, lower bounds of what the motion
+        will produce: each rod must change by at least ``|L_goal - L_start|``,
+        which under ``v_max_mm_s`` / ``a_max_mm_s2`` (at rest at both ends) takes
+        at least ``d/v + v/a`` (or ``2 sqrt(d/a)``) seconds, i.e. that many
+        seconds times ``sample_rate_hz`` samples; the fragment reference point
+        must travel at least ``|p_goal - p_start|``, i.e. that distance over
+        ``rate_mm_per_day`` days. A bound over :data:`MAX_TRAJECTORY_SAMPLES`
+        or :data:`MAX_FIXATOR_DAYS` is refused (the true figure is larger
+        still). Also refused: a start or goal whose Jacobian condition number
+        already exceeds ``condition_number_max`` (the certificate cannot pass).
+        Each problem names the field, its value and the limit; the CLI shows
+        the field as its flag, the REST API as the body key.
+
+        Parameters
+        ----------
+        case : app.schemas.case.CaseSpec
+        """
+        if not self.motion_requested:
+            return []
+        import numpy as np
+
+        from planning.robot import condition_number, rod_lengths_mm
+
+        geometry = case.robot.to_geometry()
+        start, goal = case.start.to_pose(), case.goal.to_pose()
+        problems: list[dict[str, Any]] = []
+        for where, pose in (("start", start), ("goal", goal)):
+            cond = float(condition_number(geometry, pose.position_mm, pose.rotation)[0])
+            if not cond <= self.condition_number_max:
+                problems.append(
+                    {
+                        "field": "condition_number_max",
+                        "message": f"the {where} pose has Jacobian condition number {cond:.4g}, "
+                        f"above condition_number_max = {self.condition_number_max:g}: no motion "
+                        "from it can be certified",
+                        "value": self.condition_number_max,
+                        "limit": round(cond, 6) if np.isfinite(cond) else None,
+                    }
+                )
+        lengths = rod_lengths_mm(
+            geometry,
+            np.stack([start.position_mm, goal.position_mm]),
+            np.stack([start.rotation, goal.rotation]),
+        )
+        change = np.abs(lengths[1] - lengths[0])
+        rod = int(np.argmax(change))
+        d, v, a = float(change[rod]), self.v_max_mm_s, self.a_max_mm_s2
+        t_s = d / v + v / a if d >= v * v / a else 2.0 * float(np.sqrt(d / a))
+        samples = t_s * self.sample_rate_hz
+        if samples > MAX_TRAJECTORY_SAMPLES:
+            field = "v_max_mm_s" if d / v >= 2.0 * np.sqrt(d / a) else "a_max_mm_s2"
+            problems.append(
+                {
+                    "field": field,
+                    "message": f"{field} = {getattr(self, field):g}: rod {rod + 1} must change by "
+                    f"{d:.2f} mm, so with v_max_mm_s = {v:g}, a_max_mm_s2 = {a:g} the motion "
+                    f"lasts at least {t_s:.4g} s, which at sample_rate_hz = "
+                    f"{self.sample_rate_hz:g} is at least {samples:.4g} samples, over the limit "
+                    f"of {MAX_TRAJECTORY_SAMPLES}",
+                    "value": getattr(self, field),
+                    "limit": MAX_TRAJECTORY_SAMPLES,
+                }
+            )
+        if self.schedule == "fixator":
+            dist = float(np.linalg.norm(goal.position_mm - start.position_mm))
+            days = dist / self.rate_mm_per_day
+            if days > MAX_FIXATOR_DAYS:
+                problems.append(
+                    {
+                        "field": "rate_mm_per_day",
+                        "message": f"rate_mm_per_day = {self.rate_mm_per_day:g}: the fragment "
+                        f"must travel at least {dist:.2f} mm, which takes at least {days:.4g} "
+                        f"days, over the limit of {MAX_FIXATOR_DAYS} days (rate at least "
+                        f"{dist / MAX_FIXATOR_DAYS:.4g} mm/day)",
+                        "value": self.rate_mm_per_day,
+                        "limit": MAX_FIXATOR_DAYS,
+                    }
+                )
+        return problems

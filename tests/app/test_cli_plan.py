@@ -53,17 +53,40 @@ def test_plan_same_seed_same_json(paper_case_path, capsys):
     assert a["waypoints"] == b["waypoints"] and a["postprocessed"] is False
 
 
-def test_plan_invalid_start_reports_status_and_reason(tmp_path, paper_case_path, capsys):
+def test_plan_invalid_start_is_invalid_input_like_kinematics(tmp_path, paper_case_path, capsys):
     case = json.loads(paper_case_path.read_text())
     case["start"]["position_mm"] = [5.0, 5.0, 583.0]  # inside the keep-out sphere
     path = tmp_path / "bad.json"
     path.write_text(json.dumps(case))
-    code = main(["plan", str(path), "--json"])
-    data = json.loads(capsys.readouterr().out)
-    assert code == 1
-    assert data["status"] == "invalid_start"
-    assert "keep-out sphere 0" in data["reason"]
-    assert data["waypoints"]["position_mm"] == []
+    verdicts = []
+    for command in ("plan", "kinematics"):
+        code = main([command, str(path), "--json"])
+        captured = capsys.readouterr()
+        data = json.loads(captured.out)
+        assert code == 2, command
+        assert data["problems"][0]["field"] == "start.position_mm"
+        assert "keep-out radius 7.5 mm" in captured.err
+        verdicts.append(data["problems"])
+    assert verdicts[0] == verdicts[1]
+
+
+def test_planner_still_reports_invalid_start_to_direct_callers(paper_case_path):
+    from app.schemas.case import load_case
+    from app.services.cases import problem_from_case
+    from app.services.planning import plan_case_json
+
+    case = load_case(paper_case_path)
+    problem = problem_from_case(case)
+    from dataclasses import replace
+
+    from planning.pose import Pose
+
+    bad = replace(problem, start=Pose.from_euler_deg([5.0, 5.0, 583.0], [12.0, 15.0, 10.0]))
+    outcome = plan_case_json(bad)
+    assert outcome.ok is False
+    assert outcome.data["status"] == "invalid_start"
+    assert "keep-out sphere 0" in outcome.data["reason"]
+    assert outcome.data["waypoints"]["position_mm"] == []
 
 
 def test_plan_text_and_bad_case(tmp_path, paper_case_path, capsys):

@@ -107,15 +107,21 @@ def test_single_polynomial_option_is_not_certified_and_says_why(
     assert "fk_position_deviation" in data["certificate"]["failed"]
 
 
-def test_no_path_no_motion(
-    tmp_path: Path, paper_case_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    case = json.loads(paper_case_path.read_text())
-    case["goal"]["position_mm"] = [5.0, 5.0, 585.0]  # inside the keep-out sphere
-    path = tmp_path / "bad_goal.json"
-    path.write_text(json.dumps(case))
-    code, data = _plan(capsys, str(path), "--smooth", "--schedule", "robot")
-    assert code == 1
+def test_no_path_no_motion(paper_case_path: Path) -> None:
+    # the CLI refuses an invalid goal up front (exit 2); the pipeline itself says why
+    from dataclasses import replace
+
+    from app.schemas.case import load_case
+    from app.services.cases import problem_from_case
+    from app.services.motion import MotionOptions
+    from app.services.planning import plan_case_json
+    from planning.pose import Pose
+
+    problem = problem_from_case(load_case(paper_case_path))
+    bad = replace(problem, goal=Pose.from_euler_deg([5.0, 5.0, 585.0], [0.0, 0.0, 0.0]))
+    outcome = plan_case_json(bad, motion=MotionOptions(schedule="robot"))
+    data = outcome.data
+    assert outcome.ok is False
     assert data["status"] == "invalid_goal"
     assert data["trajectory"] is None and data["schedule"] is None
     assert data["certificate"]["passed"] is False
