@@ -170,6 +170,9 @@ class PlanOptions(BaseModel):
         or :data:`MAX_FIXATOR_DAYS` is refused (the true figure is larger
         still). Also refused: a start or goal whose Jacobian condition number
         already exceeds ``condition_number_max`` (the certificate cannot pass).
+        And refused: a start or goal that is valid but lies inside the
+        execution buffer (:attr:`MotionOptions.buffer_mm`), which the motion is
+        planned with, so the planner could only answer ``invalid_start``.
         Each problem names the field, its value and the limit; the CLI shows
         the field as its flag, the REST API as the body key.
 
@@ -199,6 +202,7 @@ class PlanOptions(BaseModel):
                         "limit": round(cond, 6) if np.isfinite(cond) else None,
                     }
                 )
+        problems += self._buffer_problems(case)
         lengths = rod_lengths_mm(
             geometry,
             np.stack([start.position_mm, goal.position_mm]),
@@ -239,3 +243,31 @@ class PlanOptions(BaseModel):
                     }
                 )
         return problems
+
+    def _buffer_problems(self, case: Any) -> list[dict[str, Any]]:
+        """Start or goal inside the execution buffer the motion is planned with."""
+        motion = self.motion_options()
+        if motion is None or motion.buffer_mm <= 0.0:
+            return []
+        from app.services.cases import scene_from_case
+        from planning.scene import inflated
+        from planning.validity import StateValidator
+
+        buffer_mm = motion.buffer_mm
+        validator = StateValidator(inflated(scene_from_case(case), buffer_mm))
+        out = []
+        for where in ("start", "goal"):
+            pose = getattr(case, where).to_pose()
+            reasons = validator.reasons(pose, f"the {where} pose")
+            if reasons:
+                out.append(
+                    {
+                        "field": "clearance_buffer_mm",
+                        "message": f"with the execution buffer of {buffer_mm:g} mm (every keep-out "
+                        f"zone grown by it for planning) {'; '.join(reasons)}; give a smaller "
+                        "clearance_buffer_mm or move the pose",
+                        "value": buffer_mm,
+                        "limit": None,
+                    }
+                )
+        return out

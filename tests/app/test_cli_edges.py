@@ -418,3 +418,16 @@ def test_text_verdict_of_a_path_only(
     code, out, _ = run(capsys, "plan", str(paper_case_path), "--planner", "rrt-connect")
     assert code == 0
     assert out.strip().splitlines()[-1].startswith("NOT CERTIFIED: a path only")
+
+
+def test_start_inside_the_execution_buffer_is_refused_naming_the_buffer(
+    tmp_path: Path, case_dict: dict[str, Any], capsys: pytest.CaptureFixture[str]
+) -> None:
+    case_dict["start"]["position_mm"] = [5.0, 5.0, 572.2]  # 0.3 mm outside the 7.5 mm sphere
+    path = write_case(tmp_path, case_dict)
+    assert run(capsys, "kinematics", path)[0] == 0  # a valid case ...
+    err, data = invalid(capsys, "plan", path, "--schedule", "fixator", "--json")
+    assert data is not None  # ... but inside the fixator's 0.5 mm planning buffer
+    (p,) = data["problems"]
+    assert p["field"] == "--clearance-buffer-mm" and p["value"] == 0.5
+    assert "0.200 mm inside keep-out sphere 0" in err

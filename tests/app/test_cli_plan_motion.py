@@ -65,6 +65,13 @@ def test_paper_case_robot_motion_is_certified(
     assert sched["usable"] is True and sched["kind"] == "robot"
     rows = list(csv.reader(out_csv.open()))
     assert len(rows) == len(sched["t_s"]) + 1
+    # the CLI's atomic writer writes what the motion service's writer would
+    from app.reports import schedule_csv_text
+    from app.services.motion import write_schedule_csv
+
+    assert write_schedule_csv(data, str(tmp_path / "service.csv"))
+    assert out_csv.read_text() == (tmp_path / "service.csv").read_text()
+    assert schedule_csv_text(sched) == out_csv.read_text()
 
 
 def test_paper_case_fixator_prescription(
