@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
@@ -31,6 +32,22 @@ def set_json_errors(on: bool) -> None:
     _json_errors = on
 
 
+_ARG_PATTERNS = (
+    re.compile(r"^value (?P<value>\S+) is outside the limits (?P<limit>.+)$"),
+    re.compile(r"^invalid choice: '(?P<value>.*)' \(choose from (?P<limit>.*)\)$"),
+    re.compile(r"^'(?P<value>.*)' is not (?:an integer|a number)$"),
+)
+
+
+def _value_and_limit(message: str) -> tuple[str | None, str | None]:
+    """The offending value and the limit out of an argparse message, where it says them."""
+    for pattern in _ARG_PATTERNS:
+        m = pattern.match(message)
+        if m:
+            return m.group("value"), m.groupdict().get("limit")
+    return None, None
+
+
 class Parser(argparse.ArgumentParser):
     """argparse with the CLI's error contract: exit 2, the flag named, JSON with ``--json``."""
 
@@ -41,7 +58,8 @@ class Parser(argparse.ArgumentParser):
             field = head.removeprefix("argument ").split("/")[0]
             message = rest or message
         self.print_usage(sys.stderr)
-        problem = {"field": field, "message": message, "value": None, "limit": None}
+        value, limit = _value_and_limit(message)
+        problem = {"field": field, "message": message, "value": value, "limit": limit}
         report_problems([problem], _json_errors, "invalid arguments", prog=self.prog)
         raise SystemExit(EXIT_INVALID)
 

@@ -14,6 +14,7 @@ With ``--smooth`` or ``--schedule`` the exit code is 1 unless the path was found
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from app.commands.common import (
@@ -177,7 +178,13 @@ def run(args: argparse.Namespace) -> int:
         from app.reports import schedule_csv_text
 
         text = schedule_csv_text(data.get("schedule"))
-        if text is not None:
+        if text is None:
+            print(
+                f"hexaplan: note: --schedule-csv {csv_path} not written: the schedule is not "
+                "usable (see the verdict)",
+                file=sys.stderr,
+            )
+        else:
             try:
                 write_atomic(csv_path, text, force=args.force)
             except OSError as err:

@@ -3,9 +3,8 @@
 Before any schema sees a document it must pass, in this order:
 
 1. **bytes** -- at most :data:`MAX_DOCUMENT_BYTES` (:func:`read_bounded` never
-   reads more than one byte past the limit, so ``/dev/zero`` or a huge file
-   costs nothing); only regular files are read (a directory, a device or a
-   FIFO is refused by name);
+   reads more than one byte past the limit, so ``/dev/zero``, a pipe or a huge
+   file costs nothing; a directory is refused by name);
 2. **text** -- strict UTF-8 (Latin-1 bytes are refused with the offset of the
    first bad byte);
 3. **depth** -- at most :data:`MAX_DEPTH` nested arrays/objects, checked by a
@@ -75,12 +74,15 @@ def read_bounded(
 ) -> bytes:
     """The bytes of a regular file, refusing anything larger than ``max_bytes``.
 
+    Pipes and devices (``/dev/stdin``, ``<(...)``) are read too, but never
+    more than ``max_bytes + 1`` bytes of them.
+
     Raises
     ------
     FileNotFoundError
         The path does not exist.
     UntrustedInputError
-        Not a regular file (directory, device, FIFO, socket), unreadable, or too large.
+        A directory, unreadable, or too large.
     """
     p = Path(path)
     try:
@@ -93,11 +95,7 @@ def read_bounded(
         ) from None
     if stat.S_ISDIR(st.st_mode):
         raise UntrustedInputError(field, f"{p} is a directory, not a JSON file", value=str(p))
-    if not stat.S_ISREG(st.st_mode):
-        raise UntrustedInputError(
-            field, f"{p} is not a regular file (device, FIFO or socket)", value=str(p)
-        )
-    if st.st_size > max_bytes:
+    if stat.S_ISREG(st.st_mode) and st.st_size > max_bytes:
         raise UntrustedInputError(
             field,
             f"{p} is {st.st_size} bytes, over the limit of {max_bytes} bytes",
@@ -105,7 +103,7 @@ def read_bounded(
             limit=max_bytes,
         )
     try:
-        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        fd = os.open(p, os.O_RDONLY)
     except OSError as err:
         raise UntrustedInputError(
             field, f"cannot read {p}: {err.strerror or err}", value=str(p)
@@ -125,9 +123,12 @@ def read_bounded(
         ) from None
     finally:
         os.close(fd)
-    if total > max_bytes:  # grew while we read it
+    if total > max_bytes:  # a device, a pipe, or a file that grew while we read it
         raise UntrustedInputError(
-            field, f"{p} is over the limit of {max_bytes} bytes", limit=max_bytes
+            field,
+            f"{p} gave more than the limit of {max_bytes} bytes (stopped reading there)",
+            value=total,
+            limit=max_bytes,
         )
     return b"".join(chunks)
 

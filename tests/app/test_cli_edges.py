@@ -96,6 +96,10 @@ def test_unknown_planner_is_json_with_json(
 ) -> None:
     err, data = invalid(capsys, "plan", str(paper_case_path), "--planner", "foo", "--json")
     assert data is not None and data["problems"][0]["field"] == "--planner"
+    assert (
+        data["problems"][0]["value"] == "foo"
+        and "improved-rrt-star" in data["problems"][0]["limit"]
+    )
     assert "invalid choice: 'foo'" in err
 
 
@@ -109,8 +113,9 @@ def test_case_path_is_a_directory(tmp_path: Path, capsys: pytest.CaptureFixture[
 def test_case_path_is_dev_zero(capsys: pytest.CaptureFixture[str]) -> None:
     if not os.path.exists("/dev/zero"):
         pytest.skip("no /dev/zero")
-    err, _ = invalid(capsys, "kinematics", "/dev/zero")
-    assert "not a regular file" in err
+    err, data = invalid(capsys, "kinematics", "/dev/zero", "--json")
+    assert "more than the limit of 1000000 bytes" in err
+    assert data is not None and data["problems"][0]["limit"] == 1_000_000
 
 
 def test_case_too_many_bytes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
