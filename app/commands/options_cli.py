@@ -2,7 +2,7 @@
 
 Each field of the model becomes one flag: ``v_max_mm_s`` -> ``--v-max-mm-s``,
 help from the field's description with its bounds and default, ``Literal``
-fields as choices, booleans as switches (``store_true`` when the default is
+and ``Enum`` fields as choices, booleans as switches (``store_true`` when the default is
 false, ``--x/--no-x`` when it is true), ``X | None`` as an optional value.
 argparse only turns text into numbers; the values then go through the
 model's own validation (:func:`model_from_args`), exactly as a REST body does,
@@ -15,6 +15,7 @@ Only the standard library is imported at module level; the model is passed in.
 from __future__ import annotations
 
 import argparse
+import enum
 import math
 import types
 import typing
@@ -82,6 +83,18 @@ def _number(kind: type, label: str) -> Any:
     return parse
 
 
+def _enum_member(kind: type[enum.Enum]) -> Any:
+    def parse(text: str) -> enum.Enum:
+        for member in kind:
+            if str(member.value) == text:
+                return member
+        raise argparse.ArgumentTypeError(
+            f"invalid choice: {text!r} (choose from {', '.join(str(m.value) for m in kind)})"
+        )
+
+    return parse
+
+
 def add_model_arguments(
     parser: argparse.ArgumentParser | argparse._ArgumentGroup, model: type[Any]
 ) -> list[str]:
@@ -108,6 +121,13 @@ def add_model_arguments(
             kw["choices"] = values
             kw["type"] = type(values[0])
             kw["metavar"] = "{" + ",".join(str(v) for v in values) + "}"
+        elif isinstance(annotation, type) and issubclass(annotation, enum.Enum):
+            members = list(annotation)
+            kw["type"] = _enum_member(annotation)
+            kw["choices"] = members
+            kw["metavar"] = "{" + ",".join(str(m.value) for m in members) + "}"
+            if isinstance(default, enum.Enum):
+                default = default.value
         elif annotation in (int, float):
             kw["type"] = _number(annotation, "an integer" if annotation is int else "a number")
             kw["metavar"] = "N" if annotation is int else "X"

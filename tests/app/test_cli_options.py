@@ -4,6 +4,7 @@ validate identically."""
 from __future__ import annotations
 
 import argparse
+import enum
 import typing
 from typing import Literal
 
@@ -96,6 +97,11 @@ def test_bounds_come_from_the_model(argv: list[str], field: str, limit: float) -
     assert problems[0]["field"] == field and problems[0]["limit"] == limit
 
 
+class Colour(enum.Enum):
+    RED = "red"
+    BLUE = "blue"
+
+
 class Toy(BaseModel):
     """A model with every kind of field the derivation must handle."""
 
@@ -107,12 +113,13 @@ class Toy(BaseModel):
     level: Literal[1, 2, 3] | None = Field(None, description="an optional integer choice")
     count: typing.Annotated[StrictInt, Field(ge=1, le=5)] = Field(2, description="bounded int")
     gain: float | None = Field(None, gt=0.0, allow_inf_nan=False, description="optional > 0")
+    colour: Colour = Field(Colour.RED, description="an enum")
 
 
 def _toy(argv: list[str]) -> tuple[Toy | None, list[dict[str, object]]]:
     parser = argparse.ArgumentParser()
     flags = add_model_arguments(parser, Toy)
-    assert flags == ["--on", "--off", "--mode", "--level", "--count", "--gain"]
+    assert flags == ["--on", "--off", "--mode", "--level", "--count", "--gain", "--colour"]
     return model_from_args(Toy, parser.parse_args(argv))
 
 
@@ -126,5 +133,8 @@ def test_generic_derivation() -> None:
     assert model is None and problems[0]["field"] == "--count" and problems[0]["limit"] == 5
     model, problems = _toy(["--gain", "inf"])
     assert model is None and problems[0]["field"] == "--gain" and problems[0]["value"] == "inf"
-    with pytest.raises(SystemExit):
-        _toy(["--level", "4"])
+    model, _ = _toy(["--colour", "blue"])
+    assert model is not None and model.colour is Colour.BLUE
+    for bad in (["--level", "4"], ["--colour", "green"]):
+        with pytest.raises(SystemExit):
+            _toy(bad)
