@@ -182,17 +182,26 @@ class PlanOptions(BaseModel):
         """
         if not self.motion_requested:
             return []
+        return (
+            self._condition_problems(case)
+            + self._buffer_problems(case)
+            + self._duration_problems(case)
+            + self._fixator_days_problems(case)
+        )
+
+    def _condition_problems(self, case: Any) -> list[dict[str, Any]]:
+        """Start or goal already above ``condition_number_max``."""
         import numpy as np
 
-        from planning.robot import condition_number, rod_lengths_mm
+        from planning.robot import condition_number
 
         geometry = case.robot.to_geometry()
-        start, goal = case.start.to_pose(), case.goal.to_pose()
-        problems: list[dict[str, Any]] = []
-        for where, pose in (("start", start), ("goal", goal)):
+        out = []
+        for where in ("start", "goal"):
+            pose = getattr(case, where).to_pose()
             cond = float(condition_number(geometry, pose.position_mm, pose.rotation)[0])
             if not cond <= self.condition_number_max:
-                problems.append(
+                out.append(
                     {
                         "field": "condition_number_max",
                         "message": f"the {where} pose has Jacobian condition number {cond:.4g}, "
@@ -202,9 +211,24 @@ class PlanOptions(BaseModel):
                         "limit": round(cond, 6) if np.isfinite(cond) else None,
                     }
                 )
-        problems += self._buffer_problems(case)
+        return out
+
+    def min_duration_s(self, case: Any) -> tuple[float, int, float]:
+        """A lower bound of the timed motion's duration, s; the rod behind it (0-based) and
+        its length change, mm.
+
+        Any motion from start to goal changes rod ``i`` by at least
+        ``d = |L_i(goal) - L_i(start)|``; from rest to rest under ``|v| <= v_max``
+        and ``|a| <= a_max`` that takes at least ``d/v + v/a`` (trapezoid) or
+        ``2 sqrt(d/a)`` (triangle, when ``v_max`` is never reached).
+        """
+        import numpy as np
+
+        from planning.robot import rod_lengths_mm
+
+        start, goal = case.start.to_pose(), case.goal.to_pose()
         lengths = rod_lengths_mm(
-            geometry,
+            case.robot.to_geometry(),
             np.stack([start.position_mm, goal.position_mm]),
             np.stack([start.rotation, goal.rotation]),
         )
@@ -212,37 +236,53 @@ class PlanOptions(BaseModel):
         rod = int(np.argmax(change))
         d, v, a = float(change[rod]), self.v_max_mm_s, self.a_max_mm_s2
         t_s = d / v + v / a if d >= v * v / a else 2.0 * float(np.sqrt(d / a))
+        return t_s, rod, d
+
+    def _duration_problems(self, case: Any) -> list[dict[str, Any]]:
+        """Trajectory samples (duration x rate) over the limit, from the largest rod change."""
+        import numpy as np
+
+        t_s, rod, d = self.min_duration_s(case)
+        v, a = self.v_max_mm_s, self.a_max_mm_s2
         samples = t_s * self.sample_rate_hz
-        if samples > MAX_TRAJECTORY_SAMPLES:
-            field = "v_max_mm_s" if d / v >= 2.0 * np.sqrt(d / a) else "a_max_mm_s2"
-            problems.append(
-                {
-                    "field": field,
-                    "message": f"{field} = {getattr(self, field):g}: rod {rod + 1} must change by "
-                    f"{d:.2f} mm, so with v_max_mm_s = {v:g}, a_max_mm_s2 = {a:g} the motion "
-                    f"lasts at least {t_s:.4g} s, which at sample_rate_hz = "
-                    f"{self.sample_rate_hz:g} is at least {samples:.4g} samples, over the limit "
-                    f"of {MAX_TRAJECTORY_SAMPLES}",
-                    "value": getattr(self, field),
-                    "limit": MAX_TRAJECTORY_SAMPLES,
-                }
-            )
-        if self.schedule == "fixator":
-            dist = float(np.linalg.norm(goal.position_mm - start.position_mm))
-            days = dist / self.rate_mm_per_day
-            if days > MAX_FIXATOR_DAYS:
-                problems.append(
-                    {
-                        "field": "rate_mm_per_day",
-                        "message": f"rate_mm_per_day = {self.rate_mm_per_day:g}: the fragment "
-                        f"must travel at least {dist:.2f} mm, which takes at least {days:.4g} "
-                        f"days, over the limit of {MAX_FIXATOR_DAYS} days (rate at least "
-                        f"{dist / MAX_FIXATOR_DAYS:.4g} mm/day)",
-                        "value": self.rate_mm_per_day,
-                        "limit": MAX_FIXATOR_DAYS,
-                    }
-                )
-        return problems
+        if samples <= MAX_TRAJECTORY_SAMPLES:
+            return []
+        field = "v_max_mm_s" if d / v >= 2.0 * np.sqrt(d / a) else "a_max_mm_s2"
+        return [
+            {
+                "field": field,
+                "message": f"{field} = {getattr(self, field):g}: rod {rod + 1} must change by "
+                f"{d:.2f} mm, so with v_max_mm_s = {v:g}, a_max_mm_s2 = {a:g} the motion "
+                f"lasts at least {t_s:.4g} s, which at sample_rate_hz = "
+                f"{self.sample_rate_hz:g} is at least {samples:.4g} samples, over the limit "
+                f"of {MAX_TRAJECTORY_SAMPLES}",
+                "value": getattr(self, field),
+                "limit": MAX_TRAJECTORY_SAMPLES,
+            }
+        ]
+
+    def _fixator_days_problems(self, case: Any) -> list[dict[str, Any]]:
+        """Fixator days (straight-line travel / rate) over the limit."""
+        if self.schedule != "fixator":
+            return []
+        import numpy as np
+
+        delta = np.subtract(case.goal.position_mm, case.start.position_mm)
+        dist = float(np.linalg.norm(delta))
+        days = dist / self.rate_mm_per_day
+        if days <= MAX_FIXATOR_DAYS:
+            return []
+        return [
+            {
+                "field": "rate_mm_per_day",
+                "message": f"rate_mm_per_day = {self.rate_mm_per_day:g}: the fragment "
+                f"must travel at least {dist:.2f} mm, which takes at least {days:.4g} "
+                f"days, over the limit of {MAX_FIXATOR_DAYS} days (rate at least "
+                f"{dist / MAX_FIXATOR_DAYS:.4g} mm/day)",
+                "value": self.rate_mm_per_day,
+                "limit": MAX_FIXATOR_DAYS,
+            }
+        ]
 
     def _buffer_problems(self, case: Any) -> list[dict[str, Any]]:
         """Start or goal inside the execution buffer the motion is planned with."""

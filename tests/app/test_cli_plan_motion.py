@@ -72,6 +72,13 @@ def test_paper_case_robot_motion_is_certified(
     assert write_schedule_csv(data, str(tmp_path / "service.csv"))
     assert out_csv.read_text() == (tmp_path / "service.csv").read_text()
     assert schedule_csv_text(sched) == out_csv.read_text()
+    # the up-front size check uses a true lower bound of the duration (44.2 s here)
+    from app.schemas.case import load_case
+    from app.schemas.options import PlanOptions
+
+    bound_s, rod, change_mm = PlanOptions().min_duration_s(load_case(paper_case_path))
+    assert rod == 0 and change_mm == pytest.approx(84.43, abs=0.01)
+    assert 40.0 < bound_s <= traj["duration_s"]
 
 
 def test_paper_case_fixator_prescription(
