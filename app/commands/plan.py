@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 from app.commands.common import (
@@ -130,33 +131,61 @@ def text_report(data: dict[str, Any], motion: bool, ok: bool) -> str:
     return "\n".join(lines)
 
 
+def _csv_target(args: argparse.Namespace, schedule: str | None) -> Path | dict[str, Any] | None:
+    """The checked ``--schedule-csv`` target, ``None`` without one, or the problem with it."""
+    if args.schedule_csv is None:
+        return None
+    from app.commands.output import OutputPathError, check_output_path
+
+    if schedule is None:
+        return {
+            "field": "--schedule-csv",
+            "message": "needs --schedule robot or --schedule fixator",
+            "value": args.schedule_csv,
+            "limit": None,
+        }
+    try:
+        return check_output_path(args.schedule_csv, "--schedule-csv", args.force)
+    except OutputPathError as err:
+        return err.as_problem()
+
+
+def _write_csv(data: dict[str, Any], path: Path, force: bool) -> bool:
+    """Write the usable schedule atomically; ``False`` (after saying why) if it failed."""
+    from app.commands.output import write_atomic
+    from app.reports import schedule_csv_text
+
+    text = schedule_csv_text(data.get("schedule"))
+    if text is None:
+        print(
+            f"hexaplan: note: --schedule-csv {path} not written: the schedule is not usable "
+            "(see the verdict)",
+            file=sys.stderr,
+        )
+        return True
+    try:
+        write_atomic(path, text, force=force)
+    except OSError as err:
+        problem = {
+            "field": "--schedule-csv",
+            "message": f"could not be written: {err.strerror or err}",
+            "value": str(path),
+            "limit": None,
+        }
+        report_problems([problem], False, "output not written")
+        return False
+    return True
+
+
 def run(args: argparse.Namespace) -> int:
     from app.schemas.options import PlanOptions
 
     options, problems = model_from_args(PlanOptions, args)
     if options is None:
         return report_problems(problems, args.json, "invalid options")
-    csv_path = None
-    if args.schedule_csv is not None:
-        from app.commands.output import OutputPathError, check_output_path
-
-        if options.schedule is None:
-            return report_problems(
-                [
-                    {
-                        "field": "--schedule-csv",
-                        "message": "needs --schedule robot or --schedule fixator",
-                        "value": args.schedule_csv,
-                        "limit": None,
-                    }
-                ],
-                args.json,
-                "invalid options",
-            )
-        try:
-            csv_path = check_output_path(args.schedule_csv, "--schedule-csv", args.force)
-        except OutputPathError as err:
-            return report_problems([err.as_problem()], args.json, "invalid output path")
+    csv_path = _csv_target(args, options.schedule)
+    if isinstance(csv_path, dict):
+        return report_problems([csv_path], args.json, "invalid output path")
     # the same validation as `kinematics` and POST /cases: an unreachable start is invalid input
     case = load_case_or_report(args.case, args.json)
     if case is None:
@@ -171,36 +200,10 @@ def run(args: argparse.Namespace) -> int:
     from app.services.planning import plan_with_options
 
     outcome = plan_with_options(problem_from_case(case), options)
-    data = outcome.data
     code = EXIT_OK if outcome.ok else EXIT_NOT_FOUND
-    if csv_path is not None:
-        from app.commands.output import write_atomic
-        from app.reports import schedule_csv_text
-
-        text = schedule_csv_text(data.get("schedule"))
-        if text is None:
-            print(
-                f"hexaplan: note: --schedule-csv {csv_path} not written: the schedule is not "
-                "usable (see the verdict)",
-                file=sys.stderr,
-            )
-        else:
-            try:
-                write_atomic(csv_path, text, force=args.force)
-            except OSError as err:
-                report_problems(
-                    [
-                        {
-                            "field": "--schedule-csv",
-                            "message": f"could not be written: {err.strerror or err}",
-                            "value": str(csv_path),
-                            "limit": None,
-                        }
-                    ],
-                    False,
-                    "output not written",
-                )
-                code = EXIT_INVALID
+    if csv_path is not None and not _write_csv(outcome.data, csv_path, args.force):
+        code = EXIT_INVALID
+    data = outcome.data
     print(dumps(data) if args.json else text_report(data, options.motion_requested, outcome.ok))
     return code
 
