@@ -51,9 +51,10 @@ from planning.robot import (
     ROD_LENGTH_MAX_MM,
     ROD_LENGTH_MIN_MM,
     HexapodGeometry,
+    PoseReport,
     pose_report,
 )
-from planning.validity import StateValidator
+from planning.validity import StateCheck, StateValidator
 
 MAX_OBSTACLES = 200
 CONDITION_NUMBER_SINGULAR = 1.0e6
@@ -262,17 +263,13 @@ def _problems_from_pydantic(err: ValidationError) -> list[FieldProblem]:
     return out
 
 
-def _pose_problems(
-    case: CaseSpec, validator: StateValidator, field: str, spec: PoseSpec
+def _robot_problems(
+    report: PoseReport, check: StateCheck, field: str, where: str, rod_diameter_mm: float
 ) -> list[FieldProblem]:
-    """Every reason the planner's state validator (and the singularity bound) refuses a pose."""
+    """Rods, hinges, rod-rod gaps and the singularity bound at one pose."""
     from planning.collision import ROD_PAIRS
 
-    where = "the start pose" if field == "start" else "the goal pose"
-    geometry = validator.scene.geometry
-    pose = spec.to_pose()
-    c = validator.check(pose.position_mm, pose.rotation)
-    report = pose_report(geometry, pose)
+    c = check
     problems: list[FieldProblem] = []
     for v in report.violations:
         sub = "rod_lengths" if v.unit == "mm" else "hinge_angles"
@@ -284,6 +281,38 @@ def _pose_problems(
                 limit=v.limit,
             )
         )
+    for (i, j), gap in zip(ROD_PAIRS, c.rod_gap_mm[0], strict=True):
+        if gap <= 0.0:
+            problems.append(
+                FieldProblem(
+                    field=field,
+                    message=f"at {where} rods {i + 1} and {j + 1} touch: capsule gap "
+                    f"{gap:.3f} mm with rod diameter {rod_diameter_mm:g} mm",
+                    value=round(float(gap), 3),
+                    limit=0.0,
+                )
+            )
+    cond = report.condition_number
+    if not (math.isfinite(cond) and cond <= CONDITION_NUMBER_SINGULAR):
+        problems.append(
+            FieldProblem(
+                field=field,
+                message=f"the robot is singular at {where}: Jacobian condition number "
+                f"{cond:.3g} exceeds {CONDITION_NUMBER_SINGULAR:g}",
+                value=round(cond, 3) if math.isfinite(cond) else str(cond),
+                limit=CONDITION_NUMBER_SINGULAR,
+            )
+        )
+    return problems
+
+
+def _space_problems(
+    case: CaseSpec, validator: StateValidator, check: StateCheck, field: str, spec: PoseSpec
+) -> list[FieldProblem]:
+    """Workspace, keep-out spheres (point and solid fragment) and the bone at one pose."""
+    c = check
+    where = "the start pose" if field == "start" else "the goal pose"
+    problems: list[FieldProblem] = []
     p = np.asarray(spec.position_mm)
     for axis, lo, hi, x in zip(
         "xyz", case.workspace.low_mm, case.workspace.high_mm, p, strict=True
@@ -348,28 +377,20 @@ def _pose_problems(
                 limit=-validator.contact_tolerance_mm,
             )
         )
-    for (i, j), gap in zip(ROD_PAIRS, c.rod_gap_mm[0], strict=True):
-        if gap <= 0.0:
-            problems.append(
-                FieldProblem(
-                    field=field,
-                    message=f"at {where} rods {i + 1} and {j + 1} touch: capsule gap "
-                    f"{gap:.3f} mm with rod diameter {geometry.rod_diameter_mm:g} mm",
-                    value=round(float(gap), 3),
-                    limit=0.0,
-                )
-            )
-    cond = report.condition_number
-    if not (math.isfinite(cond) and cond <= CONDITION_NUMBER_SINGULAR):
-        problems.append(
-            FieldProblem(
-                field=field,
-                message=f"the robot is singular at {where}: Jacobian condition number "
-                f"{cond:.3g} exceeds {CONDITION_NUMBER_SINGULAR:g}",
-                value=round(cond, 3) if math.isfinite(cond) else str(cond),
-                limit=CONDITION_NUMBER_SINGULAR,
-            )
-        )
+    return problems
+
+
+def _pose_problems(
+    case: CaseSpec, validator: StateValidator, field: str, spec: PoseSpec
+) -> list[FieldProblem]:
+    """Every reason the planner's state validator (and the singularity bound) refuses a pose."""
+    where = "the start pose" if field == "start" else "the goal pose"
+    geometry = validator.scene.geometry
+    pose = spec.to_pose()
+    c = validator.check(pose.position_mm, pose.rotation)
+    report = pose_report(geometry, pose)
+    problems = _robot_problems(report, c, field, where, geometry.rod_diameter_mm)
+    problems += _space_problems(case, validator, c, field, spec)
     if not bool(c.valid[0]) and not problems:
         # a condition the validator knows and this mapping does not (yet): its own words
         reasons = validator.reasons(pose, where)
