@@ -32,6 +32,7 @@ This module imports only the standard library (it is on the CLI's start-up path)
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import re
@@ -46,8 +47,9 @@ MAX_DEPTH = 32
 MAX_NUMBER_CHARS = 64
 """Longest accepted number literal, in characters (a double needs at most 24)."""
 
-_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
-_BRACKET = re.compile(r"[\[\]{}]")
+_STRING = re.compile(r'"(?:[^"\\]++|\\.)*+"', re.DOTALL)
+_NOT_BRACKET = re.compile(r"[^\[\]{}]+")
+_DEPTH_STEP = str.maketrans({"[": "1", "{": "1", "]": "0", "}": "0"})
 
 
 class UntrustedInputError(ValueError):
@@ -135,20 +137,23 @@ def read_bounded(
 
 def check_depth(text: str, max_depth: int = MAX_DEPTH, field: str = "case") -> None:
     """Refuse JSON text nested deeper than ``max_depth`` (scanned, not parsed)."""
+    brackets = _NOT_BRACKET.sub("", _STRING.sub('""', text))
+    if len(brackets) <= max_depth:
+        return
     depth = 0
-    for m in _BRACKET.finditer(_STRING.sub('""', text)):
-        if m.group() in "[{":
-            depth += 1
-            if depth > max_depth:
-                raise UntrustedInputError(
-                    field,
-                    f"nested deeper than {max_depth} arrays/objects (at character {m.start()} "
-                    "outside strings)",
-                    value=depth,
-                    limit=max_depth,
-                )
-        else:
-            depth -= 1
+    for step in itertools.accumulate(
+        1 if c == "1" else -1 for c in brackets.translate(_DEPTH_STEP)
+    ):
+        if step > max_depth:
+            depth = step
+            break
+    if depth:
+        raise UntrustedInputError(
+            field,
+            f"nested deeper than {max_depth} arrays/objects",
+            value=depth,
+            limit=max_depth,
+        )
 
 
 def _number_hook(kind: type, max_chars: int, field: str) -> Any:
