@@ -334,6 +334,9 @@ def scene_state_margins(
     def margins(positions_mm: FloatArray, rotations: FloatArray) -> dict[str, FloatArray]:
         return state_margins(scene, positions_mm, rotations, condition_number_max)
 
+    # the scene travels with the callable (e.g. for the fixator's strut-by-strut checks)
+    setattr(margins, "scene", scene)  # noqa: B010
+    setattr(margins, "condition_number_max", condition_number_max)  # noqa: B010
     return margins
 
 

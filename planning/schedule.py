@@ -7,55 +7,61 @@ at a sample rate: ``t``, six rod lengths, velocities and accelerations.
 
 Fixator
 -------
-:func:`fixator_schedule` turns the smoothed path into daily strut settings for a
-hexapod external fixator adjusted by hand, ``adjustments_per_day`` (1-4) times
-a day, each strut set to a multiple of ``graduation_mm`` (the strut's scale).
+:func:`fixator_schedule` turns the smoothed path into a prescription *as it is
+executed*: a patient sets the struts one at a time, ``adjustments_per_day``
+sessions (1-4) a day. Per day and session it names the **strut order** and each
+strut's **reading** after its move (the length rounded to the strut scale,
+a multiple of ``graduation_mm``).
 
-* Pacing: target poses are placed along the path so that each adjustment
-  advances the reference point (platform origin) by at most
-  ``pace_fraction * rate_mm_per_day / adjustments_per_day`` of arc length and
-  turns the fragment by at most the same fraction of
-  ``rotation_rate_deg_per_day / adjustments_per_day``.
-* Rounding with a guarantee: for every adjustment the six lengths are chosen
-  among the 64 floor/ceil roundings of the target lengths (and of points part
-  way to it) or "leave every strut as it is"; a choice is admissible only if
-  the pose it produces (first-order, then verified by Newton forward
-  kinematics), added to the day's earlier moves, keeps the day's *travel* of
-  the reference point (sum of its moves between adjustments) within
-  ``rate_mm_per_day`` and its turning within ``rotation_rate_deg_per_day``.
-  The pose must also meet every state condition. Among admissible choices the
-  one nearest the target is taken (errors do not accumulate). Holding all
-  struts is always admissible, so the guarantee always holds: **no day moves
-  the actual reference point more than the rate, neither net nor summed over
-  its adjustments** -- verified on the forward kinematics of the rounded
-  lengths and reported (``max_day_travel_mm``).
-  A schedule that lags behind its targets catches up with extra adjustments
-  at the end.
-* The last setting is the goal's lengths rounded to the graduation; the
-  residual pose error this leaves is reported.
-* Every strut length outside the strut range is flagged with its day.
-* The actual poses and the straight moves between them are checked with the
-  certificate's state conditions.
+* Execution model (:mod:`planning.fixator`): within a session the struts that
+  change are turned one by one; every single-strut move is checked as a
+  continuous motion (dense forward kinematics along the one-strut change,
+  :func:`planning.certify.pose_sequence_conditions`: every state condition of
+  the robot certificate, with its rate bounds between samples) in the **real**
+  scene. The order is the one that maximises the worst clearance among the
+  orders passing every condition (exact bottleneck DP over the ``2**k`` subsets
+  of moved struts).
+* Correction rate: the **travel** of a day -- the summed path length of the
+  farthest fragment point (``|dp| + rho * dtheta``; the reference point without
+  a fragment) over every checked state of the day's moves, intermediate
+  single-strut states included -- is at most ``rate_mm_per_day``; the summed
+  turning at most ``rotation_rate_deg_per_day``. Both reported per day.
+* Pacing (greedy, per session): the candidate settings are the roundings of the
+  path's strut lengths ahead of the last target; the farthest one whose
+  first-order travel estimate (``sum_i |dL_i| * (|J^-1 e_i|_p + rho |J^-1 e_i|_w)``,
+  order independent) fits the session's share of what is left of the day is
+  checked exactly (order search above, exact travel); if it fails, nearer ones,
+  then single-strut subsets of the nearest are tried. A session with nothing
+  that fits the day's remaining budget holds (no move). If every candidate that
+  fits fails a condition, the schedule **fails** and names day, session, strut
+  and condition (no prescription is then usable).
+* The last setting is the goal's lengths rounded to the graduation; the final
+  pose error this leaves is reported and flagged when above
+  ``final_position_tolerance_mm`` / ``final_rotation_tolerance_deg``.
+* Every reading outside the strut range is flagged with its day and session.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from planning.certify import STATE_CONDITIONS, StateMargins
+from planning.certify import DEFAULT_CONDITION_NUMBER_MAX, StateMargins
 from planning.errors import InvalidInputError
-from planning.pose import Pose, euler_deg_from_matrix, interpolate, rotation_angle_rad
-from planning.robot import (
-    HexapodGeometry,
-    _rotation_from_vector,
-    forward_kinematics,
-    jacobian,
-    rod_lengths_mm,
+from planning.fixator import (
+    DEFAULT_RESOLUTION_MM,
+    DEFAULT_STRUT_STEP_MM,
+    SessionPlan,
+    fragment_radius_mm,
+    plan_session,
 )
+from planning.pose import euler_deg_from_matrix, rotation_angle_rad
+from planning.robot import HexapodGeometry, jacobian, rod_lengths_mm
+from planning.scene import Scene
 from planning.smoothing import SmoothPath
 from planning.trajectory import RodTrajectory
 from planning.units import FloatArray, deg_from_rad, rad_from_deg
@@ -65,9 +71,11 @@ DEFAULT_RATE_MM_PER_DAY = 1.0
 DEFAULT_ROTATION_RATE_DEG_PER_DAY = 1.0
 DEFAULT_ADJUSTMENTS_PER_DAY = 1
 DEFAULT_GRADUATION_MM = 0.5
-DEFAULT_PACE_FRACTION = 0.9
-_MAX_CATCH_UP_FACTOR = 4  # extra adjustments allowed, as a multiple of the planned count
-_CHECK_RESOLUTION_MM = 0.1
+DEFAULT_PACE_FRACTION = 0.95
+DEFAULT_FINAL_ROTATION_TOLERANCE_DEG = 0.5
+DEFAULT_MAX_CANDIDATES = 4
+_TARGET_RESOLUTION_MM = 0.1  # spacing of the path samples the settings are rounded from
+_MAX_SESSIONS = 20_000
 
 
 # --------------------------------------------------------------------------------------
@@ -158,16 +166,34 @@ class FixatorSettings:
     Attributes
     ----------
     rate_mm_per_day : float
-        Largest daily movement of the reference point, (0, 10] mm/day (default 1).
+        Largest travel in a day of any fragment point (reference point without a
+        fragment), summed over every checked state of the day's single-strut moves,
+        (0, 10] mm/day (default 1).
     adjustments_per_day : int
-        1 to 4.
+        Adjustment sessions a day, 1 to 4 (default 1). Each session turns the struts
+        that change once, one at a time.
     graduation_mm : float
-        Strut scale step the lengths are rounded to, [0, 5] mm (0: no rounding).
+        Strut scale step the readings are multiples of, [0, 5] mm (default 0.5; 0: no
+        rounding).
     rotation_rate_deg_per_day : float
-        Largest daily rotation of the fragment, (0, 30] deg/day (default 1).
+        Largest summed turning of the fragment in a day, (0, 30] deg/day (default 1).
     pace_fraction : float
-        Planned advance per adjustment as a fraction of the limit, (0, 1] (default 0.9):
-        headroom for rounding, so the schedule rarely has to hold.
+        A candidate setting is tried only if its first-order travel estimate is at most
+        this fraction of the session's budget, (0, 1] (default 0.95): headroom for the
+        estimate's error; the exact travel is then checked against the full budget.
+    max_candidates : int
+        Candidate settings checked exactly per session before falling back to single
+        struts, 1 to 16 (default 4).
+    strut_step_mm : float
+        Initial sampling step along one strut's change, (0, 1] mm (default 0.05).
+    resolution_mm : float
+        Largest body-point step between samples of a move (refined until met),
+        (0, 1] mm (default 0.05).
+    final_position_tolerance_mm : float or None
+        The final position error after rounding is flagged above this, [0, 10] mm;
+        ``None`` (default): one graduation (0.01 mm with no rounding).
+    final_rotation_tolerance_deg : float
+        The final rotation error is flagged above this, [0, 10] deg (default 0.5).
     """
 
     rate_mm_per_day: float = DEFAULT_RATE_MM_PER_DAY
@@ -175,6 +201,11 @@ class FixatorSettings:
     graduation_mm: float = DEFAULT_GRADUATION_MM
     rotation_rate_deg_per_day: float = DEFAULT_ROTATION_RATE_DEG_PER_DAY
     pace_fraction: float = DEFAULT_PACE_FRACTION
+    max_candidates: int = DEFAULT_MAX_CANDIDATES
+    strut_step_mm: float = DEFAULT_STRUT_STEP_MM
+    resolution_mm: float = DEFAULT_RESOLUTION_MM
+    final_position_tolerance_mm: float | None = None
+    final_rotation_tolerance_deg: float = DEFAULT_FINAL_ROTATION_TOLERANCE_DEG
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.rate_mm_per_day) and 0.0 < self.rate_mm_per_day <= 10.0):
@@ -194,49 +225,96 @@ class FixatorSettings:
             )
         if not (0.0 < self.pace_fraction <= 1.0):
             raise InvalidInputError(f"pace_fraction must be in (0, 1], got {self.pace_fraction}")
+        if not (isinstance(self.max_candidates, int) and 1 <= self.max_candidates <= 16):
+            raise InvalidInputError(f"max_candidates must be in 1..16, got {self.max_candidates}")
+        for name in ("strut_step_mm", "resolution_mm"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and 0.0 < v <= 1.0):
+                raise InvalidInputError(f"{name} must be in (0, 1] mm, got {v}")
+        tol = self.final_position_tolerance_mm
+        if tol is not None and not (np.isfinite(tol) and 0.0 <= tol <= 10.0):
+            raise InvalidInputError(f"final_position_tolerance_mm must be in [0, 10], got {tol}")
+        if not (0.0 <= self.final_rotation_tolerance_deg <= 10.0):
+            raise InvalidInputError(
+                "final_rotation_tolerance_deg must be in [0, 10], got "
+                f"{self.final_rotation_tolerance_deg}"
+            )
 
     @property
-    def step_limit_mm(self) -> float:
-        return self.rate_mm_per_day / self.adjustments_per_day
-
-    @property
-    def step_limit_deg(self) -> float:
-        return self.rotation_rate_deg_per_day / self.adjustments_per_day
+    def position_tolerance_mm(self) -> float:
+        """The final position error bound in effect, mm."""
+        if self.final_position_tolerance_mm is not None:
+            return self.final_position_tolerance_mm
+        return self.graduation_mm if self.graduation_mm > 0 else 0.01
 
 
 @dataclass(frozen=True)
-class FixatorStep:
-    """One adjustment: set the struts to ``strut_lengths_mm``.
+class StrutMove:
+    """One strut turned: ``strut`` is 1-based, ``reading_mm`` its reading after the move."""
 
-    ``position_mm`` / ``euler_deg`` are the *actual* pose these (rounded) lengths give
-    (forward kinematics); ``step_mm`` / ``step_deg`` its move from the previous setting.
+    strut: int
+    reading_mm: float
+    clearance_mm: float
+    travel_mm: float
+
+    def as_dict(self, decimals: int = 4) -> dict[str, object]:
+        return {
+            "strut": self.strut,
+            "reading_mm": round(self.reading_mm, decimals),
+            "clearance_mm": _num(self.clearance_mm, decimals),
+            "travel_mm": round(self.travel_mm, decimals),
+        }
+
+
+@dataclass(frozen=True)
+class FixatorSession:
+    """One adjustment session: turn ``order``'s struts one by one (held: no move).
+
+    ``readings_mm`` are the six readings after the session (strut 1..6);
+    ``position_mm`` / ``euler_deg`` the actual pose they give (forward kinematics);
+    ``clearance_mm`` the worst clearance over the session's moves; ``travel_mm`` /
+    ``rotation_deg`` summed over its moves.
     """
 
     day: int
-    adjustment: int
-    strut_lengths_mm: FloatArray
+    session: int
+    order: tuple[int, ...]
+    readings_mm: FloatArray
+    moves: tuple[StrutMove, ...]
+    clearance_mm: float
+    travel_mm: float
+    rotation_deg: float
     position_mm: FloatArray
     euler_deg: FloatArray
-    step_mm: float
-    step_deg: float
-    held: bool
+
+    @property
+    def held(self) -> bool:
+        return not self.order
+
+    @property
+    def order_text(self) -> str:
+        """E.g. ``"3-1-2-6-4-5"`` (empty when held)."""
+        return "-".join(str(s) for s in self.order)
 
     def as_dict(self, decimals: int = 4) -> dict[str, object]:
         return {
             "day": self.day,
-            "adjustment": self.adjustment,
-            "strut_lengths_mm": np.round(self.strut_lengths_mm, decimals).tolist(),
+            "session": self.session,
+            "order": self.order_text,
+            "readings_mm": np.round(self.readings_mm, decimals).tolist(),
+            "moves": [m.as_dict(decimals) for m in self.moves],
+            "worst_clearance_mm": _num(self.clearance_mm, decimals),
+            "travel_mm": round(self.travel_mm, decimals),
+            "rotation_deg": round(self.rotation_deg, decimals),
             "position_mm": np.round(self.position_mm, decimals).tolist(),
             "euler_deg": np.round(self.euler_deg, decimals).tolist(),
-            "step_mm": round(self.step_mm, decimals),
-            "step_deg": round(self.step_deg, decimals),
             "held": self.held,
         }
 
 
 @dataclass(frozen=True)
 class StrutFlag:
-    """A strut set outside its range. ``strut`` is 1-based."""
+    """A strut reading outside its range. ``strut`` is 1-based; day 0 is the start."""
 
     strut: int
     day: int
@@ -249,56 +327,112 @@ class StrutFlag:
         return {
             "strut": self.strut,
             "day": self.day,
-            "adjustment": self.adjustment,
+            "session": self.adjustment,
             "length_mm": self.length_mm,
             "limit_mm": self.limit_mm,
             "kind": self.kind,
             "message": (
                 f"strut {self.strut} length {self.length_mm:.2f} mm is "
                 f"{'above the maximum' if self.kind == 'above_max' else 'below the minimum'} "
-                f"{self.limit_mm:g} mm on day {self.day} (adjustment {self.adjustment})"
+                f"{self.limit_mm:g} mm on day {self.day} (session {self.adjustment})"
             ),
         }
 
 
 @dataclass(frozen=True)
+class FixatorFailure:
+    """Why no safe prescription exists: the first session no candidate order passed."""
+
+    day: int
+    session: int
+    strut: int
+    conditions: tuple[str, ...]
+    margins: dict[str, float]
+    message: str
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "day": self.day,
+            "session": self.session,
+            "strut": self.strut,
+            "conditions": list(self.conditions),
+            "margins": {k: _num(v, 6) for k, v in self.margins.items()},
+            "message": self.message,
+        }
+
+
+@dataclass(frozen=True)
 class FixatorSchedule:
-    """Day-by-day prescription; see the module docstring for its guarantee.
+    """Day-by-day, session-by-session prescription; see the module docstring.
 
     Attributes
     ----------
     settings : FixatorSettings
     start_strut_lengths_mm : (6,) float
-        Lengths at the start pose (day 0), unrounded.
-    steps : tuple of FixatorStep
+        Readings at the start pose (day 0), unrounded.
+    sessions : tuple of FixatorSession
+        In execution order (day 1 session 1 first).
     total_days : int
     flags : tuple of StrutFlag
-    max_day_net_mm, max_day_travel_mm : float
-        Largest net displacement of the reference point over a day, and largest sum of
-        its adjustment moves over a day (actual poses).
-    max_day_rotation_deg : float
+    day_travel_mm, day_rotation_deg : (total_days,) float
+        Per day: summed travel of the farthest fragment point, and summed turning.
+    worst_clearance_mm : float
+        Over every move of the prescription.
+    state_worst_margins : dict of float
+        Every condition's worst margin over every move (its own unit).
     final_position_error_mm, final_rotation_error_deg : float
         Actual final pose against the goal (rounding residual).
-    state_worst_margins : dict of float
-        Certificate state conditions over the actual poses and the moves between them.
+    final_error_flagged : bool
+        The final error exceeds the settings' tolerance.
+    failure : FixatorFailure or None
     passed : bool
-        Rate respected every day, no strut flag, every state condition >= 0.
+        No failure, rate held every day, no strut flag, final error within tolerance.
+    moves_checked : int
+        Single-strut moves checked (all candidates, all orders).
     """
 
     settings: FixatorSettings
     start_strut_lengths_mm: FloatArray
-    steps: tuple[FixatorStep, ...]
+    sessions: tuple[FixatorSession, ...]
     total_days: int
     flags: tuple[StrutFlag, ...]
-    max_day_net_mm: float
-    max_day_travel_mm: float
-    max_day_rotation_deg: float
+    day_travel_mm: FloatArray
+    day_rotation_deg: FloatArray
+    worst_clearance_mm: float
+    state_worst_margins: dict[str, float]
     final_position_error_mm: float
     final_rotation_error_deg: float
-    state_worst_margins: dict[str, float]
+    final_error_flagged: bool
+    failure: FixatorFailure | None
     passed: bool
-    held_adjustments: int = 0
+    moves_checked: int = 0
     notes: tuple[str, ...] = field(default=())
+
+    @property
+    def max_day_travel_mm(self) -> float:
+        return float(np.max(self.day_travel_mm)) if len(self.day_travel_mm) else 0.0
+
+    @property
+    def max_day_rotation_deg(self) -> float:
+        return float(np.max(self.day_rotation_deg)) if len(self.day_rotation_deg) else 0.0
+
+    @property
+    def held_sessions(self) -> int:
+        return sum(1 for s in self.sessions if s.held)
+
+    def start_row(self) -> dict[str, object]:
+        """The day-0 row: the starting readings."""
+        return {
+            "day": 0,
+            "session": 0,
+            "order": "",
+            "readings_mm": np.round(self.start_strut_lengths_mm, 4).tolist(),
+            "moves": [],
+            "worst_clearance_mm": None,
+            "travel_mm": 0.0,
+            "rotation_deg": 0.0,
+            "held": True,
+        }
 
     def as_dict(self) -> dict[str, object]:
         s = self.settings
@@ -309,47 +443,64 @@ class FixatorSchedule:
             "adjustments_per_day": s.adjustments_per_day,
             "graduation_mm": s.graduation_mm,
             "total_days": self.total_days,
-            "total_adjustments": len(self.steps),
-            "held_adjustments": self.held_adjustments,
+            "total_sessions": len(self.sessions),
+            "held_sessions": self.held_sessions,
             "start_strut_lengths_mm": np.round(self.start_strut_lengths_mm, 4).tolist(),
-            "max_day_net_mm": self.max_day_net_mm,
+            "day_travel_mm": np.round(self.day_travel_mm, 4).tolist(),
             "max_day_travel_mm": self.max_day_travel_mm,
+            "day_rotation_deg": np.round(self.day_rotation_deg, 4).tolist(),
             "max_day_rotation_deg": self.max_day_rotation_deg,
+            "worst_clearance_mm": _num(self.worst_clearance_mm, 6),
             "final_position_error_mm": self.final_position_error_mm,
             "final_rotation_error_deg": self.final_rotation_error_deg,
+            "final_position_tolerance_mm": s.position_tolerance_mm,
+            "final_rotation_tolerance_deg": s.final_rotation_tolerance_deg,
+            "final_error_flagged": self.final_error_flagged,
             "flags": [f.as_dict() for f in self.flags],
-            "state_worst_margins": self.state_worst_margins,
+            "state_worst_margins": {k: _num(v, 6) for k, v in self.state_worst_margins.items()},
+            "failure": None if self.failure is None else self.failure.as_dict(),
+            "moves_checked": self.moves_checked,
             "passed": self.passed,
             "notes": list(self.notes),
-            "rows": [st.as_dict() for st in self.steps],
+            "rows": [self.start_row()] + [st.as_dict() for st in self.sessions],
         }
 
     def to_csv(self) -> str:
+        """One row per session after a day-0 row of the starting readings."""
         header = (
-            ["day", "adjustment"]
+            ["day", "session", "order"]
             + [f"strut{i}_mm" for i in range(1, 7)]
-            + ["x_mm", "y_mm", "z_mm", "euler_z_deg", "euler_y_deg", "euler_x_deg", "step_mm"]
-            + ["flag"]
+            + ["worst_clearance_mm", "travel_mm", "rotation_deg"]
+            + ["x_mm", "y_mm", "z_mm", "euler_z_deg", "euler_y_deg", "euler_x_deg", "flag"]
         )
         flagged: dict[tuple[int, int], list[str]] = {}
         for f in self.flags:
             flagged.setdefault((f.day, f.adjustment), []).append(f"strut{f.strut}:{f.kind}")
         buf = io.StringIO()
         buf.write(",".join(header) + "\n")
-        start = [0, 0, *np.round(self.start_strut_lengths_mm, 4).tolist()]
-        buf.write(",".join(str(x) for x in start) + ",,,,,,,,start\n")
-        for st in self.steps:
+        start = ["0", "0", "", *[f"{x:.4f}" for x in self.start_strut_lengths_mm]]
+        start += [""] * 9 + [" ".join(["start", *flagged.get((0, 0), [])])]
+        buf.write(",".join(start) + "\n")
+        for st in self.sessions:
             vals = [
                 str(st.day),
-                str(st.adjustment),
-                *[f"{x:.4f}" for x in st.strut_lengths_mm],
+                str(st.session),
+                st.order_text,
+                *[f"{x:.4f}" for x in st.readings_mm],
+                f"{st.clearance_mm:.4f}" if np.isfinite(st.clearance_mm) else "",
+                f"{st.travel_mm:.4f}",
+                f"{st.rotation_deg:.4f}",
                 *[f"{x:.4f}" for x in st.position_mm],
                 *[f"{x:.4f}" for x in st.euler_deg],
-                f"{st.step_mm:.4f}",
-                " ".join(flagged.get((st.day, st.adjustment), [])),
+                " ".join(flagged.get((st.day, st.session), [])),
             ]
             buf.write(",".join(vals) + "\n")
         return buf.getvalue()
+
+
+def _num(x: float, decimals: int) -> float | None:
+    """JSON-safe number: ``None`` for +-inf / NaN (e.g. no obstacle to clear)."""
+    return round(float(x), decimals) if np.isfinite(x) else None
 
 
 def _round_to(x: FloatArray, g: float) -> FloatArray:
@@ -358,222 +509,331 @@ def _round_to(x: FloatArray, g: float) -> FloatArray:
     return np.asarray(np.round(x / g) * g, dtype=float)
 
 
-def _pacing_parameters(path: SmoothPath, cfg: FixatorSettings) -> FloatArray:
-    """Target path parameters, evenly spaced in the binding one of arc length and angle."""
-    d = path.dense(_CHECK_RESOLUTION_MM)
-    ds = np.diff(d.s_position_mm) / (cfg.pace_fraction * cfg.step_limit_mm)
-    dth = deg_from_rad(rotation_angle_rad(d.rotations[:-1], d.rotations[1:])) / (
-        cfg.pace_fraction * cfg.step_limit_deg
+def _range_flags(
+    geometry: HexapodGeometry, readings_mm: FloatArray, day: int, session: int
+) -> list[StrutFlag]:
+    out = []
+    for s in range(6):
+        if readings_mm[s] > geometry.rod_length_max_mm + 1e-9:
+            out.append(
+                StrutFlag(
+                    s + 1,
+                    day,
+                    session,
+                    float(readings_mm[s]),
+                    geometry.rod_length_max_mm,
+                    "above_max",
+                )
+            )
+        elif readings_mm[s] < geometry.rod_length_min_mm - 1e-9:
+            out.append(
+                StrutFlag(
+                    s + 1,
+                    day,
+                    session,
+                    float(readings_mm[s]),
+                    geometry.rod_length_min_mm,
+                    "below_min",
+                )
+            )
+    return out
+
+
+@dataclass
+class _Day:
+    """Budget left in the current day."""
+
+    travel_mm: float
+    rotation_rad: float
+
+
+def _strut_costs(
+    scene: Scene, position_mm: FloatArray, rotation: FloatArray, rho_mm: float
+) -> tuple[FloatArray, FloatArray]:
+    """First-order travel (mm) and turning (rad) per mm of each strut's change, (6,) each."""
+    jac = jacobian(scene.geometry, position_mm, rotation)[0]
+    inv = np.linalg.inv(jac)  # columns: twist [dp, w] per unit strut change
+    turn = np.linalg.norm(inv[3:], axis=0)
+    return np.linalg.norm(inv[:3], axis=0) + rho_mm * turn, turn
+
+
+def _failure_message(day: int, session: int, plan: SessionPlan) -> FixatorFailure:
+    bad = plan.first_failure()
+    assert bad is not None
+    margins = {c: bad.worst_margins[c] for c in bad.failed if c in bad.worst_margins}
+    text = ", ".join(f"{c} {margins[c]:.3f}" if c in margins else c for c in bad.failed)
+    return FixatorFailure(
+        day=day,
+        session=session,
+        strut=bad.strut + 1,
+        conditions=bad.failed,
+        margins=margins,
+        message=(
+            f"no safe strut order on day {day}, session {session}: in the best order "
+            f"(struts {'-'.join(str(s + 1) for s in plan.order)}) turning strut "
+            f"{bad.strut + 1} violates {text} (margins below 0)"
+        ),
     )
-    q = np.concatenate([[0.0], np.cumsum(np.maximum(ds, dth))])
-    n = max(1, int(np.ceil(q[-1] - 1e-9)))
-    return np.asarray(np.interp(np.linspace(0.0, q[-1], n + 1), q, d.u), dtype=float)
 
 
 def fixator_schedule(
-    geometry: HexapodGeometry,
+    scene: Scene | HexapodGeometry,
     path: SmoothPath,
-    state_margins: StateMargins,
-    settings: FixatorSettings | None = None,
+    settings: FixatorSettings | StateMargins | None = None,
+    legacy_settings: FixatorSettings | None = None,
+    *,
+    condition_number_max: float | None = None,
 ) -> FixatorSchedule:
-    """Day-by-day strut prescription along ``path`` (see module docstring).
+    """Strut-by-strut prescription along ``path`` (see the module docstring).
 
     Parameters
     ----------
-    geometry : HexapodGeometry
-        Strut range from ``rod_length_min_mm`` / ``rod_length_max_mm``.
+    scene : Scene
+        The **real** scene (not the planner's inflated one): every single-strut move
+        is checked in it. Strut range from its geometry.
     path : SmoothPath
-        The smoothed (certified) path from the start to the goal pose.
-    state_margins : StateMargins
-        State conditions checked on the actual poses (e.g.
-        :func:`planning.certify.scene_state_margins`).
+        The smoothed path from the start to the goal pose.
     settings : FixatorSettings, optional
+    condition_number_max : float, optional
+        Bound of the condition-number condition (default
+        :data:`planning.certify.DEFAULT_CONDITION_NUMBER_MAX`).
+
+    Notes
+    -----
+    Transitional form: ``fixator_schedule(geometry, path, state_margins, settings)``
+    of the previous release is still accepted when ``state_margins`` comes from
+    :func:`planning.certify.scene_state_margins` (which carries its scene); the
+    execution model is the same. Use the ``Scene`` form in new code.
     """
-    cfg = settings or FixatorSettings()
-    g = cfg.graduation_mm
+    cfg: FixatorSettings
+    if isinstance(scene, HexapodGeometry):  # previous signature
+        bound = getattr(settings, "scene", None)
+        if not isinstance(bound, Scene):
+            raise InvalidInputError(
+                "fixator_schedule needs the Scene (strut-by-strut moves are checked in it): "
+                "call fixator_schedule(scene, path, settings)"
+            )
+        if condition_number_max is None:
+            condition_number_max = getattr(settings, "condition_number_max", None)
+        real = bound if bound.geometry == scene else dataclasses.replace(bound, geometry=scene)
+        cfg = legacy_settings or FixatorSettings()
+    else:
+        real = scene
+        if settings is not None and not isinstance(settings, FixatorSettings):
+            raise InvalidInputError("settings must be a FixatorSettings")
+        cfg = settings or FixatorSettings()
+    if condition_number_max is None:
+        condition_number_max = DEFAULT_CONDITION_NUMBER_MAX
+    return _prescribe(real, path, cfg, float(condition_number_max))
+
+
+def _candidates(
+    readings_mm: FloatArray,
+    j_cur: int,
+    cur_mm: FloatArray,
+    cost: FloatArray,
+    turn: FloatArray,
+    day: _Day,
+    sessions_left: int,
+    cfg: FixatorSettings,
+) -> list[tuple[int, FloatArray]]:
+    """Settings to try this session, best first: ``(path index reached, readings)``."""
+    n = len(readings_mm)
+    idx = np.arange(min(j_cur + 1, n - 1), n)
+    ahead = readings_mm[idx]
+    d_mm = np.abs(ahead - cur_mm[None, :])
+    est_mm, est_rad = d_mm @ cost, d_mm @ turn
+    moving = np.max(d_mm, axis=1) > 1e-12
+    out: list[tuple[int, FloatArray]] = []
+    seen: set[bytes] = set()
+    for share in (1.0 / sessions_left, 1.0):
+        ok = (
+            moving
+            & (est_mm <= cfg.pace_fraction * share * day.travel_mm)
+            & (est_rad <= cfg.pace_fraction * share * day.rotation_rad)
+        )
+        picked = 0
+        for j in idx[ok][::-1]:  # farthest first
+            key = readings_mm[j].tobytes()
+            if key in seen:
+                continue
+            seen.add(key)
+            out.append((int(j), readings_mm[j]))
+            picked += 1
+            if picked >= cfg.max_candidates:
+                break
+    if not np.any(moving):
+        return out
+    # fallback: some of the struts of the nearest new setting (no progress along the path)
+    near = readings_mm[idx[int(np.argmax(moving))]]
+    changed = [s for s in range(6) if abs(near[s] - cur_mm[s]) > 1e-12]
+    subsets = []
+    for r in range(len(changed) - 1, 0, -1):
+        for sub in itertools.combinations(changed, r):
+            q = cur_mm.copy()
+            q[list(sub)] = near[list(sub)]
+            d = np.abs(q - cur_mm)
+            if d @ cost <= cfg.pace_fraction * day.travel_mm and d @ turn <= (
+                cfg.pace_fraction * day.rotation_rad
+            ):
+                subsets.append((-r, float(d @ cost), q))
+    subsets.sort(key=lambda x: (x[0], x[1]))
+    out.extend((j_cur, q) for _, _, q in subsets[: cfg.max_candidates])
+    return out
+
+
+def _prescribe(
+    scene: Scene, path: SmoothPath, cfg: FixatorSettings, condition_number_max: float
+) -> FixatorSchedule:
+    g = scene.geometry
     k_day = cfg.adjustments_per_day
-    u = _pacing_parameters(path, cfg)
-    t_pos, t_rot = path.evaluate(u)
-    t_len = rod_lengths_mm(geometry, t_pos, t_rot)
-    start = Pose(t_pos[0], t_rot[0])
-    goal = path.goal
-    final_len = _round_to(t_len[-1], g)
-    combos = np.array(list(itertools.product((0.0, 1.0), repeat=6)))  # (64, 6)
-
-    cur_len = t_len[0].copy()
-    cur_p, cur_r = start.position_mm.copy(), start.rotation.copy()
-    chosen: list[FloatArray] = []
-    held: list[bool] = []
-    planned = len(u) - 1
-    max_steps = planned * (1 + _MAX_CATCH_UP_FACTOR) + 8
+    rho = fragment_radius_mm(scene)
+    dense = path.dense(_TARGET_RESOLUTION_MM)
+    target_mm = rod_lengths_mm(g, dense.positions_mm, dense.rotations)  # (D, 6)
+    readings = _round_to(target_mm, cfg.graduation_mm)
+    final_mm = readings[-1]
+    start_mm = target_mm[0].copy()
+    cur_mm = start_mm.copy()
+    cur_p, cur_r = path.start.position_mm.copy(), path.start.rotation.copy()
+    rate_rad = float(rad_from_deg(cfg.rotation_rate_deg_per_day))
+    j_cur = 0
+    sessions: list[FixatorSession] = []
+    flags = _range_flags(g, cur_mm, 0, 0)
     notes: list[str] = []
+    worst: dict[str, float] = {}
+    travel_by_day: list[float] = []
+    rot_by_day: list[float] = []
+    moves_checked = 0
+    failure: FixatorFailure | None = None
+    day_no, sess_no = 1, 1
+    budget = _Day(cfg.rate_mm_per_day, rate_rad)
 
-    day_mm = cfg.rate_mm_per_day
-    day_rad = float(rad_from_deg(cfg.rotation_rate_deg_per_day))
-    used = [0.0, 0.0]  # travel (mm) and turn (rad) so far today
-
-    def admissible(p: FloatArray, r: FloatArray, slack: float = 1.0) -> np.ndarray:
-        move = np.linalg.norm(p - cur_p, axis=-1)
-        turn = rotation_angle_rad(r, cur_r)
-        return np.asarray((used[0] + move <= slack * day_mm) & (used[1] + turn <= slack * day_rad))
-
-    def choose(idx: int) -> tuple[FloatArray, FloatArray, FloatArray] | None:
-        """Best admissible rounded setting towards target ``idx``, or None (hold)."""
-        for frac in (1.0, 0.5, 0.25, 0.125):
-            want = cur_len + frac * (t_len[idx] - cur_len)
-            if frac == 1.0:
-                tp, tr = t_pos[idx], t_rot[idx]
-            else:
-                fk0 = forward_kinematics(geometry, want, cur_p, cur_r)
-                tp, tr = fk0.position_mm[0], fk0.rotation[0]
-            if idx == planned and frac == 1.0:
-                cands = final_len[None, :]
-            elif g > 0:
-                cands = (np.floor(want / g) * g)[None, :] + g * combos
-            else:
-                cands = want[None, :]
-            jac = jacobian(geometry, tp, tr)[0]
-            step = np.linalg.solve(jac, (cands - want).T).T  # first order: [dp, w]
-            c_pos = tp[None, :] + step[:, :3]
-            c_rot = _rotation_from_vector(step[:, 3:]) @ tr
-            ok = admissible(c_pos, c_rot, 0.99)
-            ok &= np.any(np.abs(cands - cur_len) > 1e-9, axis=1)  # a real move
-            if np.any(ok):  # and a valid pose (clearance, rods, hinges, ...)
-                m = state_margins(c_pos, c_rot)
-                for name in STATE_CONDITIONS:
-                    if name in m:
-                        ok &= m[name] >= 0.0
-            err = np.linalg.norm(c_pos - tp, axis=1) + 100.0 * rotation_angle_rad(c_rot, tr)
-            for pick in np.argsort(np.where(ok, err, np.inf)):
-                if not ok[pick]:
-                    break
-                fk = forward_kinematics(geometry, cands[pick], c_pos[pick], c_rot[pick])
-                p_new, r_new = fk.position_mm[0], fk.rotation[0]
-                if fk.converged[0] and bool(admissible(p_new, r_new)):
-                    return cands[pick].copy(), p_new, r_new
-        return None
-
-    j = 1
-    while True:
-        idx = min(j, planned)
-        if (j - 1) % k_day == 0:  # a new day
-            used[0] = used[1] = 0.0
-        pick = choose(idx)
-        if pick is None:  # holding every strut is always within the rate
-            chosen.append(cur_len.copy())
-            held.append(True)
-        else:
-            used[0] += float(np.linalg.norm(pick[1] - cur_p))
-            used[1] += float(rotation_angle_rad(pick[2], cur_r))
-            cur_len, cur_p, cur_r = pick
-            chosen.append(cur_len.copy())
-            held.append(False)
-        if idx == planned and np.allclose(cur_len, final_len, atol=1e-9):
-            break
-        j += 1
-        if j > max_steps:
-            notes.append(f"stopped after {max_steps} adjustments without reaching the goal lengths")
-            break
-
-    lengths = np.asarray(chosen, dtype=float)
-    n_steps = len(lengths)
-    # actual poses: Newton FK of the rounded lengths, warm-started along the schedule
-    poses_p = np.empty((n_steps, 3))
-    poses_r = np.empty((n_steps, 3, 3))
-    prev_p, prev_r = start.position_mm, start.rotation
-    for i in range(n_steps):
-        fk = forward_kinematics(geometry, lengths[i], prev_p, prev_r)
-        poses_p[i], poses_r[i] = fk.position_mm[0], fk.rotation[0]
-        if not fk.converged[0]:
-            notes.append(f"forward kinematics did not converge at adjustment {i + 1}")
-        prev_p, prev_r = poses_p[i], poses_r[i]
-    all_p = np.concatenate([start.position_mm[None, :], poses_p])
-    all_r = np.concatenate([start.rotation[None, :, :], poses_r])
-    step_mm = np.linalg.norm(np.diff(all_p, axis=0), axis=1)
-    step_rad = rotation_angle_rad(all_r[1:], all_r[:-1])
-
-    days = int(np.ceil(n_steps / k_day))
-    steps: list[FixatorStep] = []
-    flags: list[StrutFlag] = []
-    eul = euler_deg_from_matrix(poses_r)
-    for i in range(n_steps):
-        day, adj = i // k_day + 1, i % k_day + 1
-        steps.append(
-            FixatorStep(
-                day=day,
-                adjustment=adj,
-                strut_lengths_mm=lengths[i],
-                position_mm=poses_p[i],
-                euler_deg=eul[i],
-                step_mm=float(step_mm[i]),
-                step_deg=float(deg_from_rad(step_rad[i])),
-                held=held[i],
+    def record(
+        order: tuple[int, ...], moves: tuple[StrutMove, ...], plan: SessionPlan | None
+    ) -> None:
+        while len(travel_by_day) < day_no:
+            travel_by_day.append(0.0)
+            rot_by_day.append(0.0)
+        travel = plan.travel_mm if plan else 0.0
+        rot = plan.rotation_rad if plan else 0.0
+        travel_by_day[day_no - 1] += travel
+        rot_by_day[day_no - 1] += rot
+        sessions.append(
+            FixatorSession(
+                day=day_no,
+                session=sess_no,
+                order=order,
+                readings_mm=cur_mm.copy(),
+                moves=moves,
+                clearance_mm=plan.clearance_mm if plan else float("inf"),
+                travel_mm=travel,
+                rotation_deg=float(deg_from_rad(rot)),
+                position_mm=cur_p.copy(),
+                euler_deg=euler_deg_from_matrix(cur_r),
             )
         )
-        for s in range(6):
-            if lengths[i, s] > geometry.rod_length_max_mm:
-                flags.append(
-                    StrutFlag(
-                        s + 1,
-                        day,
-                        adj,
-                        float(lengths[i, s]),
-                        geometry.rod_length_max_mm,
-                        "above_max",
-                    )
-                )
-            elif lengths[i, s] < geometry.rod_length_min_mm:
-                flags.append(
-                    StrutFlag(
-                        s + 1,
-                        day,
-                        adj,
-                        float(lengths[i, s]),
-                        geometry.rod_length_min_mm,
-                        "below_min",
-                    )
-                )
-    # per day: net and summed move of the reference point, rotation
-    ends = np.minimum(np.arange(1, days + 1) * k_day, n_steps)  # index into all_p
-    begins = np.concatenate([[0], ends[:-1]])
-    day_net = np.linalg.norm(all_p[ends] - all_p[begins], axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(step_mm)])
-    day_travel = cum[ends] - cum[begins]
-    day_rot = deg_from_rad(rotation_angle_rad(all_r[ends], all_r[begins]))
 
-    # state conditions on the actual poses and the straight moves between them
-    check_p: list[FloatArray] = [all_p]
-    check_r: list[FloatArray] = [all_r]
-    for i in range(n_steps):
-        a, b = Pose(all_p[i], all_r[i]), Pose(all_p[i + 1], all_r[i + 1])
-        span = step_mm[i] + 100.0 * step_rad[i]
-        if span > _CHECK_RESOLUTION_MM:
-            f = np.linspace(0.0, 1.0, int(np.ceil(span / _CHECK_RESOLUTION_MM)) + 1)[1:-1]
-            ip, ir = interpolate(a, b, f)
-            check_p.append(ip)
-            check_r.append(ir)
-    margins = state_margins(np.concatenate(check_p), np.concatenate(check_r))
-    worst = {name: float(np.min(margins[name])) for name in STATE_CONDITIONS if name in margins}
-    fin_mm = float(np.linalg.norm(all_p[-1] - goal.position_mm))
-    fin_deg = float(deg_from_rad(rotation_angle_rad(all_r[-1], goal.rotation)))
-    rate_ok = bool(
-        np.all(day_travel <= cfg.rate_mm_per_day + 1e-9)
-        and np.all(day_rot <= cfg.rotation_rate_deg_per_day + 1e-9)
+    while not np.allclose(cur_mm, final_mm, rtol=0.0, atol=1e-9):
+        if len(sessions) >= _MAX_SESSIONS:
+            notes.append(f"stopped after {_MAX_SESSIONS} sessions without reaching the goal")
+            break
+        fresh = budget.travel_mm >= cfg.rate_mm_per_day and budget.rotation_rad >= rate_rad
+        cost, turn = _strut_costs(scene, cur_p, cur_r, rho)
+        cands = _candidates(readings, j_cur, cur_mm, cost, turn, budget, k_day - sess_no + 1, cfg)
+        chosen: tuple[int, FloatArray, SessionPlan] | None = None
+        first_bad: SessionPlan | None = None
+        over_budget = False
+        for j_new, q in cands:
+            plan = plan_session(
+                scene,
+                cur_mm,
+                q,
+                cur_p,
+                cur_r,
+                condition_number_max,
+                cfg.strut_step_mm,
+                cfg.resolution_mm,
+            )
+            moves_checked += plan.n_moves_checked
+            if not plan.passed:
+                first_bad = first_bad or plan
+            elif plan.travel_mm > budget.travel_mm or plan.rotation_rad > budget.rotation_rad:
+                over_budget = True
+            else:
+                chosen = (j_new, q, plan)
+                break
+        if chosen is None:
+            if first_bad is not None and not over_budget:
+                failure = _failure_message(day_no, sess_no, first_bad)
+                break
+            if fresh:
+                notes.append(
+                    f"day {day_no}: no setting change fits the day's rate "
+                    f"({cfg.rate_mm_per_day:g} mm, {cfg.rotation_rate_deg_per_day:g} deg)"
+                )
+                break
+            record((), (), None)  # hold: nothing fits what is left of today
+        else:
+            j_new, q, plan = chosen
+            moves = tuple(
+                StrutMove(m.strut + 1, float(q[m.strut]), m.clearance_mm, m.travel_mm)
+                for m in plan.moves
+            )
+            for m in plan.moves:
+                for name, v in m.worst_margins.items():
+                    worst[name] = min(worst.get(name, float("inf")), v)
+            cur_mm = q.copy()
+            cur_p, cur_r = plan.end_position_mm.copy(), plan.end_rotation.copy()
+            j_cur = max(j_cur, j_new)
+            budget.travel_mm -= plan.travel_mm
+            budget.rotation_rad -= plan.rotation_rad
+            record(tuple(s + 1 for s in plan.order), moves, plan)
+            flags.extend(_range_flags(g, cur_mm, day_no, sess_no))
+        sess_no += 1
+        if sess_no > k_day:
+            day_no, sess_no = day_no + 1, 1
+            budget = _Day(cfg.rate_mm_per_day, rate_rad)
+
+    fin_mm = float(np.linalg.norm(cur_p - path.goal.position_mm))
+    fin_deg = float(deg_from_rad(rotation_angle_rad(cur_r, path.goal.rotation)))
+    reached = np.allclose(cur_mm, final_mm, rtol=0.0, atol=1e-9)
+    if not reached and failure is None and not notes:
+        notes.append("the goal readings were not reached")
+    flagged = fin_mm > cfg.position_tolerance_mm or fin_deg > cfg.final_rotation_tolerance_deg
+    if flagged and reached:
+        notes.append(
+            f"final pose error after rounding {fin_mm:.3f} mm / {fin_deg:.3f} deg exceeds "
+            f"the tolerance {cfg.position_tolerance_mm:g} mm / "
+            f"{cfg.final_rotation_tolerance_deg:g} deg"
+        )
+    day_travel = np.asarray(travel_by_day, dtype=float)
+    day_rot = np.asarray(rot_by_day, dtype=float)
+    clear = [v for name, v in worst.items() if "clearance" in name]
+    passed = bool(
+        failure is None
+        and reached
+        and not notes
+        and not flags
+        and not flagged
+        and all(v >= 0.0 for v in worst.values())
+        and np.all(day_travel <= cfg.rate_mm_per_day + 1e-9)
+        and np.all(deg_from_rad(day_rot) <= cfg.rotation_rate_deg_per_day + 1e-9)
     )
-    passed = rate_ok and not flags and all(v >= 0 for v in worst.values()) and not notes
     return FixatorSchedule(
         settings=cfg,
-        start_strut_lengths_mm=t_len[0],
-        steps=tuple(steps),
-        total_days=days,
+        start_strut_lengths_mm=start_mm,
+        sessions=tuple(sessions),
+        total_days=len(travel_by_day),
         flags=tuple(flags),
-        max_day_net_mm=float(np.max(day_net)),
-        max_day_travel_mm=float(np.max(day_travel)),
-        max_day_rotation_deg=float(np.max(day_rot)),
+        day_travel_mm=day_travel,
+        day_rotation_deg=np.asarray(deg_from_rad(day_rot), dtype=float),
+        worst_clearance_mm=float(min(clear)) if clear else float("inf"),
+        state_worst_margins=worst,
         final_position_error_mm=fin_mm,
         final_rotation_error_deg=fin_deg,
-        state_worst_margins=worst,
+        final_error_flagged=bool(flagged),
+        failure=failure,
         passed=passed,
-        held_adjustments=int(np.sum(held)),
+        moves_checked=moves_checked,
         notes=tuple(notes),
     )
