@@ -46,6 +46,7 @@ strut and its violated conditions.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,7 +54,7 @@ import numpy as np
 from planning.certify import DEFAULT_CONDITION_NUMBER_MAX, pose_sequence_conditions
 from planning.errors import InvalidInputError
 from planning.pose import rotation_angle_rad
-from planning.robot import forward_kinematics
+from planning.robot import forward_kinematics, forward_kinematics_path, jacobian
 from planning.scene import Scene
 from planning.units import FloatArray
 
@@ -153,6 +154,40 @@ class SessionPlan:
         return None
 
 
+def _move_result(
+    scene: Scene,
+    strut: int,
+    frac: FloatArray,
+    positions_mm: FloatArray,
+    rotations: FloatArray,
+    converged: np.ndarray,
+    condition_number_max: float,
+    rho_mm: float,
+) -> tuple[MoveCheck, float]:
+    """Check one sampled move; also return its largest body-point step (mm)."""
+    seq = pose_sequence_conditions(
+        scene, positions_mm, rotations, frac, condition_number_max, converged
+    )
+    dp = np.linalg.norm(np.diff(positions_mm, axis=0), axis=1)
+    dth = rotation_angle_rad(rotations[:-1], rotations[1:])
+    worst = {c.name: c.worst_margin for c in seq.conditions}
+    failed = tuple(c.name for c in seq.conditions if not c.passed)
+    all_conv = bool(np.all(converged))
+    clear = [c.worst_margin for c in seq.conditions if is_clearance(c.name)]
+    move = MoveCheck(
+        strut=strut,
+        passed=not failed and all_conv,
+        clearance_mm=float(min(clear)) if clear else float("inf"),
+        worst_margins=worst,
+        failed=failed if all_conv else (*failed, "forward_kinematics"),
+        travel_mm=float(np.sum(dp + rho_mm * dth)),
+        rotation_rad=float(np.sum(dth)),
+        end_position_mm=positions_mm[-1].copy(),
+        end_rotation=rotations[-1].copy(),
+    )
+    return move, seq.max_point_step_mm if all_conv else 0.0
+
+
 def _check_move(
     scene: Scene,
     lengths_from_mm: FloatArray,
@@ -161,40 +196,83 @@ def _check_move(
     position_mm: FloatArray,
     rotation: FloatArray,
     condition_number_max: float,
-    strut_step_mm: float,
+    n: int,
     resolution_mm: float,
     rho_mm: float,
 ) -> MoveCheck:
-    g = scene.geometry
+    """One move sampled with ``n`` samples, refined until the resolution holds."""
     change = float(target_mm - lengths_from_mm[strut])
-    n = max(2, int(np.ceil(abs(change) / strut_step_mm)) + 1)
     for _ in range(_MAX_REFINE):
+        n = 2 * n - 1
         frac = np.linspace(0.0, 1.0, n)
         q = np.repeat(lengths_from_mm[None, :], n, axis=0)
         q[:, strut] = lengths_from_mm[strut] + frac * change
-        fk = forward_kinematics(g, q, position_mm, rotation)
-        seq = pose_sequence_conditions(
-            scene, fk.position_mm, fk.rotation, frac, condition_number_max, fk.converged
+        fk = forward_kinematics_path(scene.geometry, q, position_mm, rotation)
+        move, step = _move_result(
+            scene,
+            strut,
+            frac,
+            fk.position_mm,
+            fk.rotation,
+            fk.converged,
+            condition_number_max,
+            rho_mm,
         )
-        if seq.max_point_step_mm <= resolution_mm or not fk.all_converged:
+        if step <= resolution_mm:
             break
-        n = 2 * n - 1
-    dp = np.linalg.norm(np.diff(fk.position_mm, axis=0), axis=1)
-    dth = rotation_angle_rad(fk.rotation[:-1], fk.rotation[1:])
-    worst = {c.name: c.worst_margin for c in seq.conditions}
-    failed = tuple(c.name for c in seq.conditions if not c.passed)
-    clear = [c.worst_margin for c in seq.conditions if is_clearance(c.name)]
-    return MoveCheck(
-        strut=strut,
-        passed=not failed and fk.all_converged,
-        clearance_mm=float(min(clear)) if clear else float("inf"),
-        worst_margins=worst,
-        failed=failed if fk.all_converged else (*failed, "forward_kinematics"),
-        travel_mm=float(np.sum(dp + rho_mm * dth)),
-        rotation_rad=float(np.sum(dth)),
-        end_position_mm=fk.position_mm[-1].copy(),
-        end_rotation=fk.rotation[-1].copy(),
-    )
+    return move
+
+
+def max_min_order(
+    k: int, moves: Mapping[tuple[int, int], tuple[bool, float, float]]
+) -> tuple[int, ...]:
+    """Order of ``k`` items maximising the worst move value (bottleneck DP over subsets).
+
+    Parameters
+    ----------
+    k : int
+        Number of items (struts that change), 1 to 6.
+    moves : mapping of (mask, j) to (passed, clearance, travel)
+        For every subset ``mask`` (bit ``j`` set: item ``j`` already moved) and every
+        ``j`` not in it, the move ``mask -> mask | 1 << j``: whether it passes every
+        condition, its worst clearance (mm) and its travel (mm). All ``k * 2**(k-1)``
+        entries are needed.
+
+    Returns
+    -------
+    tuple of int
+        Item indices in execution order. Among the orders whose every move passes, it
+        maximises the smallest clearance over its moves (exact: a passing prefix
+        always beats a failing one, and on passing prefixes the key
+        ``min(clearance)`` is monotone); ties go to the least summed travel. When no
+        order passes, an order whose failing moves have good clearance (for the
+        failure report; not guaranteed the best).
+    """
+    if not 1 <= k <= 6:
+        raise InvalidInputError(f"k must be 1..6 struts, got {k}")
+    n_states = 1 << k
+    Key = tuple[int, float, float]  # (passes, worst clearance, -travel), lexicographic
+    best: list[Key | None] = [None] * n_states
+    pred = [-1] * n_states
+    best[0] = (1, float("inf"), 0.0)
+    for mask in range(1, n_states):
+        for j in range(k):
+            if not mask >> j & 1:
+                continue
+            prev = mask & ~(1 << j)
+            bp = best[prev]
+            assert bp is not None  # every subset of mask is numerically smaller
+            ok, clear, travel = moves[(prev, j)]
+            key: Key = (min(bp[0], int(ok)), min(bp[1], clear), bp[2] - travel)
+            cur = best[mask]
+            if cur is None or key > cur:
+                best[mask], pred[mask] = key, j
+    out: list[int] = []
+    mask = n_states - 1
+    while mask:
+        out.append(pred[mask])
+        mask &= ~(1 << pred[mask])
+    return tuple(reversed(out))
 
 
 def plan_session(
@@ -255,62 +333,77 @@ def plan_session(
     state_p, state_r = fk.position_mm, fk.rotation
     state_p[0], state_r[0] = np.asarray(position_mm, float), np.asarray(rotation, float)
 
+    # every move sampled so that its largest body-point step is about resolution_mm
+    # (first-order rate per mm of strut from the Jacobian at the session's start,
+    # with the certificate's body radius), solved in one batched FK call, each
+    # sample warm-started from the pose of its move's first state
+    g = scene.geometry
+    rho_body = max(float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1))), rho)
+    inv = np.linalg.inv(jacobian(g, position_mm, rotation)[0])
+    rate = np.linalg.norm(inv[:3], axis=0) + rho_body * np.linalg.norm(inv[3:], axis=0)
+    keys = [(m, j) for m in range(n_states) for j in range(k) if not m >> j & 1]
+    fracs: list[FloatArray] = []
+    q_all, gp, gr = [], [], []
+    for mask, j in keys:
+        s = struts[j]
+        change = float(b[s] - a[s])
+        n = max(2, int(np.ceil(1.25 * abs(change) * rate[s] / resolution_mm)) + 1)
+        n = max(n, int(np.ceil(abs(change) / strut_step_mm)) + 1)
+        frac = np.linspace(0.0, 1.0, n)
+        q = np.repeat(q_states[mask][None, :], n, axis=0)
+        q[:, s] = a[s] + frac * change
+        fracs.append(frac)
+        q_all.append(q)
+        gp.append(np.repeat(state_p[mask][None, :], n, axis=0))
+        gr.append(np.repeat(state_r[mask][None, :, :], n, axis=0))
+    fk_all = forward_kinematics(g, np.concatenate(q_all), np.concatenate(gp), np.concatenate(gr))
     moves: dict[tuple[int, int], MoveCheck] = {}
-    for mask in range(n_states):
-        for j, s in enumerate(struts):
-            if mask >> j & 1:
-                continue
-            moves[(mask, j)] = _check_move(
+    at = 0
+    for (mask, j), frac in zip(keys, fracs, strict=True):
+        sl = slice(at, at + len(frac))
+        at += len(frac)
+        move, step = _move_result(
+            scene,
+            struts[j],
+            frac,
+            fk_all.position_mm[sl],
+            fk_all.rotation[sl],
+            fk_all.converged[sl],
+            condition_number_max,
+            rho,
+        )
+        if step > resolution_mm or (not move.passed and "forward_kinematics" in move.failed):
+            move = _check_move(  # refine (and re-solve along the move, warm-started)
                 scene,
                 q_states[mask],
-                s,
-                float(b[s]),
+                struts[j],
+                float(b[struts[j]]),
                 state_p[mask],
                 state_r[mask],
                 condition_number_max,
-                strut_step_mm,
+                len(frac),
                 resolution_mm,
                 rho,
             )
+        moves[(mask, j)] = move
 
-    # bottleneck DP over subsets: key = (passes, worst clearance, -travel)
-    Key = tuple[int, float, float]
-    best: list[Key | None] = [None] * n_states
-    pred: list[tuple[int, int]] = [(-1, -1)] * n_states
-    best[0] = (1, float("inf"), 0.0)
-    for mask in range(1, n_states):
-        for j in range(k):
-            if not mask >> j & 1:
-                continue
-            prev = mask & ~(1 << j)
-            bp = best[prev]
-            assert bp is not None  # every subset of mask is smaller than mask
-            mv = moves[(prev, j)]
-            key: Key = (
-                min(bp[0], int(mv.passed)),
-                min(bp[1], mv.clearance_mm),
-                bp[2] - mv.travel_mm,
-            )
-            cur = best[mask]
-            if cur is None or key > cur:
-                best[mask], pred[mask] = key, (prev, j)
+    idx = max_min_order(
+        k, {key: (mv.passed, mv.clearance_mm, mv.travel_mm) for key, mv in moves.items()}
+    )
     order: list[int] = []
     seq: list[MoveCheck] = []
-    mask = n_states - 1
-    while mask:
-        prev, j = pred[mask]
+    mask = 0
+    for j in idx:
         order.append(struts[j])
-        seq.append(moves[(prev, j)])
-        mask = prev
-    order.reverse()
-    seq.reverse()
-    final = best[n_states - 1]
-    assert final is not None
+        seq.append(moves[(mask, j)])
+        mask |= 1 << j
+    passed = all(m.passed for m in seq)
+    clearance = min(m.clearance_mm for m in seq)
     return SessionPlan(
         order=tuple(order),
         moves=tuple(seq),
-        passed=bool(final[0]),
-        clearance_mm=float(final[1]),
+        passed=passed,
+        clearance_mm=float(clearance),
         travel_mm=float(sum(m.travel_mm for m in seq)),
         rotation_rad=float(sum(m.rotation_rad for m in seq)),
         n_moves_checked=len(moves),

@@ -420,6 +420,16 @@ class FixatorSchedule:
     def held_sessions(self) -> int:
         return sum(1 for s in self.sessions if s.held)
 
+    @property
+    def steps(self) -> tuple[FixatorSession, ...]:
+        """Alias of :attr:`sessions` (name of the previous release)."""
+        return self.sessions
+
+    @property
+    def held_adjustments(self) -> int:
+        """Alias of :attr:`held_sessions` (name of the previous release)."""
+        return self.held_sessions
+
     def start_row(self) -> dict[str, object]:
         """The day-0 row: the starting readings."""
         return {

@@ -141,7 +141,8 @@ def test_fixator_schedule_json() -> None:
     data = motion_json(PROBLEM, pts, rots, MotionOptions(schedule="fixator", compare_fits=False))
     sched = data["schedule"]
     assert sched["usable"] and sched["kind"] == "fixator"
-    assert sched["total_days"] == 54 and sched["flags"] == []
-    assert sched["max_day_travel_mm"] <= 1.0
-    assert len(sched["rows"]) == sched["total_adjustments"]
+    assert sched["flags"] == [] and sched["failure"] is None
+    assert sched["max_day_travel_mm"] <= 1.0  # travel of every strut-by-strut state
+    assert len(sched["rows"]) == sched["total_sessions"] + 1  # + the day-0 row
+    assert sched["rows"][0]["day"] == 0 and sched["rows"][1]["order"]
     json.dumps(data, allow_nan=False)

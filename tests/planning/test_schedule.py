@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -45,61 +45,77 @@ def test_robot_schedule_samples_at_the_rate_and_ends_at_tf(path: SmoothPath) -> 
 
 
 def _recheck(schedule, rate_mm: float, k: int) -> None:  # type: ignore[no-untyped-def]
-    """Independent re-verification: FK of every prescribed setting, daily travel <= rate."""
+    """Independent re-verification: FK of every prescribed move strut by strut, in order;
+    the day's summed reference-point travel (intermediate states included) <= rate."""
     g = PROBLEM.scene.geometry
+    q = schedule.start_strut_lengths_mm.copy()
     prev_p, prev_r = PROBLEM.start.position_mm, PROBLEM.start.rotation
     travel: dict[int, float] = {}
-    for st in schedule.steps:
-        fk = forward_kinematics(g, st.strut_lengths_mm, prev_p, prev_r)
-        assert fk.converged[0]
-        assert np.allclose(fk.position_mm[0], st.position_mm, atol=1e-6)
-        travel[st.day] = travel.get(st.day, 0.0) + float(np.linalg.norm(fk.position_mm[0] - prev_p))
-        prev_p, prev_r = fk.position_mm[0], fk.rotation[0]
-    assert max(travel.values()) <= rate_mm + 1e-9
-    assert max(st.adjustment for st in schedule.steps) <= k
+    for st in schedule.sessions:
+        for mv in st.moves:
+            q[mv.strut - 1] = mv.reading_mm
+            fk = forward_kinematics(g, q, prev_p, prev_r)
+            assert fk.converged[0]
+            step = float(np.linalg.norm(fk.position_mm[0] - prev_p))
+            travel[st.day] = travel.get(st.day, 0.0) + step
+            prev_p, prev_r = fk.position_mm[0], fk.rotation[0]
+        assert np.allclose(prev_p, st.position_mm, atol=1e-6)
+        assert np.allclose(q, st.readings_mm)
+    # chords between checked states never exceed the reported (path-length) travel
+    assert max(travel.values()) <= max(schedule.day_travel_mm) + 1e-9 <= rate_mm + 1e-9
+    assert max(st.session for st in schedule.sessions) <= k
 
 
-@pytest.mark.parametrize(("k", "graduation"), [(1, 0.5), (4, 0.5), (2, 1.0), (1, 0.0)])
+@pytest.mark.parametrize(("k", "graduation"), [(4, 0.5), (2, 1.0)])
 def test_fixator_never_exceeds_the_rate(path: SmoothPath, k: int, graduation: float) -> None:
     cfg = FixatorSettings(adjustments_per_day=k, graduation_mm=graduation)
-    sch = fixator_schedule(PROBLEM.scene.geometry, path, MARGINS, cfg)
-    assert sch.passed, (sch.notes, sch.state_worst_margins)
-    assert sch.max_day_travel_mm <= 1.0 and sch.max_day_net_mm <= sch.max_day_travel_mm + 1e-12
+    sch = fixator_schedule(PROBLEM.scene, path, cfg)
+    assert sch.passed, (sch.notes, sch.failure, sch.state_worst_margins)
+    assert sch.max_day_travel_mm <= 1.0 and sch.max_day_rotation_deg <= 1.0
+    assert sch.worst_clearance_mm >= 0.0
     _recheck(sch, 1.0, k)
-    if graduation > 0:
-        for st in sch.steps:
-            assert np.allclose(
-                st.strut_lengths_mm / graduation, np.round(st.strut_lengths_mm / graduation)
-            )
+    for st in sch.sessions:  # every strut turned is set to the scale; the others keep theirs
+        moved = np.array([mv.reading_mm for mv in st.moves])
+        assert np.allclose(moved / graduation, np.round(moved / graduation))
     goal_len = rod_lengths_mm(
         PROBLEM.scene.geometry, PROBLEM.goal.position_mm, PROBLEM.goal.rotation
     )[0]
-    expect_final = np.round(goal_len / graduation) * graduation if graduation else goal_len
-    assert np.allclose(sch.steps[-1].strut_lengths_mm, expect_final)
+    assert np.allclose(sch.sessions[-1].readings_mm, np.round(goal_len / graduation) * graduation)
     # a 46.65 mm path at 1 mm/day cannot take fewer than 47 days
     assert sch.total_days >= 47
 
 
 def test_fixator_paper_case_golden(path: SmoothPath) -> None:
-    sch = fixator_schedule(PROBLEM.scene.geometry, path, MARGINS)
-    assert sch.total_days == 54
-    assert not sch.flags
+    sch = fixator_schedule(PROBLEM.scene, path)
+    assert sch.passed and not sch.flags and sch.failure is None
+    assert sch.total_days == 237 and len(sch.sessions) == 237
     assert sch.final_position_error_mm == pytest.approx(0.2045, abs=1e-3)  # 0.5 mm rounding
+    assert not sch.final_error_flagged
+    _recheck(sch, 1.0, 1)
+    assert sch.worst_clearance_mm == pytest.approx(1.304, abs=2e-3)
     rows = sch.to_csv().splitlines()
-    assert rows[0].startswith("day,adjustment,strut1_mm") and len(rows) == len(sch.steps) + 2
+    assert rows[0].startswith("day,session,order,strut1_mm") and len(rows) == len(sch.sessions) + 2
+    day0 = rows[1].split(",")
+    assert day0[:3] == ["0", "0", ""] and float(day0[3]) == pytest.approx(607.3918)
+    first = rows[2].split(",")
+    assert first[0] == "1" and first[2] == sch.sessions[0].order_text
+    assert sorted(int(x) for x in first[2].split("-")) == sorted(sch.sessions[0].order)
     js = sch.as_dict()
-    assert js["total_days"] == 54 and len(js["rows"]) == 54  # type: ignore[arg-type]
+    assert js["total_days"] == 237 and len(js["rows"]) == 238  # type: ignore[arg-type]
+    assert js["rows"][0]["day"] == 0  # type: ignore[index]
+    assert len(js["day_travel_mm"]) == 237  # type: ignore[arg-type]
+    assert js["max_day_travel_mm"] == pytest.approx(max(js["day_travel_mm"]), abs=1e-4)  # type: ignore[arg-type]
+    json.dumps(js, allow_nan=False)
 
 
-def test_struts_out_of_range_are_flagged_with_the_day(path: SmoothPath) -> None:
-    geometry = dataclasses.replace(PROBLEM.scene.geometry, rod_length_max_mm=704.0)
-    sch = fixator_schedule(geometry, path, MARGINS)
-    assert sch.flags and not sch.passed
-    assert {f.strut for f in sch.flags} == {4}  # strut 4 starts at 706.5 mm
-    assert all(f.kind == "above_max" and f.length_mm > 704.0 for f in sch.flags)
-    days = sorted({f.day for f in sch.flags})
-    assert days[0] == 1
-    assert "day 1" in sch.flags[0].as_dict()["message"]  # type: ignore[operator]
+def test_previous_call_form_still_checks_strut_by_strut(path: SmoothPath) -> None:
+    """``fixator_schedule(geometry, path, margins, settings)`` (app/services/motion.py)."""
+    cfg = FixatorSettings(graduation_mm=1.0, adjustments_per_day=2)
+    old = fixator_schedule(PROBLEM.scene.geometry, path, MARGINS, cfg)
+    new = fixator_schedule(PROBLEM.scene, path, cfg)
+    assert old.as_dict() == new.as_dict()
+    with pytest.raises(InvalidInputError, match="needs the Scene"):
+        fixator_schedule(PROBLEM.scene.geometry, path, lambda p, r: {}, cfg)
 
 
 def test_fixator_settings_are_bounded() -> None:

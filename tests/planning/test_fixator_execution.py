@@ -1,0 +1,224 @@
+"""Fixator prescriptions checked the way patients execute them: one strut at a time.
+
+Regression test of issue 7, section 1: on the paper case (seeds 0 and 3) the old
+prescription, executed strut by strut in the order 1..6, entered the keep-out sphere by
+~1.1 mm on 13 of 55 days and moved the reference point 4-7 mm in a day. Here the
+prescription is re-simulated independently of :mod:`planning.fixator`: each session's
+readings are applied strut by strut in the prescribed order, with dense forward
+kinematics along every strut's change, and the reference point's clearance to the sphere
+and its travel per day are measured directly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from motion_paths import paper_problem
+
+from planning.certify import scene_state_margins
+from planning.errors import InvalidInputError
+from planning.fixator import max_min_order, plan_session
+from planning.planners import PostprocessConfig, plan
+from planning.robot import forward_kinematics_path, rod_lengths_mm
+from planning.scene import inflated, inflated_problem
+from planning.schedule import (
+    DEFAULT_GRADUATION_MM,
+    FixatorSchedule,
+    FixatorSettings,
+    fixator_schedule,
+)
+from planning.smoothing import SmoothingSettings, SmoothPath, smooth_path
+
+PROBLEM = paper_problem()
+STEP_MM = 0.01  # strut step of the independent re-simulation
+
+
+def _paper_path(seed: int) -> SmoothPath:
+    """The default pipeline's smoothed path (as app.services.motion.run_motion makes it):
+    improved RRT* in the scene grown by one graduation, smoothed in that scene."""
+    buffer_mm = DEFAULT_GRADUATION_MM
+    result = plan(
+        inflated_problem(PROBLEM, buffer_mm),
+        "improved-rrt-star",
+        seed,
+        postprocessing=PostprocessConfig(),
+    )
+    assert result.solved and result.path is not None
+    margins = scene_state_margins(inflated(PROBLEM.scene, buffer_mm))
+    sm = smooth_path(
+        PROBLEM.start,
+        PROBLEM.goal,
+        result.path.positions_mm,
+        result.path.rotations,
+        margins,
+        SmoothingSettings(),
+    )
+    assert sm.passed
+    return sm.path
+
+
+def _resimulate(sch: FixatorSchedule) -> tuple[float, dict[int, float]]:
+    """Execute the prescription strut by strut; (worst sphere clearance, travel per day)."""
+    g = PROBLEM.scene.geometry
+    sphere = PROBLEM.scene.spheres[0]
+    q = sch.start_strut_lengths_mm.copy()
+    p, r = PROBLEM.start.position_mm.copy(), PROBLEM.start.rotation.copy()
+    worst = np.inf
+    travel: dict[int, float] = {}
+    for s in sch.sessions:
+        assert len(set(s.order)) == len(s.order)
+        for mv in s.moves:
+            i = mv.strut - 1
+            n = max(2, int(np.ceil(abs(mv.reading_mm - q[i]) / STEP_MM)) + 1)
+            path = np.repeat(q[None, :], n, axis=0)
+            path[:, i] = np.linspace(q[i], mv.reading_mm, n)
+            fk = forward_kinematics_path(g, path, p, r)
+            assert fk.all_converged
+            pts = np.concatenate([p[None, :], fk.position_mm])
+            clear = np.linalg.norm(pts - sphere.center_mm, axis=1) - sphere.radius_mm
+            worst = min(worst, float(np.min(clear)))
+            travel[s.day] = travel.get(s.day, 0.0) + float(
+                np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))
+            )
+            q[i] = mv.reading_mm
+            p, r = fk.position_mm[-1], fk.rotation[-1]
+        assert np.allclose(q, s.readings_mm, atol=1e-9)  # the row's readings are the moves'
+        assert np.allclose(p, s.position_mm, atol=1e-4)
+    return worst, travel
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_paper_case_strut_by_strut_stays_clear(seed: int) -> None:
+    sch = fixator_schedule(PROBLEM.scene, _paper_path(seed))
+    if not sch.passed:  # refused is acceptable, but it must say why
+        assert sch.failure is not None or sch.notes
+        return
+    worst, travel = _resimulate(sch)
+    # the sampled clearance may exceed the certified worst by at most the sampling slack
+    assert worst >= 0.0
+    assert worst >= sch.worst_clearance_mm - 1e-6
+    assert max(travel.values()) <= sch.settings.rate_mm_per_day + 1e-6
+    for day, t in travel.items():  # the reported figure bounds the measured one
+        assert t <= sch.day_travel_mm[day - 1] + 1e-6
+    g = DEFAULT_GRADUATION_MM
+    for s in sch.sessions:  # every strut turned is set to the scale
+        moved = np.array([mv.reading_mm for mv in s.moves])
+        assert np.allclose(moved / g, np.round(moved / g))
+    goal = rod_lengths_mm(PROBLEM.scene.geometry, PROBLEM.goal.position_mm, PROBLEM.goal.rotation)
+    assert np.allclose(sch.sessions[-1].readings_mm, np.round(goal[0] / g) * g)
+    assert sch.final_position_error_mm <= g and not sch.final_error_flagged
+
+
+def _brute_force(
+    k: int, moves: dict[tuple[int, int], tuple[bool, float, float]]
+) -> tuple[bool, float]:
+    best = (False, -np.inf)
+    for perm in itertools.permutations(range(k)):
+        mask, ok, clear = 0, True, np.inf
+        for j in perm:
+            m_ok, m_clear, _ = moves[(mask, j)]
+            ok, clear = ok and m_ok, min(clear, m_clear)
+            mask |= 1 << j
+        best = max(best, (ok, clear))
+    return best
+
+
+@settings(max_examples=60, deadline=None)
+@given(k=st.integers(1, 5), data=st.data())
+def test_max_min_order_is_the_brute_force_optimum(k: int, data: st.DataObject) -> None:
+    moves = {}
+    for mask in range(1 << k):
+        for j in range(k):
+            if not mask >> j & 1:
+                moves[(mask, j)] = (
+                    data.draw(st.booleans().map(lambda b: b or data.draw(st.booleans()))),
+                    data.draw(st.floats(-5.0, 20.0, allow_nan=False)),
+                    data.draw(st.floats(0.0, 2.0, allow_nan=False)),
+                )
+    order = max_min_order(k, moves)
+    assert sorted(order) == list(range(k))
+    mask, ok, clear = 0, True, np.inf
+    for j in order:
+        ok, clear = ok and moves[(mask, j)][0], min(clear, moves[(mask, j)][1])
+        mask |= 1 << j
+    best_ok, best_clear = _brute_force(k, moves)
+    assert ok == best_ok
+    if best_ok:  # exact among the orders passing every condition
+        assert clear == best_clear
+
+
+def test_session_order_beats_a_bad_order_near_the_sphere() -> None:
+    """A real session next to the sphere: the chosen order is the safest of all 720."""
+    g = PROBLEM.scene.geometry
+    sphere = PROBLEM.scene.spheres[0]
+    # a pose 1.2 mm outside the sphere, and a setting 1 mm away on every strut
+    p0 = sphere.center_mm + np.array([0.0, 0.0, -(sphere.radius_mm + 1.2)])
+    r0 = PROBLEM.start.rotation
+    a = rod_lengths_mm(g, p0, r0)[0]
+    b = a + np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+    sp = plan_session(PROBLEM.scene, a, b, p0, r0)
+    assert sp.n_moves_checked == 192 and sorted(sp.order) == list(range(6))
+    clearances = []
+    for perm in [sp.order, *itertools.islice(itertools.permutations(range(6)), 0, 720, 37)]:
+        q, p, r, worst = a.copy(), p0, r0, np.inf
+        for i in perm:
+            n = int(np.ceil(abs(b[i] - q[i]) / STEP_MM)) + 1
+            path = np.repeat(q[None, :], n, axis=0)
+            path[:, i] = np.linspace(q[i], b[i], n)
+            fk = forward_kinematics_path(g, path, p, r)
+            d = np.linalg.norm(fk.position_mm - sphere.center_mm, axis=1) - sphere.radius_mm
+            worst = min(worst, float(np.min(d)))
+            q[i], p, r = b[i], fk.position_mm[-1], fk.rotation[-1]
+        clearances.append(worst)
+    # the chosen order's measured clearance is the best of the sample of orders, and the
+    # certified figure is a lower bound of it
+    assert clearances[0] >= max(clearances[1:]) - 1e-3
+    assert sp.clearance_mm <= clearances[0] + 1e-6
+    assert max(clearances) - min(clearances) > 0.05  # the order does matter here
+
+
+def _straight_path() -> SmoothPath:
+    pts = np.stack([PROBLEM.start.position_mm, PROBLEM.goal.position_mm])
+    rots = np.stack([PROBLEM.start.rotation, PROBLEM.goal.rotation])
+    return SmoothPath(
+        "polyline", PROBLEM.start, PROBLEM.goal, 100.0, None, pts, rots, np.array([0.0, 1.0])
+    )
+
+
+def test_a_schedule_with_no_safe_order_fails_naming_day_session_strut_condition() -> None:
+    sch = fixator_schedule(PROBLEM.scene, _straight_path(), condition_number_max=1.5)
+    assert not sch.passed and sch.failure is not None
+    f = sch.failure.as_dict()
+    assert f["day"] == 1 and f["session"] == 1 and 1 <= f["strut"] <= 6  # type: ignore[operator]
+    assert "condition_number" in f["conditions"]  # type: ignore[operator]
+    msg = f["message"]
+    assert "day 1" in msg and "session 1" in msg and "condition_number" in msg  # type: ignore[operator]
+
+
+def test_struts_out_of_range_are_flagged_and_refused() -> None:
+    geometry = dataclasses.replace(PROBLEM.scene.geometry, rod_length_max_mm=704.0)
+    scene = dataclasses.replace(PROBLEM.scene, geometry=geometry)
+    sch = fixator_schedule(scene, _straight_path())
+    assert not sch.passed
+    assert {f.strut for f in sch.flags} == {4} and sch.flags[0].day == 0  # 706.5 mm at start
+    assert sch.failure is not None and "rod_length" in sch.failure.conditions
+
+
+def test_settings_are_bounded() -> None:
+    with pytest.raises(InvalidInputError, match="adjustments_per_day"):
+        FixatorSettings(adjustments_per_day=5)
+    with pytest.raises(InvalidInputError, match="max_candidates"):
+        FixatorSettings(max_candidates=0)
+    with pytest.raises(InvalidInputError, match="resolution_mm"):
+        FixatorSettings(resolution_mm=0.0)
+    with pytest.raises(InvalidInputError, match="final_position_tolerance_mm"):
+        FixatorSettings(final_position_tolerance_mm=-1.0)
+    assert FixatorSettings().position_tolerance_mm == DEFAULT_GRADUATION_MM
+    assert FixatorSettings(graduation_mm=0.0).position_tolerance_mm == 0.01
+    with pytest.raises(InvalidInputError, match="k must be"):
+        max_min_order(0, {})
