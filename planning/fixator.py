@@ -39,9 +39,16 @@ zones) is taken; ties go to the least travel. The search is exact and cheap:
 each of the ``k * 2**(k-1)`` moves is evaluated once, and the max-min (bottleneck)
 order is a dynamic programme over the subsets, ``best(S) = max_{i in S}
 min(best(S - {i}), value(S - {i} -> S))`` with ``value = (passes, clearance)``
-compared lexicographically. When no order is admissible, the same programme gives
-the order whose first failing move is the least bad, and the failure names that
-strut and its violated conditions.
+compared lexicographically (:func:`max_min_order`; exact for the admissible
+orders, checked against brute force over all permutations in the tests). When no
+order is admissible, the same programme gives an order whose failing moves keep
+good clearance, and the failure names its first failing strut and conditions.
+
+Passes
+------
+:func:`plan_passes` splits a session into passes that each turn every strut part
+of the way (readings on the scale), each pass ordered as above: the motion then
+stays nearer the straight one, for the price of more turns.
 """
 
 from __future__ import annotations
@@ -85,6 +92,8 @@ class MoveCheck:
     ----------
     strut : int
         0-based strut index.
+    reading_mm : float
+        The strut's length at the end of the move.
     passed : bool
         Every condition held along the whole move (and FK converged at every sample).
     clearance_mm : float
@@ -101,6 +110,7 @@ class MoveCheck:
     """
 
     strut: int
+    reading_mm: float
     passed: bool
     clearance_mm: float
     worst_margins: dict[str, float]
@@ -127,7 +137,10 @@ class SessionPlan:
     travel_mm, rotation_rad : float
         Summed over the moves.
     n_moves_checked : int
-        Distinct single-strut moves evaluated (``k * 2**(k-1)``).
+        Distinct single-strut moves evaluated (``k * 2**(k-1)`` per pass).
+    passes : int
+        Passes the session is split into (:func:`plan_passes`); a strut then appears
+        once per pass in ``order``.
     """
 
     order: tuple[int, ...]
@@ -137,6 +150,7 @@ class SessionPlan:
     travel_mm: float
     rotation_rad: float
     n_moves_checked: int
+    passes: int = 1
 
     @property
     def end_position_mm(self) -> FloatArray:
@@ -157,6 +171,7 @@ class SessionPlan:
 def _move_result(
     scene: Scene,
     strut: int,
+    reading_mm: float,
     frac: FloatArray,
     positions_mm: FloatArray,
     rotations: FloatArray,
@@ -176,6 +191,7 @@ def _move_result(
     clear = [c.worst_margin for c in seq.conditions if is_clearance(c.name)]
     move = MoveCheck(
         strut=strut,
+        reading_mm=float(reading_mm),
         passed=not failed and all_conv,
         clearance_mm=float(min(clear)) if clear else float("inf"),
         worst_margins=worst,
@@ -211,6 +227,7 @@ def _check_move(
         move, step = _move_result(
             scene,
             strut,
+            target_mm,
             frac,
             fk.position_mm,
             fk.rotation,
@@ -365,6 +382,7 @@ def plan_session(
         move, step = _move_result(
             scene,
             struts[j],
+            float(b[struts[j]]),
             frac,
             fk_all.position_mm[sl],
             fk_all.rotation[sl],
@@ -407,4 +425,63 @@ def plan_session(
         travel_mm=float(sum(m.travel_mm for m in seq)),
         rotation_rad=float(sum(m.rotation_rad for m in seq)),
         n_moves_checked=len(moves),
+    )
+
+
+def plan_passes(
+    scene: Scene,
+    lengths_from_mm: FloatArray,
+    lengths_to_mm: FloatArray,
+    position_mm: FloatArray,
+    rotation: FloatArray,
+    n_passes: int,
+    graduation_mm: float,
+    condition_number_max: float = DEFAULT_CONDITION_NUMBER_MAX,
+    strut_step_mm: float = DEFAULT_STRUT_STEP_MM,
+    resolution_mm: float = DEFAULT_RESOLUTION_MM,
+) -> SessionPlan:
+    """A session split into ``n_passes`` passes, each turning the struts part of the way.
+
+    Pass ``p`` (1-based) sets every strut to ``a + round_g(p / n_passes * (b - a))``
+    (``round_g``: to the graduation; exact with ``graduation_mm = 0``), the last
+    exactly to ``b``; passes that change nothing are dropped. Each pass is ordered by
+    :func:`plan_session` from where the previous one ended. The passes stay closer to
+    the straight motion than one pass does, at the price of more turns.
+
+    Returns
+    -------
+    SessionPlan
+        The passes concatenated (``order`` / ``moves`` in execution order; ``passed``
+        only if every pass passed; ``passes`` the number actually made).
+    """
+    if not 1 <= n_passes <= 8:
+        raise InvalidInputError(f"n_passes must be 1..8, got {n_passes}")
+    a = np.asarray(lengths_from_mm, dtype=float).reshape(6)
+    b = np.asarray(lengths_to_mm, dtype=float).reshape(6)
+    plans: list[SessionPlan] = []
+    cur, p, r = a, np.asarray(position_mm, float), np.asarray(rotation, float)
+    for k in range(1, n_passes + 1):
+        step = k / n_passes * (b - a)
+        if k < n_passes and graduation_mm > 0:
+            step = np.round(step / graduation_mm) * graduation_mm
+        nxt = b.copy() if k == n_passes else a + step
+        if np.allclose(nxt, cur, rtol=0.0, atol=1e-12):
+            continue
+        sp = plan_session(scene, cur, nxt, p, r, condition_number_max, strut_step_mm, resolution_mm)
+        plans.append(sp)
+        if not sp.passed:
+            break
+        cur, p, r = nxt, sp.end_position_mm, sp.end_rotation
+    if not plans:
+        raise InvalidInputError("a session must change at least one strut")
+    moves = tuple(m for sp in plans for m in sp.moves)
+    return SessionPlan(
+        order=tuple(i for sp in plans for i in sp.order),
+        moves=moves,
+        passed=all(sp.passed for sp in plans) and np.allclose(cur, b, rtol=0.0, atol=1e-12),
+        clearance_mm=min(sp.clearance_mm for sp in plans),
+        travel_mm=float(sum(m.travel_mm for m in moves)),
+        rotation_rad=float(sum(m.rotation_rad for m in moves)),
+        n_moves_checked=sum(sp.n_moves_checked for sp in plans),
+        passes=len(plans),
     )

@@ -31,10 +31,17 @@ a multiple of ``graduation_mm``).
   first-order travel estimate (``sum_i |dL_i| * (|J^-1 e_i|_p + rho |J^-1 e_i|_w)``,
   order independent) fits the session's share of what is left of the day is
   checked exactly (order search above, exact travel); if it fails, nearer ones,
-  then single-strut subsets of the nearest are tried. A session with nothing
-  that fits the day's remaining budget holds (no move). If every candidate that
-  fits fails a condition, the schedule **fails** and names day, session, strut
-  and condition (no prescription is then usable).
+  then subsets of the struts of the nearest are tried. A session with nothing
+  that fits the day's remaining budget holds (no move). If no order of any
+  candidate that fits is safe, the first is split into 2..``max_passes`` passes
+  (each strut part of the way per pass, readings on the scale; a strut then
+  appears once per pass in the order); if still none is safe the schedule
+  **fails** and names day, session, strut and condition (no prescription is
+  then usable).
+* Sampling of every move: its largest body-point step is at most
+  ``resolution_mm`` (default 0.05 mm; strut steps sized from the Jacobian,
+  refined if the bound is missed), so the certificate's between-sample bound
+  costs at most half of that in margin.
 * The last setting is the goal's lengths rounded to the graduation; the final
   pose error this leaves is reported and flagged when above
   ``final_position_tolerance_mm`` / ``final_rotation_tolerance_deg``.
@@ -57,6 +64,7 @@ from planning.fixator import (
     DEFAULT_STRUT_STEP_MM,
     SessionPlan,
     fragment_radius_mm,
+    plan_passes,
     plan_session,
 )
 from planning.pose import euler_deg_from_matrix, rotation_angle_rad
@@ -74,6 +82,7 @@ DEFAULT_GRADUATION_MM = 0.5
 DEFAULT_PACE_FRACTION = 0.95
 DEFAULT_FINAL_ROTATION_TOLERANCE_DEG = 0.5
 DEFAULT_MAX_CANDIDATES = 4
+DEFAULT_MAX_PASSES = 4
 _TARGET_RESOLUTION_MM = 0.1  # spacing of the path samples the settings are rounded from
 _MAX_SESSIONS = 20_000
 
@@ -184,6 +193,10 @@ class FixatorSettings:
     max_candidates : int
         Candidate settings checked exactly per session before falling back to single
         struts, 1 to 16 (default 4).
+    max_passes : int
+        When no order of any candidate is safe, the first candidate is split into up to
+        this many passes (each strut part of the way per pass, readings on the scale;
+        :func:`planning.fixator.plan_passes`), 1 to 8 (default 4; 1: never split).
     strut_step_mm : float
         Initial sampling step along one strut's change, (0, 1] mm (default 0.05).
     resolution_mm : float
@@ -202,6 +215,7 @@ class FixatorSettings:
     rotation_rate_deg_per_day: float = DEFAULT_ROTATION_RATE_DEG_PER_DAY
     pace_fraction: float = DEFAULT_PACE_FRACTION
     max_candidates: int = DEFAULT_MAX_CANDIDATES
+    max_passes: int = DEFAULT_MAX_PASSES
     strut_step_mm: float = DEFAULT_STRUT_STEP_MM
     resolution_mm: float = DEFAULT_RESOLUTION_MM
     final_position_tolerance_mm: float | None = None
@@ -227,6 +241,8 @@ class FixatorSettings:
             raise InvalidInputError(f"pace_fraction must be in (0, 1], got {self.pace_fraction}")
         if not (isinstance(self.max_candidates, int) and 1 <= self.max_candidates <= 16):
             raise InvalidInputError(f"max_candidates must be in 1..16, got {self.max_candidates}")
+        if not (isinstance(self.max_passes, int) and 1 <= self.max_passes <= 8):
+            raise InvalidInputError(f"max_passes must be in 1..8, got {self.max_passes}")
         for name in ("strut_step_mm", "resolution_mm"):
             v = getattr(self, name)
             if not (np.isfinite(v) and 0.0 < v <= 1.0):
@@ -286,6 +302,7 @@ class FixatorSession:
     rotation_deg: float
     position_mm: FloatArray
     euler_deg: FloatArray
+    passes: int = 1
 
     @property
     def held(self) -> bool:
@@ -308,6 +325,7 @@ class FixatorSession:
             "rotation_deg": round(self.rotation_deg, decimals),
             "position_mm": np.round(self.position_mm, decimals).tolist(),
             "euler_deg": np.round(self.euler_deg, decimals).tolist(),
+            "passes": self.passes,
             "held": self.held,
         }
 
@@ -740,6 +758,7 @@ def _prescribe(
                 rotation_deg=float(deg_from_rad(rot)),
                 position_mm=cur_p.copy(),
                 euler_deg=euler_deg_from_matrix(cur_r),
+                passes=plan.passes if plan else 0,
             )
         )
 
@@ -752,6 +771,7 @@ def _prescribe(
         cands = _candidates(readings, j_cur, cur_mm, cost, turn, budget, k_day - sess_no + 1, cfg)
         chosen: tuple[int, FloatArray, SessionPlan] | None = None
         first_bad: SessionPlan | None = None
+        bad_target: tuple[int, FloatArray] | None = None
         over_budget = False
         for j_new, q in cands:
             plan = plan_session(
@@ -766,12 +786,36 @@ def _prescribe(
             )
             moves_checked += plan.n_moves_checked
             if not plan.passed:
-                first_bad = first_bad or plan
+                if first_bad is None:
+                    first_bad, bad_target = plan, (j_new, q)
             elif plan.travel_mm > budget.travel_mm or plan.rotation_rad > budget.rotation_rad:
                 over_budget = True
             else:
                 chosen = (j_new, q, plan)
                 break
+        if chosen is None and bad_target is not None and not over_budget:
+            # no order of any candidate is safe: split the first into passes
+            for n_pass in range(2, cfg.max_passes + 1):
+                plan = plan_passes(
+                    scene,
+                    cur_mm,
+                    bad_target[1],
+                    cur_p,
+                    cur_r,
+                    n_pass,
+                    cfg.graduation_mm,
+                    condition_number_max,
+                    cfg.strut_step_mm,
+                    cfg.resolution_mm,
+                )
+                moves_checked += plan.n_moves_checked
+                if (
+                    plan.passed
+                    and plan.travel_mm <= budget.travel_mm
+                    and plan.rotation_rad <= budget.rotation_rad
+                ):
+                    chosen = (bad_target[0], bad_target[1], plan)
+                    break
         if chosen is None:
             if first_bad is not None and not over_budget:
                 failure = _failure_message(day_no, sess_no, first_bad)
@@ -786,7 +830,7 @@ def _prescribe(
         else:
             j_new, q, plan = chosen
             moves = tuple(
-                StrutMove(m.strut + 1, float(q[m.strut]), m.clearance_mm, m.travel_mm)
+                StrutMove(m.strut + 1, m.reading_mm, m.clearance_mm, m.travel_mm)
                 for m in plan.moves
             )
             for m in plan.moves:

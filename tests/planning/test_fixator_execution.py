@@ -22,10 +22,10 @@ from motion_paths import paper_problem
 
 from planning.certify import scene_state_margins
 from planning.errors import InvalidInputError
-from planning.fixator import max_min_order, plan_session
+from planning.fixator import max_min_order, plan_passes, plan_session
 from planning.planners import PostprocessConfig, plan
 from planning.robot import forward_kinematics_path, rod_lengths_mm
-from planning.scene import inflated, inflated_problem
+from planning.scene import Sphere, inflated, inflated_problem
 from planning.schedule import (
     DEFAULT_GRADUATION_MM,
     FixatorSchedule,
@@ -222,3 +222,38 @@ def test_settings_are_bounded() -> None:
     assert FixatorSettings(graduation_mm=0.0).position_tolerance_mm == 0.01
     with pytest.raises(InvalidInputError, match="k must be"):
         max_min_order(0, {})
+
+
+def test_passes_make_safe_what_one_pass_cannot() -> None:
+    """Two spheres at the corners of a two-strut move: both orders hit one; half-way passes
+    (strut 2, 1, 1, 2 by one graduation each) stay clear, re-checked by dense FK."""
+    g = PROBLEM.scene.geometry
+    p0, r0 = PROBLEM.start.position_mm, PROBLEM.start.rotation
+    a = rod_lengths_mm(g, p0, r0)[0]
+    d1, d2 = np.eye(6)[0], np.eye(6)[1]
+    corners = [
+        forward_kinematics_path(g, (a + d)[None, :], p0, r0).position_mm[0] for d in (d1, d2)
+    ]
+    scene = dataclasses.replace(PROBLEM.scene, spheres=tuple(Sphere(c, 0.3) for c in corners))
+    b = a + d1 + d2
+    one = plan_session(scene, a, b, p0, r0)
+    assert not one.passed and one.first_failure() is not None
+    assert "obstacle_clearance" in one.first_failure().failed  # type: ignore[union-attr]
+    two = plan_passes(scene, a, b, p0, r0, 2, 0.5)
+    assert two.passed and two.passes == 2 and sorted(two.order) == [0, 0, 1, 1]
+    q, p, r, worst = a.copy(), p0, r0, np.inf
+    for mv in two.moves:
+        n = int(np.ceil(abs(mv.reading_mm - q[mv.strut]) / STEP_MM)) + 1
+        path = np.repeat(q[None, :], n, axis=0)
+        path[:, mv.strut] = np.linspace(q[mv.strut], mv.reading_mm, n)
+        fk = forward_kinematics_path(g, path, p, r)
+        for s in scene.spheres:
+            d = np.linalg.norm(fk.position_mm - s.center_mm, axis=1) - s.radius_mm
+            worst = min(worst, float(np.min(d)))
+        q[mv.strut], p, r = mv.reading_mm, fk.position_mm[-1], fk.rotation[-1]
+    assert np.allclose(q, b)
+    assert worst >= two.clearance_mm - 1e-9 and worst > 0.0
+    # every intermediate reading is on the 0.5 mm scale relative to the start
+    for mv in two.moves:
+        k = (mv.reading_mm - a[mv.strut]) / 0.5
+        assert abs(k - round(k)) < 1e-9
