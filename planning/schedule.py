@@ -327,6 +327,7 @@ class FixatorSession:
             "euler_deg": np.round(self.euler_deg, decimals).tolist(),
             "passes": self.passes,
             "held": self.held,
+            **_legacy_keys(self.session, self.readings_mm, self.position_mm, self.travel_mm),
         }
 
 
@@ -388,6 +389,8 @@ class FixatorSchedule:
     settings : FixatorSettings
     start_strut_lengths_mm : (6,) float
         Readings at the start pose (day 0), unrounded.
+    start_position_mm : (3,) float
+        Reference point at the start pose (base frame).
     sessions : tuple of FixatorSession
         In execution order (day 1 session 1 first).
     total_days : int
@@ -411,6 +414,7 @@ class FixatorSchedule:
 
     settings: FixatorSettings
     start_strut_lengths_mm: FloatArray
+    start_position_mm: FloatArray
     sessions: tuple[FixatorSession, ...]
     total_days: int
     flags: tuple[StrutFlag, ...]
@@ -460,6 +464,7 @@ class FixatorSchedule:
             "travel_mm": 0.0,
             "rotation_deg": 0.0,
             "held": True,
+            **_legacy_keys(0, self.start_strut_lengths_mm, self.start_position_mm, 0.0),
         }
 
     def as_dict(self) -> dict[str, object]:
@@ -524,6 +529,21 @@ class FixatorSchedule:
             ]
             buf.write(",".join(vals) + "\n")
         return buf.getvalue()
+
+
+def _legacy_keys(
+    session: int, readings_mm: FloatArray, position_mm: FloatArray, travel_mm: float
+) -> dict[str, object]:
+    """Row keys of the previous release (``adjustment``, ``strut_lengths_mm``,
+    ``position_mm``, ``step_mm``), read by ``app.services.motion.write_schedule_csv``
+    until it uses :meth:`FixatorSchedule.to_csv`; duplicates of ``session``,
+    ``readings_mm`` and ``travel_mm``."""
+    return {
+        "adjustment": session,
+        "strut_lengths_mm": np.round(readings_mm, 4).tolist(),
+        "position_mm": np.round(position_mm, 4).tolist(),
+        "step_mm": round(travel_mm, 4),
+    }
 
 
 def _num(x: float, decimals: int) -> float | None:
@@ -876,6 +896,7 @@ def _prescribe(
     return FixatorSchedule(
         settings=cfg,
         start_strut_lengths_mm=start_mm,
+        start_position_mm=path.start.position_mm.copy(),
         sessions=tuple(sessions),
         total_days=len(travel_by_day),
         flags=tuple(flags),

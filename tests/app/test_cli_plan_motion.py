@@ -92,7 +92,7 @@ def test_paper_case_fixator_prescription(
     assert sched["max_day_travel_mm"] <= 1.0 + 1e-9
     assert sched["flags"] == []
     days = [row["day"] for row in sched["rows"]]
-    assert days[0] == 1 and days[-1] == sched["total_days"]
+    assert days[:2] == [0, 1] and days[-1] == sched["total_days"]  # day 0: start readings
 
 
 def test_single_polynomial_option_is_not_certified_and_says_why(
