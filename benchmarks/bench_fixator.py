@@ -6,8 +6,8 @@ For each seed the default pipeline's path (improved RRT* in the scene grown by o
 graduation, post-processed, smoothed there, as ``app.services.motion.run_motion``
 makes it) is turned into a prescription (:func:`planning.schedule.fixator_schedule`,
 default settings: 1 mm/day, 1 deg/day, 0.5 mm graduation) for 1, 2 and 4 sessions a
-day. Per row: days, sessions (held), single-strut moves checked, wall time of the
-schedule, worst clearance (certified, over every strut move), largest day travel (the
+day. Per row: days, sessions (held), single-strut moves checked, wall and CPU time of
+the schedule, worst clearance (certified, over every strut move), largest day travel (the
 summed path length of the reference point over the day's strut-by-strut states),
 final pose error, passed; and, for contrast, the worst clearance measured when the
 same readings are turned in the fixed order 1..6 instead of the prescribed one (dense
@@ -90,8 +90,8 @@ def main() -> None:
     problem = paper_problem()
     print(
         f"{'seed':>4} {'k/day':>5} {'days':>5} {'sessions':>8} {'held':>5} {'moves':>6} "
-        f"{'time_s':>7} {'clear_mm':>8} {'travel_mm':>9} {'rot_deg':>7} {'final_mm':>8} "
-        f"{'passed':>6} {'1..6 clear_mm':>13} {'1..6 bad days':>13}"
+        f"{'time_s':>7} {'cpu_s':>6} {'clear_mm':>8} {'travel_mm':>9} {'rot_deg':>7} "
+        f"{'final_mm':>8} {'passed':>6} {'1..6 clear_mm':>13} {'1..6 bad days':>13}"
     )
     for seed in args.seeds:
         path = smoothed_path(problem, seed)
@@ -99,13 +99,13 @@ def main() -> None:
             print(f"{seed:>4} no certified path")
             continue
         for k in args.sessions:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             sch = fixator_schedule(problem.scene, path, FixatorSettings(adjustments_per_day=k))
-            dt = time.perf_counter() - t0
+            dt, cpu = time.perf_counter() - t0, time.process_time() - c0
             naive, bad = fixed_order_clearance(problem, sch)
             print(
                 f"{seed:>4} {k:>5} {sch.total_days:>5} {len(sch.sessions):>8} "
-                f"{sch.held_sessions:>5} {sch.moves_checked:>6} {dt:>7.2f} "
+                f"{sch.held_sessions:>5} {sch.moves_checked:>6} {dt:>7.2f} {cpu:>6.2f} "
                 f"{sch.worst_clearance_mm:>8.3f} {sch.max_day_travel_mm:>9.3f} "
                 f"{sch.max_day_rotation_deg:>7.3f} {sch.final_position_error_mm:>8.3f} "
                 f"{sch.passed!s:>6} {naive:>13.3f} {bad:>13}"

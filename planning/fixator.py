@@ -19,7 +19,9 @@ Model
   fixed) in steps of ``strut_step_mm`` and solved by forward kinematics
   warm-started from the pose of the move's first state; the sampling is refined
   (halving the strut step) until the largest body-point step
-  ``|dp| + rho * dtheta`` between samples is at most ``resolution_mm``.
+  ``|dp| + rho * dtheta`` between samples is at most ``resolution_mm``. A move
+  that fails by less than ``resolution_mm`` (the between-sample bound costs up to
+  half of it) is re-checked 8 times finer and judged on that.
 * Every move is checked as a continuous motion by
   :func:`planning.certify.pose_sequence_conditions`: every state condition of the
   robot certificate at the samples and, between samples, its rate bound. Whatever
@@ -70,6 +72,7 @@ DEFAULT_STRUT_STEP_MM = 0.05
 DEFAULT_RESOLUTION_MM = 0.05
 """Largest body-point step between consecutive samples of a move, mm."""
 _MAX_REFINE = 6
+_FINE_FACTOR = 8  # a move that fails by less than the resolution is re-sampled this much finer
 
 
 def fragment_radius_mm(scene: Scene) -> float:
@@ -202,6 +205,13 @@ def _move_result(
         end_rotation=rotations[-1].copy(),
     )
     return move, seq.max_point_step_mm if all_conv else 0.0
+
+
+def _near_miss(move: MoveCheck, resolution_mm: float) -> bool:
+    """Failed only by less than the sampling resolution (in each condition's unit)."""
+    if move.passed or "forward_kinematics" in move.failed:
+        return False
+    return all(move.worst_margins.get(c, -np.inf) > -resolution_mm for c in move.failed)
 
 
 def _check_move(
@@ -403,6 +413,20 @@ def plan_session(
                 resolution_mm,
                 rho,
             )
+        if _near_miss(move, resolution_mm):  # the between-sample bound may be the cause
+            finer = _check_move(
+                scene,
+                q_states[mask],
+                struts[j],
+                float(b[struts[j]]),
+                state_p[mask],
+                state_r[mask],
+                condition_number_max,
+                _FINE_FACTOR * len(frac),
+                resolution_mm / _FINE_FACTOR,
+                rho,
+            )
+            move = finer if finer.passed or finer.clearance_mm > move.clearance_mm else move
         moves[(mask, j)] = move
 
     idx = max_min_order(

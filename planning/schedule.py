@@ -64,6 +64,7 @@ from planning.fixator import (
     DEFAULT_STRUT_STEP_MM,
     SessionPlan,
     fragment_radius_mm,
+    is_clearance,
     plan_passes,
     plan_session,
 )
@@ -85,6 +86,7 @@ DEFAULT_MAX_CANDIDATES = 4
 DEFAULT_MAX_PASSES = 4
 _TARGET_RESOLUTION_MM = 0.1  # spacing of the path samples the settings are rounded from
 _MAX_SESSIONS = 20_000
+_FLOOR_CEIL = np.array(list(itertools.product((0.0, 1.0), repeat=6)))  # (64, 6)
 
 
 # --------------------------------------------------------------------------------------
@@ -676,6 +678,7 @@ def fixator_schedule(
 
 
 def _candidates(
+    targets_mm: FloatArray,
     readings_mm: FloatArray,
     j_cur: int,
     cur_mm: FloatArray,
@@ -727,6 +730,100 @@ def _candidates(
                 subsets.append((-r, float(d @ cost), q))
     subsets.sort(key=lambda x: (x[0], x[1]))
     out.extend((j_cur, q) for _, _, q in subsets[: cfg.max_candidates])
+    if cfg.graduation_mm <= 0:
+        return out
+    # last resort: the other roundings (floor / ceil per strut) of the path a little ahead
+    g = cfg.graduation_mm
+    others = []
+    for j in idx[moving][:: max(1, int(np.sum(moving)) // 8)][:8]:
+        t = targets_mm[j]
+        q_all = np.floor(t / g)[None, :] * g + g * _FLOOR_CEIL
+        d = np.abs(q_all - cur_mm[None, :])
+        ok = (np.max(d, axis=1) > 1e-12) & (d @ cost <= cfg.pace_fraction * day.travel_mm)
+        ok &= d @ turn <= cfg.pace_fraction * day.rotation_rad
+        off = np.abs(q_all - t[None, :]) @ cost  # first-order bound of the distance to the path
+        for i in np.flatnonzero(ok):
+            others.append((float(off[i]), int(j), q_all[i]))
+    others.sort(key=lambda x: x[0])
+    picked = 0
+    for _, j, q in others:
+        if q.tobytes() in seen:
+            continue
+        seen.add(q.tobytes())
+        out.append((j, q))
+        picked += 1
+        if picked >= cfg.max_candidates:
+            break
+    return out
+
+
+@dataclass
+class _Attempt:
+    """Outcome of one session's search (:func:`_attempt_session`)."""
+
+    chosen: tuple[int, FloatArray, SessionPlan] | None = None
+    first_bad: SessionPlan | None = None
+    over_budget: bool = False
+    moves_checked: int = 0
+
+
+def _attempt_session(
+    scene: Scene,
+    cur_mm: FloatArray,
+    cur_p: FloatArray,
+    cur_r: FloatArray,
+    cands: list[tuple[int, FloatArray]],
+    budget: _Day,
+    cfg: FixatorSettings,
+    condition_number_max: float,
+) -> _Attempt:
+    """Check the candidates in turn (exact order search); split the first into passes
+    when no order of any is safe. ``chosen`` is the first safe one within the budget."""
+    out = _Attempt()
+    bad_target: tuple[int, FloatArray] | None = None
+
+    def fits(plan: SessionPlan) -> bool:
+        return plan.travel_mm <= budget.travel_mm and plan.rotation_rad <= budget.rotation_rad
+
+    for j_new, q in cands:
+        plan = plan_session(
+            scene,
+            cur_mm,
+            q,
+            cur_p,
+            cur_r,
+            condition_number_max,
+            cfg.strut_step_mm,
+            cfg.resolution_mm,
+        )
+        out.moves_checked += plan.n_moves_checked
+        if not plan.passed:
+            if out.first_bad is None:
+                out.first_bad, bad_target = plan, (j_new, q)
+        elif not fits(plan):
+            out.over_budget = True
+        else:
+            out.chosen = (j_new, q, plan)
+            return out
+    if bad_target is None or out.over_budget:
+        return out
+    for n_pass in range(2, cfg.max_passes + 1):
+        plan = plan_passes(
+            scene,
+            cur_mm,
+            bad_target[1],
+            cur_p,
+            cur_r,
+            n_pass,
+            cfg.graduation_mm,
+            condition_number_max,
+            cfg.strut_step_mm,
+            cfg.resolution_mm,
+        )
+        out.moves_checked += plan.n_moves_checked
+        if plan.passed and fits(plan):
+            out.chosen = (bad_target[0], bad_target[1], plan)
+            return out
     return out
 
 
@@ -788,54 +885,14 @@ def _prescribe(
             break
         fresh = budget.travel_mm >= cfg.rate_mm_per_day and budget.rotation_rad >= rate_rad
         cost, turn = _strut_costs(scene, cur_p, cur_r, rho)
-        cands = _candidates(readings, j_cur, cur_mm, cost, turn, budget, k_day - sess_no + 1, cfg)
-        chosen: tuple[int, FloatArray, SessionPlan] | None = None
-        first_bad: SessionPlan | None = None
-        bad_target: tuple[int, FloatArray] | None = None
-        over_budget = False
-        for j_new, q in cands:
-            plan = plan_session(
-                scene,
-                cur_mm,
-                q,
-                cur_p,
-                cur_r,
-                condition_number_max,
-                cfg.strut_step_mm,
-                cfg.resolution_mm,
-            )
-            moves_checked += plan.n_moves_checked
-            if not plan.passed:
-                if first_bad is None:
-                    first_bad, bad_target = plan, (j_new, q)
-            elif plan.travel_mm > budget.travel_mm or plan.rotation_rad > budget.rotation_rad:
-                over_budget = True
-            else:
-                chosen = (j_new, q, plan)
-                break
-        if chosen is None and bad_target is not None and not over_budget:
-            # no order of any candidate is safe: split the first into passes
-            for n_pass in range(2, cfg.max_passes + 1):
-                plan = plan_passes(
-                    scene,
-                    cur_mm,
-                    bad_target[1],
-                    cur_p,
-                    cur_r,
-                    n_pass,
-                    cfg.graduation_mm,
-                    condition_number_max,
-                    cfg.strut_step_mm,
-                    cfg.resolution_mm,
-                )
-                moves_checked += plan.n_moves_checked
-                if (
-                    plan.passed
-                    and plan.travel_mm <= budget.travel_mm
-                    and plan.rotation_rad <= budget.rotation_rad
-                ):
-                    chosen = (bad_target[0], bad_target[1], plan)
-                    break
+        cands = _candidates(
+            target_mm, readings, j_cur, cur_mm, cost, turn, budget, k_day - sess_no + 1, cfg
+        )
+        att = _attempt_session(
+            scene, cur_mm, cur_p, cur_r, cands, budget, cfg, condition_number_max
+        )
+        moves_checked += att.moves_checked
+        chosen, first_bad, over_budget = att.chosen, att.first_bad, att.over_budget
         if chosen is None:
             if first_bad is not None and not over_budget:
                 failure = _failure_message(day_no, sess_no, first_bad)
@@ -882,7 +939,7 @@ def _prescribe(
         )
     day_travel = np.asarray(travel_by_day, dtype=float)
     day_rot = np.asarray(rot_by_day, dtype=float)
-    clear = [v for name, v in worst.items() if "clearance" in name]
+    clear = [v for name, v in worst.items() if is_clearance(name)]
     passed = bool(
         failure is None
         and reached
