@@ -26,10 +26,13 @@ Model
   :func:`planning.certify.pose_sequence_conditions`: every state condition of the
   robot certificate at the samples and, between samples, its rate bound. Whatever
   conditions it returns are used; none is named here.
-* Travel of a move: ``sum |dp| + rho * dtheta`` over its samples, a bound on the
-  path length of every point of the fragment (``rho``: farthest fragment point
-  from the reference point; 0 without a fragment, i.e. the reference point's own
-  path). Rotation of a move: ``sum dtheta``.
+* Travel of a move: ``sum |dp| + rho * dtheta`` over its consecutive samples.
+  Each term bounds how far any fragment point moves between two samples
+  (``rho``: farthest fragment point from the reference point; 0 without a
+  fragment, i.e. the reference point's own path), so the sum is the path length
+  of the farthest point measured on the samples (a polyline, <= ``resolution_mm``
+  per step; equal to the arc length to second order in that step). Rotation of
+  a move: ``sum dtheta``.
 
 Choosing the order
 ------------------
@@ -106,7 +109,8 @@ class MoveCheck:
     failed : tuple of str
         Names of the violated conditions.
     travel_mm, rotation_rad : float
-        Path-length bound of any fragment point, and the turned angle, along the move.
+        Path length of the farthest fragment point (on the samples), and the turned
+        angle, along the move.
     end_position_mm : (3,) float
     end_rotation : (3, 3) float
         Pose at the end of the move (the next state).

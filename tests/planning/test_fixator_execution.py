@@ -136,7 +136,7 @@ def test_max_min_order_is_the_brute_force_optimum(k: int, data: st.DataObject) -
         for j in range(k):
             if not mask >> j & 1:
                 moves[(mask, j)] = (
-                    data.draw(st.booleans().map(lambda b: b or data.draw(st.booleans()))),
+                    data.draw(st.sampled_from([True, True, True, False])),  # mostly passing
                     data.draw(st.floats(-5.0, 20.0, allow_nan=False)),
                     data.draw(st.floats(0.0, 2.0, allow_nan=False)),
                 )
