@@ -25,7 +25,7 @@ from planning.errors import InvalidInputError
 from planning.fixator import max_min_order, plan_passes, plan_session
 from planning.planners import PostprocessConfig, plan
 from planning.robot import forward_kinematics_path, rod_lengths_mm
-from planning.scene import Sphere, inflated, inflated_problem
+from planning.scene import FragmentCylinder, Sphere, inflated, inflated_problem
 from planning.schedule import (
     DEFAULT_GRADUATION_MM,
     FixatorSchedule,
@@ -257,3 +257,26 @@ def test_passes_make_safe_what_one_pass_cannot() -> None:
     for mv in two.moves:
         k = (mv.reading_mm - a[mv.strut]) / 0.5
         assert abs(k - round(k)) < 1e-9
+
+
+def test_travel_counts_the_farthest_fragment_point() -> None:
+    """With a fragment, a move's travel is the path length of its farthest point
+    (|dp| + rho * dtheta, rho = hypot(radius, length)), more than the reference point's."""
+    g = PROBLEM.scene.geometry
+    scene = dataclasses.replace(PROBLEM.scene, fragment=FragmentCylinder(10.0, 40.0))
+    p0, r0 = PROBLEM.start.position_mm, PROBLEM.start.rotation
+    a = rod_lengths_mm(g, p0, r0)[0]
+    b = a.copy()
+    b[0] += 0.5
+    sp = plan_session(scene, a, b, p0, r0)
+    assert sp.passed and sp.order == (0,)
+    n = 2001
+    path = np.repeat(a[None, :], n, axis=0)
+    path[:, 0] = np.linspace(a[0], b[0], n)
+    fk = forward_kinematics_path(g, path, p0, r0)
+    dp = np.linalg.norm(np.diff(fk.position_mm, axis=0), axis=1)
+    cos = (np.einsum("nij,nij->n", fk.rotation[:-1], fk.rotation[1:]) - 1.0) / 2.0
+    dth = np.arccos(np.clip(cos, -1.0, 1.0))
+    rho = float(np.hypot(10.0, 40.0))
+    assert sp.travel_mm == pytest.approx(float(np.sum(dp + rho * dth)), rel=1e-3)
+    assert sp.travel_mm > float(np.sum(dp)) + 0.01
