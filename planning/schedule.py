@@ -898,9 +898,14 @@ def _prescribe(
                 failure = _failure_message(day_no, sess_no, first_bad)
                 break
             if fresh:
+                i = int(np.argmin(cost))
                 notes.append(
                     f"day {day_no}: no setting change fits the day's rate "
-                    f"({cfg.rate_mm_per_day:g} mm, {cfg.rotation_rate_deg_per_day:g} deg)"
+                    f"({cfg.rate_mm_per_day:g} mm, {cfg.rotation_rate_deg_per_day:g} deg): "
+                    f"the cheapest one-graduation move (strut {i + 1}, "
+                    f"{cfg.graduation_mm:g} mm) moves the fragment about "
+                    f"{cost[i] * cfg.graduation_mm:.2f} mm and turns it "
+                    f"{float(deg_from_rad(turn[i])) * cfg.graduation_mm:.2f} deg"
                 )
                 break
             record((), (), None)  # hold: nothing fits what is left of today

@@ -280,3 +280,12 @@ def test_travel_counts_the_farthest_fragment_point() -> None:
     rho = float(np.hypot(10.0, 40.0))
     assert sp.travel_mm == pytest.approx(float(np.sum(dp + rho * dth)), rel=1e-3)
     assert sp.travel_mm > float(np.sum(dp)) + 0.01
+
+
+def test_a_rate_below_one_graduation_move_is_refused_saying_why() -> None:
+    sch = fixator_schedule(PROBLEM.scene, _straight_path(), FixatorSettings(rate_mm_per_day=0.3))
+    assert not sch.passed and sch.failure is None
+    (note,) = sch.notes
+    assert "no setting change fits the day's rate (0.3 mm" in note
+    assert "cheapest one-graduation move (strut" in note
+    assert sch.max_day_travel_mm <= 0.3  # what was prescribed before it stopped held the rate
