@@ -501,7 +501,11 @@ class FixatorSchedule:
         }
 
     def to_csv(self) -> str:
-        """One row per session after a day-0 row of the starting readings."""
+        """One row per session after a day-0 row of the starting readings.
+
+        ``order`` is e.g. ``3-1-2-6-4-5`` (empty, and ``hold`` in ``flag``, for a session
+        with nothing to turn); ``strut1_mm..strut6_mm`` the readings after the session.
+        """
         header = (
             ["day", "session", "order"]
             + [f"strut{i}_mm" for i in range(1, 7)]
@@ -527,7 +531,7 @@ class FixatorSchedule:
                 f"{st.rotation_deg:.4f}",
                 *[f"{x:.4f}" for x in st.position_mm],
                 *[f"{x:.4f}" for x in st.euler_deg],
-                " ".join(flagged.get((st.day, st.session), [])),
+                " ".join((["hold"] if st.held else []) + flagged.get((st.day, st.session), [])),
             ]
             buf.write(",".join(vals) + "\n")
         return buf.getvalue()
