@@ -76,7 +76,8 @@ def _motion_lines(data: dict[str, Any]) -> list[str]:
         else:
             lines.append(
                 f"fixator prescription: {sched['total_days']} days, "
-                f"{sched['total_adjustments']} adjustments"
+                f"{sched['total_sessions']} sessions ({sched['held_sessions']} held), "
+                f"max day travel {max(sched['day_travel_mm'], default=0.0):.3f} mm"
             )
     return lines
 
