@@ -80,6 +80,14 @@ from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from planning._certify_geometry import (
+    capped_cylinder_sdf_mm,
+    circle_solid_clearance_mm,
+    convex_clearance_mm,
+    point_segment_distance_mm,
+    point_torus_distance_mm,
+    segment_distance_mm,
+)
 from planning.errors import InvalidInputError
 from planning.pose import rotation_angle_rad
 from planning.robot import (
@@ -87,7 +95,7 @@ from planning.robot import (
     forward_kinematics_path,
     inverse_kinematics,
 )
-from planning.scene import PlanningProblem, Scene
+from planning.scene import DOCKING_TAPER, PlanningProblem, Scene, tapered_margin_mm
 from planning.units import FloatArray, deg_from_rad
 
 DEFAULT_CONDITION_NUMBER_MAX = 10.0
@@ -109,6 +117,8 @@ STATE_CONDITIONS = (
     "bone_clearance",
     "workspace",
     "rod_rod_gap",
+    "rod_obstacle_clearance",
+    "ring_clearance",
     "condition_number",
 )
 CONTACT_TOLERANCE_MM = 1e-6
@@ -120,132 +130,197 @@ STATE_UNITS = {
     "bone_clearance": "mm",
     "workspace": "mm",
     "rod_rod_gap": "mm",
+    "rod_obstacle_clearance": "mm",
+    "ring_clearance": "mm",
     "condition_number": "1",
 }
+
+
+_ROD_PAIRS = np.array([(i, j) for i in range(6) for j in range(i + 1, 6)])
 
 StateMargins = Callable[[FloatArray, FloatArray], dict[str, FloatArray]]
 """``(positions (N, 3) mm, rotations (N, 3, 3)) -> {condition: (N,) margin}``; >= 0 is valid."""
 
 
 # --------------------------------------------------------------------------------------
-# geometric kernels (vectorised, first principles)
+# state conditions as named components (vectorised, first principles)
 # --------------------------------------------------------------------------------------
 
+EXACT_BELOW_MM = 20.0
+"""Solid-solid pairs (fragment-bone, rod-bone, rod-fragment) get the exact GJK clearance
+whenever their axis-segment bound is below this; above it that bound (>= this) is reported."""
 
-def capped_cylinder_sdf_mm(
-    local_points_mm: ArrayLike, radius_mm: float, z_min_mm: float, z_max_mm: float
-) -> FloatArray:
-    """Exact signed distance to a solid capped cylinder about the local z axis.
 
-    Parameters
-    ----------
-    local_points_mm : (..., 3) float
-        Points in the cylinder's frame (axis = local z through the origin).
-    radius_mm, z_min_mm, z_max_mm : float
-        The solid is ``x^2 + y^2 <= r^2, z_min <= z <= z_max``.
+@dataclass(frozen=True)
+class _Component:
+    """One named contribution to a state condition.
 
-    Returns
-    -------
-    (...,) float
-        Negative inside (minus the depth), zero on the surface, positive outside.
+    ``rate`` says how its margin can drop between two samples: ``"delta"`` (``lip``
+    times the body step ``delta_k``), ``"dp"`` (``lip`` times the reference-point
+    step), ``"hinge"`` (the hinge formula of the module docstring) or ``"none"``
+    (judged at the samples only).
     """
-    x = np.asarray(local_points_mm, dtype=float)
-    radial = np.hypot(x[..., 0], x[..., 1]) - radius_mm
-    axial = np.maximum(z_min_mm - x[..., 2], x[..., 2] - z_max_mm)
-    outside = np.hypot(np.maximum(radial, 0.0), np.maximum(axial, 0.0))
-    inside = np.minimum(np.maximum(radial, axial), 0.0)
-    return np.asarray(outside + inside, dtype=float)
+
+    label: str
+    margin: FloatArray
+    rate: str = "delta"
+    lip: float = 1.0
 
 
-def segment_distance_mm(
-    p1: FloatArray, q1: FloatArray, p2: FloatArray, q2: FloatArray
-) -> FloatArray:
-    """Exact distance between segments ``p1 q1`` and ``p2 q2``, batched over ``(..., 3)``.
-
-    Closest points by clamped parameters (Ericson, *Real-Time Collision
-    Detection*, 5.1.9); segments must have non-zero length (rods do).
-    """
-    return _closest_points(p1, q1, p2, q2)[2]
+def _sphere_label(scene: Scene, j: int) -> str:
+    name = scene.spheres[j].name
+    return f"sphere {j + 1} '{name}'" if name else f"sphere {j + 1}"
 
 
-def _closest_points(
-    p1: FloatArray, q1: FloatArray, p2: FloatArray, q2: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Closest points of two segments and their distance (see :func:`segment_distance_mm`)."""
-    d1 = q1 - p1
-    d2 = q2 - p2
-    r = p1 - p2
-    a = np.einsum("...i,...i->...", d1, d1)
-    e = np.einsum("...i,...i->...", d2, d2)
-    f = np.einsum("...i,...i->...", d2, r)
-    c = np.einsum("...i,...i->...", d1, r)
-    b = np.einsum("...i,...i->...", d1, d2)
-    denom = a * e - b * b
-    parallel = denom <= 1e-12 * a * e
-    s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0, 1))
-    t = (b * s + f) / e
-    low = t < 0.0
-    high = t > 1.0
-    s = np.where(low, np.clip(-c / a, 0.0, 1.0), s)
-    s = np.where(high, np.clip((b - c) / a, 0.0, 1.0), s)
-    t = np.clip(t, 0.0, 1.0)
-    c1 = p1 + s[..., None] * d1
-    c2 = p2 + t[..., None] * d2
-    return c1, c2, np.asarray(np.linalg.norm(c1 - c2, axis=-1), dtype=float)
+def _state_components(
+    scene: Scene, p: FloatArray, r: FloatArray, condition_number_max: float
+) -> dict[str, list[_Component]]:
+    """Every state condition as its named components, ``(N,)`` margins each."""
+    g = scene.geometry
+    n = p.shape[0]
+    out: dict[str, list[_Component]] = {name: [] for name in STATE_CONDITIONS}
+    ik = inverse_kinematics(g, p, r)
+    lengths = ik.rod_lengths_mm
+    rod = np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths).min(axis=1)
+    out["rod_length"].append(_Component("", rod))
+    hinge_rad = np.maximum(ik.base_hinge_rad.max(axis=1), ik.platform_hinge_rad.max(axis=1))
+    out["hinge_angle"].append(_Component("", deg_from_rad(g.hinge_max_rad - hinge_rad), "hinge"))
+
+    frag, bone = scene.fragment, scene.bone
+    centers = scene.sphere_centers_mm
+    radii = scene.sphere_radii_mm
+    # fragment: axis from the reference point along platform -z (end-disc centres)
+    f0 = p
+    f1 = None if frag is None else p - frag.length_mm * r[:, :, 2]
+    local_spheres = np.einsum("nji,nkj->nki", r, centers[None, :, :] - p[:, None, :])
+    for j in range(len(scene.spheres)):
+        lab = _sphere_label(scene, j)
+        d = np.linalg.norm(p - centers[j], axis=1) - radii[j]
+        out["obstacle_clearance"].append(_Component(f"reference point vs {lab}", d))
+        if frag is not None:
+            sdf = capped_cylinder_sdf_mm(local_spheres[:, j], frag.radius_mm, -frag.length_mm, 0.0)
+            m = sdf - radii[j] - frag.safety_distance_mm
+            out["obstacle_clearance"].append(_Component(f"fragment vs {lab}", m))
+
+    bone0 = bone1 = None
+    if bone is not None:
+        taper_lip = 1.0 + (DOCKING_TAPER if scene.dock_points_mm else 0.0)
+        cx, cy = float(bone.center_xy_mm[0]), float(bone.center_xy_mm[1])
+        bone0 = np.array([cx, cy, bone.z_min_mm])
+        bone1 = np.array([cx, cy, bone.z_max_mm])
+        sdf = capped_cylinder_sdf_mm(
+            p - np.array([cx, cy, 0.0]), bone.radius_mm, bone.z_min_mm, bone.z_max_mm
+        )
+        need = tapered_margin_mm(scene, p, bone.safety_distance_mm)
+        out["bone_clearance"].append(
+            _Component("reference point vs bone", sdf - need + CONTACT_TOLERANCE_MM, lip=taper_lip)
+        )
+        if frag is not None and f1 is not None:
+            solid = convex_clearance_mm(
+                f0, f1, frag.radius_mm, bone0, bone1, bone.radius_mm, EXACT_BELOW_MM
+            )
+            need = tapered_margin_mm(scene, p, bone.safety_distance_mm + frag.safety_distance_mm)
+            out["bone_clearance"].append(
+                _Component("fragment vs bone", solid - need + CONTACT_TOLERANCE_MM, lip=taper_lip)
+            )
+
+    box = np.minimum(p - scene.workspace.low_mm, scene.workspace.high_mm - p).min(axis=1)
+    out["workspace"].append(_Component("", box, "dp"))
+
+    base = np.broadcast_to(g.base_joints_mm, (n, 6, 3))
+    tips = base + ik.rod_unit * lengths[..., None]
+    i, j2 = _ROD_PAIRS[:, 0], _ROD_PAIRS[:, 1]
+    gaps = segment_distance_mm(base[:, i], tips[:, i], base[:, j2], tips[:, j2])
+    out["rod_rod_gap"].append(_Component("", gaps.min(axis=1) - g.rod_diameter_mm, lip=2.0))
+
+    # the whole robot: rods (capsules) against every obstacle
+    rod_r = 0.5 * g.rod_diameter_mm
+    for k in range(6):
+        b_k = base[:, k]
+        t_k = tips[:, k]
+        for j in range(len(scene.spheres)):
+            d = point_segment_distance_mm(centers[j][None, :], b_k, t_k) - rod_r - radii[j]
+            out["rod_obstacle_clearance"].append(
+                _Component(f"rod {k + 1} vs {_sphere_label(scene, j)}", d)
+            )
+        if bone is not None and bone0 is not None and bone1 is not None:
+            d = convex_clearance_mm(b_k, t_k, 0.0, bone0, bone1, bone.radius_mm, EXACT_BELOW_MM)
+            m = d - rod_r - bone.safety_distance_mm
+            out["rod_obstacle_clearance"].append(_Component(f"rod {k + 1} vs bone", m))
+        if frag is not None and f1 is not None:
+            d = convex_clearance_mm(b_k, t_k, 0.0, f0, f1, frag.radius_mm, EXACT_BELOW_MM)
+            m = d - rod_r - frag.safety_distance_mm
+            out["rod_obstacle_clearance"].append(_Component(f"rod {k + 1} vs fragment", m, lip=2.0))
+
+    if g.rings_modelled:
+        out["ring_clearance"].extend(_ring_components(scene, p, r, local_spheres))
+
+    cond = condition_number_max - condition_number(g, p, r)
+    out["condition_number"].append(_Component("", np.asarray(cond, dtype=float), "none"))
+    return out
 
 
-_ROD_PAIRS = np.array([(i, j) for i in range(6) for j in range(i + 1, 6)])
+def _ring_components(
+    scene: Scene, p: FloatArray, r: FloatArray, local_spheres: FloatArray
+) -> list[_Component]:
+    """Base ring vs spheres and the fragment; moving ring vs spheres and the bone (tori)."""
+    g = scene.geometry
+    n = p.shape[0]
+    tube = g.ring_tube_radius_mm
+    frag, bone = scene.fragment, scene.bone
+    centers = scene.sphere_centers_mm
+    radii = scene.sphere_radii_mm
+    out: list[_Component] = []
+    ex = np.broadcast_to(np.array([1.0, 0.0, 0.0]), (n, 3))
+    ey = np.broadcast_to(np.array([0.0, 1.0, 0.0]), (n, 3))
+    if g.base_ring_radius_mm > 0.0:
+        for j in range(len(scene.spheres)):
+            d = float(point_torus_distance_mm(centers[j], g.base_ring_radius_mm, tube)) - radii[j]
+            out.append(
+                _Component(f"base ring vs {_sphere_label(scene, j)}", np.full(n, d), lip=0.0)
+            )
+        if frag is not None:
+
+            def frag_sdf(pts: FloatArray, lanes: np.ndarray) -> FloatArray:
+                local = np.einsum("nji,nsj->nsi", r[lanes], pts - p[lanes, None, :])
+                return capped_cylinder_sdf_mm(local, frag.radius_mm, -frag.length_mm, 0.0)
+
+            d = circle_solid_clearance_mm(frag_sdf, np.zeros((n, 3)), ex, ey, g.base_ring_radius_mm)
+            m = d - tube - frag.safety_distance_mm
+            out.append(_Component("base ring vs fragment", m))
+    if g.platform_ring_radius_mm > 0.0:
+        for j in range(len(scene.spheres)):
+            d = point_torus_distance_mm(local_spheres[:, j], g.platform_ring_radius_mm, tube)
+            out.append(_Component(f"moving ring vs {_sphere_label(scene, j)}", d - radii[j]))
+        if bone is not None:
+            shift = np.array([bone.center_xy_mm[0], bone.center_xy_mm[1], 0.0])
+
+            def bone_sdf(pts: FloatArray, lanes: np.ndarray) -> FloatArray:
+                return capped_cylinder_sdf_mm(
+                    pts - shift, bone.radius_mm, bone.z_min_mm, bone.z_max_mm
+                )
+
+            d = circle_solid_clearance_mm(
+                bone_sdf, p, r[:, :, 0], r[:, :, 1], g.platform_ring_radius_mm
+            )
+            out.append(_Component("moving ring vs bone", d - tube - bone.safety_distance_mm))
+    return out
 
 
-def _fibonacci_sphere(n: int) -> FloatArray:
-    k = np.arange(n) + 0.5
-    polar = np.arccos(1.0 - 2.0 * k / n)
-    azimuth = np.pi * (1.0 + np.sqrt(5.0)) * k
-    return np.stack(
-        [np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar), np.cos(polar)], axis=-1
-    )
+def _as_poses(positions_mm: ArrayLike, rotations: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    p = np.asarray(positions_mm, dtype=float).reshape(-1, 3)
+    r = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
+    if r.shape[0] != p.shape[0]:
+        raise InvalidInputError(
+            f"need one rotation per position, got {p.shape[0]} positions and {r.shape[0]} rotations"
+        )
+    return p, r
 
 
-_SAT_DIRECTIONS = _fibonacci_sphere(64)
-
-
-def _cylinder_support(e0: FloatArray, e1: FloatArray, radius: float, d: FloatArray) -> FloatArray:
-    """``max_{x in cylinder} d . x`` for unit ``d`` (..., 3); end-disc centres ``e0``, ``e1``."""
-    axis = e1 - e0
-    u = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
-    du = np.sum(d * u, axis=-1)
-    perp = np.sqrt(np.maximum(1.0 - du**2, 0.0))
-    return np.asarray(
-        np.maximum(np.sum(d * e0, axis=-1), np.sum(d * e1, axis=-1)) + radius * perp, dtype=float
-    )
-
-
-def cylinders_clearance_lower_bound_mm(
-    a0: FloatArray, a1: FloatArray, ra: float, b0: FloatArray, b1: FloatArray, rb: float
-) -> FloatArray:
-    """Separating-axis lower bound of the signed clearance of cylinder pairs ``(N,)``.
-
-    ``a0``, ``a1`` (N, 3) and ``b0``, ``b1`` (N, 3) are end-disc centres. For every
-    unit direction ``d``, ``min_B d.x - max_A d.x`` is at most the distance between
-    the solids (and at most minus the depth when they overlap), so the maximum over
-    any set of directions is a valid lower bound; the set here makes it tight in
-    the configurations that matter (coaxial docking, crossing or parallel axes).
-    """
-    n = a0.shape[0]
-    ua, ub = a1 - a0, b1 - b0
-    ca, cb, _ = _closest_points(a0, a1, b0, b1)
-    cands = [ub, -ub, ua, -ua, np.cross(ua, ub), -np.cross(ua, ub), cb - ca]
-    d = np.concatenate(
-        [np.stack(cands, axis=1), np.broadcast_to(_SAT_DIRECTIONS, (n, *_SAT_DIRECTIONS.shape))],
-        axis=1,
-    )
-    norm = np.linalg.norm(d, axis=-1, keepdims=True)
-    ok = norm[..., 0] > 1e-12
-    d = d / np.where(norm > 1e-12, norm, 1.0)
-    sep = -_cylinder_support(b0[:, None], b1[:, None], rb, -d) - _cylinder_support(
-        a0[:, None], a1[:, None], ra, d
-    )
-    return np.asarray(np.max(np.where(ok, sep, -np.inf), axis=1), dtype=float)
+def _reduce(components: list[_Component], n: int) -> FloatArray:
+    if not components:
+        return np.full(n, np.inf)
+    return np.asarray(np.min(np.stack([c.margin for c in components]), axis=0), dtype=float)
 
 
 def state_margins(
@@ -266,64 +341,12 @@ def state_margins(
     Returns
     -------
     dict of (N,) float
-        Keys :data:`STATE_CONDITIONS`; units :data:`STATE_UNITS`; ``< 0`` is a violation.
+        Keys :data:`STATE_CONDITIONS`; units :data:`STATE_UNITS`; ``< 0`` is a violation;
+        ``+inf`` where there is nothing to hit (e.g. no obstacle, rings not modelled).
     """
-    g = scene.geometry
-    p = np.asarray(positions_mm, dtype=float).reshape(-1, 3)
-    r = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
-    n = p.shape[0]
-    ik = inverse_kinematics(g, p, r)
-    lengths = ik.rod_lengths_mm
-    rod = np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths).min(axis=1)
-    hinge_rad = np.maximum(ik.base_hinge_rad.max(axis=1), ik.platform_hinge_rad.max(axis=1))
-    hinge = deg_from_rad(g.hinge_max_rad - hinge_rad)
-
-    clearance = np.full(n, np.inf)
-    if scene.spheres:
-        centers = scene.sphere_centers_mm
-        radii = scene.sphere_radii_mm
-        d = np.linalg.norm(p[:, None, :] - centers[None, :, :], axis=-1) - radii[None, :]
-        clearance = np.minimum(clearance, d.min(axis=1))
-        if scene.fragment is not None:
-            # sphere centres in the platform frame; fragment axis along platform -z
-            local = np.einsum("nji,nkj->nki", r, centers[None, :, :] - p[:, None, :])
-            frag = capped_cylinder_sdf_mm(
-                local, scene.fragment.radius_mm, -scene.fragment.length_mm, 0.0
-            )
-            clearance = np.minimum(clearance, (frag - radii[None, :]).min(axis=1))
-    bone_clearance = np.full(n, np.inf)
-    if scene.bone is not None:
-        b = scene.bone
-        local_b = p - np.array([b.center_xy_mm[0], b.center_xy_mm[1], 0.0])
-        bone_clearance = capped_cylinder_sdf_mm(local_b, b.radius_mm, b.z_min_mm, b.z_max_mm)
-        if scene.fragment is not None:
-            f = scene.fragment
-            a0 = p  # fragment end face at the reference point, axis along platform -z
-            a1 = p - f.length_mm * r[:, :, 2]
-            xy = np.array([b.center_xy_mm[0], b.center_xy_mm[1]])
-            b0 = np.broadcast_to(np.array([*xy, b.z_min_mm]), (n, 3))
-            b1 = np.broadcast_to(np.array([*xy, b.z_max_mm]), (n, 3))
-            lower = cylinders_clearance_lower_bound_mm(a0, a1, f.radius_mm, b0, b1, b.radius_mm)
-            bone_clearance = np.minimum(bone_clearance, lower)
-        bone_clearance = bone_clearance + CONTACT_TOLERANCE_MM
-    box = np.minimum(p - scene.workspace.low_mm, scene.workspace.high_mm - p).min(axis=1)
-
-    base = np.broadcast_to(g.base_joints_mm, (n, 6, 3))
-    tips = base + ik.rod_unit * lengths[..., None]
-    i, j = _ROD_PAIRS[:, 0], _ROD_PAIRS[:, 1]
-    gaps = segment_distance_mm(base[:, i], tips[:, i], base[:, j], tips[:, j])
-    rod_gap = gaps.min(axis=1) - g.rod_diameter_mm
-
-    cond = condition_number_max - condition_number(g, p, r)
-    return {
-        "rod_length": np.asarray(rod, dtype=float),
-        "hinge_angle": np.asarray(hinge, dtype=float),
-        "obstacle_clearance": np.asarray(clearance, dtype=float),
-        "bone_clearance": np.asarray(bone_clearance, dtype=float),
-        "workspace": np.asarray(box, dtype=float),
-        "rod_rod_gap": np.asarray(rod_gap, dtype=float),
-        "condition_number": np.asarray(cond, dtype=float),
-    }
+    p, r = _as_poses(positions_mm, rotations)
+    comps = _state_components(scene, p, r, condition_number_max)
+    return {name: _reduce(comps[name], p.shape[0]) for name in STATE_CONDITIONS}
 
 
 def scene_state_margins(
@@ -588,13 +611,19 @@ def pose_sequence_conditions(
         Label of each sample (time in s, or any monotone parameter), reported as ``at_t_s``.
     valid : (N,) bool, optional
         Samples known to be bad (e.g. non-converged FK) count as violations.
+
+    Returns
+    -------
+    SequenceConditions
+        One result per :data:`STATE_CONDITIONS`; its ``detail`` names the worst
+        component (e.g. ``"rod 1 vs sphere 2 'nerve'"``) and says ``"between samples"``
+        when the interval bound is the worse figure.
     """
     g = scene.geometry
-    pos = np.asarray(positions_mm, dtype=float).reshape(-1, 3)
-    rot = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
+    pos, rot = _as_poses(positions_mm, rotations)
     t = np.asarray(t, dtype=float).reshape(-1)
     n = pos.shape[0]
-    if rot.shape[0] != n or t.shape[0] != n or n < 1:
+    if t.shape[0] != n or n < 1:
         raise InvalidInputError(
             f"pose sequence needs matching positions, rotations and labels, got {n}, "
             f"{rot.shape[0]}, {t.shape[0]}"
@@ -602,45 +631,65 @@ def pose_sequence_conditions(
     ok = np.ones(n, dtype=bool) if valid is None else np.asarray(valid, dtype=bool).reshape(-1)
     out: list[ConditionResult] = []
     # resolution: a bound on how far any point of the moving body (platform joints,
-    # fragment) travels between consecutive samples: |dp| + rho * dtheta
-    rho = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
-    if scene.fragment is not None:
-        rho = max(rho, float(np.hypot(scene.fragment.radius_mm, scene.fragment.length_mm)))
+    # fragment, moving ring, every point of a rod) travels between consecutive
+    # samples: |dp| + rho * dtheta
+    rho = body_radius_mm(scene)
     dp = np.linalg.norm(np.diff(pos, axis=0), axis=1)
     dth = rotation_angle_rad(rot[:-1], rot[1:])
     delta = dp + rho * dth
     max_step = float(np.nanmax(delta)) if n > 1 else 0.0
 
     safe_pos = np.nan_to_num(pos, nan=1e6)
-    margins = state_margins(scene, safe_pos, rot, condition_number_max)
+    comps = _state_components(scene, safe_pos, rot, condition_number_max)
     l_min = max(float(g.rod_length_min_mm) - max_step, 1e-9)
-    rate = {  # how much each margin can drop per interval (see module docstring)
-        "rod_length": delta,
-        "hinge_angle": deg_from_rad(delta / l_min + dth),
-        "obstacle_clearance": delta,
-        "bone_clearance": delta,
-        "workspace": dp,
-        "rod_rod_gap": 2.0 * delta,
+    rates = {  # how much a margin can drop per interval (see module docstring)
+        "delta": delta,
+        "dp": dp,
+        "hinge": deg_from_rad(delta / l_min + dth),
     }
     t_mid = 0.5 * (t[:-1] + t[1:])
     for name in STATE_CONDITIONS:
-        m = np.where(ok, margins[name], -np.inf)
-        sampled = _worst(name, m, t, STATE_UNITS[name])
-        if name not in rate or n < 2:
-            out.append(sampled)
-            continue
-        with np.errstate(invalid="ignore"):  # inf - inf where nothing is near (no obstacle)
-            between = np.where(
-                np.isinf(m[:-1]) & np.isinf(m[1:]) & (m[:-1] > 0),
-                np.inf,
-                0.5 * (m[:-1] + m[1:] - rate[name]),
-            )
-        if name == "bone_clearance":  # docking: contact intervals judged at samples
-            contact = np.minimum(m[:-1], m[1:]) <= CONTACT_TOLERANCE_MM
-            between = np.where(contact, np.inf, between)
-        interval = _worst(name, between, t_mid, STATE_UNITS[name], "between samples")
-        out.append(interval if interval.worst_margin < sampled.worst_margin else sampled)
+        unit = STATE_UNITS[name]
+        worst: ConditionResult | None = None
+        for c in comps[name]:
+            m = np.where(ok, c.margin, -np.inf)
+            res = _worst(name, m, t, unit, c.label)
+            if c.rate != "none" and n >= 2:
+                with np.errstate(invalid="ignore"):  # inf - inf where nothing is near
+                    between = np.where(
+                        np.isinf(m[:-1]) & np.isinf(m[1:]) & (m[:-1] > 0),
+                        np.inf,
+                        0.5 * (m[:-1] + m[1:] - c.lip * rates[c.rate]),
+                    )
+                if name == "bone_clearance":  # docking: contact intervals judged at samples
+                    contact = np.minimum(m[:-1], m[1:]) <= CONTACT_TOLERANCE_MM
+                    between = np.where(contact, np.inf, between)
+                label = f"{c.label}, between samples" if c.label else "between samples"
+                interval = _worst(name, between, t_mid, unit, label)
+                if interval.worst_margin < res.worst_margin:
+                    res = interval
+            if worst is None or res.worst_margin < worst.worst_margin:
+                worst = res
+        if worst is None:  # nothing to hit (e.g. rings not modelled, no obstacle)
+            worst = ConditionResult(name, True, float("inf"), unit, float(t[0]), "nothing to check")
+        out.append(worst)
     return SequenceConditions(tuple(out), max_step)
+
+
+def body_radius_mm(scene: Scene) -> float:
+    """``rho``: the farthest point of the moving body from the platform origin, mm.
+
+    Platform joints, the fragment (solid cylinder) and, when modelled, the moving
+    ring's outer edge (centre-line radius plus tube radius). Every point of a rod
+    moves at most as far as its platform joint.
+    """
+    g = scene.geometry
+    rho = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
+    if scene.fragment is not None:
+        rho = max(rho, float(np.hypot(scene.fragment.radius_mm, scene.fragment.length_mm)))
+    if g.rings_modelled:
+        rho = max(rho, g.platform_ring_radius_mm + g.ring_tube_radius_mm)
+    return rho
 
 
 def certify_trajectory(

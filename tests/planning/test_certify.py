@@ -321,7 +321,7 @@ def test_a_keep_out_sphere_between_two_samples_is_caught(paper_motion) -> None: 
     assert not cert.passed
     assert cert.failed == ("obstacle_clearance",)
     worst = cert.condition("obstacle_clearance")
-    assert worst.worst_margin < 0.0 and worst.detail == "between samples"
+    assert worst.worst_margin < 0.0 and "between samples" in worst.detail
     assert t[k] <= worst.at_t_s <= t[k + 1]
 
 
@@ -332,3 +332,85 @@ def test_exact_velocity_maximum_is_used_when_the_trajectory_gives_it(paper_motio
     limits = CertificateLimits(v_max_mm_s=peak * (1 - 1e-9), a_max_mm_s2=LIMITS.a_max_mm_s2)
     cert = certify_trajectory(PROBLEM, piecewise, d_pos, d_rot, limits)
     assert "rod_velocity" in cert.failed
+
+
+# --------------------------------------------------------------------------------------
+# the whole robot: rods and rings against the obstacles
+# --------------------------------------------------------------------------------------
+
+
+def _rod_point(cert, rod: int, k: int, from_fragment_mm: float) -> FloatArray:  # type: ignore[no-untyped-def]
+    """The point of ``rod`` (0-based) at FK sample ``k`` that lies ``from_fragment_mm`` from p."""
+    g = PROBLEM.scene.geometry
+    p = cert.fk_positions_mm[k]
+    tip = p + cert.fk_rotations[k] @ g.platform_joints_mm[rod]
+    base = g.base_joints_mm[rod]
+    s = np.linspace(0.0, 1.0, 100_001)
+    pts = tip + s[:, None] * (base - tip)
+    i = int(np.argmin(np.abs(np.linalg.norm(pts - p, axis=1) - from_fragment_mm)))
+    return np.asarray(pts[i], dtype=float)
+
+
+def test_a_sphere_on_rod_1_is_refused_naming_the_rod(paper_motion) -> None:  # type: ignore[no-untyped-def]
+    """Issue 7 section 2: a 15 mm keep-out sphere on rod 1, about 290 mm from the fragment."""
+    piecewise, _, dp, dr = paper_motion
+    clear = certify_trajectory(PROBLEM, piecewise, dp, dr, LIMITS)
+    assert clear.passed
+    assert clear.condition("rod_obstacle_clearance").worst_margin > 100.0
+    k = clear.n_samples // 2
+    centre = _rod_point(clear, 0, k, 290.0)
+    problem = _scene(spheres=(*PROBLEM.scene.spheres, Sphere(centre, 15.0, "on rod 1")))
+    cert = certify_trajectory(problem, piecewise, dp, dr, LIMITS)
+    assert cert.failed == ("rod_obstacle_clearance",)  # the fragment itself is far from it
+    c = cert.condition("rod_obstacle_clearance")
+    assert c.detail.startswith("rod 1 vs sphere 2 'on rod 1'")
+    # the sphere's centre is on the rod's axis: depth = sphere radius + rod radius
+    assert c.worst_margin == pytest.approx(-15.0 - 10.0, abs=0.05)
+    assert cert.condition("obstacle_clearance").passed
+
+
+def test_a_sphere_hit_by_a_rod_between_two_samples_is_caught() -> None:
+    """Rod points move at most as far as their platform joint: the rate bound holds."""
+    from planning.certify import pose_sequence_conditions
+    from planning.robot import inverse_kinematics
+
+    g = PROBLEM.scene.geometry
+    p = np.array([[-40.0, 0.0, 580.0], [0.0, 0.0, 580.0], [40.0, 0.0, 580.0]])
+    rot = np.broadcast_to(np.eye(3), (3, 3, 3))
+    ik = inverse_kinematics(g, p, rot)
+    mid = g.base_joints_mm[0] + 0.5 * ik.rod_unit[1, 0] * ik.rod_lengths_mm[1, 0]
+    scene = dataclasses.replace(PROBLEM.scene, spheres=(Sphere(mid, 2.0, "between"),))
+    sampled = state_margins(scene, p, rot)["rod_obstacle_clearance"]
+    assert sampled[1] == pytest.approx(-12.0, abs=1e-6)  # the middle pose hits it
+    ends = pose_sequence_conditions(scene, p[[0, 2]], rot[[0, 2]], np.array([0.0, 2.0]))
+    rods = {c.name: c for c in ends.conditions}["rod_obstacle_clearance"]
+    assert sampled[0] > 0.0 and sampled[2] > 0.0  # ... the two end samples miss it
+    assert not rods.passed and rods.detail == "rod 1 vs sphere 1 'between', between samples"
+
+
+def test_rings_count_when_modelled(paper_motion) -> None:  # type: ignore[no-untyped-def]
+    piecewise, _, dp, dr = paper_motion
+    rings = _geometry(
+        base_ring_radius_mm=450.0, platform_ring_radius_mm=150.0, ring_tube_radius_mm=8.0
+    )
+    problem = _scene(geometry=rings)
+    cert = certify_trajectory(problem, piecewise, dp, dr, LIMITS)
+    assert cert.passed, cert.failed
+    ring = cert.condition("ring_clearance")
+    assert 100.0 < ring.worst_margin < np.inf  # the keep-out sphere is far from both rings
+    # not modelled: nothing to check
+    assert certify_trajectory(PROBLEM, piecewise, dp, dr, LIMITS).condition(
+        "ring_clearance"
+    ).worst_margin == float("inf")
+    # a sphere on the moving ring (between the joints at 70 and 170 deg) is refused
+    k = cert.n_samples // 2
+    phi = np.deg2rad(120.0)
+    on_ring = cert.fk_positions_mm[k] + cert.fk_rotations[k] @ np.array(
+        [150.0 * np.cos(phi), 150.0 * np.sin(phi), 0.0]
+    )
+    bad = _scene(geometry=rings, spheres=(*PROBLEM.scene.spheres, Sphere(on_ring, 4.0, "cuff")))
+    cert = certify_trajectory(bad, piecewise, dp, dr, LIMITS)
+    assert "ring_clearance" in cert.failed
+    c = cert.condition("ring_clearance")
+    assert c.detail.startswith("moving ring vs sphere 2 'cuff'")
+    assert c.worst_margin == pytest.approx(-12.0, abs=0.05)
