@@ -20,9 +20,9 @@ in mm that never overstates the true one (floating-point rounding aside):
 * :func:`circle_solid_clearance_mm`: a ring's centre line (a circle) against a
   solid given by its signed distance, by hierarchical Lipschitz bounds: on an arc
   of length ``ell`` with end values ``f_a``, ``f_b`` a 1-Lipschitz function is at
-  least ``(f_a + f_b - ell) / 2``; the worst arcs are subdivided twice, so the
-  bound is within ``ell_final / 2`` of the sampled minimum (reported by
-  :func:`circle_bound_slack_mm`).
+  least ``(f_a + f_b - ell) / 2``; the worst arcs are subdivided twice. Never
+  above the minimum; within :func:`circle_bound_slack_mm` of it (0.011 mm for a
+  450 mm ring at an isolated minimum, 0.35 mm along a flat stretch).
 """
 
 from __future__ import annotations

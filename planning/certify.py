@@ -1,14 +1,27 @@
 """The independent dense check of a final timed trajectory (the certificate).
 
 Nothing here calls the planner's collision or validity code: every clearance is
-computed from first principles in this module, and the robot's motion is the one
-the *fitted rod lengths* produce (forward kinematics), not the desired path.
+computed from first principles (this module and :mod:`planning._certify_geometry`),
+and the robot's motion is the one the *fitted rod lengths* produce (forward
+kinematics), not the desired path.
 
 Sign convention
 ---------------
 Every condition is reported as a *margin* in its own unit: ``limit - value`` for
-an upper limit, ``value - limit`` for a lower one, a signed distance for a
-clearance. **A negative margin is a violation**; zero passes (limits inclusive).
+an upper limit, ``value - limit`` for a lower one, a signed distance minus the
+required offsets for a clearance. **A negative margin is a violation**; zero passes
+(limits inclusive). Each condition is the minimum of named *components* (e.g.
+``"rod 1 vs sphere 2 'nerve'"``); a result's ``detail`` names the worst one.
+
+Offsets
+-------
+Safety distances are uniform offsets of the solids (Minkowski sums with a ball:
+rounded edges, end faces grown like the sides): a clearance is the signed distance
+between the bare solids minus the offsets of both. ``Sphere.radius_mm`` already
+contains the sphere's margin. The *bone* offset (and, for the fragment-bone pair,
+the sum of both offsets) tapers near the scene's dock points
+(:func:`planning.scene.tapered_margin_mm`); rods and rings always keep the full
+offsets.
 
 State conditions (functions of one pose, :func:`state_margins`)
 ---------------------------------------------------------------
@@ -18,28 +31,54 @@ State conditions (functions of one pose, :func:`state_margins`)
     ``hinge_max - angle`` over the twelve universal hinges.
 ``obstacle_clearance`` (mm)
     Fragment reference point (platform origin) to every keep-out sphere
-    (``|p - c| - r_eff``) and, when a fragment cylinder is given, the solid
-    fragment to every sphere (exact signed distance from the sphere centre to
-    the capped cylinder minus the radius). Effective radii already contain the
-    safety distances.
+    (``|p - c| - r``) and, when a fragment cylinder is given, the solid fragment to
+    every sphere (exact signed distance from the sphere centre to the capped
+    cylinder, minus the radius and the fragment's offset).
 ``bone_clearance`` (mm)
-    The proximal bone (a reduction *ends* in contact with it): the reference
-    point to the bone cylinder of paper eq. 1 (exact signed distance to the
-    capped z-cylinder) and, when a fragment cylinder is given, a
-    separating-axis lower bound of the signed clearance between the solid
-    distal fragment and the bone (the largest ``min_B d.x - max_A d.x`` over a
-    set of directions ``d``: both axes, their cross product, the closest-point
-    direction of the axes and 64 fixed directions; any direction gives a valid
-    lower bound, so it never overstates the clearance); plus the docking
-    contact tolerance ``CONTACT_TOLERANCE_MM``.
+    The proximal bone (a reduction *ends* in contact with it): the reference point's
+    exact signed distance to the capped bone cylinder (paper eq. 1) minus the
+    tapered bone offset and, when a fragment cylinder is given, the solid-solid
+    clearance of fragment and bone minus the tapered sum of both offsets; plus the
+    docking contact tolerance ``CONTACT_TOLERANCE_MM``.
 ``workspace`` (mm)
     Distance of the reference point inside the workspace box (inclusive).
 ``rod_rod_gap`` (mm)
     Rods as capsules (joint-centre segment, radius ``rod_diameter / 2``): the
     exact segment-segment distance of each of the 15 pairs minus the diameter.
+``rod_obstacle_clearance`` (mm)
+    The whole robot: each rod's capsule against every sphere (exact
+    point-segment distance), the bone solid with its full offset and the solid
+    fragment with its offset (segment vs capped cylinder, solid-solid clearance).
+``ring_clearance`` (mm)
+    Only when the geometry models the rings (``ring_tube_radius_mm > 0``; ``+inf``
+    otherwise): tori of the tube radius about the ring centre lines. The base ring
+    (plane z = 0 of the base frame) against every sphere (exact) and the fragment;
+    the moving ring (plane z = 0 of the platform frame) against every sphere
+    (exact) and the bone. Ring-solid pairs are bounded along the centre line (see
+    "Exactness").
 ``condition_number`` (dimensionless)
     ``bound - cond(J)`` of the dimensionless rod Jacobian: distance from a
     singularity.
+
+Exactness of the solid-solid clearance
+--------------------------------------
+Fragment-bone, rod-bone and rod-fragment clearances are GJK distances on the
+exact support functions of the two capped cylinders (a rod's axis is a cylinder
+of radius 0), reported by GJK's *dual* value, which is a lower bound of the signed
+distance for any iterate, so the figure **never overstates** the clearance. When
+the solids are apart it is exact within ``GJK_TOL_MM`` = 1e-4 mm (iterations stop
+when primal and dual differ by less); measured against an independent
+constrained optimisation (``benchmarks/bench_certificate.py``,
+``tests/planning/test_certify_solids.py``) the error is below 1e-4 mm and never
+of the wrong sign. Touching or overlapping solids get a conservative non-positive
+figure (the larger of the GJK dual and a separating-axis bound; exact for coaxial
+end-to-end and side-by-side contact). Pairs whose axis-segment bound is at least
+``EXACT_BELOW_MM`` (20 mm) report that bound (a lower bound, >= 20 mm) instead.
+Ring-solid pairs: the minimum of the solid's signed distance along the ring's
+centre line (minus the tube radius) by hierarchical Lipschitz bounds on arcs:
+never above, within 0.011 mm (450 mm ring) at an isolated minimum and within
+0.35 mm along a flat stretch (:func:`planning._certify_geometry.circle_bound_slack_mm`).
+Sphere, point and rod-rod figures are exact closed forms.
 
 Trajectory conditions (:func:`certify_trajectory`)
 --------------------------------------------------
@@ -54,12 +93,19 @@ Resolution and what holds between samples
 -----------------------------------------
 The trajectory is sampled uniformly in time (``dt_s``, at least
 ``min_samples``). Between samples ``k`` and ``k+1`` no point of the moving body
-(platform joints, fragment, reference point) moves more than
+(platform joints, fragment, moving ring, reference point) moves more than
 ``delta_k = |dp| + rho * dtheta`` (``rho`` = farthest body point from the
-platform origin), so a margin ``m`` with rate bound ``L`` per mm of ``delta`` is
-at least ``(m_k + m_{k+1} - L delta_k) / 2`` on the whole interval. The
-certificate reports, per geometric condition, the worse of the sampled and of
-this interval bound: rod length and clearances ``L = 1``; rod-rod gap ``L = 2``;
+platform origin, :func:`body_radius_mm`: platform joints, fragment, and the
+moving ring's outer radius when modelled); every point of a rod moves at most as
+far as its platform joint (its base joint is fixed). So a component's margin
+``m`` with rate bound ``L`` per mm of ``delta`` is at least
+``(m_k + m_{k+1} - L delta_k) / 2`` on the whole interval. The certificate
+reports, per component, the worse of the sampled and of this interval bound:
+rod length, sphere clearances, rods and rings against fixed obstacles ``L = 1``;
+bone clearances ``L = 1 + DOCKING_TAPER`` when the scene has dock points (the
+required tapered margin changes by at most ``DOCKING_TAPER`` per mm of the
+reference point's travel), else ``L = 1``; rod-rod gap and rod-fragment
+``L = 2`` (both bodies move); base ring against spheres ``L = 0`` (both fixed);
 workspace ``L = 1`` on ``|dp|``; hinge angles ``delta_k / l_min + dtheta``
 (radians). Exceptions, judged at the samples: the condition number (no useful
 rate bound; it is a distance-from-singularity guard, not a collision), and the
@@ -92,6 +138,7 @@ from planning.errors import InvalidInputError
 from planning.pose import rotation_angle_rad
 from planning.robot import (
     condition_number,
+    forward_kinematics,
     forward_kinematics_path,
     inverse_kinematics,
 )
@@ -155,16 +202,20 @@ whenever their axis-segment bound is below this; above it that bound (>= this) i
 class _Component:
     """One named contribution to a state condition.
 
-    ``rate`` says how its margin can drop between two samples: ``"delta"`` (``lip``
-    times the body step ``delta_k``), ``"dp"`` (``lip`` times the reference-point
-    step), ``"hinge"`` (the hinge formula of the module docstring) or ``"none"``
-    (judged at the samples only).
+    Between two samples its margin drops by at most
+    ``lip * (|dp| + rho_mm * dtheta) + taper * |dp|``: ``rho_mm`` is the farthest point
+    of the moving part it depends on from the platform origin (0: the reference point
+    only), ``taper`` the slope of a required margin that depends on the reference
+    point's position (the dock taper). ``rate = "hinge"`` uses the hinge formula of the
+    module docstring, ``"none"`` judges the component at the samples only.
     """
 
     label: str
     margin: FloatArray
-    rate: str = "delta"
+    rho_mm: float = 0.0
     lip: float = 1.0
+    taper: float = 0.0
+    rate: str = "linear"
 
 
 def _sphere_label(scene: Scene, j: int) -> str:
@@ -182,13 +233,17 @@ def _state_components(
     ik = inverse_kinematics(g, p, r)
     lengths = ik.rod_lengths_mm
     rod = np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths).min(axis=1)
-    out["rod_length"].append(_Component("", rod))
+    rho_joints = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
+    out["rod_length"].append(_Component("", rod, rho_joints))
     hinge_rad = np.maximum(ik.base_hinge_rad.max(axis=1), ik.platform_hinge_rad.max(axis=1))
-    out["hinge_angle"].append(_Component("", deg_from_rad(g.hinge_max_rad - hinge_rad), "hinge"))
+    out["hinge_angle"].append(
+        _Component("", deg_from_rad(g.hinge_max_rad - hinge_rad), rho_joints, rate="hinge")
+    )
 
     frag, bone = scene.fragment, scene.bone
     centers = scene.sphere_centers_mm
     radii = scene.sphere_radii_mm
+    rho_frag = 0.0 if frag is None else float(np.hypot(frag.radius_mm, frag.length_mm))
     # fragment: axis from the reference point along platform -z (end-disc centres)
     f0 = p
     f1 = None if frag is None else p - frag.length_mm * r[:, :, 2]
@@ -200,11 +255,11 @@ def _state_components(
         if frag is not None:
             sdf = capped_cylinder_sdf_mm(local_spheres[:, j], frag.radius_mm, -frag.length_mm, 0.0)
             m = sdf - radii[j] - frag.safety_distance_mm
-            out["obstacle_clearance"].append(_Component(f"fragment vs {lab}", m))
+            out["obstacle_clearance"].append(_Component(f"fragment vs {lab}", m, rho_frag))
 
     bone0 = bone1 = None
     if bone is not None:
-        taper_lip = 1.0 + (DOCKING_TAPER if scene.dock_points_mm else 0.0)
+        taper = DOCKING_TAPER if scene.dock_points_mm else 0.0
         cx, cy = float(bone.center_xy_mm[0]), float(bone.center_xy_mm[1])
         bone0 = np.array([cx, cy, bone.z_min_mm])
         bone1 = np.array([cx, cy, bone.z_max_mm])
@@ -213,7 +268,7 @@ def _state_components(
         )
         need = tapered_margin_mm(scene, p, bone.safety_distance_mm)
         out["bone_clearance"].append(
-            _Component("reference point vs bone", sdf - need + CONTACT_TOLERANCE_MM, lip=taper_lip)
+            _Component("reference point vs bone", sdf - need + CONTACT_TOLERANCE_MM, taper=taper)
         )
         if frag is not None and f1 is not None:
             solid = convex_clearance_mm(
@@ -221,17 +276,21 @@ def _state_components(
             )
             need = tapered_margin_mm(scene, p, bone.safety_distance_mm + frag.safety_distance_mm)
             out["bone_clearance"].append(
-                _Component("fragment vs bone", solid - need + CONTACT_TOLERANCE_MM, lip=taper_lip)
+                _Component(
+                    "fragment vs bone", solid - need + CONTACT_TOLERANCE_MM, rho_frag, taper=taper
+                )
             )
 
     box = np.minimum(p - scene.workspace.low_mm, scene.workspace.high_mm - p).min(axis=1)
-    out["workspace"].append(_Component("", box, "dp"))
+    out["workspace"].append(_Component("", box))
 
     base = np.broadcast_to(g.base_joints_mm, (n, 6, 3))
     tips = base + ik.rod_unit * lengths[..., None]
     i, j2 = _ROD_PAIRS[:, 0], _ROD_PAIRS[:, 1]
     gaps = segment_distance_mm(base[:, i], tips[:, i], base[:, j2], tips[:, j2])
-    out["rod_rod_gap"].append(_Component("", gaps.min(axis=1) - g.rod_diameter_mm, lip=2.0))
+    out["rod_rod_gap"].append(
+        _Component("", gaps.min(axis=1) - g.rod_diameter_mm, rho_joints, lip=2.0)
+    )
 
     # the whole robot: rods (capsules) against every obstacle
     rod_r = 0.5 * g.rod_diameter_mm
@@ -241,22 +300,24 @@ def _state_components(
         for j in range(len(scene.spheres)):
             d = point_segment_distance_mm(centers[j][None, :], b_k, t_k) - rod_r - radii[j]
             out["rod_obstacle_clearance"].append(
-                _Component(f"rod {k + 1} vs {_sphere_label(scene, j)}", d)
+                _Component(f"rod {k + 1} vs {_sphere_label(scene, j)}", d, rho_joints)
             )
         if bone is not None and bone0 is not None and bone1 is not None:
             d = convex_clearance_mm(b_k, t_k, 0.0, bone0, bone1, bone.radius_mm, EXACT_BELOW_MM)
             m = d - rod_r - bone.safety_distance_mm
-            out["rod_obstacle_clearance"].append(_Component(f"rod {k + 1} vs bone", m))
+            out["rod_obstacle_clearance"].append(_Component(f"rod {k + 1} vs bone", m, rho_joints))
         if frag is not None and f1 is not None:
             d = convex_clearance_mm(b_k, t_k, 0.0, f0, f1, frag.radius_mm, EXACT_BELOW_MM)
             m = d - rod_r - frag.safety_distance_mm
-            out["rod_obstacle_clearance"].append(_Component(f"rod {k + 1} vs fragment", m, lip=2.0))
+            out["rod_obstacle_clearance"].append(
+                _Component(f"rod {k + 1} vs fragment", m, max(rho_joints, rho_frag), lip=2.0)
+            )
 
     if g.rings_modelled:
         out["ring_clearance"].extend(_ring_components(scene, p, r, local_spheres))
 
     cond = condition_number_max - condition_number(g, p, r)
-    out["condition_number"].append(_Component("", np.asarray(cond, dtype=float), "none"))
+    out["condition_number"].append(_Component("", np.asarray(cond, dtype=float), rate="none"))
     return out
 
 
@@ -271,6 +332,8 @@ def _ring_components(
     centers = scene.sphere_centers_mm
     radii = scene.sphere_radii_mm
     out: list[_Component] = []
+    rho_frag = 0.0 if frag is None else float(np.hypot(frag.radius_mm, frag.length_mm))
+    rho_ring = g.platform_ring_radius_mm + tube
     ex = np.broadcast_to(np.array([1.0, 0.0, 0.0]), (n, 3))
     ey = np.broadcast_to(np.array([0.0, 1.0, 0.0]), (n, 3))
     if g.base_ring_radius_mm > 0.0:
@@ -287,11 +350,13 @@ def _ring_components(
 
             d = circle_solid_clearance_mm(frag_sdf, np.zeros((n, 3)), ex, ey, g.base_ring_radius_mm)
             m = d - tube - frag.safety_distance_mm
-            out.append(_Component("base ring vs fragment", m))
+            out.append(_Component("base ring vs fragment", m, rho_frag))
     if g.platform_ring_radius_mm > 0.0:
         for j in range(len(scene.spheres)):
             d = point_torus_distance_mm(local_spheres[:, j], g.platform_ring_radius_mm, tube)
-            out.append(_Component(f"moving ring vs {_sphere_label(scene, j)}", d - radii[j]))
+            out.append(
+                _Component(f"moving ring vs {_sphere_label(scene, j)}", d - radii[j], rho_ring)
+            )
         if bone is not None:
             shift = np.array([bone.center_xy_mm[0], bone.center_xy_mm[1], 0.0])
 
@@ -303,7 +368,9 @@ def _ring_components(
             d = circle_solid_clearance_mm(
                 bone_sdf, p, r[:, :, 0], r[:, :, 1], g.platform_ring_radius_mm
             )
-            out.append(_Component("moving ring vs bone", d - tube - bone.safety_distance_mm))
+            out.append(
+                _Component("moving ring vs bone", d - tube - bone.safety_distance_mm, rho_ring)
+            )
     return out
 
 
@@ -470,6 +537,7 @@ class Certificate:
     fk_times_s: FloatArray = field(repr=False)
     fk_positions_mm: FloatArray = field(repr=False)
     fk_rotations: FloatArray = field(repr=False)
+    n_refined_samples: int = 0
 
     @property
     def failed(self) -> tuple[str, ...]:
@@ -487,6 +555,7 @@ class Certificate:
             "failed": list(self.failed),
             "conditions": [c.as_dict() for c in self.conditions],
             "n_samples": self.n_samples,
+            "n_refined_samples": self.n_refined_samples,
             "dt_s": self.dt_s,
             "duration_s": self.duration_s,
             "max_point_step_mm": self.max_point_step_mm,
@@ -581,10 +650,15 @@ class SequenceConditions:
         between-samples bound (module docstring, "Resolution").
     max_point_step_mm : float
         Largest ``delta_k`` (how far any body point moves between two samples).
+    unproven_intervals : (M,) int
+        Intervals ``k`` (samples ``k``, ``k+1``) where some component passes at both
+        samples but its between-samples bound does not: sampling more finely there
+        may prove them (:func:`certify_trajectory` does).
     """
 
     conditions: tuple[ConditionResult, ...]
     max_point_step_mm: float
+    unproven_intervals: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
 
 def pose_sequence_conditions(
@@ -642,12 +716,8 @@ def pose_sequence_conditions(
     safe_pos = np.nan_to_num(pos, nan=1e6)
     comps = _state_components(scene, safe_pos, rot, condition_number_max)
     l_min = max(float(g.rod_length_min_mm) - max_step, 1e-9)
-    rates = {  # how much a margin can drop per interval (see module docstring)
-        "delta": delta,
-        "dp": dp,
-        "hinge": deg_from_rad(delta / l_min + dth),
-    }
     t_mid = 0.5 * (t[:-1] + t[1:])
+    unproven = np.zeros(max(n - 1, 0), dtype=bool)
     for name in STATE_CONDITIONS:
         unit = STATE_UNITS[name]
         worst: ConditionResult | None = None
@@ -655,15 +725,21 @@ def pose_sequence_conditions(
             m = np.where(ok, c.margin, -np.inf)
             res = _worst(name, m, t, unit, c.label)
             if c.rate != "none" and n >= 2:
+                step = dp + c.rho_mm * dth  # how far the component's points move
+                if c.rate == "hinge":
+                    drop = deg_from_rad(step / l_min + dth)
+                else:
+                    drop = c.lip * step + c.taper * dp
                 with np.errstate(invalid="ignore"):  # inf - inf where nothing is near
                     between = np.where(
                         np.isinf(m[:-1]) & np.isinf(m[1:]) & (m[:-1] > 0),
                         np.inf,
-                        0.5 * (m[:-1] + m[1:] - c.lip * rates[c.rate]),
+                        0.5 * (m[:-1] + m[1:] - drop),
                     )
                 if name == "bone_clearance":  # docking: contact intervals judged at samples
                     contact = np.minimum(m[:-1], m[1:]) <= CONTACT_TOLERANCE_MM
                     between = np.where(contact, np.inf, between)
+                unproven |= (between < 0.0) & (m[:-1] >= 0.0) & (m[1:] >= 0.0)
                 label = f"{c.label}, between samples" if c.label else "between samples"
                 interval = _worst(name, between, t_mid, unit, label)
                 if interval.worst_margin < res.worst_margin:
@@ -673,7 +749,7 @@ def pose_sequence_conditions(
         if worst is None:  # nothing to hit (e.g. rings not modelled, no obstacle)
             worst = ConditionResult(name, True, float("inf"), unit, float(t[0]), "nothing to check")
         out.append(worst)
-    return SequenceConditions(tuple(out), max_step)
+    return SequenceConditions(tuple(out), max_step, np.flatnonzero(unproven))
 
 
 def body_radius_mm(scene: Scene) -> float:
@@ -690,6 +766,57 @@ def body_radius_mm(scene: Scene) -> float:
     if g.rings_modelled:
         rho = max(rho, g.platform_ring_radius_mm + g.ring_tube_radius_mm)
     return rho
+
+
+REFINE_LEVELS = 3
+"""How many times intervals that pass at both samples but not in between are subdivided."""
+REFINE_SUBDIVISIONS = 16
+"""Sub-intervals per refined interval and level."""
+MAX_REFINED_SAMPLES = 50_000
+"""Cap on the extra FK samples a certificate may add."""
+
+
+def _refined_sequence(
+    scene: Scene,
+    trajectory: TimedRodTrajectory,
+    t: FloatArray,
+    pos: FloatArray,
+    rot: FloatArray,
+    converged: np.ndarray,
+    condition_number_max: float,
+) -> tuple[SequenceConditions, int]:
+    """:func:`pose_sequence_conditions`, re-sampling the intervals it cannot prove.
+
+    An interval whose two samples pass but whose between-samples bound does not (e.g.
+    the last steps of a docking approach, where the margin and the step shrink
+    together) is subdivided into ``REFINE_SUBDIVISIONS`` by FK of the trajectory at the
+    intermediate times, up to ``REFINE_LEVELS`` times; the verdict is that of the
+    final, merged sample sequence. Returns it and the number of samples added.
+    """
+    g = scene.geometry
+    seq = pose_sequence_conditions(scene, pos, rot, t, condition_number_max, valid=converged)
+    added = 0
+    sub = REFINE_SUBDIVISIONS
+    frac = np.arange(1, sub) / sub
+    for _ in range(REFINE_LEVELS):
+        k = seq.unproven_intervals
+        if k.size == 0 or added + k.size * (sub - 1) > MAX_REFINED_SAMPLES:
+            break
+        t_new = (t[k, None] + frac[None, :] * (t[k + 1] - t[k])[:, None]).reshape(-1)
+        fk = forward_kinematics(
+            g,
+            trajectory.evaluate(t_new, 0),
+            np.repeat(pos[k], sub - 1, axis=0),
+            np.repeat(rot[k], sub - 1, axis=0),
+        )
+        order = np.argsort(np.concatenate([t, t_new]), kind="stable")
+        t = np.concatenate([t, t_new])[order]
+        pos = np.concatenate([pos, fk.position_mm])[order]
+        rot = np.concatenate([rot, fk.rotation])[order]
+        converged = np.concatenate([converged, fk.converged])[order]
+        added += t_new.size
+        seq = pose_sequence_conditions(scene, pos, rot, t, condition_number_max, valid=converged)
+    return seq, added
 
 
 def certify_trajectory(
@@ -818,8 +945,8 @@ def certify_trajectory(
         )
     )
 
-    sequence = pose_sequence_conditions(
-        scene, pos, rot, t, limits.condition_number_max, valid=fk.converged
+    sequence, n_refined = _refined_sequence(
+        scene, trajectory, t, pos, rot, fk.converged, limits.condition_number_max
     )
     out.extend(sequence.conditions)
     max_step = sequence.max_point_step_mm
@@ -842,4 +969,5 @@ def certify_trajectory(
         fk_times_s=t,
         fk_positions_mm=pos,
         fk_rotations=rot,
+        n_refined_samples=n_refined,
     )

@@ -321,3 +321,37 @@ def test_circle_clearance_is_tight_at_an_isolated_minimum() -> None:
     slack = circle_bound_slack_mm(450.0)
     assert slack < 0.011
     assert dense - slack - 1e-6 <= got <= dense + 1e-9
+
+
+# --------------------------------------------------------------------------------------
+# a tilted docking motion (issue 7, section 6): certified when it keeps the margin
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("z0_mm", "certified"), [(605.0, True), (607.0, False)])
+def test_a_tilted_docking_motion_certifies_when_it_keeps_the_tapered_margin(
+    z0_mm: float, certified: bool
+) -> None:
+    """Dock from 8 deg varus and 20 deg rotation onto the bone's end face, 0.5 mm offset.
+
+    The last steps of an approach into contact shrink the margin as fast as the step,
+    so the between-samples bound alone cannot prove them; the certificate re-samples
+    those intervals. Starting 5 mm below the face the motion keeps the tapered margin
+    everywhere and certifies; from 3 mm the tilted rim cuts into it (about -0.014 mm
+    on the path itself) and it is refused.
+    """
+    bone = BoneCylinder(np.array([0.0, 0.0]), 11.0, 610.0, 700.0, safety_distance_mm=0.5)
+    scene = dataclasses.replace(PAPER.scene, spheres=(), bone=bone, fragment=FRAGMENT)
+    start = Pose(np.array([0.0, 0.0, z0_mm]), TILT)
+    goal = Pose(np.array([0.0, 0.0, 610.0]), np.eye(3))
+    problem = docking_problem(scene, start, goal)
+    traj, dp, dr = _straight_motion(problem, start, goal)
+    on_path = state_margins(problem.scene, dp, dr)["bone_clearance"]
+    cert = certify_trajectory(problem, traj, dp, dr, LIMITS)  # type: ignore[arg-type]
+    assert cert.passed is certified, cert.failed
+    assert (float(on_path.min()) >= 0.0) is certified  # the verdict is the path's
+    if certified:
+        assert cert.n_refined_samples > 0  # proven by re-sampling near the contact
+    else:
+        assert cert.failed == ("bone_clearance",)
+        assert cert.condition("bone_clearance").worst_margin < -0.01
