@@ -92,27 +92,37 @@ desired pose (path deviation, paper Fig. 9), and ``endpoint_position`` (mm) /
 Resolution and what holds between samples
 -----------------------------------------
 The trajectory is sampled uniformly in time (``dt_s``, at least
-``min_samples``). Between samples ``k`` and ``k+1`` no point of the moving body
-(platform joints, fragment, moving ring, reference point) moves more than
-``delta_k = |dp| + rho * dtheta`` (``rho`` = farthest body point from the
-platform origin, :func:`body_radius_mm`: platform joints, fragment, and the
-moving ring's outer radius when modelled); every point of a rod moves at most as
-far as its platform joint (its base joint is fixed). So a component's margin
-``m`` with rate bound ``L`` per mm of ``delta`` is at least
-``(m_k + m_{k+1} - L delta_k) / 2`` on the whole interval. The certificate
-reports, per component, the worse of the sampled and of this interval bound:
-rod length, sphere clearances, rods and rings against fixed obstacles ``L = 1``;
-bone clearances ``L = 1 + DOCKING_TAPER`` when the scene has dock points (the
-required tapered margin changes by at most ``DOCKING_TAPER`` per mm of the
-reference point's travel), else ``L = 1``; rod-rod gap and rod-fragment
-``L = 2`` (both bodies move); base ring against spheres ``L = 0`` (both fixed);
-workspace ``L = 1`` on ``|dp|``; hinge angles ``delta_k / l_min + dtheta``
-(radians). Exceptions, judged at the samples: the condition number (no useful
-rate bound; it is a distance-from-singularity guard, not a collision), and the
-bone clearance on intervals that touch the bone (docking contact) (margin at
-most the contact tolerance). ``max_point_step_mm`` reports the largest
-``delta_k``. Rod velocity and acceleration are checked at the samples *and*
-against the trajectory's exact maxima when it provides them.
+``min_samples``). Between samples ``k`` and ``k+1`` no point of a moving part
+within ``rho`` of the platform origin moves more than
+``delta_k(rho) = |dp| + rho * dtheta``; every point of a rod moves at most as far
+as its platform joint (its base joint is fixed). Each component uses the ``rho``
+of the parts it depends on: 0 for the reference point, the farthest platform
+joint for rods and hinges, ``hypot(r, length)`` for the fragment, the moving
+ring's outer radius (centre-line plus tube radius) for the moving ring. So a
+component's margin ``m`` that drops by at most ``L delta_k(rho) + T |dp|`` is at
+least ``(m_k + m_{k+1} - L delta_k(rho) - T |dp|) / 2`` on the whole interval,
+and the certificate reports, per component, the worse of the sampled and of this
+interval figure. ``L = 1`` for rod length, workspace (``rho = 0``) and every
+clearance to a fixed obstacle; ``L = 2`` for rod-rod gaps and rod-fragment (both
+bodies move); ``L = 0`` for the base ring against spheres (both fixed); ``T =
+DOCKING_TAPER`` for bone clearances when the scene has dock points (the required
+tapered margin grows by at most that per mm of the reference point's travel),
+else 0; hinge angles drop by at most ``delta_k / l_min + dtheta`` (radians).
+Exceptions, judged at the samples: the condition number (no useful rate bound;
+it is a distance-from-singularity guard, not a collision), and the bone
+clearance on intervals that touch the bone (docking contact: margin at most the
+contact tolerance at one end). ``max_point_step_mm`` reports the largest
+``delta_k`` of the whole body (:func:`body_radius_mm`).
+
+Where both samples of an interval pass but the interval figure does not (the last
+steps of an approach into docking contact shrink the margin as fast as the step),
+:func:`certify_trajectory` re-samples the interval: FK of the trajectory at
+``REFINE_SUBDIVISIONS`` intermediate times, up to ``REFINE_LEVELS`` times, and the
+verdict is that of the merged sequence (``n_refined_samples`` counts the added
+samples). :func:`pose_sequence_conditions` reports such intervals
+(``unproven_intervals``) for callers that can re-sample their own motion.
+Rod velocity and acceleration are checked at the samples *and* against the
+trajectory's exact maxima when it provides them.
 """
 
 from __future__ import annotations

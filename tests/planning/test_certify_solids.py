@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from motion_paths import paper_problem
-from scipy.optimize import minimize
+from scipy.optimize import minimize, minimize_scalar
 from scipy.spatial.transform import Rotation
 
 from planning._certify_geometry import (
@@ -168,6 +168,33 @@ def test_random_tilted_poses_never_overstate_and_match_within_0_01_mm(
         assert exact - 0.01 <= kernel <= exact + 1e-5
     else:  # touching or overlapping: a violation, never reported as clear
         assert kernel <= 1e-5
+
+
+point = st.tuples(st.floats(-60.0, 60.0), st.floats(-60.0, 60.0), st.floats(560.0, 760.0))
+
+
+@settings(max_examples=80, deadline=None)
+@given(p=point, q=point)
+def test_a_rod_axis_against_the_bone_matches_the_minimum_of_the_signed_distance(
+    p: tuple[float, float, float], q: tuple[float, float, float]
+) -> None:
+    """Rods are segments (radius 0): the SDF of a convex solid is convex along a segment."""
+    a, b = np.array(p), np.array(q)
+    if np.linalg.norm(b - a) < 1.0:
+        return
+    b0, b1 = _bone_axis()
+    got = float(convex_clearance_mm(a[None], b[None], 0.0, b0, b1, BONE.radius_mm)[0])
+
+    def sdf(s: float) -> float:
+        x = a + s * (b - a)
+        return float(capped_cylinder_sdf_mm(x, BONE.radius_mm, BONE.z_min_mm, BONE.z_max_mm))
+
+    res = minimize_scalar(sdf, bounds=(0.0, 1.0), method="bounded", options={"xatol": 1e-12})
+    exact = min(float(res.fun), sdf(0.0), sdf(1.0))
+    if exact > 1e-9:
+        assert exact - 1e-3 <= got <= exact + 1e-9
+    else:
+        assert got <= 1e-9
 
 
 def test_overlap_is_negative_and_bounded_by_the_depth() -> None:
