@@ -197,7 +197,7 @@ def separating_axis_clearance_mm(
     m = a0.shape[0]
     ua, ub = a1 - a0, b1 - b0
     ca, cb, _ = closest_points(a0, a1, b0, b1)
-    cands = [ub, -ub, ua, -ua, np.cross(ua, ub), -np.cross(ua, ub), cb - ca]
+    cands = [ub, -ub, ua, -ua, _cross(ua, ub), -_cross(ua, ub), cb - ca]
     d = np.concatenate(
         [np.stack(cands, axis=1), np.broadcast_to(_SAT_DIRECTIONS, (m, *_SAT_DIRECTIONS.shape))],
         axis=1,
@@ -211,14 +211,32 @@ def separating_axis_clearance_mm(
     return np.asarray(np.max(np.where(ok, sep, -np.inf), axis=1), dtype=float)
 
 
-_EDGES = np.array([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)])
+_EDGES = np.array([(0, 3), (1, 3), (2, 3)])  # the sub-simplices that hold the new vertex 3
 _FACES = np.array([(1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2)])  # face f is opposite vertex f
+_NEW_FACES = 3  # the first three faces hold vertex 3; the last (old simplex) only for "inside"
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a x b`` over the last axis (faster than ``np.cross`` for small batches)."""
+    return np.stack(
+        [
+            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+        ],
+        axis=-1,
+    )
 
 
 def _closest_on_tetrahedron(
     t: FloatArray,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Closest point to the origin of ``conv(t)``, ``t`` (M, 4, 3), possibly degenerate.
+
+    ``t[:, 3]`` is GJK's new support point and ``t[:, :3]`` the previous simplex, whose
+    closest point is farther than some point of the segment to the new one, so the
+    new closest point lies on a sub-simplex holding vertex 3: only those are searched
+    (when none is closer, the caller sees no progress and stops).
 
     Returns
     -------
@@ -241,17 +259,17 @@ def _closest_on_tetrahedron(
     a = t[:, _FACES[:, 0]]
     b = t[:, _FACES[:, 1]]
     c = t[:, _FACES[:, 2]]
-    n = np.cross(b - a, c - a)  # (M, 4, 3)
+    n = _cross(b - a, c - a)  # (M, 4, 3)
     nn = _dot(n, n)
     scale2 = np.maximum(_dot(b - a, b - a), _dot(c - a, c - a))
     good = nn > 1e-20 * scale2**2
     nn_safe = np.where(good, nn, 1.0)
     proj = n * (_dot(n, a) / nn_safe)[..., None]
-    la = _dot(n, np.cross(b - proj, c - proj)) / nn_safe
-    lb = _dot(n, np.cross(c - proj, a - proj)) / nn_safe
+    la = _dot(n, _cross(b - proj, c - proj)) / nn_safe
+    lb = _dot(n, _cross(c - proj, a - proj)) / nn_safe
     lc = 1.0 - la - lb
     in_face = good & (la >= 0.0) & (lb >= 0.0) & (lc >= 0.0)
-    face_dist = np.where(in_face, _dot(proj, proj), np.inf)
+    face_dist = np.where(in_face, _dot(proj, proj), np.inf)[:, :_NEW_FACES]
 
     # origin inside: on the same side of every face as the opposite vertex
     opp = t  # face f is opposite vertex f
@@ -260,12 +278,13 @@ def _closest_on_tetrahedron(
     volume_ok = np.abs(side_v) > 1e-12 * np.sqrt(np.maximum(nn, 1e-300)) * np.sqrt(scale2)
     inside = np.all(volume_ok & (side_v * side_o > 0.0), axis=1)
 
-    all_dist = np.concatenate([edge_dist, face_dist], axis=1)  # (M, 10)
+    n_edges = _EDGES.shape[0]
+    all_dist = np.concatenate([edge_dist, face_dist], axis=1)  # (M, 6)
     k = np.argmin(all_dist, axis=1)
     rows = np.arange(m)
-    is_face = k >= 6
-    ke = np.minimum(k, 5)
-    kf = np.maximum(k - 6, 0)
+    is_face = k >= n_edges
+    ke = np.minimum(k, n_edges - 1)
+    kf = np.maximum(k - n_edges, 0)
     x = np.where(is_face[:, None], proj[rows, kf], edge_pts[rows, ke])
     e_simplex = np.stack([p[rows, ke], q[rows, ke], q[rows, ke]], axis=1)
     f_simplex = np.stack([a[rows, kf], b[rows, kf], c[rows, kf]], axis=1)

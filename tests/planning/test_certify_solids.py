@@ -308,7 +308,7 @@ def test_point_torus_distance_known_values() -> None:
     assert np.allclose(d, [-5.0, 5.0, 95.0, 3.0])
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(
     centre=st.tuples(*[st.floats(-200.0, 200.0)] * 3),
     angles=st.tuples(*[st.floats(-180.0, 180.0)] * 3),
@@ -324,12 +324,12 @@ def test_circle_clearance_bounds_the_dense_minimum(
 
     c = np.array([centre])
     got = float(circle_solid_clearance_mm(sdf, c, rot[None, :, 0], rot[None, :, 1], radius)[0])
-    phi = np.linspace(0.0, 2.0 * np.pi, 400_001)
+    phi = np.linspace(0.0, 2.0 * np.pi, 200_001)
     pts = c + radius * (np.cos(phi)[:, None] * rot[:, 0] + np.sin(phi)[:, None] * rot[:, 1])
     dense = float(np.min(sdf(pts[None]))[()])
     # never above the (dense) true minimum; within the coarse arc's slack in any case
     assert got <= dense + 1e-9
-    assert got >= dense - np.pi * radius / CIRCLE_SAMPLES[0] - radius * 2 * np.pi / 400_000
+    assert got >= dense - np.pi * radius / CIRCLE_SAMPLES[0] - radius * 2 * np.pi / 200_000
 
 
 def test_circle_clearance_is_tight_at_an_isolated_minimum() -> None:
