@@ -328,7 +328,8 @@ def gjk_clearance_mm(
     b1 = np.broadcast_to(np.asarray(b1, dtype=float), (m, 3))
     ra = np.broadcast_to(np.asarray(ra, dtype=float), (m,))
     rb = np.broadcast_to(np.asarray(rb, dtype=float), (m,))
-    x = 0.5 * (a0 + a1) - 0.5 * (b0 + b1)  # a point of K = A - B
+    ca, cb, _ = closest_points(a0, a1, b0, b1)
+    x = ca - cb  # a point of K = A - B (closest points of the axes); 0: axes meet, overlap
     simplex = np.repeat(x[:, None, :], 3, axis=1)
     lower = np.full(m, -np.inf)
     upper = np.linalg.norm(x, axis=1)
