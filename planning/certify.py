@@ -128,7 +128,7 @@ trajectory's exact maxima when it provides them.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -703,7 +703,6 @@ def pose_sequence_conditions(
         component (e.g. ``"rod 1 vs sphere 2 'nerve'"``) and says ``"between samples"``
         when the interval bound is the worse figure.
     """
-    g = scene.geometry
     pos, rot = _as_poses(positions_mm, rotations)
     t = np.asarray(t, dtype=float).reshape(-1)
     n = pos.shape[0]
@@ -713,6 +712,21 @@ def pose_sequence_conditions(
             f"{rot.shape[0]}, {t.shape[0]}"
         )
     ok = np.ones(n, dtype=bool) if valid is None else np.asarray(valid, dtype=bool).reshape(-1)
+    comps = _state_components(scene, np.nan_to_num(pos, nan=1e6), rot, condition_number_max)
+    return _judge_sequence(scene, comps, pos, rot, t, ok)
+
+
+def _judge_sequence(
+    scene: Scene,
+    comps: dict[str, list[_Component]],
+    pos: FloatArray,
+    rot: FloatArray,
+    t: FloatArray,
+    ok: np.ndarray,
+) -> SequenceConditions:
+    """Sampled and between-samples verdict of every condition from its components."""
+    g = scene.geometry
+    n = pos.shape[0]
     out: list[ConditionResult] = []
     # resolution: a bound on how far any point of the moving body (platform joints,
     # fragment, moving ring, every point of a rod) travels between consecutive
@@ -723,8 +737,6 @@ def pose_sequence_conditions(
     delta = dp + rho * dth
     max_step = float(np.nanmax(delta)) if n > 1 else 0.0
 
-    safe_pos = np.nan_to_num(pos, nan=1e6)
-    comps = _state_components(scene, safe_pos, rot, condition_number_max)
     l_min = max(float(g.rod_length_min_mm) - max_step, 1e-9)
     t_mid = 0.5 * (t[:-1] + t[1:])
     unproven = np.zeros(max(n - 1, 0), dtype=bool)
@@ -804,7 +816,8 @@ def _refined_sequence(
     final, merged sample sequence. Returns it and the number of samples added.
     """
     g = scene.geometry
-    seq = pose_sequence_conditions(scene, pos, rot, t, condition_number_max, valid=converged)
+    comps = _state_components(scene, np.nan_to_num(pos, nan=1e6), rot, condition_number_max)
+    seq = _judge_sequence(scene, comps, pos, rot, t, converged)
     added = 0
     sub = REFINE_SUBDIVISIONS
     frac = np.arange(1, sub) / sub
@@ -819,13 +832,24 @@ def _refined_sequence(
             np.repeat(pos[k], sub - 1, axis=0),
             np.repeat(rot[k], sub - 1, axis=0),
         )
+        new_pos = np.where(fk.converged[:, None], fk.position_mm, np.nan)
+        fresh = _state_components(
+            scene, np.nan_to_num(new_pos, nan=1e6), fk.rotation, condition_number_max
+        )
         order = np.argsort(np.concatenate([t, t_new]), kind="stable")
         t = np.concatenate([t, t_new])[order]
-        pos = np.concatenate([pos, fk.position_mm])[order]
+        pos = np.concatenate([pos, new_pos])[order]
         rot = np.concatenate([rot, fk.rotation])[order]
         converged = np.concatenate([converged, fk.converged])[order]
+        comps = {
+            name: [
+                replace(c, margin=np.concatenate([c.margin, f.margin])[order])
+                for c, f in zip(comps[name], fresh[name], strict=True)
+            ]
+            for name in STATE_CONDITIONS
+        }
         added += t_new.size
-        seq = pose_sequence_conditions(scene, pos, rot, t, condition_number_max, valid=converged)
+        seq = _judge_sequence(scene, comps, pos, rot, t, converged)
     return seq, added
 
 
