@@ -386,6 +386,7 @@ def test_a_sphere_hit_by_a_rod_between_two_samples_is_caught() -> None:
     rods = {c.name: c for c in ends.conditions}["rod_obstacle_clearance"]
     assert sampled[0] > 0.0 and sampled[2] > 0.0  # ... the two end samples miss it
     assert not rods.passed and rods.detail == "rod 1 vs sphere 1 'between', between samples"
+    assert list(ends.unproven_intervals) == [0]  # a caller may re-sample that interval
 
 
 def test_rings_count_when_modelled(paper_motion) -> None:  # type: ignore[no-untyped-def]
