@@ -18,10 +18,10 @@ Offsets
 Safety distances are uniform offsets of the solids (Minkowski sums with a ball:
 rounded edges, end faces grown like the sides): a clearance is the signed distance
 between the bare solids minus the offsets of both. ``Sphere.radius_mm`` already
-contains the sphere's margin. The *bone* offset (and, for the fragment-bone pair,
-the sum of both offsets) tapers near the scene's dock points
-(:func:`planning.scene.tapered_margin_mm`); rods and rings always keep the full
-offsets.
+contains the sphere's margin. The *bone* offset tapers near the scene's dock
+points (:func:`planning.scene.tapered_margin_mm`) for the reference point and the
+fragment; the fragment's own offset, rods and rings always keep the full offsets
+(as the planner's validity does).
 
 State conditions (functions of one pose, :func:`state_margins`)
 ---------------------------------------------------------------
@@ -38,7 +38,8 @@ State conditions (functions of one pose, :func:`state_margins`)
     The proximal bone (a reduction *ends* in contact with it): the reference point's
     exact signed distance to the capped bone cylinder (paper eq. 1) minus the
     tapered bone offset and, when a fragment cylinder is given, the solid-solid
-    clearance of fragment and bone minus the tapered sum of both offsets; plus the
+    clearance of fragment and bone minus the tapered bone offset and the
+    fragment's offset; plus the
     docking contact tolerance ``CONTACT_TOLERANCE_MM``.
 ``workspace`` (mm)
     Distance of the reference point inside the workspace box (inclusive).
@@ -284,7 +285,8 @@ def _state_components(
             solid = convex_clearance_mm(
                 f0, f1, frag.radius_mm, bone0, bone1, bone.radius_mm, EXACT_BELOW_MM
             )
-            need = tapered_margin_mm(scene, p, bone.safety_distance_mm + frag.safety_distance_mm)
+            # the bone's offset tapers near the dock points, the fragment's does not
+            need = tapered_margin_mm(scene, p, bone.safety_distance_mm) + frag.safety_distance_mm
             out["bone_clearance"].append(
                 _Component(
                     "fragment vs bone", solid - need + CONTACT_TOLERANCE_MM, rho_frag, taper=taper

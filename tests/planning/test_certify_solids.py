@@ -295,6 +295,12 @@ def test_bone_margin_tapers_near_the_dock_points() -> None:
     assert flat[0] == pytest.approx(-0.5 + CONTACT_TOLERANCE_MM)
     seq = pose_sequence_conditions(problem.scene, pos, rot, np.linspace(0, 1, 2001))
     assert {c.name: c for c in seq.conditions}["bone_clearance"].passed
+    # the fragment's own offset does not taper (as in the planner's validity)
+    padded = dataclasses.replace(
+        problem.scene, fragment=dataclasses.replace(FRAGMENT, safety_distance_mm=0.3)
+    )
+    at_dock = state_margins(padded, pos[-1:], rot[-1:])["bone_clearance"]
+    assert at_dock[0] == pytest.approx(-0.3 + CONTACT_TOLERANCE_MM, abs=1e-9)
 
 
 # --------------------------------------------------------------------------------------
