@@ -20,9 +20,10 @@ in mm that never overstates the true one (floating-point rounding aside):
 * :func:`circle_solid_clearance_mm`: a ring's centre line (a circle) against a
   solid given by its signed distance, by hierarchical Lipschitz bounds: on an arc
   of length ``ell`` with end values ``f_a``, ``f_b`` a 1-Lipschitz function is at
-  least ``(f_a + f_b - ell) / 2``; the worst arcs are subdivided twice. Never
-  above the minimum; within :func:`circle_bound_slack_mm` of it (0.011 mm for a
-  450 mm ring at an isolated minimum, 0.35 mm along a flat stretch).
+  least ``(f_a + f_b - ell) / 2``; arcs that may hold a value below the best
+  sample are subdivided twice (branch and bound). Never above the minimum; within
+  :func:`circle_bound_slack_mm` of it (0.011 mm for a 450 mm ring; more along long
+  flat stretches of the distance, see there).
 """
 
 from __future__ import annotations
@@ -417,17 +418,20 @@ def convex_clearance_mm(
 
 CIRCLE_SAMPLES = (128, 32, 32)
 """Arcs per level of :func:`circle_solid_clearance_mm` (the circle, then each refined arc)."""
-CIRCLE_REFINED_ARCS = (4, 16)
-"""How many of the worst arcs are subdivided at levels 1 and 2."""
+CIRCLE_MAX_ARCS = 64
+"""Most arcs refined per circle and level (those with the lowest bounds)."""
 
 
 def circle_bound_slack_mm(radius_mm: float, level: int = 2) -> float:
     """Half the arc length of ``level`` of :func:`circle_solid_clearance_mm`, mm.
 
-    The bound is within this of the minimum when the arcs holding the minimum are
-    among the refined ones down to ``level``: level 2 (0.011 mm for a 450 mm ring)
-    at an isolated minimum, level 1 (0.35 mm) along a flat stretch (a ring under a
-    flat end face), level 0 for circles whose level-0 bound is >= ``exact_below_mm``.
+    The bound is within the level-2 figure of the minimum (0.011 mm for a 450 mm
+    ring, 0.0036 mm for 150 mm) unless more than ``CIRCLE_MAX_ARCS`` arcs of a level
+    could hold it, i.e. along a flat stretch of the distance: longer than
+    64 / 4096 of the circle (44 mm of a 450 mm ring, e.g. under a flat end face),
+    within the level-1 figure (0.35 mm, 0.12 mm); longer than half the circle (a
+    circle coaxial with the solid), within the level-0 figure (11 mm, 3.7 mm).
+    Circles whose level-0 bound is at least ``exact_below_mm`` keep it (level 0).
     """
     arcs = float(np.prod(CIRCLE_SAMPLES[: level + 1]))
     return float(np.pi * radius_mm / arcs)
@@ -442,6 +446,11 @@ def circle_solid_clearance_mm(
     exact_below_mm: float = 20.0,
 ) -> FloatArray:
     """Lower bound of ``min_phi sdf(c(phi))`` over circles ``c = o + R (cos x + sin y)``.
+
+    Branch and bound on arcs: every arc's bound ``(f_a + f_b - ell) / 2`` is at most
+    the minimum on it (``sdf`` is 1-Lipschitz, the circle moves ``R`` per radian);
+    arcs whose bound is below the best sampled value are subdivided, the others are
+    leaves, and the result is the smallest leaf bound.
 
     Parameters
     ----------
@@ -477,29 +486,36 @@ def circle_solid_clearance_mm(
     m0 = CIRCLE_SAMPLES[0]
     width = 2.0 * np.pi / m0
     all_lanes = np.arange(n)
-    lo = np.broadcast_to(np.arange(m0) * width, (n, m0))  # arc starts (N, A)
-    phi = np.concatenate([lo, lo[:, :1] + 2.0 * np.pi], axis=1)
+    phi = np.broadcast_to(np.arange(m0 + 1) * width, (n, m0 + 1))
     f = sdf(points(all_lanes, phi), all_lanes)
-    bound = 0.5 * (f[:, :-1] + f[:, 1:] - radius_mm * width)  # (N, A)
+    bound = 0.5 * (f[:, :-1] + f[:, 1:] - radius_mm * width)  # (N, m0)
     result = bound.min(axis=1)
     lanes = np.flatnonzero(result < exact_below_mm)
     if lanes.size == 0:
         return np.asarray(result, dtype=float)
-    m = lanes.size
-    lo, bound = lo[lanes], bound[lanes]
-    refined = np.full(m, np.inf)
-    for sub, k in zip(CIRCLE_SAMPLES[1:], CIRCLE_REFINED_ARCS, strict=True):
-        k = min(k, bound.shape[1])
-        order = np.argsort(bound, axis=1)
-        worst = order[:, :k]
-        rest = np.take_along_axis(bound, order[:, k:], axis=1)
-        if rest.shape[1]:
-            refined = np.minimum(refined, rest.min(axis=1))
-        starts = np.take_along_axis(lo, worst, axis=1)  # (M, k)
+    best = f.min(axis=1)  # a sampled value: the true minimum is at most this
+    leaf = np.full(n, np.inf)  # smallest bound of the arcs no longer refined
+    row_lane = np.repeat(lanes, m0)
+    row_start = np.tile(np.arange(m0) * width, lanes.size)
+    row_bound = bound[lanes].reshape(-1)
+    for sub in CIRCLE_SAMPLES[1:]:
+        # refine only arcs that may hold a value below the best sample, at most
+        # CIRCLE_MAX_ARCS per circle (lowest bounds first); the others are leaves
+        order = np.lexsort((row_bound, row_lane))
+        row_lane, row_start, row_bound = row_lane[order], row_start[order], row_bound[order]
+        rank = np.arange(row_lane.size) - np.searchsorted(row_lane, row_lane, side="left")
+        go = (row_bound < best[row_lane]) & (rank < CIRCLE_MAX_ARCS)
+        np.minimum.at(leaf, row_lane[~go], row_bound[~go])
+        row_lane, row_start, row_bound = row_lane[go], row_start[go], row_bound[go]
+        if row_lane.size == 0:
+            break
         width = width / sub
-        lo = (starts[:, :, None] + np.arange(sub)[None, None, :] * width).reshape(m, k * sub)
-        grid = starts[:, :, None] + np.arange(sub + 1)[None, None, :] * width  # (M, k, sub+1)
-        fg = sdf(points(lanes, grid.reshape(m, -1)), lanes).reshape(m, k, sub + 1)
-        bound = (0.5 * (fg[..., :-1] + fg[..., 1:] - radius_mm * width)).reshape(m, k * sub)
-    result[lanes] = np.minimum(refined, bound.min(axis=1))
+        grid = row_start[:, None] + np.arange(sub + 1)[None, :] * width  # (rows, sub + 1)
+        fg = sdf(points(row_lane, grid), row_lane)
+        np.minimum.at(best, row_lane, fg.min(axis=1))
+        row_bound = (0.5 * (fg[:, :-1] + fg[:, 1:] - radius_mm * width)).reshape(-1)
+        row_start = (row_start[:, None] + np.arange(sub)[None, :] * width).reshape(-1)
+        row_lane = np.repeat(row_lane, sub)
+    np.minimum.at(leaf, row_lane, row_bound)
+    result[lanes] = leaf[lanes]
     return np.asarray(result, dtype=float)

@@ -77,8 +77,9 @@ end-to-end and side-by-side contact). Pairs whose axis-segment bound is at least
 ``EXACT_BELOW_MM`` (20 mm) report that bound (a lower bound, >= 20 mm) instead.
 Ring-solid pairs: the minimum of the solid's signed distance along the ring's
 centre line (minus the tube radius) by hierarchical Lipschitz bounds on arcs:
-never above, within 0.011 mm (450 mm ring) at an isolated minimum and within
-0.35 mm along a flat stretch (:func:`planning._certify_geometry.circle_bound_slack_mm`).
+never above, within 0.011 mm for a 450 mm ring (0.0036 mm for 150 mm) unless the
+distance is flat along a long stretch of the ring
+(:func:`planning._certify_geometry.circle_bound_slack_mm`).
 Sphere, point and rod-rod figures are exact closed forms.
 
 Trajectory conditions (:func:`certify_trajectory`)

@@ -388,3 +388,23 @@ def test_a_tilted_docking_motion_certifies_when_it_keeps_the_tapered_margin(
     else:
         assert cert.failed == ("bone_clearance",)
         assert cert.condition("bone_clearance").worst_margin < -0.01
+
+
+def test_moving_ring_against_the_bone_is_tight_near_and_bounded_far() -> None:
+    rings = dataclasses.replace(
+        PAPER.scene.geometry,
+        base_ring_radius_mm=450.0,
+        platform_ring_radius_mm=150.0,
+        ring_tube_radius_mm=8.0,
+    )
+    bone = dataclasses.replace(BONE, safety_distance_mm=0.5)
+    scene = Scene(workspace=PAPER.scene.workspace, geometry=rings, bone=bone, fragment=FRAGMENT)
+    # ring centre 130 mm off the bone axis, in a plane crossing the bone: the ring's
+    # nearest centre-line point is 20 mm from the axis -> 20 - 11 - 8 - 0.5 = 0.5 mm
+    near = state_margins(scene, np.array([[130.0, 0.0, 650.0]]), np.eye(3)[None])
+    assert 0.5 - circle_bound_slack_mm(150.0) - 1e-9 <= near["ring_clearance"][0] <= 0.5 + 1e-9
+    # coaxial: 150 - 11 - 8 - 0.5 everywhere along the ring; far, so the coarse bound
+    far = state_margins(scene, np.array([[0.0, 0.0, 650.0]]), np.eye(3)[None])
+    exact = 150.0 - 11.0 - 8.0 - 0.5
+    assert exact - circle_bound_slack_mm(150.0, level=0) - 1e-9 <= far["ring_clearance"][0]
+    assert far["ring_clearance"][0] <= exact + 1e-9
