@@ -1,14 +1,27 @@
 """The independent dense check of a final timed trajectory (the certificate).
 
 Nothing here calls the planner's collision or validity code: every clearance is
-computed from first principles in this module, and the robot's motion is the one
-the *fitted rod lengths* produce (forward kinematics), not the desired path.
+computed from first principles (this module and :mod:`planning._certify_geometry`),
+and the robot's motion is the one the *fitted rod lengths* produce (forward
+kinematics), not the desired path.
 
 Sign convention
 ---------------
 Every condition is reported as a *margin* in its own unit: ``limit - value`` for
-an upper limit, ``value - limit`` for a lower one, a signed distance for a
-clearance. **A negative margin is a violation**; zero passes (limits inclusive).
+an upper limit, ``value - limit`` for a lower one, a signed distance minus the
+required offsets for a clearance. **A negative margin is a violation**; zero passes
+(limits inclusive). Each condition is the minimum of named *components* (e.g.
+``"rod 1 vs sphere 2 'nerve'"``); a result's ``detail`` names the worst one.
+
+Offsets
+-------
+Safety distances are uniform offsets of the solids (Minkowski sums with a ball:
+rounded edges, end faces grown like the sides): a clearance is the signed distance
+between the bare solids minus the offsets of both. ``Sphere.radius_mm`` already
+contains the sphere's margin. The *bone* offset tapers near the scene's dock
+points (:func:`planning.scene.tapered_margin_mm`) for the reference point and the
+fragment; the fragment's own offset, rods and rings always keep the full offsets
+(as the planner's validity does).
 
 State conditions (functions of one pose, :func:`state_margins`)
 ---------------------------------------------------------------
@@ -18,28 +31,56 @@ State conditions (functions of one pose, :func:`state_margins`)
     ``hinge_max - angle`` over the twelve universal hinges.
 ``obstacle_clearance`` (mm)
     Fragment reference point (platform origin) to every keep-out sphere
-    (``|p - c| - r_eff``) and, when a fragment cylinder is given, the solid
-    fragment to every sphere (exact signed distance from the sphere centre to
-    the capped cylinder minus the radius). Effective radii already contain the
-    safety distances.
+    (``|p - c| - r``) and, when a fragment cylinder is given, the solid fragment to
+    every sphere (exact signed distance from the sphere centre to the capped
+    cylinder, minus the radius and the fragment's offset).
 ``bone_clearance`` (mm)
-    The proximal bone (a reduction *ends* in contact with it): the reference
-    point to the bone cylinder of paper eq. 1 (exact signed distance to the
-    capped z-cylinder) and, when a fragment cylinder is given, a
-    separating-axis lower bound of the signed clearance between the solid
-    distal fragment and the bone (the largest ``min_B d.x - max_A d.x`` over a
-    set of directions ``d``: both axes, their cross product, the closest-point
-    direction of the axes and 64 fixed directions; any direction gives a valid
-    lower bound, so it never overstates the clearance); plus the docking
-    contact tolerance ``CONTACT_TOLERANCE_MM``.
+    The proximal bone (a reduction *ends* in contact with it): the reference point's
+    exact signed distance to the capped bone cylinder (paper eq. 1) minus the
+    tapered bone offset and, when a fragment cylinder is given, the solid-solid
+    clearance of fragment and bone minus the tapered bone offset and the
+    fragment's offset; plus the
+    docking contact tolerance ``CONTACT_TOLERANCE_MM``.
 ``workspace`` (mm)
     Distance of the reference point inside the workspace box (inclusive).
 ``rod_rod_gap`` (mm)
     Rods as capsules (joint-centre segment, radius ``rod_diameter / 2``): the
     exact segment-segment distance of each of the 15 pairs minus the diameter.
+``rod_obstacle_clearance`` (mm)
+    The whole robot: each rod's capsule against every sphere (exact
+    point-segment distance), the bone solid with its full offset and the solid
+    fragment with its offset (segment vs capped cylinder, solid-solid clearance).
+``ring_clearance`` (mm)
+    Only when the geometry models the rings (``ring_tube_radius_mm > 0``; ``+inf``
+    otherwise): tori of the tube radius about the ring centre lines. The base ring
+    (plane z = 0 of the base frame) against every sphere (exact) and the fragment;
+    the moving ring (plane z = 0 of the platform frame) against every sphere
+    (exact) and the bone. Ring-solid pairs are bounded along the centre line (see
+    "Exactness").
 ``condition_number`` (dimensionless)
     ``bound - cond(J)`` of the dimensionless rod Jacobian: distance from a
     singularity.
+
+Exactness of the solid-solid clearance
+--------------------------------------
+Fragment-bone, rod-bone and rod-fragment clearances are GJK distances on the
+exact support functions of the two capped cylinders (a rod's axis is a cylinder
+of radius 0), reported by GJK's *dual* value, which is a lower bound of the signed
+distance for any iterate, so the figure **never overstates** the clearance. When
+the solids are apart it is exact within ``GJK_TOL_MM`` = 1e-4 mm (iterations stop
+when primal and dual differ by less); measured against an independent
+constrained optimisation (``benchmarks/bench_certificate.py``,
+``tests/planning/test_certify_solids.py``) the error is below 1e-4 mm and never
+of the wrong sign. Touching or overlapping solids get a conservative non-positive
+figure (the larger of the GJK dual and a separating-axis bound; exact for coaxial
+end-to-end and side-by-side contact). Pairs whose axis-segment bound is at least
+``EXACT_BELOW_MM`` (20 mm) report that bound (a lower bound, >= 20 mm) instead.
+Ring-solid pairs: the minimum of the solid's signed distance along the ring's
+centre line (minus the tube radius) by hierarchical Lipschitz bounds on arcs:
+never above, within 0.011 mm for a 450 mm ring (0.0036 mm for 150 mm) unless the
+distance is flat along a long stretch of the ring
+(:func:`planning._certify_geometry.circle_bound_slack_mm`).
+Sphere, point and rod-rod figures are exact closed forms.
 
 Trajectory conditions (:func:`certify_trajectory`)
 --------------------------------------------------
@@ -53,26 +94,43 @@ desired pose (path deviation, paper Fig. 9), and ``endpoint_position`` (mm) /
 Resolution and what holds between samples
 -----------------------------------------
 The trajectory is sampled uniformly in time (``dt_s``, at least
-``min_samples``). Between samples ``k`` and ``k+1`` no point of the moving body
-(platform joints, fragment, reference point) moves more than
-``delta_k = |dp| + rho * dtheta`` (``rho`` = farthest body point from the
-platform origin), so a margin ``m`` with rate bound ``L`` per mm of ``delta`` is
-at least ``(m_k + m_{k+1} - L delta_k) / 2`` on the whole interval. The
-certificate reports, per geometric condition, the worse of the sampled and of
-this interval bound: rod length and clearances ``L = 1``; rod-rod gap ``L = 2``;
-workspace ``L = 1`` on ``|dp|``; hinge angles ``delta_k / l_min + dtheta``
-(radians). Exceptions, judged at the samples: the condition number (no useful
-rate bound; it is a distance-from-singularity guard, not a collision), and the
-bone clearance on intervals that touch the bone (docking contact) (margin at
-most the contact tolerance). ``max_point_step_mm`` reports the largest
-``delta_k``. Rod velocity and acceleration are checked at the samples *and*
-against the trajectory's exact maxima when it provides them.
+``min_samples``). Between samples ``k`` and ``k+1`` no point of a moving part
+within ``rho`` of the platform origin moves more than
+``delta_k(rho) = |dp| + rho * dtheta``; every point of a rod moves at most as far
+as its platform joint (its base joint is fixed). Each component uses the ``rho``
+of the parts it depends on: 0 for the reference point, the farthest platform
+joint for rods and hinges, ``hypot(r, length)`` for the fragment, the moving
+ring's outer radius (centre-line plus tube radius) for the moving ring. So a
+component's margin ``m`` that drops by at most ``L delta_k(rho) + T |dp|`` is at
+least ``(m_k + m_{k+1} - L delta_k(rho) - T |dp|) / 2`` on the whole interval,
+and the certificate reports, per component, the worse of the sampled and of this
+interval figure. ``L = 1`` for rod length, workspace (``rho = 0``) and every
+clearance to a fixed obstacle; ``L = 2`` for rod-rod gaps and rod-fragment (both
+bodies move); ``L = 0`` for the base ring against spheres (both fixed); ``T =
+DOCKING_TAPER`` for bone clearances when the scene has dock points (the required
+tapered margin grows by at most that per mm of the reference point's travel),
+else 0; hinge angles drop by at most ``delta_k / l_min + dtheta`` (radians).
+Exceptions, judged at the samples: the condition number (no useful rate bound;
+it is a distance-from-singularity guard, not a collision), and the bone
+clearance on intervals that touch the bone (docking contact: margin at most the
+contact tolerance at one end). ``max_point_step_mm`` reports the largest
+``delta_k`` of the whole body (:func:`body_radius_mm`).
+
+Where both samples of an interval pass but the interval figure does not (the last
+steps of an approach into docking contact shrink the margin as fast as the step),
+:func:`certify_trajectory` re-samples the interval: FK of the trajectory at
+``REFINE_SUBDIVISIONS`` intermediate times, up to ``REFINE_LEVELS`` times, and the
+verdict is that of the merged sequence (``n_refined_samples`` counts the added
+samples). :func:`pose_sequence_conditions` reports such intervals
+(``unproven_intervals``) for callers that can re-sample their own motion.
+Rod velocity and acceleration are checked at the samples *and* against the
+trajectory's exact maxima when it provides them.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -80,14 +138,23 @@ from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from planning._certify_geometry import (
+    capped_cylinder_sdf_mm,
+    circle_solid_clearance_mm,
+    convex_clearance_mm,
+    point_segment_distance_mm,
+    point_torus_distance_mm,
+    segment_distance_mm,
+)
 from planning.errors import InvalidInputError
 from planning.pose import rotation_angle_rad
 from planning.robot import (
     condition_number,
+    forward_kinematics,
     forward_kinematics_path,
     inverse_kinematics,
 )
-from planning.scene import PlanningProblem, Scene
+from planning.scene import DOCKING_TAPER, PlanningProblem, Scene, tapered_margin_mm
 from planning.units import FloatArray, deg_from_rad
 
 DEFAULT_CONDITION_NUMBER_MAX = 10.0
@@ -109,6 +176,8 @@ STATE_CONDITIONS = (
     "bone_clearance",
     "workspace",
     "rod_rod_gap",
+    "rod_obstacle_clearance",
+    "ring_clearance",
     "condition_number",
 )
 CONTACT_TOLERANCE_MM = 1e-6
@@ -120,132 +189,218 @@ STATE_UNITS = {
     "bone_clearance": "mm",
     "workspace": "mm",
     "rod_rod_gap": "mm",
+    "rod_obstacle_clearance": "mm",
+    "ring_clearance": "mm",
     "condition_number": "1",
 }
+
+
+_ROD_PAIRS = np.array([(i, j) for i in range(6) for j in range(i + 1, 6)])
 
 StateMargins = Callable[[FloatArray, FloatArray], dict[str, FloatArray]]
 """``(positions (N, 3) mm, rotations (N, 3, 3)) -> {condition: (N,) margin}``; >= 0 is valid."""
 
 
 # --------------------------------------------------------------------------------------
-# geometric kernels (vectorised, first principles)
+# state conditions as named components (vectorised, first principles)
 # --------------------------------------------------------------------------------------
 
+EXACT_BELOW_MM = 20.0
+"""Solid-solid pairs (fragment-bone, rod-bone, rod-fragment) get the exact GJK clearance
+whenever their axis-segment bound is below this; above it that bound (>= this) is reported."""
 
-def capped_cylinder_sdf_mm(
-    local_points_mm: ArrayLike, radius_mm: float, z_min_mm: float, z_max_mm: float
-) -> FloatArray:
-    """Exact signed distance to a solid capped cylinder about the local z axis.
 
-    Parameters
-    ----------
-    local_points_mm : (..., 3) float
-        Points in the cylinder's frame (axis = local z through the origin).
-    radius_mm, z_min_mm, z_max_mm : float
-        The solid is ``x^2 + y^2 <= r^2, z_min <= z <= z_max``.
+@dataclass(frozen=True)
+class _Component:
+    """One named contribution to a state condition.
 
-    Returns
-    -------
-    (...,) float
-        Negative inside (minus the depth), zero on the surface, positive outside.
+    Between two samples its margin drops by at most
+    ``lip * (|dp| + rho_mm * dtheta) + taper * |dp|``: ``rho_mm`` is the farthest point
+    of the moving part it depends on from the platform origin (0: the reference point
+    only), ``taper`` the slope of a required margin that depends on the reference
+    point's position (the dock taper). ``rate = "hinge"`` uses the hinge formula of the
+    module docstring, ``"none"`` judges the component at the samples only.
     """
-    x = np.asarray(local_points_mm, dtype=float)
-    radial = np.hypot(x[..., 0], x[..., 1]) - radius_mm
-    axial = np.maximum(z_min_mm - x[..., 2], x[..., 2] - z_max_mm)
-    outside = np.hypot(np.maximum(radial, 0.0), np.maximum(axial, 0.0))
-    inside = np.minimum(np.maximum(radial, axial), 0.0)
-    return np.asarray(outside + inside, dtype=float)
+
+    label: str
+    margin: FloatArray
+    rho_mm: float = 0.0
+    lip: float = 1.0
+    taper: float = 0.0
+    rate: str = "linear"
 
 
-def segment_distance_mm(
-    p1: FloatArray, q1: FloatArray, p2: FloatArray, q2: FloatArray
-) -> FloatArray:
-    """Exact distance between segments ``p1 q1`` and ``p2 q2``, batched over ``(..., 3)``.
-
-    Closest points by clamped parameters (Ericson, *Real-Time Collision
-    Detection*, 5.1.9); segments must have non-zero length (rods do).
-    """
-    return _closest_points(p1, q1, p2, q2)[2]
+def _sphere_label(scene: Scene, j: int) -> str:
+    name = scene.spheres[j].name
+    return f"sphere {j + 1} '{name}'" if name else f"sphere {j + 1}"
 
 
-def _closest_points(
-    p1: FloatArray, q1: FloatArray, p2: FloatArray, q2: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Closest points of two segments and their distance (see :func:`segment_distance_mm`)."""
-    d1 = q1 - p1
-    d2 = q2 - p2
-    r = p1 - p2
-    a = np.einsum("...i,...i->...", d1, d1)
-    e = np.einsum("...i,...i->...", d2, d2)
-    f = np.einsum("...i,...i->...", d2, r)
-    c = np.einsum("...i,...i->...", d1, r)
-    b = np.einsum("...i,...i->...", d1, d2)
-    denom = a * e - b * b
-    parallel = denom <= 1e-12 * a * e
-    s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0, 1))
-    t = (b * s + f) / e
-    low = t < 0.0
-    high = t > 1.0
-    s = np.where(low, np.clip(-c / a, 0.0, 1.0), s)
-    s = np.where(high, np.clip((b - c) / a, 0.0, 1.0), s)
-    t = np.clip(t, 0.0, 1.0)
-    c1 = p1 + s[..., None] * d1
-    c2 = p2 + t[..., None] * d2
-    return c1, c2, np.asarray(np.linalg.norm(c1 - c2, axis=-1), dtype=float)
-
-
-_ROD_PAIRS = np.array([(i, j) for i in range(6) for j in range(i + 1, 6)])
-
-
-def _fibonacci_sphere(n: int) -> FloatArray:
-    k = np.arange(n) + 0.5
-    polar = np.arccos(1.0 - 2.0 * k / n)
-    azimuth = np.pi * (1.0 + np.sqrt(5.0)) * k
-    return np.stack(
-        [np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar), np.cos(polar)], axis=-1
+def _state_components(
+    scene: Scene, p: FloatArray, r: FloatArray, condition_number_max: float
+) -> dict[str, list[_Component]]:
+    """Every state condition as its named components, ``(N,)`` margins each."""
+    g = scene.geometry
+    n = p.shape[0]
+    out: dict[str, list[_Component]] = {name: [] for name in STATE_CONDITIONS}
+    ik = inverse_kinematics(g, p, r)
+    lengths = ik.rod_lengths_mm
+    rod = np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths).min(axis=1)
+    rho_joints = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
+    out["rod_length"].append(_Component("", rod, rho_joints))
+    hinge_rad = np.maximum(ik.base_hinge_rad.max(axis=1), ik.platform_hinge_rad.max(axis=1))
+    out["hinge_angle"].append(
+        _Component("", deg_from_rad(g.hinge_max_rad - hinge_rad), rho_joints, rate="hinge")
     )
 
+    frag, bone = scene.fragment, scene.bone
+    centers = scene.sphere_centers_mm
+    radii = scene.sphere_radii_mm
+    rho_frag = 0.0 if frag is None else float(np.hypot(frag.radius_mm, frag.length_mm))
+    # fragment: axis from the reference point along platform -z (end-disc centres)
+    f0 = p
+    f1 = None if frag is None else p - frag.length_mm * r[:, :, 2]
+    local_spheres = np.einsum("nji,nkj->nki", r, centers[None, :, :] - p[:, None, :])
+    for j in range(len(scene.spheres)):
+        lab = _sphere_label(scene, j)
+        d = np.linalg.norm(p - centers[j], axis=1) - radii[j]
+        out["obstacle_clearance"].append(_Component(f"reference point vs {lab}", d))
+        if frag is not None:
+            sdf = capped_cylinder_sdf_mm(local_spheres[:, j], frag.radius_mm, -frag.length_mm, 0.0)
+            m = sdf - radii[j] - frag.safety_distance_mm
+            out["obstacle_clearance"].append(_Component(f"fragment vs {lab}", m, rho_frag))
 
-_SAT_DIRECTIONS = _fibonacci_sphere(64)
+    bone0 = bone1 = None
+    if bone is not None:
+        taper = DOCKING_TAPER if scene.dock_points_mm else 0.0
+        cx, cy = float(bone.center_xy_mm[0]), float(bone.center_xy_mm[1])
+        bone0 = np.array([cx, cy, bone.z_min_mm])
+        bone1 = np.array([cx, cy, bone.z_max_mm])
+        sdf = capped_cylinder_sdf_mm(
+            p - np.array([cx, cy, 0.0]), bone.radius_mm, bone.z_min_mm, bone.z_max_mm
+        )
+        need = tapered_margin_mm(scene, p, bone.safety_distance_mm)
+        out["bone_clearance"].append(
+            _Component("reference point vs bone", sdf - need + CONTACT_TOLERANCE_MM, taper=taper)
+        )
+        if frag is not None and f1 is not None:
+            solid = convex_clearance_mm(
+                f0, f1, frag.radius_mm, bone0, bone1, bone.radius_mm, EXACT_BELOW_MM
+            )
+            # the bone's offset tapers near the dock points, the fragment's does not
+            need = tapered_margin_mm(scene, p, bone.safety_distance_mm) + frag.safety_distance_mm
+            out["bone_clearance"].append(
+                _Component(
+                    "fragment vs bone", solid - need + CONTACT_TOLERANCE_MM, rho_frag, taper=taper
+                )
+            )
 
+    box = np.minimum(p - scene.workspace.low_mm, scene.workspace.high_mm - p).min(axis=1)
+    out["workspace"].append(_Component("", box))
 
-def _cylinder_support(e0: FloatArray, e1: FloatArray, radius: float, d: FloatArray) -> FloatArray:
-    """``max_{x in cylinder} d . x`` for unit ``d`` (..., 3); end-disc centres ``e0``, ``e1``."""
-    axis = e1 - e0
-    u = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
-    du = np.sum(d * u, axis=-1)
-    perp = np.sqrt(np.maximum(1.0 - du**2, 0.0))
-    return np.asarray(
-        np.maximum(np.sum(d * e0, axis=-1), np.sum(d * e1, axis=-1)) + radius * perp, dtype=float
+    base = np.broadcast_to(g.base_joints_mm, (n, 6, 3))
+    tips = base + ik.rod_unit * lengths[..., None]
+    i, j2 = _ROD_PAIRS[:, 0], _ROD_PAIRS[:, 1]
+    gaps = segment_distance_mm(base[:, i], tips[:, i], base[:, j2], tips[:, j2])
+    out["rod_rod_gap"].append(
+        _Component("", gaps.min(axis=1) - g.rod_diameter_mm, rho_joints, lip=2.0)
     )
 
+    # the whole robot: rods (capsules) against every obstacle
+    rod_r = 0.5 * g.rod_diameter_mm
+    for k in range(6):
+        b_k = base[:, k]
+        t_k = tips[:, k]
+        for j in range(len(scene.spheres)):
+            d = point_segment_distance_mm(centers[j][None, :], b_k, t_k) - rod_r - radii[j]
+            out["rod_obstacle_clearance"].append(
+                _Component(f"rod {k + 1} vs {_sphere_label(scene, j)}", d, rho_joints)
+            )
+        if bone is not None and bone0 is not None and bone1 is not None:
+            d = convex_clearance_mm(b_k, t_k, 0.0, bone0, bone1, bone.radius_mm, EXACT_BELOW_MM)
+            m = d - rod_r - bone.safety_distance_mm
+            out["rod_obstacle_clearance"].append(_Component(f"rod {k + 1} vs bone", m, rho_joints))
+        if frag is not None and f1 is not None:
+            d = convex_clearance_mm(b_k, t_k, 0.0, f0, f1, frag.radius_mm, EXACT_BELOW_MM)
+            m = d - rod_r - frag.safety_distance_mm
+            out["rod_obstacle_clearance"].append(
+                _Component(f"rod {k + 1} vs fragment", m, max(rho_joints, rho_frag), lip=2.0)
+            )
 
-def cylinders_clearance_lower_bound_mm(
-    a0: FloatArray, a1: FloatArray, ra: float, b0: FloatArray, b1: FloatArray, rb: float
-) -> FloatArray:
-    """Separating-axis lower bound of the signed clearance of cylinder pairs ``(N,)``.
+    if g.rings_modelled:
+        out["ring_clearance"].extend(_ring_components(scene, p, r, local_spheres))
 
-    ``a0``, ``a1`` (N, 3) and ``b0``, ``b1`` (N, 3) are end-disc centres. For every
-    unit direction ``d``, ``min_B d.x - max_A d.x`` is at most the distance between
-    the solids (and at most minus the depth when they overlap), so the maximum over
-    any set of directions is a valid lower bound; the set here makes it tight in
-    the configurations that matter (coaxial docking, crossing or parallel axes).
-    """
-    n = a0.shape[0]
-    ua, ub = a1 - a0, b1 - b0
-    ca, cb, _ = _closest_points(a0, a1, b0, b1)
-    cands = [ub, -ub, ua, -ua, np.cross(ua, ub), -np.cross(ua, ub), cb - ca]
-    d = np.concatenate(
-        [np.stack(cands, axis=1), np.broadcast_to(_SAT_DIRECTIONS, (n, *_SAT_DIRECTIONS.shape))],
-        axis=1,
-    )
-    norm = np.linalg.norm(d, axis=-1, keepdims=True)
-    ok = norm[..., 0] > 1e-12
-    d = d / np.where(norm > 1e-12, norm, 1.0)
-    sep = -_cylinder_support(b0[:, None], b1[:, None], rb, -d) - _cylinder_support(
-        a0[:, None], a1[:, None], ra, d
-    )
-    return np.asarray(np.max(np.where(ok, sep, -np.inf), axis=1), dtype=float)
+    cond = condition_number_max - condition_number(g, p, r)
+    out["condition_number"].append(_Component("", np.asarray(cond, dtype=float), rate="none"))
+    return out
+
+
+def _ring_components(
+    scene: Scene, p: FloatArray, r: FloatArray, local_spheres: FloatArray
+) -> list[_Component]:
+    """Base ring vs spheres and the fragment; moving ring vs spheres and the bone (tori)."""
+    g = scene.geometry
+    n = p.shape[0]
+    tube = g.ring_tube_radius_mm
+    frag, bone = scene.fragment, scene.bone
+    centers = scene.sphere_centers_mm
+    radii = scene.sphere_radii_mm
+    out: list[_Component] = []
+    rho_frag = 0.0 if frag is None else float(np.hypot(frag.radius_mm, frag.length_mm))
+    rho_ring = g.platform_ring_radius_mm + tube
+    ex = np.broadcast_to(np.array([1.0, 0.0, 0.0]), (n, 3))
+    ey = np.broadcast_to(np.array([0.0, 1.0, 0.0]), (n, 3))
+    if g.base_ring_radius_mm > 0.0:
+        for j in range(len(scene.spheres)):
+            d = float(point_torus_distance_mm(centers[j], g.base_ring_radius_mm, tube)) - radii[j]
+            out.append(
+                _Component(f"base ring vs {_sphere_label(scene, j)}", np.full(n, d), lip=0.0)
+            )
+        if frag is not None:
+
+            def frag_sdf(pts: FloatArray, lanes: np.ndarray) -> FloatArray:
+                local = np.einsum("nji,nsj->nsi", r[lanes], pts - p[lanes, None, :])
+                return capped_cylinder_sdf_mm(local, frag.radius_mm, -frag.length_mm, 0.0)
+
+            d = circle_solid_clearance_mm(frag_sdf, np.zeros((n, 3)), ex, ey, g.base_ring_radius_mm)
+            m = d - tube - frag.safety_distance_mm
+            out.append(_Component("base ring vs fragment", m, rho_frag))
+    if g.platform_ring_radius_mm > 0.0:
+        for j in range(len(scene.spheres)):
+            d = point_torus_distance_mm(local_spheres[:, j], g.platform_ring_radius_mm, tube)
+            out.append(
+                _Component(f"moving ring vs {_sphere_label(scene, j)}", d - radii[j], rho_ring)
+            )
+        if bone is not None:
+            shift = np.array([bone.center_xy_mm[0], bone.center_xy_mm[1], 0.0])
+
+            def bone_sdf(pts: FloatArray, lanes: np.ndarray) -> FloatArray:
+                return capped_cylinder_sdf_mm(
+                    pts - shift, bone.radius_mm, bone.z_min_mm, bone.z_max_mm
+                )
+
+            d = circle_solid_clearance_mm(
+                bone_sdf, p, r[:, :, 0], r[:, :, 1], g.platform_ring_radius_mm
+            )
+            out.append(
+                _Component("moving ring vs bone", d - tube - bone.safety_distance_mm, rho_ring)
+            )
+    return out
+
+
+def _as_poses(positions_mm: ArrayLike, rotations: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    p = np.asarray(positions_mm, dtype=float).reshape(-1, 3)
+    r = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
+    if r.shape[0] != p.shape[0]:
+        raise InvalidInputError(
+            f"need one rotation per position, got {p.shape[0]} positions and {r.shape[0]} rotations"
+        )
+    return p, r
+
+
+def _reduce(components: list[_Component], n: int) -> FloatArray:
+    if not components:
+        return np.full(n, np.inf)
+    return np.asarray(np.min(np.stack([c.margin for c in components]), axis=0), dtype=float)
 
 
 def state_margins(
@@ -266,64 +421,12 @@ def state_margins(
     Returns
     -------
     dict of (N,) float
-        Keys :data:`STATE_CONDITIONS`; units :data:`STATE_UNITS`; ``< 0`` is a violation.
+        Keys :data:`STATE_CONDITIONS`; units :data:`STATE_UNITS`; ``< 0`` is a violation;
+        ``+inf`` where there is nothing to hit (e.g. no obstacle, rings not modelled).
     """
-    g = scene.geometry
-    p = np.asarray(positions_mm, dtype=float).reshape(-1, 3)
-    r = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
-    n = p.shape[0]
-    ik = inverse_kinematics(g, p, r)
-    lengths = ik.rod_lengths_mm
-    rod = np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths).min(axis=1)
-    hinge_rad = np.maximum(ik.base_hinge_rad.max(axis=1), ik.platform_hinge_rad.max(axis=1))
-    hinge = deg_from_rad(g.hinge_max_rad - hinge_rad)
-
-    clearance = np.full(n, np.inf)
-    if scene.spheres:
-        centers = scene.sphere_centers_mm
-        radii = scene.sphere_radii_mm
-        d = np.linalg.norm(p[:, None, :] - centers[None, :, :], axis=-1) - radii[None, :]
-        clearance = np.minimum(clearance, d.min(axis=1))
-        if scene.fragment is not None:
-            # sphere centres in the platform frame; fragment axis along platform -z
-            local = np.einsum("nji,nkj->nki", r, centers[None, :, :] - p[:, None, :])
-            frag = capped_cylinder_sdf_mm(
-                local, scene.fragment.radius_mm, -scene.fragment.length_mm, 0.0
-            )
-            clearance = np.minimum(clearance, (frag - radii[None, :]).min(axis=1))
-    bone_clearance = np.full(n, np.inf)
-    if scene.bone is not None:
-        b = scene.bone
-        local_b = p - np.array([b.center_xy_mm[0], b.center_xy_mm[1], 0.0])
-        bone_clearance = capped_cylinder_sdf_mm(local_b, b.radius_mm, b.z_min_mm, b.z_max_mm)
-        if scene.fragment is not None:
-            f = scene.fragment
-            a0 = p  # fragment end face at the reference point, axis along platform -z
-            a1 = p - f.length_mm * r[:, :, 2]
-            xy = np.array([b.center_xy_mm[0], b.center_xy_mm[1]])
-            b0 = np.broadcast_to(np.array([*xy, b.z_min_mm]), (n, 3))
-            b1 = np.broadcast_to(np.array([*xy, b.z_max_mm]), (n, 3))
-            lower = cylinders_clearance_lower_bound_mm(a0, a1, f.radius_mm, b0, b1, b.radius_mm)
-            bone_clearance = np.minimum(bone_clearance, lower)
-        bone_clearance = bone_clearance + CONTACT_TOLERANCE_MM
-    box = np.minimum(p - scene.workspace.low_mm, scene.workspace.high_mm - p).min(axis=1)
-
-    base = np.broadcast_to(g.base_joints_mm, (n, 6, 3))
-    tips = base + ik.rod_unit * lengths[..., None]
-    i, j = _ROD_PAIRS[:, 0], _ROD_PAIRS[:, 1]
-    gaps = segment_distance_mm(base[:, i], tips[:, i], base[:, j], tips[:, j])
-    rod_gap = gaps.min(axis=1) - g.rod_diameter_mm
-
-    cond = condition_number_max - condition_number(g, p, r)
-    return {
-        "rod_length": np.asarray(rod, dtype=float),
-        "hinge_angle": np.asarray(hinge, dtype=float),
-        "obstacle_clearance": np.asarray(clearance, dtype=float),
-        "bone_clearance": np.asarray(bone_clearance, dtype=float),
-        "workspace": np.asarray(box, dtype=float),
-        "rod_rod_gap": np.asarray(rod_gap, dtype=float),
-        "condition_number": np.asarray(cond, dtype=float),
-    }
+    p, r = _as_poses(positions_mm, rotations)
+    comps = _state_components(scene, p, r, condition_number_max)
+    return {name: _reduce(comps[name], p.shape[0]) for name in STATE_CONDITIONS}
 
 
 def scene_state_margins(
@@ -450,6 +553,7 @@ class Certificate:
     fk_times_s: FloatArray = field(repr=False)
     fk_positions_mm: FloatArray = field(repr=False)
     fk_rotations: FloatArray = field(repr=False)
+    n_refined_samples: int = 0
 
     @property
     def failed(self) -> tuple[str, ...]:
@@ -467,6 +571,7 @@ class Certificate:
             "failed": list(self.failed),
             "conditions": [c.as_dict() for c in self.conditions],
             "n_samples": self.n_samples,
+            "n_refined_samples": self.n_refined_samples,
             "dt_s": self.dt_s,
             "duration_s": self.duration_s,
             "max_point_step_mm": self.max_point_step_mm,
@@ -561,10 +666,15 @@ class SequenceConditions:
         between-samples bound (module docstring, "Resolution").
     max_point_step_mm : float
         Largest ``delta_k`` (how far any body point moves between two samples).
+    unproven_intervals : (M,) int
+        Intervals ``k`` (samples ``k``, ``k+1``) where some component passes at both
+        samples but its between-samples bound does not: sampling more finely there
+        may prove them (:func:`certify_trajectory` does).
     """
 
     conditions: tuple[ConditionResult, ...]
     max_point_step_mm: float
+    unproven_intervals: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
 
 def pose_sequence_conditions(
@@ -591,59 +701,162 @@ def pose_sequence_conditions(
         Label of each sample (time in s, or any monotone parameter), reported as ``at_t_s``.
     valid : (N,) bool, optional
         Samples known to be bad (e.g. non-converged FK) count as violations.
+
+    Returns
+    -------
+    SequenceConditions
+        One result per :data:`STATE_CONDITIONS`; its ``detail`` names the worst
+        component (e.g. ``"rod 1 vs sphere 2 'nerve'"``) and says ``"between samples"``
+        when the interval bound is the worse figure.
     """
-    g = scene.geometry
-    pos = np.asarray(positions_mm, dtype=float).reshape(-1, 3)
-    rot = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
+    pos, rot = _as_poses(positions_mm, rotations)
     t = np.asarray(t, dtype=float).reshape(-1)
     n = pos.shape[0]
-    if rot.shape[0] != n or t.shape[0] != n or n < 1:
+    if t.shape[0] != n or n < 1:
         raise InvalidInputError(
             f"pose sequence needs matching positions, rotations and labels, got {n}, "
             f"{rot.shape[0]}, {t.shape[0]}"
         )
     ok = np.ones(n, dtype=bool) if valid is None else np.asarray(valid, dtype=bool).reshape(-1)
+    comps = _state_components(scene, np.nan_to_num(pos, nan=1e6), rot, condition_number_max)
+    return _judge_sequence(scene, comps, pos, rot, t, ok)
+
+
+def _judge_sequence(
+    scene: Scene,
+    comps: dict[str, list[_Component]],
+    pos: FloatArray,
+    rot: FloatArray,
+    t: FloatArray,
+    ok: np.ndarray,
+) -> SequenceConditions:
+    """Sampled and between-samples verdict of every condition from its components."""
+    g = scene.geometry
+    n = pos.shape[0]
     out: list[ConditionResult] = []
     # resolution: a bound on how far any point of the moving body (platform joints,
-    # fragment) travels between consecutive samples: |dp| + rho * dtheta
-    rho = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
-    if scene.fragment is not None:
-        rho = max(rho, float(np.hypot(scene.fragment.radius_mm, scene.fragment.length_mm)))
+    # fragment, moving ring, every point of a rod) travels between consecutive
+    # samples: |dp| + rho * dtheta
+    rho = body_radius_mm(scene)
     dp = np.linalg.norm(np.diff(pos, axis=0), axis=1)
     dth = rotation_angle_rad(rot[:-1], rot[1:])
     delta = dp + rho * dth
     max_step = float(np.nanmax(delta)) if n > 1 else 0.0
 
-    safe_pos = np.nan_to_num(pos, nan=1e6)
-    margins = state_margins(scene, safe_pos, rot, condition_number_max)
     l_min = max(float(g.rod_length_min_mm) - max_step, 1e-9)
-    rate = {  # how much each margin can drop per interval (see module docstring)
-        "rod_length": delta,
-        "hinge_angle": deg_from_rad(delta / l_min + dth),
-        "obstacle_clearance": delta,
-        "bone_clearance": delta,
-        "workspace": dp,
-        "rod_rod_gap": 2.0 * delta,
-    }
     t_mid = 0.5 * (t[:-1] + t[1:])
+    unproven = np.zeros(max(n - 1, 0), dtype=bool)
     for name in STATE_CONDITIONS:
-        m = np.where(ok, margins[name], -np.inf)
-        sampled = _worst(name, m, t, STATE_UNITS[name])
-        if name not in rate or n < 2:
-            out.append(sampled)
-            continue
-        with np.errstate(invalid="ignore"):  # inf - inf where nothing is near (no obstacle)
-            between = np.where(
-                np.isinf(m[:-1]) & np.isinf(m[1:]) & (m[:-1] > 0),
-                np.inf,
-                0.5 * (m[:-1] + m[1:] - rate[name]),
-            )
-        if name == "bone_clearance":  # docking: contact intervals judged at samples
-            contact = np.minimum(m[:-1], m[1:]) <= CONTACT_TOLERANCE_MM
-            between = np.where(contact, np.inf, between)
-        interval = _worst(name, between, t_mid, STATE_UNITS[name], "between samples")
-        out.append(interval if interval.worst_margin < sampled.worst_margin else sampled)
-    return SequenceConditions(tuple(out), max_step)
+        unit = STATE_UNITS[name]
+        worst: ConditionResult | None = None
+        for c in comps[name]:
+            m = np.where(ok, c.margin, -np.inf)
+            res = _worst(name, m, t, unit, c.label)
+            if c.rate != "none" and n >= 2:
+                step = dp + c.rho_mm * dth  # how far the component's points move
+                if c.rate == "hinge":
+                    drop = deg_from_rad(step / l_min + dth)
+                else:
+                    drop = c.lip * step + c.taper * dp
+                with np.errstate(invalid="ignore"):  # inf - inf where nothing is near
+                    between = np.where(
+                        np.isinf(m[:-1]) & np.isinf(m[1:]) & (m[:-1] > 0),
+                        np.inf,
+                        0.5 * (m[:-1] + m[1:] - drop),
+                    )
+                if name == "bone_clearance":  # docking: contact intervals judged at samples
+                    contact = np.minimum(m[:-1], m[1:]) <= CONTACT_TOLERANCE_MM
+                    between = np.where(contact, np.inf, between)
+                unproven |= (between < 0.0) & (m[:-1] >= 0.0) & (m[1:] >= 0.0)
+                label = f"{c.label}, between samples" if c.label else "between samples"
+                interval = _worst(name, between, t_mid, unit, label)
+                if interval.worst_margin < res.worst_margin:
+                    res = interval
+            if worst is None or res.worst_margin < worst.worst_margin:
+                worst = res
+        if worst is None:  # nothing to hit (e.g. rings not modelled, no obstacle)
+            worst = ConditionResult(name, True, float("inf"), unit, float(t[0]), "nothing to check")
+        out.append(worst)
+    return SequenceConditions(tuple(out), max_step, np.flatnonzero(unproven))
+
+
+def body_radius_mm(scene: Scene) -> float:
+    """``rho``: the farthest point of the moving body from the platform origin, mm.
+
+    Platform joints, the fragment (solid cylinder) and, when modelled, the moving
+    ring's outer edge (centre-line radius plus tube radius). Every point of a rod
+    moves at most as far as its platform joint.
+    """
+    g = scene.geometry
+    rho = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
+    if scene.fragment is not None:
+        rho = max(rho, float(np.hypot(scene.fragment.radius_mm, scene.fragment.length_mm)))
+    if g.rings_modelled:
+        rho = max(rho, g.platform_ring_radius_mm + g.ring_tube_radius_mm)
+    return rho
+
+
+REFINE_LEVELS = 3
+"""How many times intervals that pass at both samples but not in between are subdivided."""
+REFINE_SUBDIVISIONS = 16
+"""Sub-intervals per refined interval and level."""
+MAX_REFINED_SAMPLES = 50_000
+"""Cap on the extra FK samples a certificate may add."""
+
+
+def _refined_sequence(
+    scene: Scene,
+    trajectory: TimedRodTrajectory,
+    t: FloatArray,
+    pos: FloatArray,
+    rot: FloatArray,
+    converged: np.ndarray,
+    condition_number_max: float,
+) -> tuple[SequenceConditions, int]:
+    """:func:`pose_sequence_conditions`, re-sampling the intervals it cannot prove.
+
+    An interval whose two samples pass but whose between-samples bound does not (e.g.
+    the last steps of a docking approach, where the margin and the step shrink
+    together) is subdivided into ``REFINE_SUBDIVISIONS`` by FK of the trajectory at the
+    intermediate times, up to ``REFINE_LEVELS`` times; the verdict is that of the
+    final, merged sample sequence. Returns it and the number of samples added.
+    """
+    g = scene.geometry
+    comps = _state_components(scene, np.nan_to_num(pos, nan=1e6), rot, condition_number_max)
+    seq = _judge_sequence(scene, comps, pos, rot, t, converged)
+    added = 0
+    sub = REFINE_SUBDIVISIONS
+    frac = np.arange(1, sub) / sub
+    for _ in range(REFINE_LEVELS):
+        k = seq.unproven_intervals
+        if k.size == 0 or added + k.size * (sub - 1) > MAX_REFINED_SAMPLES:
+            break
+        t_new = (t[k, None] + frac[None, :] * (t[k + 1] - t[k])[:, None]).reshape(-1)
+        fk = forward_kinematics(
+            g,
+            trajectory.evaluate(t_new, 0),
+            np.repeat(pos[k], sub - 1, axis=0),
+            np.repeat(rot[k], sub - 1, axis=0),
+        )
+        new_pos = np.where(fk.converged[:, None], fk.position_mm, np.nan)
+        fresh = _state_components(
+            scene, np.nan_to_num(new_pos, nan=1e6), fk.rotation, condition_number_max
+        )
+        order = np.argsort(np.concatenate([t, t_new]), kind="stable")
+        t = np.concatenate([t, t_new])[order]
+        pos = np.concatenate([pos, new_pos])[order]
+        rot = np.concatenate([rot, fk.rotation])[order]
+        converged = np.concatenate([converged, fk.converged])[order]
+        comps = {
+            name: [
+                replace(c, margin=np.concatenate([c.margin, f.margin])[order])
+                for c, f in zip(comps[name], fresh[name], strict=True)
+            ]
+            for name in STATE_CONDITIONS
+        }
+        added += t_new.size
+        seq = _judge_sequence(scene, comps, pos, rot, t, converged)
+    return seq, added
 
 
 def certify_trajectory(
@@ -772,8 +985,8 @@ def certify_trajectory(
         )
     )
 
-    sequence = pose_sequence_conditions(
-        scene, pos, rot, t, limits.condition_number_max, valid=fk.converged
+    sequence, n_refined = _refined_sequence(
+        scene, trajectory, t, pos, rot, fk.converged, limits.condition_number_max
     )
     out.extend(sequence.conditions)
     max_step = sequence.max_point_step_mm
@@ -796,4 +1009,5 @@ def certify_trajectory(
         fk_times_s=t,
         fk_positions_mm=pos,
         fk_rotations=rot,
+        n_refined_samples=n_refined,
     )
