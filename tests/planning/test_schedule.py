@@ -92,7 +92,9 @@ def test_fixator_paper_case_golden(path: SmoothPath) -> None:
     assert sch.final_position_error_mm == pytest.approx(0.2045, abs=1e-3)  # 0.5 mm rounding
     assert not sch.final_error_flagged
     _recheck(sch, 1.0, 1)
-    assert sch.worst_clearance_mm == pytest.approx(1.304, abs=2e-3)
+    # worst certified clearance over every single-strut move (its between-samples bound follows
+    # the certificate: 1.304 with one body radius for every rate, 1.312 with per-part rates)
+    assert sch.worst_clearance_mm == pytest.approx(1.312, abs=2e-3)
     rows = sch.to_csv().splitlines()
     assert rows[0].startswith("day,session,order,strut1_mm") and len(rows) == len(sch.sessions) + 2
     day0 = rows[1].split(",")
