@@ -32,6 +32,8 @@ along the best of the candidate directions (at least the true depth).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -513,3 +515,239 @@ def rod_capsule_gaps_from_rods_mm(
     np.clip(t, 0.0, 1.0, out=t)
     d2 = rr + s * (a * s - 2.0 * bb * t + 2.0 * c) + t * (e * t - 2.0 * f)
     return np.asarray(np.sqrt(np.maximum(d2, 0.0)) - rod_diameter_mm, dtype=float)
+
+
+# -------------------------------------------------- rods and rings against obstacles
+
+
+def capsule_sphere_clearance_mm(
+    a_mm: ArrayLike,
+    b_mm: ArrayLike,
+    capsule_radius_mm: float,
+    centers_mm: ArrayLike,
+    radii_mm: ArrayLike,
+) -> FloatArray:
+    """Exact signed clearance of capsules from spheres.
+
+    A capsule is the set of points within ``capsule_radius_mm`` of its segment, a
+    sphere the ball around its centre, so the clearance is the exact segment-centre
+    distance minus both radii (exact inside as well: minus the overlap depth).
+
+    Parameters
+    ----------
+    a_mm, b_mm : (..., 3) float
+        Segment end points (e.g. ``(N, 6, 3)``: six rods at ``N`` poses), base frame.
+    capsule_radius_mm : float
+    centers_mm : (K, 3) float
+    radii_mm : (K,) float
+
+    Returns
+    -------
+    (..., K) float
+    """
+    a = np.asarray(a_mm, dtype=float)
+    b = np.asarray(b_mm, dtype=float)
+    c = np.asarray(centers_mm, dtype=float).reshape(-1, 3)
+    r = np.asarray(radii_mm, dtype=float).reshape(-1)
+    d = segment_point_distance_mm(a[..., None, :], b[..., None, :], c)
+    return np.asarray(d - r - float(capsule_radius_mm), dtype=float)
+
+
+def segment_convex_minimum_mm(
+    a_mm: FloatArray,
+    b_mm: FloatArray,
+    sdf: Callable[[FloatArray], FloatArray],
+    iterations: int = 48,
+) -> FloatArray:
+    """Certified lower bound of ``min_t sdf(a + t (b - a))`` for a convex 1-Lipschitz ``sdf``.
+
+    The signed distance of a convex solid is convex and 1-Lipschitz, so along a
+    segment it is convex and ``|b - a|``-Lipschitz in ``t``. Golden-section search
+    keeps the minimiser inside a bracket of width ``w = 0.618**iterations``; the
+    value returned is the best evaluated value minus ``|b - a| w`` (with the
+    default 48 iterations ``w < 1e-10``: below 1e-7 mm for a 1 m segment), so it is
+    never above the true minimum and at most that much below it.
+
+    Parameters
+    ----------
+    a_mm, b_mm : (M, 3) float
+    sdf : callable ``(M, 3) -> (M,)``
+        Signed distance of the points (row ``i`` belongs to segment ``i``).
+
+    Returns
+    -------
+    (M,) float
+    """
+    m = a_mm.shape[0]
+    ab = b_mm - a_mm
+    length = _norm(ab)
+
+    def f(t: FloatArray) -> FloatArray:
+        return sdf(a_mm + t[:, None] * ab)
+
+    lo = np.zeros(m)
+    hi = np.ones(m)
+    x1 = hi - _GOLDEN * (hi - lo)
+    x2 = lo + _GOLDEN * (hi - lo)
+    f1, f2 = f(x1), f(x2)
+    for _ in range(iterations):
+        left = f1 <= f2
+        # keep [lo, x2] (new x2 = old x1) or [x1, hi] (new x1 = old x2): one new value each
+        hi = np.where(left, x2, hi)
+        lo = np.where(left, lo, x1)
+        new_x = np.where(left, hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo))
+        f_new = f(new_x)
+        x1, x2, f1, f2 = (
+            np.where(left, new_x, x2),
+            np.where(left, x1, new_x),
+            np.where(left, f_new, f2),
+            np.where(left, f1, f_new),
+        )
+    ends = np.minimum(f(np.zeros(m)), f(np.ones(m)))
+    best = np.minimum(np.minimum(f1, f2) - length * (hi - lo), ends)
+    return np.asarray(best, dtype=float)
+
+
+def capsule_cylinder_clearance_mm(
+    a_mm: ArrayLike,
+    b_mm: ArrayLike,
+    capsule_radius_mm: float,
+    e0_mm: ArrayLike,
+    e1_mm: ArrayLike,
+    cylinder_radius_mm: float,
+    refine_below_mm: float = np.inf,
+) -> FloatArray:
+    """Signed clearance of capsules from solid (capped) cylinders, tight where it matters.
+
+    The clearance is ``min_t sd_C(a + t (b - a)) - capsule_radius``: exact (to
+    1e-7 mm, :func:`segment_convex_minimum_mm`) whenever the capsule and the
+    cylinder are apart; when they overlap it is minus the deepest penetration of
+    the capsule's axis (at most the true penetration depth, and negative exactly
+    when they overlap). Pairs whose cheap bound -- the segment-segment distance of
+    the capsule's and the cylinder's axes minus both radii, a lower bound because
+    the cylinder lies inside the capsule around its axis -- is ``>= refine_below_mm``
+    keep that bound (it is then at least ``refine_below_mm``).
+
+    Parameters
+    ----------
+    a_mm, b_mm : (M, 3) float
+        Capsule segment ends, base frame.
+    capsule_radius_mm : float
+    e0_mm, e1_mm : (M, 3) or (3,) float
+        End-disc centres of the cylinders.
+    cylinder_radius_mm : float
+    refine_below_mm : float
+        Refine (exactly) only the pairs whose bound is below this.
+
+    Returns
+    -------
+    (M,) float
+    """
+    a = np.asarray(a_mm, dtype=float).reshape(-1, 3)
+    b = np.asarray(b_mm, dtype=float).reshape(-1, 3)
+    m = a.shape[0]
+    e0 = np.broadcast_to(np.asarray(e0_mm, dtype=float).reshape(-1, 3), (m, 3))
+    e1 = np.broadcast_to(np.asarray(e1_mm, dtype=float).reshape(-1, 3), (m, 3))
+    out = segment_segment_distance_mm(a, b, e0, e1) - cylinder_radius_mm - capsule_radius_mm
+    out = np.asarray(out, dtype=float)
+    near = np.flatnonzero(out < refine_below_mm)
+    if near.size:
+        c0, c1 = e0[near], e1[near]
+
+        def sdf(pts: FloatArray) -> FloatArray:
+            return point_cylinder_clearance_mm(pts, c0, c1, cylinder_radius_mm)
+
+        out[near] = segment_convex_minimum_mm(a[near], b[near], sdf) - capsule_radius_mm
+    return out
+
+
+def point_torus_clearance_mm(
+    points_mm: ArrayLike,
+    center_mm: ArrayLike,
+    normal: ArrayLike,
+    ring_radius_mm: float,
+    tube_radius_mm: float,
+) -> FloatArray:
+    """Exact signed distance of points from solid tori (broadcast over ``(..., 3)``).
+
+    The torus is every point within ``tube_radius_mm`` of its centre circle (radius
+    ``ring_radius_mm`` in the plane through ``center_mm`` normal to the unit
+    ``normal``), so its signed distance is ``sqrt((rho - R)^2 + h^2) - tube`` with
+    ``h`` the height above the plane and ``rho`` the in-plane distance from the
+    centre: exact inside and outside.
+    """
+    p = np.asarray(points_mm, dtype=float)
+    c = np.asarray(center_mm, dtype=float)
+    n = np.asarray(normal, dtype=float)
+    rel = p - c
+    h = _dot(rel, n)
+    rho = _norm(rel - h[..., None] * n)
+    return np.asarray(np.hypot(rho - ring_radius_mm, h) - tube_radius_mm, dtype=float)
+
+
+RING_CHORDS = 64
+"""Chords of the polygon standing in for a ring's centre circle (torus-cylinder bound)."""
+
+
+def ring_sagitta_mm(ring_radius_mm: float, chords: int = RING_CHORDS) -> float:
+    """Largest distance of a circle from its inscribed ``chords``-gon: ``R (1 - cos(pi / n))``."""
+    return float(ring_radius_mm * (1.0 - np.cos(np.pi / chords)))
+
+
+def torus_cylinder_clearance_mm(
+    center_mm: ArrayLike,
+    axis_u: ArrayLike,
+    axis_v: ArrayLike,
+    ring_radius_mm: float,
+    tube_radius_mm: float,
+    e0_mm: ArrayLike,
+    e1_mm: ArrayLike,
+    cylinder_radius_mm: float,
+    chords: int = RING_CHORDS,
+    refine_below_mm: float = np.inf,
+) -> FloatArray:
+    """Conservative lower bound of the signed clearance of solid tori from solid cylinders.
+
+    A torus is its centre circle grown by the tube radius. The circle is replaced by
+    its inscribed ``chords``-gon; every point of the circle lies within the sagitta
+    ``s = R (1 - cos(pi / chords))`` of one chord, so
+    ``clearance >= min_k capsule_clearance(chord_k, tube) - s``
+    (:func:`capsule_cylinder_clearance_mm` per chord). The value returned is that
+    bound: never above the true clearance and at most ``2 s`` (0.36 mm for
+    R = 150 mm, 64 chords) plus 1e-7 mm below it (each chord point is also within
+    ``s`` of the circle); negative whenever the bodies overlap.
+
+    Parameters
+    ----------
+    center_mm : (N, 3) float
+        Ring centres.
+    axis_u, axis_v : (N, 3) float
+        Orthonormal in-plane axes of each ring.
+    ring_radius_mm, tube_radius_mm : float
+    e0_mm, e1_mm : (N, 3) or (3,) float
+        Cylinder end-disc centres.
+    cylinder_radius_mm : float
+
+    Returns
+    -------
+    (N,) float
+    """
+    c = np.asarray(center_mm, dtype=float).reshape(-1, 3)
+    n = c.shape[0]
+    u = np.broadcast_to(np.asarray(axis_u, dtype=float).reshape(-1, 3), (n, 3))
+    v = np.broadcast_to(np.asarray(axis_v, dtype=float).reshape(-1, 3), (n, 3))
+    theta = 2.0 * np.pi * np.arange(chords + 1) / chords
+    pts = c[:, None, :] + ring_radius_mm * (
+        np.cos(theta)[None, :, None] * u[:, None, :] + np.sin(theta)[None, :, None] * v[:, None, :]
+    )
+    a = pts[:, :-1].reshape(-1, 3)
+    b = pts[:, 1:].reshape(-1, 3)
+    e0 = np.broadcast_to(np.asarray(e0_mm, dtype=float).reshape(-1, 3), (n, 3))
+    e1 = np.broadcast_to(np.asarray(e1_mm, dtype=float).reshape(-1, 3), (n, 3))
+    e0r = np.repeat(e0, chords, axis=0)
+    e1r = np.repeat(e1, chords, axis=0)
+    s = ring_sagitta_mm(ring_radius_mm, chords)
+    per_chord = capsule_cylinder_clearance_mm(
+        a, b, tube_radius_mm, e0r, e1r, cylinder_radius_mm, refine_below_mm + s
+    )
+    return np.asarray(per_chord.reshape(n, chords).min(axis=1) - s, dtype=float)

@@ -53,19 +53,21 @@ from numpy.typing import ArrayLike
 
 from planning.collision import (
     ROD_PAIRS,
+    capsule_cylinder_clearance_mm,
     cylinder_cylinder_clearance_mm,
     cylinder_sphere_clearance_mm,
-    point_in_zcylinder,
+    point_cylinder_clearance_mm,
     point_sphere_clearance_mm,
-    point_zcylinder_clearance_mm,
+    point_torus_clearance_mm,
     rod_capsule_gaps_from_rods_mm,
     rod_capsule_gaps_mm,
     segment_hits_zcylinder,
+    torus_cylinder_clearance_mm,
 )
 from planning.errors import InvalidInputError
 from planning.pose import Pose
 from planning.robot import LimitViolation, inverse_kinematics, limit_violations, rod_vectors_mm
-from planning.scene import Scene
+from planning.scene import DOCKING_TAPER, Scene, tapered_margin_mm
 from planning.units import FloatArray
 
 MAX_RESOLUTION_MM = 0.5
@@ -104,23 +106,44 @@ class Resolution:
 class StateCheck:
     """Every condition of ``N`` states (see the module docstring for the rules).
 
+    Every clearance is signed (mm, > 0 apart, < 0 penetration) and already has the
+    safety offsets taken off; a state satisfies it when it is ``>= 0`` (inclusive,
+    like the certificate), fragment-bone contact within the contact tolerance.
+
     Attributes
     ----------
     in_workspace : (N,) bool
     sphere_clearance_mm : (N, K) float
         Point model: reference point to each keep-out sphere.
     in_bone : (N,) bool
-        Point model: reference point inside the bone cylinder (eq. 1).
+        Point model: reference point inside the offset bone (``bone_clearance_mm < 0``).
     bone_clearance_mm : (N,) float
-        Point model: signed distance to the bone cylinder (``inf`` without one).
+        Point model: signed distance to the bone cylinder minus its (tapered) safety
+        distance (``inf`` without one).
     fragment_sphere_clearance_mm : (N, K) float
-        Solid model: fragment cylinder to each sphere (``inf`` without a fragment).
+        Solid model: fragment cylinder to each sphere minus the fragment's safety
+        distance (``inf`` without a fragment).
     fragment_bone_clearance_mm : (N,) float
-        Solid model: certified lower bound of the fragment-bone signed clearance.
+        Solid model: certified lower bound of the fragment-bone signed clearance minus
+        the fragment's and the (tapered) bone safety distances.
     rod_lengths_mm : (N, 6) float
     base_hinge_rad, platform_hinge_rad : (N, 6) float
     rod_gap_mm : (N, 15) float
         Capsule surface gaps, pair order :data:`planning.collision.ROD_PAIRS`.
+    rod_sphere_clearance_mm : (N, 6, K) float
+        Rod capsules to each keep-out sphere (exact).
+    rod_bone_clearance_mm : (N, 6) float
+        Rod capsules to the bone minus its safety distance (not tapered; ``inf`` without).
+    rod_fragment_clearance_mm : (N, 6) float
+        Rod capsules to the fragment minus its safety distance (``inf`` without).
+    ring_sphere_clearance_mm : (N, 2, K) float
+        Base ring (0) and moving ring (1) tori to each sphere (exact; ``inf`` when the
+        rings are not modelled).
+    ring_bone_clearance_mm : (N,) float
+        Moving ring to the bone minus its safety distance (lower bound, see
+        :func:`planning.collision.torus_cylinder_clearance_mm`).
+    ring_fragment_clearance_mm : (N,) float
+        Base ring to the fragment minus its safety distance (lower bound).
     valid : (N,) bool
     """
 
@@ -134,6 +157,12 @@ class StateCheck:
     base_hinge_rad: FloatArray
     platform_hinge_rad: FloatArray
     rod_gap_mm: FloatArray
+    rod_sphere_clearance_mm: FloatArray
+    rod_bone_clearance_mm: FloatArray
+    rod_fragment_clearance_mm: FloatArray
+    ring_sphere_clearance_mm: FloatArray
+    ring_bone_clearance_mm: FloatArray
+    ring_fragment_clearance_mm: FloatArray
     rods_ok: np.ndarray
     hinges_ok: np.ndarray
     rod_gaps_ok: np.ndarray
@@ -141,9 +170,24 @@ class StateCheck:
     valid: np.ndarray
 
     @property
+    def robot_clearance_mm(self) -> FloatArray:
+        """``(N,)`` smallest clearance of the rods and rings from the obstacles, mm."""
+        n = self.rod_bone_clearance_mm.shape[0]
+        parts = [
+            self.rod_bone_clearance_mm.min(axis=1),
+            self.rod_fragment_clearance_mm.min(axis=1),
+            self.ring_bone_clearance_mm,
+            self.ring_fragment_clearance_mm,
+        ]
+        if self.sphere_clearance_mm.shape[1]:
+            parts.append(self.rod_sphere_clearance_mm.reshape(n, -1).min(axis=1))
+            parts.append(self.ring_sphere_clearance_mm.reshape(n, -1).min(axis=1))
+        return np.asarray(np.min(np.stack(parts), axis=0), dtype=float)
+
+    @property
     def clearance_mm(self) -> FloatArray:
-        """``(N,)`` smallest signed obstacle clearance (point and solid model), mm."""
-        parts = [self.bone_clearance_mm, self.fragment_bone_clearance_mm]
+        """``(N,)`` smallest signed obstacle clearance (point, solid model, rods, rings), mm."""
+        parts = [self.bone_clearance_mm, self.fragment_bone_clearance_mm, self.robot_clearance_mm]
         if self.sphere_clearance_mm.shape[1]:
             parts.append(np.min(self.sphere_clearance_mm, axis=1))
             parts.append(np.min(self.fragment_sphere_clearance_mm, axis=1))
@@ -158,6 +202,25 @@ def _as_batch(positions_mm: ArrayLike, rotations: ArrayLike) -> tuple[FloatArray
     if not (np.all(np.isfinite(p)) and np.all(np.isfinite(r))):
         raise InvalidInputError("poses must be finite")
     return p, r
+
+
+REFINE_BELOW_MM = 30.0
+"""Rod and ring clearances from cylinders are refined to exact below this (a bound above)."""
+
+
+@dataclass(frozen=True)
+class _Clearances:
+    """The obstacle clearances of ``N`` states, offsets taken off (see :class:`StateCheck`)."""
+
+    bone_point: FloatArray
+    fragment_sphere: FloatArray
+    fragment_bone: FloatArray
+    rod_sphere: FloatArray
+    rod_bone: FloatArray
+    rod_fragment: FloatArray
+    ring_sphere: FloatArray
+    ring_bone: FloatArray
+    ring_fragment: FloatArray
 
 
 @dataclass
@@ -182,10 +245,29 @@ class StateValidator:
                 f"contact_tolerance_mm must be >= 0, got {self.contact_tolerance_mm}"
             )
         s = self.scene
+        g = s.geometry
         self._centers = s.sphere_centers_mm
         self._radii = s.sphere_radii_mm
         self._radii2 = self._radii**2
         self._k = len(s.spheres)
+        self._rod_radius = 0.5 * g.rod_diameter_mm
+        self._bone_sd = 0.0 if s.bone is None else float(s.bone.safety_distance_mm)
+        self._frag_sd = 0.0 if s.fragment is None else float(s.fragment.safety_distance_mm)
+        self._w = self._centers[None, :, :] - g.base_joints_mm[:, None, :]  # (6, K, 3)
+        self._ww = np.einsum("rki,rki->rk", self._w, self._w)
+        # the base ring is fixed: its clearance from the spheres is one (K,) constant
+        self._base_ring_sphere = np.full(self._k, np.inf)
+        if g.rings_modelled and self._k:
+            self._base_ring_sphere = (
+                point_torus_clearance_mm(
+                    self._centers,
+                    np.zeros(3),
+                    np.array([0.0, 0.0, 1.0]),
+                    g.base_ring_radius_mm,
+                    g.ring_tube_radius_mm,
+                )
+                - self._radii
+            )
 
     # --------------------------------------------------------------- the pieces
     def _fragment_ends(self, p: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -202,8 +284,151 @@ class StateValidator:
             np.array([c[0], c[1], bone.z_max_mm]),
         )
 
-    def _robot(self, p: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Rod lengths ``(N, 6)``, hinge angles ``(N, 12)`` (base then platform, rad), gaps."""
+    def _clearances(self, p: FloatArray, r: FloatArray, tips: FloatArray) -> _Clearances:
+        """Every obstacle clearance but the point-sphere one (vectorised over states).
+
+        ``tips`` are the platform joints in the base frame ``(N, 6, 3)``.
+        """
+        s = self.scene
+        g = s.geometry
+        n, k = p.shape[0], self._k
+        bone_point = np.full(n, np.inf)
+        frag_sph = np.full((n, k), np.inf)
+        frag_bone = np.full(n, np.inf)
+        rod_bone = np.full((n, 6), np.inf)
+        rod_frag = np.full((n, 6), np.inf)
+        ring_sph = np.full((n, 2, k), np.inf)
+        ring_bone = np.full(n, np.inf)
+        ring_frag = np.full(n, np.inf)
+        rod_sph = self._rod_sphere(tips)
+        base = np.broadcast_to(g.base_joints_mm, (n, 6, 3))
+        taper = tapered_margin_mm(s, p, self._bone_sd) if s.bone is not None else None
+        if s.bone is not None:
+            assert taper is not None
+            b = s.bone
+            b0, b1 = self._bone_ends()
+            bone_point = point_cylinder_clearance_mm(p, b0, b1, b.radius_mm) - taper
+            rod_bone = (
+                capsule_cylinder_clearance_mm(
+                    base.reshape(-1, 3),
+                    tips.reshape(-1, 3),
+                    self._rod_radius,
+                    b0,
+                    b1,
+                    b.radius_mm,
+                    REFINE_BELOW_MM,
+                ).reshape(n, 6)
+                - self._bone_sd
+            )
+        if s.fragment is not None:
+            f = s.fragment
+            e0, e1 = self._fragment_ends(p, r)
+            if k:
+                frag_sph = (
+                    cylinder_sphere_clearance_mm(e0, e1, f.radius_mm, self._centers, self._radii)
+                    - self._frag_sd
+                )
+            if s.bone is not None:
+                assert taper is not None
+                b0, b1 = self._bone_ends()
+                lower, _ = cylinder_cylinder_clearance_mm(
+                    e0, e1, f.radius_mm, b0, b1, s.bone.radius_mm
+                )
+                frag_bone = lower - taper - self._frag_sd
+            rod_frag = (
+                capsule_cylinder_clearance_mm(
+                    base.reshape(-1, 3),
+                    tips.reshape(-1, 3),
+                    self._rod_radius,
+                    np.repeat(e0, 6, axis=0),
+                    np.repeat(e1, 6, axis=0),
+                    f.radius_mm,
+                    REFINE_BELOW_MM,
+                ).reshape(n, 6)
+                - self._frag_sd
+            )
+        if g.rings_modelled:
+            tube = g.ring_tube_radius_mm
+            ring_sph[:, 0, :] = self._base_ring_sphere[None, :]
+            if k:
+                ring_sph[:, 1, :] = (
+                    point_torus_clearance_mm(
+                        self._centers[None, :, :],
+                        p[:, None, :],
+                        r[:, None, :, 2],
+                        g.platform_ring_radius_mm,
+                        tube,
+                    )
+                    - self._radii[None, :]
+                )
+            if s.bone is not None:
+                b0, b1 = self._bone_ends()
+                ring_bone = (
+                    torus_cylinder_clearance_mm(
+                        p,
+                        r[:, :, 0],
+                        r[:, :, 1],
+                        g.platform_ring_radius_mm,
+                        tube,
+                        b0,
+                        b1,
+                        s.bone.radius_mm,
+                        refine_below_mm=REFINE_BELOW_MM,
+                    )
+                    - self._bone_sd
+                )
+            if s.fragment is not None:
+                e0, e1 = self._fragment_ends(p, r)
+                ring_frag = (
+                    torus_cylinder_clearance_mm(
+                        np.zeros((n, 3)),
+                        np.array([1.0, 0.0, 0.0]),
+                        np.array([0.0, 1.0, 0.0]),
+                        g.base_ring_radius_mm,
+                        tube,
+                        e0,
+                        e1,
+                        s.fragment.radius_mm,
+                        refine_below_mm=REFINE_BELOW_MM,
+                    )
+                    - self._frag_sd
+                )
+        return _Clearances(
+            bone_point=np.asarray(bone_point, dtype=float),
+            fragment_sphere=np.asarray(frag_sph, dtype=float),
+            fragment_bone=np.asarray(frag_bone, dtype=float),
+            rod_sphere=np.asarray(rod_sph, dtype=float),
+            rod_bone=np.asarray(rod_bone, dtype=float),
+            rod_fragment=np.asarray(rod_frag, dtype=float),
+            ring_sphere=ring_sph,
+            ring_bone=np.asarray(ring_bone, dtype=float),
+            ring_fragment=np.asarray(ring_frag, dtype=float),
+        )
+
+    def _rod_sphere(self, tips: FloatArray) -> FloatArray:
+        """``(N, 6, K)`` exact rod-capsule to sphere clearances from the joints ``(N, 6, 3)``.
+
+        :func:`planning.collision.capsule_sphere_clearance_mm` specialised to rods whose
+        base joints are fixed: ``w = c - B`` is a constant, so per state only the dot
+        products ``w . q`` and ``q . q`` of the rod vectors ``q`` are computed.
+        """
+        n = tips.shape[0]
+        if not self._k:
+            return np.zeros((n, 6, 0))
+        q = tips - self.scene.geometry.base_joints_mm[None]
+        qq = np.einsum("nri,nri->nr", q, q)
+        wq = np.einsum("rki,nri->nrk", self._w, q)
+        t = np.clip(wq / qq[..., None], 0.0, 1.0)
+        d2 = self._ww[None] - t * (2.0 * wq - t * qq[..., None])
+        return np.asarray(
+            np.sqrt(np.maximum(d2, 0.0)) - self._radii - self._rod_radius, dtype=float
+        )
+
+    def _robot(
+        self, p: FloatArray, r: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Rod lengths ``(N, 6)``, hinge angles ``(N, 12)`` (base then platform, rad), gaps,
+        platform joints in the base frame ``(N, 6, 3)``."""
         g = self.scene.geometry
         q, rp = rod_vectors_mm(g, p, r)
         lengths = np.sqrt(np.einsum("nki,nki->nk", q, q))
@@ -212,8 +437,9 @@ class StateValidator:
         axes_platform = np.einsum("nij,kj->nki", r, g.platform_neutral_axes)
         cos_platform = np.einsum("nki,nki->nk", unit, axes_platform)
         hinges = np.arccos(np.clip(np.concatenate([cos_base, cos_platform], axis=1), -1.0, 1.0))
-        gaps = rod_capsule_gaps_mm(g.base_joints_mm, p[:, None, :] + rp, g.rod_diameter_mm)
-        return lengths, hinges, gaps
+        tips = p[:, None, :] + rp
+        gaps = rod_capsule_gaps_mm(g.base_joints_mm, tips, g.rod_diameter_mm)
+        return lengths, hinges, gaps, tips
 
     # ------------------------------------------------------------------ public
     def check(self, positions_mm: ArrayLike, rotations: ArrayLike) -> StateCheck:
@@ -233,53 +459,48 @@ class StateValidator:
         g = s.geometry
         in_ws = np.asarray(s.workspace.contains(p))
         sph = point_sphere_clearance_mm(p, self._centers, self._radii)
-        if s.bone is not None:
-            b = s.bone
-            in_bone = point_in_zcylinder(p, b.center_xy_mm, b.radius_mm, b.z_min_mm, b.z_max_mm)
-            bone_cl = point_zcylinder_clearance_mm(
-                p, b.center_xy_mm, b.radius_mm, b.z_min_mm, b.z_max_mm
-            )
-        else:
-            in_bone = np.zeros(n, dtype=bool)
-            bone_cl = np.full(n, np.inf)
-        frag_sph = np.full((n, self._k), np.inf)
-        frag_bone = np.full(n, np.inf)
-        if s.fragment is not None:
-            e0, e1 = self._fragment_ends(p, r)
-            if self._k:
-                frag_sph = cylinder_sphere_clearance_mm(
-                    e0, e1, s.fragment.radius_mm, self._centers, self._radii
-                )
-            if s.bone is not None:
-                b0, b1 = self._bone_ends()
-                frag_bone, _ = cylinder_cylinder_clearance_mm(
-                    e0, e1, s.fragment.radius_mm, b0, b1, s.bone.radius_mm
-                )
-        lengths, hinges, gaps = self._robot(p, r)
+        lengths, hinges, gaps, tips = self._robot(p, r)
+        c = self._clearances(p, r, tips)
+        in_bone = c.bone_point < 0.0
         rods_ok = np.all(
             (lengths >= g.rod_length_min_mm) & (lengths <= g.rod_length_max_mm), axis=1
         )
         hinges_ok = np.all(hinges <= g.hinge_max_rad, axis=1)
-        gaps_ok = np.all(gaps > 0.0, axis=1)
+        gaps_ok = np.all(gaps >= 0.0, axis=1)
+        robot_clear = (
+            np.all(c.rod_sphere.reshape(n, -1) >= 0.0, axis=1)
+            & np.all(c.rod_bone >= 0.0, axis=1)
+            & np.all(c.rod_fragment >= 0.0, axis=1)
+            & np.all(c.ring_sphere.reshape(n, -1) >= 0.0, axis=1)
+            & (c.ring_bone >= 0.0)
+            & (c.ring_fragment >= 0.0)
+        )
         obstacles_ok = (
             in_ws
-            & np.all(sph > 0.0, axis=1)
+            & np.all(sph >= 0.0, axis=1)
             & ~in_bone
-            & np.all(frag_sph > 0.0, axis=1)
-            & (frag_bone >= -self.contact_tolerance_mm)
+            & np.all(c.fragment_sphere >= 0.0, axis=1)
+            & (c.fragment_bone >= -self.contact_tolerance_mm)
+            & robot_clear
         )
         valid = obstacles_ok & rods_ok & hinges_ok & gaps_ok
         return StateCheck(
             in_workspace=in_ws,
             sphere_clearance_mm=sph,
             in_bone=in_bone,
-            bone_clearance_mm=bone_cl,
-            fragment_sphere_clearance_mm=frag_sph,
-            fragment_bone_clearance_mm=frag_bone,
+            bone_clearance_mm=c.bone_point,
+            fragment_sphere_clearance_mm=c.fragment_sphere,
+            fragment_bone_clearance_mm=c.fragment_bone,
             rod_lengths_mm=lengths,
             base_hinge_rad=hinges[:, :6],
             platform_hinge_rad=hinges[:, 6:],
             rod_gap_mm=gaps,
+            rod_sphere_clearance_mm=c.rod_sphere,
+            rod_bone_clearance_mm=c.rod_bone,
+            rod_fragment_clearance_mm=c.rod_fragment,
+            ring_sphere_clearance_mm=c.ring_sphere,
+            ring_bone_clearance_mm=c.ring_bone,
+            ring_fragment_clearance_mm=c.ring_fragment,
             rods_ok=rods_ok,
             hinges_ok=hinges_ok,
             rod_gaps_ok=gaps_ok,
@@ -292,22 +513,28 @@ class StateValidator:
         return self.check(positions_mm, rotations).valid
 
     def margins(self, p: FloatArray, r: FloatArray) -> FloatArray:
-        """``(N, 7)`` margins of conditions 2-4 (the sampled part of a motion check).
+        """``(N, 11)`` margins of the sampled part of a motion check.
 
-        Columns (:data:`MARGIN_COLUMNS`): rod length margin (mm, to the nearer limit,
-        worst rod), shortest rod (mm), base hinge margin (rad), platform hinge
-        margin (rad), smallest rod capsule gap (mm), fragment-sphere clearance (mm),
-        fragment-bone clearance plus the contact tolerance (mm); the last two are
-        ``inf`` without a fragment (or bone). A state satisfies conditions 2-4 iff
-        columns 0, 2, 3 are ``>= 0`` and 4, 5, 6 are ``> 0``.
+        Columns (:data:`MARGIN_COLUMNS`): 0 rod length margin (mm, to the nearer
+        limit, worst rod), 1 shortest rod (mm), 2 base hinge margin (rad), 3 platform
+        hinge margin (rad), 4 smallest rod capsule gap (mm), 5 fragment-sphere
+        clearance (mm), 6 bone clearance plus the contact tolerance (mm: the solid
+        fragment's and, when the bone has a safety distance, the reference point's;
+        the point model without one is checked exactly by
+        :meth:`MotionValidator.point_model_ok`), 7 rods and base ring against the
+        fixed obstacles (spheres, bone), 8 rods against the fragment, 9 moving ring
+        against spheres and bone, 10 base ring against the fragment (mm; ``inf``
+        when absent). A state satisfies the conditions iff every column but 1 is
+        ``>= 0`` (see :func:`margins_ok`).
         """
         self.states_checked += p.shape[0]
         s = self.scene
         g = s.geometry
+        n = p.shape[0]
         ik = inverse_kinematics(g, p, r)
         lengths = ik.rod_lengths_mm
         q = ik.rod_unit * lengths[..., None]
-        out = np.empty((p.shape[0], 7))
+        out = np.empty((n, len(MARGIN_COLUMNS)))
         out[:, 0] = np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths).min(
             axis=1
         )
@@ -317,26 +544,24 @@ class StateValidator:
         out[:, 4] = rod_capsule_gaps_from_rods_mm(g.base_joints_mm, q, g.rod_diameter_mm).min(
             axis=1
         )
-        out[:, 5] = np.inf
-        out[:, 6] = np.inf
-        if s.fragment is not None:
-            e0, e1 = self._fragment_ends(p, r)
-            if self._k:
-                fs = cylinder_sphere_clearance_mm(
-                    e0, e1, s.fragment.radius_mm, self._centers, self._radii
-                )
-                out[:, 5] = fs.min(axis=1)
-            if s.bone is not None:
-                b0, b1 = self._bone_ends()
-                lower, _ = cylinder_cylinder_clearance_mm(
-                    e0, e1, s.fragment.radius_mm, b0, b1, s.bone.radius_mm
-                )
-                # contact within the tolerance counts as clear: shift so that it is > 0
-                out[:, 6] = lower + self.contact_tolerance_mm + 1e-12
+        c = self._clearances(p, r, g.base_joints_mm[None, :, :] + q)
+        out[:, 5] = c.fragment_sphere.min(axis=1) if self._k else np.inf
+        bone = c.fragment_bone
+        if s.bone is not None and self._bone_sd > 0.0:
+            bone = np.minimum(bone, c.bone_point)
+        # contact within the tolerance counts as clear
+        out[:, 6] = bone + self.contact_tolerance_mm
+        out[:, 7] = np.minimum(
+            c.rod_sphere.reshape(n, -1).min(axis=1, initial=np.inf),
+            np.minimum(c.rod_bone.min(axis=1), c.ring_sphere[:, 0].min(axis=1, initial=np.inf)),
+        )
+        out[:, 8] = c.rod_fragment.min(axis=1)
+        out[:, 9] = np.minimum(c.ring_sphere[:, 1].min(axis=1, initial=np.inf), c.ring_bone)
+        out[:, 10] = c.ring_fragment
         return out
 
     def robot_and_solid_ok(self, p: FloatArray, r: FloatArray) -> np.ndarray:
-        """``(N,)`` bool: conditions 2-4 only (see :meth:`margins`)."""
+        """``(N,)`` bool: the sampled conditions only (see :meth:`margins`)."""
         return margins_ok(self.margins(p, r))
 
     def is_valid(self, pose: Pose) -> bool:
@@ -363,41 +588,100 @@ class StateValidator:
                         f"{axis} = {x:.3f} mm lies outside the workspace "
                         f"[{lo:g}, {hi:g}] mm{suffix}"
                     )
-        for k, sphere in enumerate(s.spheres):
-            cl = float(c.sphere_clearance_mm[0, k])
-            label = f" ({sphere.name})" if sphere.name else ""
-            if cl <= 0.0:
-                out.append(
-                    f"the fragment reference point is {-cl:.3f} mm inside keep-out sphere {k}"
-                    f"{label} (effective radius {sphere.radius_mm:g} mm){suffix}"
-                )
-            fcl = float(c.fragment_sphere_clearance_mm[0, k])
-            if fcl <= 0.0:
-                out.append(
-                    f"the fragment cylinder penetrates keep-out sphere {k}{label} by "
-                    f"{-fcl:.3f} mm{suffix}"
-                )
-        if c.in_bone[0]:
-            out.append(
-                f"the fragment reference point is {-float(c.bone_clearance_mm[0]):.3f} mm inside "
-                f"the proximal bone cylinder (r_safe {s.bone.radius_mm if s.bone else 0:g} mm)"
-                f"{suffix}"
-            )
-        if c.fragment_bone_clearance_mm[0] < -self.contact_tolerance_mm:
-            out.append(
-                "the fragment cylinder penetrates the proximal bone cylinder by at least "
-                f"{-float(c.fragment_bone_clearance_mm[0]):.3f} mm{suffix}"
-            )
+        out.extend(self.collision_reasons(c, suffix))
         violations: list[LimitViolation] = limit_violations(
             s.geometry, c.rod_lengths_mm[0], c.base_hinge_rad[0], c.platform_hinge_rad[0]
         )
         out.extend(v.message(where) for v in violations)
         for (i, j), gap in zip(ROD_PAIRS, c.rod_gap_mm[0], strict=True):
-            if gap <= 0.0:
+            if gap < 0.0:
                 out.append(
-                    f"rods {i + 1} and {j + 1} touch: capsule gap {gap:.3f} mm with rod "
-                    f"diameter {s.geometry.rod_diameter_mm:g} mm{suffix}"
+                    f"rods {i + 1} and {j + 1} touch and interpenetrate: capsule gap "
+                    f"{gap:.3f} mm with rod diameter {s.geometry.rod_diameter_mm:g} mm{suffix}"
                 )
+        return out
+
+    def collision_reasons(
+        self, c: StateCheck, suffix: str = "", point_spheres: bool = True
+    ) -> list[str]:
+        """The obstacle sentences of the first state of ``c`` (empty list: clear).
+
+        Point model, solid fragment, rods and rings against spheres, bone and
+        fragment; each names the body and the obstacle. ``point_spheres=False``
+        leaves out the reference point against the spheres (the case schema words
+        that one itself).
+        """
+        s = self.scene
+        out: list[str] = []
+        for k, sphere in enumerate(s.spheres):
+            label = f" ({sphere.name})" if sphere.name else ""
+            quoted = f" '{sphere.name}'" if sphere.name else ""
+            cl = float(c.sphere_clearance_mm[0, k])
+            if point_spheres and cl < 0.0:
+                out.append(
+                    f"the fragment reference point is {-cl:.3f} mm inside keep-out sphere {k}"
+                    f"{label} (effective radius {sphere.radius_mm:g} mm){suffix}"
+                )
+            fcl = float(c.fragment_sphere_clearance_mm[0, k])
+            if fcl < 0.0:
+                out.append(
+                    f"the fragment cylinder penetrates keep-out sphere {k}{label} by "
+                    f"{-fcl:.3f} mm (fragment safety distance {self._frag_sd:g} mm){suffix}"
+                )
+            for i in range(6):
+                rcl = float(c.rod_sphere_clearance_mm[0, i, k])
+                if rcl < 0.0:
+                    out.append(
+                        f"rod {i + 1} passes {-rcl:.3f} mm inside keep-out sphere {k}{quoted} "
+                        f"(effective radius {sphere.radius_mm:g} mm, rod diameter "
+                        f"{s.geometry.rod_diameter_mm:g} mm){suffix}"
+                    )
+            for ring, name in ((0, "base"), (1, "moving")):
+                gcl = float(c.ring_sphere_clearance_mm[0, ring, k])
+                if gcl < 0.0:
+                    out.append(
+                        f"the {name} ring passes {-gcl:.3f} mm inside keep-out sphere {k}"
+                        f"{quoted} (ring tube radius {s.geometry.ring_tube_radius_mm:g} mm)"
+                        f"{suffix}"
+                    )
+        if c.in_bone[0]:
+            out.append(
+                f"the fragment reference point is {-float(c.bone_clearance_mm[0]):.3f} mm inside "
+                f"the proximal bone cylinder offset by its safety distance "
+                f"{self._bone_sd:g} mm (tapered to 0 at the dock points){suffix}"
+            )
+        if c.fragment_bone_clearance_mm[0] < -self.contact_tolerance_mm:
+            out.append(
+                "the fragment cylinder penetrates the proximal bone cylinder (offset by the "
+                f"bone's safety distance {self._bone_sd:g} mm, tapered to 0 at the dock points, "
+                f"plus the fragment's {self._frag_sd:g} mm) by at least "
+                f"{-float(c.fragment_bone_clearance_mm[0]):.3f} mm{suffix}"
+            )
+        for i in range(6):
+            bcl = float(c.rod_bone_clearance_mm[0, i])
+            if bcl < 0.0:
+                out.append(
+                    f"rod {i + 1} passes {-bcl:.3f} mm inside the proximal bone cylinder "
+                    f"(offset by its safety distance {self._bone_sd:g} mm){suffix}"
+                )
+            fcl = float(c.rod_fragment_clearance_mm[0, i])
+            if fcl < 0.0:
+                out.append(
+                    f"rod {i + 1} passes {-fcl:.3f} mm inside the fragment cylinder "
+                    f"(offset by its safety distance {self._frag_sd:g} mm){suffix}"
+                )
+        if c.ring_bone_clearance_mm[0] < 0.0:
+            out.append(
+                "the moving ring penetrates the proximal bone cylinder (offset by its safety "
+                f"distance {self._bone_sd:g} mm) by at most "
+                f"{-float(c.ring_bone_clearance_mm[0]):.3f} mm{suffix}"
+            )
+        if c.ring_fragment_clearance_mm[0] < 0.0:
+            out.append(
+                "the base ring penetrates the fragment cylinder (offset by its safety "
+                f"distance {self._frag_sd:g} mm) by at most "
+                f"{-float(c.ring_fragment_clearance_mm[0]):.3f} mm{suffix}"
+            )
         return out
 
     def reason(self, pose: Pose, where: str = "") -> str:
@@ -412,20 +696,17 @@ MARGIN_COLUMNS = (
     "platform_hinge_margin_rad",
     "rod_gap_mm",
     "fragment_sphere_clearance_mm",
-    "fragment_bone_clearance_mm",
+    "bone_clearance_mm",
+    "rod_obstacle_clearance_mm",
+    "rod_fragment_clearance_mm",
+    "moving_ring_clearance_mm",
+    "base_ring_fragment_clearance_mm",
 )
 
 
 def margins_ok(m: FloatArray) -> np.ndarray:
-    """``(N,)`` bool from :meth:`StateValidator.margins` rows."""
-    return np.asarray(
-        (m[:, 0] >= 0.0)
-        & (m[:, 2] >= 0.0)
-        & (m[:, 3] >= 0.0)
-        & (m[:, 4] > 0.0)
-        & (m[:, 5] > 0.0)
-        & (m[:, 6] > 0.0)
-    )
+    """``(N,)`` bool from :meth:`StateValidator.margins` rows (inclusive: ``>= 0``)."""
+    return np.asarray((m[:, 0] >= 0.0) & (m[:, 2:] >= 0.0).all(axis=1))
 
 
 def _quat_xyzw_from_matrix(r: FloatArray) -> FloatArray:
@@ -572,7 +853,7 @@ class MotionValidator:
             t = (ac * ab).sum(axis=2) / np.where(den > 0.0, den, 1.0)
             np.clip(t, 0.0, 1.0, out=t)
             diff = ac - t[..., None] * ab
-            ok = ok & ((diff * diff).sum(axis=2) > self.states._radii2).all(axis=1)
+            ok = ok & ((diff * diff).sum(axis=2) >= self.states._radii2).all(axis=1)
         if s.bone is not None:
             b = s.bone
             ok = ok & ~segment_hits_zcylinder(
@@ -698,7 +979,12 @@ class MotionValidator:
         Each margin ``g`` is then Lipschitz in the motion parameter with a known
         constant ``L`` (rod length: ``delta``; rod gap: ``2 delta``; hinge angles:
         ``(pi / 2) delta / l_low`` (+ ``angle`` on the platform side), ``l_low`` a lower
-        bound of the rod lengths; solid clearance: the fragment bound), and
+        bound of the rod lengths; fragment-sphere clearance: the fragment bound
+        ``reach``; bone clearance: ``reach`` plus the taper's slope times ``|dp|``; rods
+        and rings against fixed obstacles: ``delta`` (a rod point is a convex
+        combination of its fixed base joint and its platform joint; with rings
+        modelled ``rho_p`` includes the moving ring's outer radius); rods against the
+        fragment ``delta + reach``; base ring against the fragment ``reach``), and
         ``g(t) >= max(g0 - L t, g1 - L (1 - t)) >= 0`` when ``g0 + g1 >= L``.
         Motions that fail the certificate are sampled instead, and every sampled
         interval must pass the same test (``contact=False``: a sampled interval that
@@ -707,6 +993,8 @@ class MotionValidator:
         """
         g = self.scene.geometry
         rho_p = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
+        if g.rings_modelled:
+            rho_p = max(rho_p, g.platform_ring_radius_mm + g.ring_tube_radius_mm)
         move = np.sqrt((dp_mm**2).sum(axis=1))
         delta = move + rho_p * angle_rad
         l_low = np.minimum(m0[:, 1], m1[:, 1]) - delta
@@ -715,19 +1003,26 @@ class MotionValidator:
         cert = m0[:, 0] + m1[:, 0] >= delta
         cert &= m0[:, 2] + m1[:, 2] >= turn
         cert &= m0[:, 3] + m1[:, 3] >= turn + angle_rad
-        cert &= m0[:, 4] + m1[:, 4] > 2.0 * delta
+        cert &= m0[:, 4] + m1[:, 4] >= 2.0 * delta
         frag = self.scene.fragment
-        if frag is not None:
-            rho_f = float(np.hypot(frag.length_mm, frag.radius_mm))
-            reach = move + rho_f * angle_rad
-            cert &= m0[:, 5] + m1[:, 5] > reach
-            bone_ok = m0[:, 6] + m1[:, 6] > reach
-            if not contact:
-                # docking: an interval that touches the bone (an end within the contact
-                # tolerance) is judged by its samples; every other interval by the cone
-                touching = np.minimum(m0[:, 6], m1[:, 6]) <= 2.0 * self.states.contact_tolerance_mm
-                bone_ok |= touching
-            cert &= bone_ok
+        rho_f = 0.0 if frag is None else float(np.hypot(frag.length_mm, frag.radius_mm))
+        reach = move + rho_f * angle_rad
+        cert &= m0[:, 5] + m1[:, 5] >= reach
+        # bone: the body moves at most ``reach`` and the tapered margin changes at most
+        # DOCKING_TAPER per mm of the reference point's motion
+        bone_ok = m0[:, 6] + m1[:, 6] >= reach + DOCKING_TAPER * move
+        if not contact:
+            # docking: an interval that touches the bone (an end within the contact
+            # tolerance) is judged by its samples; every other interval by the cone
+            touching = np.minimum(m0[:, 6], m1[:, 6]) <= 2.0 * self.states.contact_tolerance_mm
+            bone_ok |= touching
+        cert &= bone_ok
+        # rods (and rings): every point moves at most ``delta``; against the moving
+        # fragment the two motions add up
+        cert &= m0[:, 7] + m1[:, 7] >= delta
+        cert &= m0[:, 8] + m1[:, 8] >= delta + reach
+        cert &= m0[:, 9] + m1[:, 9] >= delta
+        cert &= m0[:, 10] + m1[:, 10] >= reach
         return np.asarray(cert)
 
     def check_motion(self, a: Pose, b: Pose) -> bool:
