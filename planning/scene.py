@@ -1,9 +1,13 @@
 """What a planner must avoid and respect: the planning scene, pure data.
 
-All lengths in mm, base frame. Safety margins are already added in: a
-``Sphere.radius_mm`` here is the *effective* keep-out radius (the paper's
-a_safe = anatomical radius + safety margin) and ``BoneCylinder.radius_mm`` is
-the paper's r_safe (bone radius + safety distance).
+All lengths in mm, base frame. Every margin is a uniform offset of its solid
+(the Minkowski sum with a ball: rounded edges, end faces grown as much as the
+sides). A ``Sphere.radius_mm`` here is the *effective* keep-out radius (the
+paper's a_safe = anatomical radius + safety margin: a ball offset by a ball is a
+ball); ``BoneCylinder.radius_mm`` is the TRUE bone radius and its
+``safety_distance_mm`` the offset (the paper's r_safe = radius + safety distance
+on the side, and the same on the end faces); ``FragmentCylinder.safety_distance_mm``
+offsets the fragment the same way.
 """
 
 from __future__ import annotations
@@ -224,10 +228,12 @@ def docking_problem(scene: Scene, start: Pose, goal: Pose) -> PlanningProblem:
 
 
 def inflated(scene: Scene, buffer_mm: float) -> Scene:
-    """The scene with every keep-out sphere and the bone cylinder grown by ``buffer_mm``.
+    """The scene with every keep-out sphere and the bone grown by ``buffer_mm``.
 
-    Used to plan and smooth with room for execution error (e.g. a fixator's
-    strut graduation) while certificates and schedules check the real scene.
+    Spheres grow their radius; the bone grows its ``safety_distance_mm`` (a uniform
+    offset, end faces included), never its true radius. Used to plan and smooth
+    with room for execution error (e.g. a fixator's strut graduation) while
+    certificates and schedules check the real scene.
     """
     if not (np.isfinite(buffer_mm) and buffer_mm >= 0.0):
         raise InvalidInputError(f"buffer_mm must be finite and >= 0, got {buffer_mm}")
@@ -237,7 +243,7 @@ def inflated(scene: Scene, buffer_mm: float) -> Scene:
     bone = (
         None
         if scene.bone is None
-        else replace(scene.bone, radius_mm=scene.bone.radius_mm + buffer_mm)
+        else replace(scene.bone, safety_distance_mm=scene.bone.safety_distance_mm + buffer_mm)
     )
     return replace(scene, spheres=spheres, bone=bone)
 

@@ -12,7 +12,16 @@ Validation happens in two layers, both reported as :class:`FieldProblem`
    bounded list sizes, unknown fields rejected;
 2. reachability (the kinematics core): rods and hinges within limits at the
    start and goal poses, poses inside the workspace box, both clear of the
-   keep-out spheres.
+   keep-out spheres, and clear by the planner's own collision rules (offset
+   bone, solid fragment, rods and rings against the obstacles; a case with a bone
+   cylinder docks, so its start and goal may touch the bone).
+
+Margins: every margin is a uniform offset of the solid (rounded edges). A
+sphere's ``safety_margin_mm`` grows its radius; the bone's and the fragment's
+``safety_distance_mm`` grow the cylinder by that much in every direction, end
+faces included. The bone's margin tapers to 0 near the start and the goal (a
+reduction starts and ends in contact, :func:`planning.scene.tapered_margin_mm`);
+the fragment's does not.
 """
 
 from __future__ import annotations
@@ -99,13 +108,22 @@ class SphereObstacle(_Strict):
 
 
 class BoneCylinder(_Strict):
-    """Proximal bone as a cylinder along the base z axis (paper eq. 1)."""
+    """Proximal bone as a cylinder along the base z axis (paper eq. 1).
+
+    Every margin is a uniform offset of the solid (rounded edges): the safety
+    distance grows the side and both end faces alike.
+    """
 
     center_xy_mm: Annotated[list[Coord], Field(min_length=2, max_length=2)]
-    radius_mm: PositiveMm
+    radius_mm: PositiveMm = Field(description="true bone radius, mm (without the safety distance)")
     z_min_mm: Coord
     z_max_mm: Coord
-    safety_distance_mm: NonNegMm = 0.0
+    safety_distance_mm: NonNegMm = Field(
+        default=0.0,
+        description="uniform offset of the bone solid, mm (rounded edges; end faces grow as "
+        "much as the side); it tapers to 0 near the start and goal, where a reduction "
+        "touches the bone, and holds in full everywhere else",
+    )
 
     @field_validator("z_max_mm")
     @classmethod
@@ -133,10 +151,19 @@ class Workspace(_Strict):
 
 
 class FragmentSpec(_Strict):
-    """Distal fragment as a cylinder fixed to the platform (solid collision model)."""
+    """Distal fragment as a cylinder fixed to the platform (solid collision model).
+
+    Every margin is a uniform offset of the solid (rounded edges).
+    """
 
     radius_mm: PositiveMm = 12.0
     length_mm: PositiveMm = 60.0
+    safety_distance_mm: NonNegMm = Field(
+        default=0.0,
+        description="uniform offset of the fragment solid, mm (rounded edges), held against "
+        "every obstacle: spheres, rods, rings and the bone (not tapered at the start and "
+        "goal, so a docking case needs 0 here and its margin on the bone)",
+    )
 
 
 class RobotSpec(_Strict):
@@ -156,6 +183,12 @@ class RobotSpec(_Strict):
         HINGE_ANGLE_MAX_DEG
     )
     rod_diameter_mm: NonNegMm = 20.0
+    ring_tube_radius_mm: NonNegMm = Field(
+        default=0.0,
+        description="half the cross-section of the base and moving rings, mm: each ring is a "
+        "torus of this tube radius around the circle through its joints (base_radius_mm, "
+        "platform_radius_mm); 0 (default) leaves the rings out of the collision model",
+    )
 
     @field_validator("rod_length_max_mm")
     @classmethod
@@ -175,6 +208,7 @@ class RobotSpec(_Strict):
             rod_length_max_mm=self.rod_length_max_mm,
             hinge_max_deg=self.hinge_angle_max_deg,
             rod_diameter_mm=self.rod_diameter_mm,
+            ring_tube_radius_mm=self.ring_tube_radius_mm,
         )
 
 
@@ -281,7 +315,7 @@ def reachability_problems(case: CaseSpec) -> list[FieldProblem]:
                 )
         for k, ob in enumerate(case.obstacles):
             d = float(np.linalg.norm(p - np.asarray(ob.center_mm)))
-            if d <= ob.effective_radius_mm:
+            if d < ob.effective_radius_mm:  # touching is clear (inclusive, like the planner)
                 label = f" ({ob.name})" if ob.name else ""
                 problems.append(
                     FieldProblem(
@@ -295,6 +329,11 @@ def reachability_problems(case: CaseSpec) -> list[FieldProblem]:
                         limit=ob.effective_radius_mm,
                     )
                 )
+    if not problems:
+        # the planner's own collision rules; needs kinematically sound ends
+        from app.services.cases import collision_problems
+
+        problems.extend(collision_problems(case))
     return problems
 
 

@@ -4,25 +4,42 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.schemas.case import CaseSpec
-from planning.scene import BoneCylinder, Box, FragmentCylinder, PlanningProblem, Scene, Sphere
+from app.schemas.case import CaseSpec, FieldProblem
+from planning.scene import (
+    BoneCylinder,
+    Box,
+    FragmentCylinder,
+    PlanningProblem,
+    Scene,
+    Sphere,
+    docking_problem,
+)
+from planning.validity import StateValidator
 
 
 def scene_from_case(case: CaseSpec) -> Scene:
-    """Build the core's scene; safety margins are folded into effective radii here."""
+    """Build the core's scene (no dock points; see :func:`problem_from_case`).
+
+    A sphere's safety margin is folded into its effective radius (a ball offset by a
+    ball is a ball); the bone keeps its true radius and carries its safety distance
+    as a uniform offset, and so does the fragment.
+    """
     bone = None
     if case.bone_cylinder is not None:
         b = case.bone_cylinder
         bone = BoneCylinder(
             center_xy_mm=np.asarray(b.center_xy_mm, dtype=float),
-            radius_mm=b.radius_mm + b.safety_distance_mm,
+            radius_mm=b.radius_mm,
             z_min_mm=b.z_min_mm,
             z_max_mm=b.z_max_mm,
+            safety_distance_mm=b.safety_distance_mm,
         )
     fragment = None
     if case.fragment is not None:
         fragment = FragmentCylinder(
-            radius_mm=case.fragment.radius_mm, length_mm=case.fragment.length_mm
+            radius_mm=case.fragment.radius_mm,
+            length_mm=case.fragment.length_mm,
+            safety_distance_mm=case.fragment.safety_distance_mm,
         )
     return Scene(
         workspace=Box(
@@ -40,6 +57,44 @@ def scene_from_case(case: CaseSpec) -> Scene:
 
 
 def problem_from_case(case: CaseSpec) -> PlanningProblem:
-    return PlanningProblem(
-        scene=scene_from_case(case), start=case.start.to_pose(), goal=case.goal.to_pose()
-    )
+    """The planning problem of a case.
+
+    With a bone cylinder the problem docks (:func:`planning.scene.docking_problem`):
+    the start and the goal may touch the bone, and the bone's safety offset tapers to
+    0 near them; everywhere else it holds in full.
+    """
+    scene = scene_from_case(case)
+    start, goal = case.start.to_pose(), case.goal.to_pose()
+    if case.bone_cylinder is not None:
+        return docking_problem(scene, start, goal)
+    return PlanningProblem(scene=scene, start=start, goal=goal)
+
+
+def collision_problems(case: CaseSpec) -> list[FieldProblem]:
+    """Start and goal against the planner's own collision rules, as field problems.
+
+    Everything :class:`planning.validity.StateValidator` checks about obstacles
+    (offset bone, solid fragment, rods and rings against spheres, bone and fragment)
+    except the reference point against the spheres, which
+    :func:`app.schemas.case.reachability_problems` words itself. The rules are the
+    planner's, dock points included, so a case passes this check exactly when its
+    ends are collision-free for the planner.
+    """
+    problem = problem_from_case(case)
+    sv = StateValidator(problem.scene)
+    out: list[FieldProblem] = []
+    for field, pose, where in (
+        ("start", problem.start, "the start pose"),
+        ("goal", problem.goal, "the goal pose"),
+    ):
+        check = sv.check(pose.position_mm, pose.rotation)
+        for message in sv.collision_reasons(check, f" at {where}", point_spheres=False):
+            out.append(
+                FieldProblem(
+                    field=f"{field}.position_mm",
+                    message=message,
+                    value=[float(x) for x in pose.position_mm],
+                    limit=0.0,
+                )
+            )
+    return out

@@ -3,22 +3,29 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from planning.collision import (
     ROD_PAIRS,
+    capsule_cylinder_clearance_mm,
+    capsule_sphere_clearance_mm,
     cylinder_cylinder_clearance_mm,
     cylinder_sphere_clearance_mm,
     point_cylinder_clearance_mm,
     point_in_zcylinder,
+    point_torus_clearance_mm,
     point_zcylinder_clearance_mm,
+    ring_sagitta_mm,
     rod_capsule_gaps_mm,
+    segment_convex_minimum_mm,
     segment_hits_zcylinder,
     segment_segment_distance_mm,
     segment_sphere_clearance_mm,
     segment_zcylinder_clearance_mm,
+    torus_cylinder_clearance_mm,
 )
 
 coord = st.floats(-50.0, 50.0, allow_nan=False)
@@ -178,3 +185,74 @@ def test_clearances_invariant_under_rigid_motion(a0, da, ra, b0, db, rb, seed, s
     dd = segment_segment_distance_mm(a0, a1, b0, b1)
     dd2 = segment_segment_distance_mm(move(a0), move(a1), move(b0), move(b1))
     np.testing.assert_allclose(dd, dd2, atol=1e-8)
+
+
+# ------------------------------------------------------- rods and rings vs obstacles
+
+
+@settings(max_examples=60, deadline=None)
+@given(vec, vec, vec, radius, radius)
+def test_capsule_sphere_clearance_is_segment_distance_minus_both_radii(a, b, c, rc, rs):
+    got = capsule_sphere_clearance_mm(a, b, rc, c[None], [rs])[0]
+    pts = _dense(a, b)
+    dense = np.min(np.linalg.norm(pts - c, axis=1)) - rc - rs
+    step = np.linalg.norm(b - a) / 20000
+    assert dense - step - 1e-9 <= got <= dense + 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(vec, vec, vec, vec, radius, st.floats(0.0, 10.0))
+def test_capsule_cylinder_clearance_is_tight_and_never_above_the_truth(a, b, e0, e1, rc, cap):
+    """Exact to 1e-7 mm against a dense scan of the segment (convex sdf, golden section)."""
+    if np.linalg.norm(e1 - e0) < 1e-3:
+        return
+    got = capsule_cylinder_clearance_mm(a[None], b[None], cap, e0, e1, rc)[0]
+    dense = np.min(point_cylinder_clearance_mm(_dense(a, b), e0, e1, rc)) - cap
+    step = np.linalg.norm(b - a) / 20000
+    # the dense value is an upper bound of the true minimum, at most step/2 above it
+    assert dense - step / 2 - 1e-7 <= got <= dense + 1e-9
+    # the cheap bound (no refinement) is a lower bound of the same clearance
+    cheap = capsule_cylinder_clearance_mm(a[None], b[None], cap, e0, e1, rc, -np.inf)[0]
+    assert cheap <= got + 1e-7
+    assert (got < 0) == (dense - step / 2 < 0) or abs(dense) < step
+
+
+def test_segment_convex_minimum_bound_is_rigorous_for_a_kink():
+    """|x| along a segment through 0: the minimum 0 is hit, never overstated."""
+    a = np.array([[-3.0, 0.0, 0.0], [1.0, 2.0, 0.0]])
+    b = np.array([[7.0, 0.0, 0.0], [1.0, 5.0, 0.0]])
+    got = segment_convex_minimum_mm(a, b, lambda p: np.linalg.norm(p, axis=1))
+    assert -1e-8 <= got[0] <= 0.0
+    assert np.sqrt(5.0) - 1e-8 <= got[1] <= np.sqrt(5.0)
+
+
+@settings(max_examples=50, deadline=None)
+@given(vec, st.floats(10.0, 60.0), st.floats(0.5, 8.0))
+def test_point_torus_distance_is_exact(q, ring, tube):
+    rot = Rotation.from_rotvec(q / 40.0).as_matrix()
+    center = np.array([3.0, -2.0, 1.0])
+    got = point_torus_clearance_mm(q, center, rot[:, 2], ring, tube)
+    th = np.linspace(0.0, 2 * np.pi, 200001)
+    circle = center + ring * (np.cos(th)[:, None] * rot[:, 0] + np.sin(th)[:, None] * rot[:, 1])
+    dense = np.min(np.linalg.norm(circle - q, axis=1)) - tube
+    assert dense - ring * (2 * np.pi / 200000) <= got <= dense + 1e-9
+
+
+@settings(max_examples=30, deadline=None)
+@given(vec, vec, vec, st.floats(20.0, 150.0), st.floats(1.0, 8.0), radius)
+def test_torus_cylinder_bound_is_below_the_truth_within_two_sagittas(c, e0, e1, ring, tube, rc):
+    if np.linalg.norm(e1 - e0) < 1e-3:
+        return
+    rot = Rotation.from_rotvec(c / 30.0).as_matrix()
+    got = torus_cylinder_clearance_mm(c[None], rot[:, 0], rot[:, 1], ring, tube, e0, e1, rc)[0]
+    th = np.linspace(0.0, 2 * np.pi, 40001)
+    circle = c + ring * (np.cos(th)[:, None] * rot[:, 0] + np.sin(th)[:, None] * rot[:, 1])
+    dense = np.min(point_cylinder_clearance_mm(circle, e0, e1, rc)) - tube
+    arc = ring * 2 * np.pi / 40000
+    assert got <= dense + 1e-9
+    assert got >= dense - arc / 2 - 2 * ring_sagitta_mm(ring) - 1e-7
+
+
+def test_ring_sagitta_golden():
+    assert ring_sagitta_mm(150.0) == pytest.approx(150.0 * (1 - np.cos(np.pi / 64)))
+    assert ring_sagitta_mm(150.0) < 0.19

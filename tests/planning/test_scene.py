@@ -22,7 +22,7 @@ def _scene() -> Scene:
     return Scene(
         workspace=Box(np.array([-35.0, -35.0, 540.0]), np.array([45.0, 45.0, 620.0])),
         spheres=(Sphere(np.array([5.0, 5.0, 580.0]), 7.5, "nerve"),),
-        bone=BoneCylinder(np.array([0.0, 0.0]), 10.0, 600.0, 700.0),
+        bone=BoneCylinder(np.array([0.0, 0.0]), 10.0, 600.0, 700.0, safety_distance_mm=0.25),
     )
 
 
@@ -32,7 +32,9 @@ def test_inflation_grows_every_keep_out_zone_and_nothing_else() -> None:
     assert big.spheres[0].radius_mm == pytest.approx(8.0)
     assert big.spheres[0].name == "nerve"
     np.testing.assert_array_equal(big.spheres[0].center_mm, scene.spheres[0].center_mm)
-    assert big.bone is not None and big.bone.radius_mm == pytest.approx(10.5)
+    # the bone grows its uniform offset (end faces too), never its true radius
+    assert big.bone is not None and big.bone.radius_mm == 10.0
+    assert big.bone.safety_distance_mm == pytest.approx(0.75)
     assert big.bone.z_min_mm == 600.0 and big.bone.z_max_mm == 700.0
     assert big.workspace is scene.workspace and big.geometry is scene.geometry
     assert scene.spheres[0].radius_mm == 7.5  # the original is untouched
