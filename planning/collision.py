@@ -12,7 +12,12 @@ Primitives
   ``(x_f, y_f)``, radius ``r_safe``, occupying ``z_min < z < z_max``;
 * distal fragment (solid model): a cylinder of radius ``r`` whose axis runs
   from ``e0`` to ``e1`` (see :class:`planning.scene.FragmentCylinder`);
-* rods: capsules (segment joint centre to joint centre, radius = diameter / 2).
+* rods: capsules (segment joint centre to joint centre, radius = diameter / 2);
+* rings: solid tori (centre circle of radius ``R``, tube radius ``a``).
+
+Safety distances are uniform offsets of these solids (Minkowski sums with a
+ball): the offset clearance is the clearance minus the offset, which the callers
+(:mod:`planning.validity`) subtract.
 
 Methods
 -------
@@ -28,6 +33,13 @@ so every direction yields a lower bound of the signed distance, and a positive
 one is a separating-axis certificate). The *lower* bound is reported, so a
 clearance is never overstated; when the bodies overlap it is minus the depth
 along the best of the candidate directions (at least the true depth).
+
+Capsule against sphere is exact (segment-point distance). Capsule against
+cylinder is the minimum of the cylinder's (convex, 1-Lipschitz) signed distance
+along the segment, by golden-section search with a rigorous 1e-7 mm slack.
+Point against torus is exact. Torus against cylinder is a conservative bound:
+the ring's circle replaced by an inscribed 64-gon, each chord a capsule, minus
+the sagitta (never above the truth, at most two sagittas below it).
 """
 
 from __future__ import annotations

@@ -1,46 +1,63 @@
 """State validity and motion validation over a :class:`~planning.scene.Scene`.
 
 A *state* is a full platform pose (position of the fragment reference point in
-mm, ``base_R_platform``). It is **valid** when every one of these holds:
+mm, ``base_R_platform``). Every margin is a uniform offset of its solid (rounded
+edges, see :mod:`planning.scene`), and every clearance is inclusive: ``>= 0`` is
+clear, as in the certificate. A state is **valid** when every one of these holds:
 
 1. point model (paper eq. 1): the reference point lies in the workspace box,
-   strictly outside every keep-out sphere (effective radius, i.e. radius plus
-   a_safe margin) and, when a bone cylinder is given, not inside it
-   (``rho < r_safe`` and ``z_min < z < z_max``);
-2. solid model (when the scene has a fragment cylinder): the fragment
-   cylinder is strictly clear of every keep-out sphere and does not penetrate
-   the proximal (bone) cylinder by more than ``contact_tolerance_mm``
-   (docking ends in face contact, so touching is allowed);
+   outside every keep-out sphere (effective radius, i.e. radius plus a_safe
+   margin) and, when a bone cylinder is given, outside the bone offset by its
+   safety distance (tapered to 0 near the scene's dock points,
+   :func:`planning.scene.tapered_margin_mm`);
+2. solid model (when the scene has a fragment cylinder): the fragment offset by
+   its safety distance is clear of every keep-out sphere, and its clearance from
+   the bone, minus the fragment's and the (tapered) bone safety distances, is
+   ``>= -contact_tolerance_mm`` (docking ends in face contact);
 3. kinematics: every rod length within ``[min, max]`` and all twelve hinge
    angles within the limit (inclusive, as :func:`planning.robot.feasible_mask`);
 4. rod interference: no two rods, modelled as capsules of the geometry's
-   ``rod_diameter_mm``, touch (surface gap > 0).
+   ``rod_diameter_mm``, interpenetrate (surface gap >= 0);
+5. the whole robot against the obstacles: each rod capsule (segment joint to
+   joint) clear of every sphere (exact), of the bone offset by its safety
+   distance (not tapered) and of the fragment offset by its own (exact to 1e-7
+   mm, :func:`planning.collision.capsule_cylinder_clearance_mm`); with
+   ``ring_tube_radius_mm > 0`` the base ring (torus in plane z = 0 of the base
+   frame) clear of the spheres (exact) and of the offset fragment, and the moving
+   ring (plane z = 0 of the platform frame) clear of the spheres and of the
+   offset bone (torus-cylinder: a lower bound at most 2 sagittas, 0.36 mm for a
+   150 mm ring, below the truth, :func:`planning.collision.torus_cylinder_clearance_mm`).
+   The moving ring carries the fragment and the base ring is mounted on the
+   bone: those two pairs are constant and not checked.
 
-``clearance_mm`` of a state is the smallest signed obstacle clearance over the
-point model and the solid model (mm; > 0 free, < 0 minus the penetration
-depth, see :mod:`planning.collision`); it is ``+inf`` in an empty scene.
-Kinematic margins are reported separately.
+``clearance_mm`` of a state is the smallest signed obstacle clearance over all
+of these bodies (mm; > 0 free, < 0 minus the penetration depth, see
+:mod:`planning.collision`); it is ``+inf`` in an empty scene. Kinematic margins
+are reported separately.
 
 A *motion* between two poses is linear in position and slerp in rotation
 (:func:`planning.pose.interpolate`). It is valid when both ends are valid and
 
-* point model: the straight segment is clear of every sphere and of the bone
-  cylinder -- exact, closed form (the workspace is a box, hence convex, so the
-  segment is inside when its ends are);
-* everything else (kinematics, rod interference, solid model) is *certified*
-  from the margins at the two ends: along the motion every platform joint moves
-  at most ``|dp| + rho * angle``, which bounds how fast each margin can shrink
-  (Lipschitz), so ``g0 + g1 >= L`` proves the margin stays >= 0 throughout (see
-  :meth:`MotionValidator.certified`). Motions the certificate cannot prove are
-  sampled so that consecutive states are at most ``Resolution.translation_mm``
-  apart in position and ``Resolution.rotation_rad`` in rotation (defaults 0.5 mm
-  and 0.5 deg, the largest allowed), and every sampled interval must pass the
-  same Lipschitz test -- except fragment-to-proximal-bone contact, which docking
-  makes tight and which is judged at the samples alone.
+* point model: the straight segment is clear of every sphere and of the true
+  bone cylinder -- exact, closed form (the workspace is a box, hence convex, so
+  the segment is inside when its ends are); the bone's offset, when it has one,
+  is part of the certified margins below;
+* everything else (kinematics, rod interference, solid model, rods and rings
+  against obstacles, the bone offset) is *certified* from the margins at the
+  two ends: along the motion every platform joint (and every rod and moving-ring
+  point) moves at most ``|dp| + rho * angle``, which bounds how fast each margin
+  can shrink (Lipschitz), so ``g0 + g1 >= L`` proves the margin stays >= 0
+  throughout (see :meth:`MotionValidator.certified`). Motions the certificate
+  cannot prove are sampled so that consecutive states are at most
+  ``Resolution.translation_mm`` apart in position and ``Resolution.rotation_rad``
+  in rotation (defaults 0.5 mm and 0.5 deg, the largest allowed), and every
+  sampled interval must pass the same Lipschitz test -- except bone contact,
+  which docking makes tight and which is judged at the samples alone.
 
-All checks are pure functions of the scene and the poses (no global state), so
-validators pickle and run in worker processes; the counters
-``states_checked`` / ``motions_checked`` are plain attributes of the validator.
+All checks are vectorised over states (and rods x obstacles); they are pure
+functions of the scene and the poses (no global state), so validators pickle and
+run in worker processes; the counters ``states_checked`` / ``motions_checked``
+are plain attributes of the validator.
 """
 
 from __future__ import annotations

@@ -134,3 +134,80 @@ def test_invalid_json_file(tmp_path: Path) -> None:
     with pytest.raises(CaseValidationError) as info:
         load_case(bad)
     assert info.value.problems[0].field == "case"
+
+
+# ------------------------------------------------------- margins as uniform offsets
+
+ROD_1_NERVE = {
+    "name": "nerve",
+    "center_mm": [208.99565718, -85.51179162, 371.9089952],  # on rod 1, 290 mm from the fragment
+    "radius_mm": 15.0,
+}
+
+
+def _with_bone(safety_mm: float = 0.5) -> dict[str, Any]:
+    data = copy.deepcopy(PAPER)
+    data["bone_cylinder"] = {
+        "center_xy_mm": [0.0, 0.0],
+        "radius_mm": 12.0,
+        "z_min_mm": 620.0,
+        "z_max_mm": 700.0,
+        "safety_distance_mm": safety_mm,
+    }
+    return data
+
+
+def test_bone_keeps_its_true_radius_and_carries_the_offset_and_the_problem_docks() -> None:
+    data = _with_bone(0.5)
+    data["fragment"] = {"radius_mm": 10.0, "length_mm": 50.0, "safety_distance_mm": 0.25}
+    problem = problem_from_case(validate_case(data, reachability=False))
+    bone = problem.scene.bone
+    assert bone is not None and bone.radius_mm == 12.0 and bone.safety_distance_mm == 0.5
+    assert problem.scene.fragment is not None
+    assert problem.scene.fragment.safety_distance_mm == 0.25
+    docks = problem.scene.dock_points_mm
+    assert [d.tolist() for d in docks] == [[10.0, 10.0, 560.0], [0.0, 0.0, 600.0]]
+    # without a bone nothing docks (the paper case is unchanged)
+    assert problem_from_case(validate_case(PAPER)).scene.dock_points_mm == ()
+
+
+def test_ring_tube_radius_is_optional_and_reaches_the_geometry() -> None:
+    assert not problem_from_case(validate_case(PAPER)).scene.geometry.rings_modelled
+    data = _mutated(["robot", "ring_tube_radius_mm"], 8.0)
+    g = problem_from_case(validate_case(data)).scene.geometry
+    assert g.rings_modelled and g.ring_tube_radius_mm == 8.0
+    assert g.base_ring_radius_mm == 450.0 and g.platform_ring_radius_mm == 150.0
+    (p,) = _problems(_mutated(["robot", "ring_tube_radius_mm"], -1.0))
+    assert p.field == "robot.ring_tube_radius_mm"
+
+
+def test_fields_document_the_uniform_offset() -> None:
+    schema = json.dumps(
+        __import__("app.schemas.case", fromlist=["CaseSpec"]).CaseSpec.model_json_schema()
+    )
+    assert "uniform offset of the bone solid" in schema
+    assert "uniform offset of the fragment solid" in schema
+    assert "leaves the rings out of the collision model" in schema
+
+
+def test_start_with_a_rod_through_a_sphere_is_rejected_naming_rod_and_sphere() -> None:
+    data = copy.deepcopy(PAPER)
+    data["obstacles"].append(ROD_1_NERVE)
+    (p,) = _problems(data)
+    assert p.field == "start.position_mm"
+    assert p.message.startswith("rod 1 passes 25.000 mm inside keep-out sphere 1 'nerve'")
+    assert p.message.endswith("at the start pose")
+
+
+def test_reachability_uses_the_planners_bone_rules() -> None:
+    # the goal touches the bone's end face: a dock point, so the offset tapers to 0 there
+    validate_case(_with_bone(0.5))
+    # inside the true bone is never allowed, naming the field
+    data = _with_bone(0.5)
+    data["goal"]["position_mm"] = [0.0, 0.0, 610.0]
+    data["bone_cylinder"]["z_min_mm"] = 605.0
+    problems = _problems(data)
+    assert any(
+        p.field == "goal.position_mm" and "inside the proximal bone cylinder" in p.message
+        for p in problems
+    )

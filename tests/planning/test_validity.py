@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from planning.errors import InvalidInputError
 from planning.pose import Pose, interpolate
-from planning.robot import default_geometry
+from planning.robot import HexapodGeometry, default_geometry
 from planning.scene import BoneCylinder, Box, FragmentCylinder, Scene, Sphere
 from planning.validity import (
     Resolution,
@@ -160,3 +160,152 @@ def test_valid_motion_is_valid_under_dense_independent_check(x0, y0, z0, x1, y1,
     dense = StateValidator(scene).check(pos, rot).valid
     if ok:  # (a rejected motion may be dense-valid: the checks are conservative)
         assert dense.all()
+
+
+# ------------------------------------------------------ the whole robot, true offsets
+
+BIG_BOX = Box(np.array([-50.0, -50, 500]), np.array([50.0, 50, 700]))
+RINGED = HexapodGeometry.from_rings(rod_diameter_mm=20.0, ring_tube_radius_mm=8.0)
+
+
+def _rod_tip(pose: Pose, rod: int, g: HexapodGeometry = RINGED) -> np.ndarray:
+    return np.asarray(pose.position_mm + pose.rotation @ g.platform_joints_mm[rod])
+
+
+def test_rod_sphere_clearance_is_exact_and_inclusive():
+    """A sphere beside rod 3's midpoint: clearance = axis distance - radii, 0 is valid."""
+    tip = _rod_tip(GOAL, 2)
+    base = RINGED.base_joints_mm[2]
+    axis = (tip - base) / np.linalg.norm(tip - base)
+    side = np.cross(axis, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    mid = 0.5 * (tip + base)
+    for gap, valid in ((-3.0, False), (0.0, True), (2.0, True)):
+        c = mid + (10.0 + 4.0 + gap) * side
+        scene = Scene(workspace=BIG_BOX, geometry=RINGED, spheres=(Sphere(c, 4.0, "vessel"),))
+        sv = StateValidator(scene)
+        chk = sv.check(GOAL.position_mm, GOAL.rotation)
+        assert chk.rod_sphere_clearance_mm[0, 2, 0] == pytest.approx(gap, abs=1e-9)
+        assert bool(chk.valid[0]) is valid
+        if not valid:
+            assert "rod 3 passes 3.000 mm inside keep-out sphere 0 'vessel'" in sv.reason(GOAL)
+
+
+def test_rings_are_tori_and_off_by_default():
+    """A sphere just under the moving ring's tube: invalid with rings, valid without."""
+    u = GOAL.rotation[:, 0]
+    c = GOAL.position_mm + (RINGED.platform_ring_radius_mm + 30.0) * u  # beside the ring
+    c = c - np.array([0.0, 0.0, 10.0])
+    # centre-circle distance hypot(30, 10) = 31.623; minus tube 8 and radius 25: -1.377
+    sphere = Sphere(c, 25.0, "muscle")
+    ringed = StateValidator(Scene(workspace=BIG_BOX, geometry=RINGED, spheres=(sphere,)))
+    chk = ringed.check(GOAL.position_mm, GOAL.rotation)
+    assert chk.ring_sphere_clearance_mm[0, 1, 0] == pytest.approx(np.hypot(30, 10) - 33.0)
+    assert not chk.valid[0]
+    assert "the moving ring passes 1.377 mm inside keep-out sphere 0 'muscle'" in ringed.reason(
+        GOAL
+    )
+    plain = HexapodGeometry.from_rings(rod_diameter_mm=20.0)
+    assert not plain.rings_modelled
+    off = StateValidator(Scene(workspace=BIG_BOX, geometry=plain, spheres=(sphere,)))
+    assert np.isinf(off.check(GOAL.position_mm, GOAL.rotation).ring_sphere_clearance_mm).all()
+    # the base ring is fixed: a sphere on it makes every pose invalid, naming it
+    on_base = Sphere(np.array([RINGED.base_ring_radius_mm, 0.0, 0.0]), 5.0, "skin")
+    sv = StateValidator(Scene(workspace=BIG_BOX, geometry=RINGED, spheres=(on_base,)))
+    assert not sv.is_valid(GOAL) and not sv.is_valid(START)
+    assert "the base ring passes 13.000 mm inside keep-out sphere 0 'skin'" in sv.reason(GOAL)
+
+
+def test_rods_against_the_offset_bone_and_the_fragment():
+    """A bone placed across rod 1, and a fat fragment reaching rod 1's platform joint."""
+    tip = _rod_tip(GOAL, 0)
+    base = RINGED.base_joints_mm[0]
+    mid = 0.5 * (tip + base)
+    bone = BoneCylinder(mid[:2], 5.0, mid[2] - 20.0, mid[2] + 20.0, safety_distance_mm=1.0)
+    sv = StateValidator(Scene(workspace=BIG_BOX, geometry=RINGED, bone=bone))
+    chk = sv.check(GOAL.position_mm, GOAL.rotation)
+    assert chk.rod_bone_clearance_mm[0, 0] < -15.0  # axis through the bone's axis
+    assert "rod 1 passes" in sv.reason(GOAL) and "inside the proximal bone cylinder" in sv.reason(
+        GOAL
+    )
+    fat = FragmentCylinder(160.0, 30.0, safety_distance_mm=2.0)
+    sv2 = StateValidator(Scene(workspace=BIG_BOX, geometry=RINGED, fragment=fat))
+    chk2 = sv2.check(GOAL.position_mm, GOAL.rotation)
+    assert (chk2.rod_fragment_clearance_mm[0] < 0).all()  # every joint inside the fragment
+    assert "rod 1 passes" in sv2.reason(GOAL) and "inside the fragment cylinder" in sv2.reason(GOAL)
+
+
+def test_bone_offset_grows_the_end_face_and_tapers_at_dock_points():
+    """Point model: 0.3 mm below the bone's end face with a 0.5 mm offset."""
+    bone = BoneCylinder(np.array([0.0, 0.0]), 5.0, 600.0, 700.0, safety_distance_mm=0.5)
+    below = Pose.from_euler_deg([0, 0, 599.7], [0, 0, 0])
+    sv = StateValidator(Scene(workspace=BIG_BOX, bone=bone))
+    chk = sv.check(below.position_mm, below.rotation)
+    assert chk.bone_clearance_mm[0] == pytest.approx(0.3 - 0.5)
+    assert not chk.valid[0]
+    assert "inside the proximal bone cylinder offset by its safety distance 0.5 mm" in sv.reason(
+        below
+    )
+    # rounded edge: 0.4 mm beyond the rim diagonally is sqrt(0.32) < 0.5 from the solid
+    edge = Pose.from_euler_deg([5.0 + 0.4 / np.sqrt(2), 0, 600 - 0.4 / np.sqrt(2)], [0, 0, 0])
+    assert not sv.is_valid(edge)
+    # a dock point at ``below``: the margin tapers to 0 there (0.5 per mm away)
+    docked = StateValidator(
+        Scene(workspace=BIG_BOX, bone=bone, dock_points_mm=(below.position_mm,))
+    )
+    assert docked.is_valid(below)
+    assert docked.check(below.position_mm, below.rotation).bone_clearance_mm[0] == pytest.approx(
+        0.3
+    )
+
+
+def test_fragment_offsets_against_bone_and_spheres():
+    bone = BoneCylinder(np.array([0.0, 0.0]), 12.0, 600.0, 700.0, safety_distance_mm=0.5)
+    frag = FragmentCylinder(12.0, 60.0, safety_distance_mm=0.25)
+    low = Pose.from_euler_deg([0, 0, 599.0], [0, 0, 0])  # 1 mm below the bone's face
+    sv = StateValidator(Scene(workspace=BIG_BOX, bone=bone, fragment=frag))
+    chk = sv.check(low.position_mm, low.rotation)
+    assert chk.fragment_bone_clearance_mm[0] == pytest.approx(1.0 - 0.5 - 0.25, abs=1e-6)
+    assert chk.valid[0]
+    lower = Pose.from_euler_deg([0, 0, 599.5], [0, 0, 0])
+    assert not sv.is_valid(lower)  # 0.5 mm apart < 0.75 mm of offsets
+    sphere = Sphere(np.array([0.0, 0.0, 599.0 - 60.0 - 5.2]), 5.0, "nerve")  # 0.2 mm off
+    sv2 = StateValidator(Scene(workspace=BIG_BOX, spheres=(sphere,), fragment=frag))
+    c2 = sv2.check(low.position_mm, low.rotation)
+    assert c2.fragment_sphere_clearance_mm[0, 0] == pytest.approx(0.2 - 0.25)
+    assert "fragment safety distance 0.25 mm" in sv2.reason(low)
+
+
+def test_touching_a_sphere_is_valid_like_the_certificate():
+    sphere = Sphere(np.array([0.0, 0.0, 580.0]), 20.0)
+    mv = make_validators(Scene(workspace=BIG_BOX, spheres=(sphere,)))
+    assert mv.states.check(GOAL.position_mm, GOAL.rotation).sphere_clearance_mm[0, 0] == 0.0
+    assert mv.states.is_valid(GOAL)
+    side = Pose.from_euler_deg([20, 0, 600], [0, 0, 0])
+    assert mv.check_motion(GOAL, side) or not mv.states.is_valid(side)
+
+
+@settings(max_examples=25, deadline=None)
+@given(coord, coord, z, coord, coord, z, ang, ang, ang)
+def test_rods_and_rings_certified_motions_are_dense_valid(x0, y0, z0, x1, y1, z1, a, b, c):
+    """Rings and rods near obstacles: a motion the validator passes is dense-valid."""
+    tip = _rod_tip(GOAL, 0)
+    mid = 0.5 * (tip + RINGED.base_joints_mm[0])
+    scene = Scene(
+        workspace=Box(np.array([-35.0, -35, 540]), np.array([45.0, 45, 620])),
+        geometry=RINGED,
+        spheres=(
+            Sphere(mid + np.array([0.0, 0.0, 24.0]), 4.0, "rod"),
+            Sphere(GOAL.position_mm + np.array([0.0, 178.0, 0.0]), 6.0, "ring"),
+        ),
+        bone=BoneCylinder(np.array([0.0, 0.0]), 8.0, 420.0, 470.0, safety_distance_mm=0.5),
+        fragment=FragmentCylinder(6.0, 40.0, safety_distance_mm=0.5),
+    )
+    mv = make_validators(scene)
+    p = Pose.from_euler_deg([x0, y0, z0], [a, b, c])
+    q = Pose.from_euler_deg([x1, y1, z1], [c, a, b])
+    ok = mv.check_motion(p, q)
+    n = int(np.ceil(max(np.linalg.norm(q.position_mm - p.position_mm) / 0.05, 1200)))
+    pos, rot = interpolate(p, q, np.linspace(0, 1, n + 1))
+    if ok:
+        assert StateValidator(scene).check(pos, rot).valid.all()
