@@ -484,22 +484,21 @@ class StateValidator:
         )
         hinges_ok = np.all(hinges <= g.hinge_max_rad, axis=1)
         gaps_ok = np.all(gaps >= 0.0, axis=1)
-        robot_clear = (
-            np.all(c.rod_sphere.reshape(n, -1) >= 0.0, axis=1)
-            & np.all(c.rod_bone >= 0.0, axis=1)
-            & np.all(c.rod_fragment >= 0.0, axis=1)
-            & np.all(c.ring_sphere.reshape(n, -1) >= 0.0, axis=1)
-            & (c.ring_bone >= 0.0)
-            & (c.ring_fragment >= 0.0)
-        )
-        obstacles_ok = (
-            in_ws
-            & np.all(sph >= 0.0, axis=1)
-            & ~in_bone
-            & np.all(c.fragment_sphere >= 0.0, axis=1)
-            & (c.fragment_bone >= -self.contact_tolerance_mm)
-            & robot_clear
-        )
+        # only the bodies the scene has (absent ones are +inf throughout)
+        obstacles_ok = in_ws.copy()
+        if self._k:
+            obstacles_ok &= (sph.min(axis=1) >= 0.0) & (c.rod_sphere.min(axis=(1, 2)) >= 0.0)
+        if s.bone is not None:
+            obstacles_ok &= ~in_bone & (c.rod_bone.min(axis=1) >= 0.0)
+        if s.fragment is not None:
+            obstacles_ok &= c.fragment_bone >= -self.contact_tolerance_mm
+            obstacles_ok &= c.rod_fragment.min(axis=1) >= 0.0
+            if self._k:
+                obstacles_ok &= c.fragment_sphere.min(axis=1) >= 0.0
+        if g.rings_modelled:
+            obstacles_ok &= (c.ring_bone >= 0.0) & (c.ring_fragment >= 0.0)
+            if self._k:
+                obstacles_ok &= c.ring_sphere.min(axis=(1, 2)) >= 0.0
         valid = obstacles_ok & rods_ok & hinges_ok & gaps_ok
         return StateCheck(
             in_workspace=in_ws,
@@ -561,8 +560,16 @@ class StateValidator:
         out[:, 4] = rod_capsule_gaps_from_rods_mm(g.base_joints_mm, q, g.rod_diameter_mm).min(
             axis=1
         )
-        c = self._clearances(p, r, g.base_joints_mm[None, :, :] + q)
-        out[:, 5] = c.fragment_sphere.min(axis=1) if self._k else np.inf
+        tips = g.base_joints_mm[None, :, :] + q
+        out[:, 5:] = np.inf
+        if s.bone is None and s.fragment is None and not g.rings_modelled:
+            # the paper's scenes: only the rods against the spheres (the fast path)
+            if self._k:
+                out[:, 7] = self._rod_sphere(tips).reshape(n, -1).min(axis=1)
+            return out
+        c = self._clearances(p, r, tips)
+        if self._k:
+            out[:, 5] = c.fragment_sphere.min(axis=1)
         bone = c.fragment_bone
         if s.bone is not None and self._bone_sd > 0.0:
             bone = np.minimum(bone, c.bone_point)

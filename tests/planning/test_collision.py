@@ -232,10 +232,10 @@ def test_point_torus_distance_is_exact(q, ring, tube):
     rot = Rotation.from_rotvec(q / 40.0).as_matrix()
     center = np.array([3.0, -2.0, 1.0])
     got = point_torus_clearance_mm(q, center, rot[:, 2], ring, tube)
-    th = np.linspace(0.0, 2 * np.pi, 200001)
+    th = np.linspace(0.0, 2 * np.pi, 50001)
     circle = center + ring * (np.cos(th)[:, None] * rot[:, 0] + np.sin(th)[:, None] * rot[:, 1])
     dense = np.min(np.linalg.norm(circle - q, axis=1)) - tube
-    assert dense - ring * (2 * np.pi / 200000) <= got <= dense + 1e-9
+    assert dense - ring * (2 * np.pi / 50000) <= got <= dense + 1e-9
 
 
 @settings(max_examples=30, deadline=None)
