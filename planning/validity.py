@@ -529,7 +529,7 @@ class StateValidator:
         return self.check(positions_mm, rotations).valid
 
     def margins(self, p: FloatArray, r: FloatArray) -> FloatArray:
-        """``(N, 11)`` margins of the sampled part of a motion check.
+        """``(N, 12)`` margins of the sampled part of a motion check.
 
         Columns (:data:`MARGIN_COLUMNS`): 0 rod length margin (mm, to the nearer
         limit, worst rod), 1 shortest rod (mm), 2 base hinge margin (rad), 3 platform
@@ -540,8 +540,10 @@ class StateValidator:
         :meth:`MotionValidator.point_model_ok`), 7 rods and base ring against the
         fixed obstacles (spheres, bone), 8 rods against the fragment, 9 moving ring
         against spheres and bone, 10 base ring against the fragment (mm; ``inf``
-        when absent). A state satisfies the conditions iff every column but 1 is
-        ``>= 0`` (see :func:`margins_ok`).
+        when absent), 11 distance of the reference point from the nearest dock point
+        (mm, ``inf`` without: where the bone margin tapers, see
+        :meth:`MotionValidator.certified`). A state satisfies the conditions iff
+        every column but 1 is ``>= 0`` (see :func:`margins_ok`).
         """
         self.states_checked += p.shape[0]
         s = self.scene
@@ -562,6 +564,9 @@ class StateValidator:
         )
         tips = g.base_joints_mm[None, :, :] + q
         out[:, 5:] = np.inf
+        if s.dock_points_mm:
+            docks = np.stack(s.dock_points_mm)
+            out[:, 11] = np.linalg.norm(p[:, None, :] - docks[None], axis=-1).min(axis=1)
         if s.bone is None and s.fragment is None and not g.rings_modelled:
             # the paper's scenes: only the rods against the spheres (the fast path)
             if self._k:
@@ -725,6 +730,7 @@ MARGIN_COLUMNS = (
     "rod_fragment_clearance_mm",
     "moving_ring_clearance_mm",
     "base_ring_fragment_clearance_mm",
+    "dock_distance_mm",
 )
 
 
@@ -1004,7 +1010,8 @@ class MotionValidator:
         constant ``L`` (rod length: ``delta``; rod gap: ``2 delta``; hinge angles:
         ``(pi / 2) delta / l_low`` (+ ``angle`` on the platform side), ``l_low`` a lower
         bound of the rod lengths; fragment-sphere clearance: the fragment bound
-        ``reach``; bone clearance: ``reach`` plus the taper's slope times ``|dp|``; rods
+        ``reach``; bone clearance: ``reach`` away from the dock zones (see the code:
+        inside them the bone is judged at the samples, as docking contact is); rods
         and rings against fixed obstacles: ``delta`` (a rod point is a convex
         combination of its fixed base joint and its platform joint; with rings
         modelled ``rho_p`` includes the moving ring's outer radius); rods against the
@@ -1032,14 +1039,23 @@ class MotionValidator:
         rho_f = 0.0 if frag is None else float(np.hypot(frag.length_mm, frag.radius_mm))
         reach = move + rho_f * angle_rad
         cert &= m0[:, 5] + m1[:, 5] >= reach
-        # bone: the body moves at most ``reach`` and the tapered margin changes at most
-        # DOCKING_TAPER per mm of the reference point's motion
-        bone_ok = m0[:, 6] + m1[:, 6] >= reach + DOCKING_TAPER * move
+        # bone: the body moves at most ``reach``; away from the dock points the bone's
+        # margin is the full safety distance (a constant), so the cone is ``reach``.
+        # Near a dock point (reference point within margin / DOCKING_TAPER + |dp| of
+        # one at an end) the margin tapers and docking makes the clearance tight: there
+        # the bone is judged by the samples alone, like contact.
+        bone_ok = m0[:, 6] + m1[:, 6] >= reach
+        bone_sd = self.states._bone_sd
+        in_dock_zone = np.zeros(move.shape, dtype=bool)
+        if bone_sd > 0.0:
+            in_dock_zone = np.minimum(m0[:, 11], m1[:, 11]) < bone_sd / DOCKING_TAPER + move
+        bone_ok &= ~in_dock_zone
         if not contact:
             # docking: an interval that touches the bone (an end within the contact
-            # tolerance) is judged by its samples; every other interval by the cone
+            # tolerance) or lies in a dock zone is judged by its samples; every other
+            # interval by the cone
             touching = np.minimum(m0[:, 6], m1[:, 6]) <= 2.0 * self.states.contact_tolerance_mm
-            bone_ok |= touching
+            bone_ok |= touching | in_dock_zone
         cert &= bone_ok
         # rods (and rings): every point moves at most ``delta``; against the moving
         # fragment the two motions add up

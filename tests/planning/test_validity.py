@@ -309,3 +309,25 @@ def test_rods_and_rings_certified_motions_are_dense_valid(x0, y0, z0, x1, y1, z1
     pos, rot = interpolate(p, q, np.linspace(0, 1, n + 1))
     if ok:
         assert StateValidator(scene).check(pos, rot).valid.all()
+
+
+def test_docking_approach_with_a_bone_offset_is_valid_and_a_lateral_one_is_not():
+    """A straight approach to a docked goal keeps the tapered offset (clearance d >= d / 2);
+    sliding in along the bone's end face does not (clearance 0 < the taper)."""
+    bone = BoneCylinder(np.array([0.0, 0.0]), 12.0, 600.0, 700.0, safety_distance_mm=0.5)
+    scene = Scene(
+        workspace=BIG_BOX,
+        bone=bone,
+        fragment=FragmentCylinder(11.0, 50.0),
+        dock_points_mm=(GOAL.position_mm,),
+    )
+    mv = make_validators(scene)
+    below = Pose.from_euler_deg([2.0, 2.0, 580.0], [3, 4, 5])
+    assert mv.check_motion(below, GOAL)
+    beside = Pose.from_euler_deg([30.0, 0.0, 600.0], [0, 0, 0])
+    assert mv.states.is_valid(beside)  # 7 mm from the bone's side
+    assert not mv.check_motion(beside, GOAL)
+    # far from the dock point the full 0.5 mm offset holds, face included
+    far = Scene(workspace=BIG_BOX, bone=bone, fragment=FragmentCylinder(11.0, 50.0))
+    assert not StateValidator(far).is_valid(Pose.from_euler_deg([0, 0, 599.6], [0, 0, 0]))
+    assert StateValidator(far).is_valid(Pose.from_euler_deg([0, 0, 599.5], [0, 0, 0]))
