@@ -329,11 +329,10 @@ def reachability_problems(case: CaseSpec) -> list[FieldProblem]:
                         limit=ob.effective_radius_mm,
                     )
                 )
-    if not problems:
-        # the planner's own collision rules; needs kinematically sound ends
-        from app.services.cases import collision_problems
+    # the planner's own collision rules (rods, rings, offset bone, solid fragment)
+    from app.services.cases import collision_problems
 
-        problems.extend(collision_problems(case))
+    problems.extend(collision_problems(case))
     return problems
 
 
