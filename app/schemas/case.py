@@ -19,7 +19,16 @@ Validation happens in two layers, both reported as :class:`FieldProblem`
    rods, twelve hinges, rod-rod gaps) and away from a singularity (Jacobian
    condition number at most :data:`CONDITION_NUMBER_SINGULAR`). ``hexaplan
    kinematics``, ``hexaplan plan`` and ``POST /cases`` all call
-   :func:`validate_case`, so they give the same verdict.
+   :func:`validate_case`, so they give the same verdict. The case's problem is
+   built as the planner builds it (:func:`app.services.cases.problem_from_case`):
+   with a bone cylinder it docks, so its start and goal may touch the bone.
+
+Margins: every margin is a uniform offset of the solid (rounded edges). A
+sphere's ``safety_margin_mm`` grows its radius; the bone's and the fragment's
+``safety_distance_mm`` grow the cylinder by that much in every direction, end
+faces included. The bone's margin tapers to 0 near the start and the goal (a
+reduction starts and ends in contact, :func:`planning.scene.tapered_margin_mm`);
+the fragment's does not.
 """
 
 from __future__ import annotations
@@ -115,13 +124,22 @@ class SphereObstacle(_Strict):
 
 
 class BoneCylinder(_Strict):
-    """Proximal bone as a cylinder along the base z axis (paper eq. 1)."""
+    """Proximal bone as a cylinder along the base z axis (paper eq. 1).
+
+    Every margin is a uniform offset of the solid (rounded edges): the safety
+    distance grows the side and both end faces alike.
+    """
 
     center_xy_mm: Annotated[list[Coord], Field(min_length=2, max_length=2)]
-    radius_mm: PositiveMm
+    radius_mm: PositiveMm = Field(description="true bone radius, mm (without the safety distance)")
     z_min_mm: Coord
     z_max_mm: Coord
-    safety_distance_mm: NonNegMm = 0.0
+    safety_distance_mm: NonNegMm = Field(
+        default=0.0,
+        description="uniform offset of the bone solid, mm (rounded edges; end faces grow as "
+        "much as the side); it tapers to 0 near the start and goal, where a reduction "
+        "touches the bone, and holds in full everywhere else",
+    )
 
     @field_validator("z_max_mm")
     @classmethod
@@ -149,10 +167,19 @@ class Workspace(_Strict):
 
 
 class FragmentSpec(_Strict):
-    """Distal fragment as a cylinder fixed to the platform (solid collision model)."""
+    """Distal fragment as a cylinder fixed to the platform (solid collision model).
+
+    Every margin is a uniform offset of the solid (rounded edges).
+    """
 
     radius_mm: PositiveMm = 12.0
     length_mm: PositiveMm = 60.0
+    safety_distance_mm: NonNegMm = Field(
+        default=0.0,
+        description="uniform offset of the fragment solid, mm (rounded edges), held against "
+        "every obstacle: spheres, rods, rings and the bone (not tapered at the start and "
+        "goal, so a docking case needs 0 here and its margin on the bone)",
+    )
 
 
 class RobotSpec(_Strict):
@@ -172,6 +199,12 @@ class RobotSpec(_Strict):
         HINGE_ANGLE_MAX_DEG
     )
     rod_diameter_mm: NonNegMm = 20.0
+    ring_tube_radius_mm: NonNegMm = Field(
+        default=0.0,
+        description="half the cross-section of the base and moving rings, mm: each ring is a "
+        "torus of this tube radius around the circle through its joints (base_radius_mm, "
+        "platform_radius_mm); 0 (default) leaves the rings out of the collision model",
+    )
 
     @field_validator("rod_length_max_mm")
     @classmethod
@@ -191,6 +224,7 @@ class RobotSpec(_Strict):
             rod_length_max_mm=self.rod_length_max_mm,
             hinge_max_deg=self.hinge_angle_max_deg,
             rod_diameter_mm=self.rod_diameter_mm,
+            ring_tube_radius_mm=self.ring_tube_radius_mm,
         )
 
 
@@ -282,7 +316,7 @@ def _robot_problems(
             )
         )
     for (i, j), gap in zip(ROD_PAIRS, c.rod_gap_mm[0], strict=True):
-        if gap <= 0.0:
+        if gap < 0.0:  # touching is clear (inclusive, like the planner)
             problems.append(
                 FieldProblem(
                     field=field,
@@ -309,7 +343,8 @@ def _robot_problems(
 def _space_problems(
     case: CaseSpec, validator: StateValidator, check: StateCheck, field: str, spec: PoseSpec
 ) -> list[FieldProblem]:
-    """Workspace, keep-out spheres (point and solid fragment) and the bone at one pose."""
+    """Workspace, the reference point against the spheres, and every other collision rule of
+    the planner at one pose (offset bone, solid fragment, rods and rings)."""
     c = check
     where = "the start pose" if field == "start" else "the goal pose"
     problems: list[FieldProblem] = []
@@ -329,7 +364,7 @@ def _space_problems(
     for k, ob in enumerate(case.obstacles):
         label = f" ({ob.name})" if ob.name else ""
         d = float(np.linalg.norm(p - np.asarray(ob.center_mm)))
-        if c.sphere_clearance_mm[0, k] <= 0.0:
+        if c.sphere_clearance_mm[0, k] < 0.0:  # touching is clear (inclusive, like the planner)
             problems.append(
                 FieldProblem(
                     field=f"{field}.position_mm",
@@ -342,39 +377,13 @@ def _space_problems(
                     limit=ob.effective_radius_mm,
                 )
             )
-        fcl = float(c.fragment_sphere_clearance_mm[0, k])
-        if fcl <= 0.0:
-            problems.append(
-                FieldProblem(
-                    field=field,
-                    message=f"at {where} the fragment cylinder penetrates obstacle {k}{label} "
-                    f"by {-fcl:.3f} mm (clearance must be > 0 mm)",
-                    value=round(fcl, 3),
-                    limit=0.0,
-                )
-            )
-    bone = validator.scene.bone
-    if bool(c.in_bone[0]) and bone is not None:
+    for message in validator.collision_reasons(c, f" at {where}", point_spheres=False):
         problems.append(
             FieldProblem(
                 field=f"{field}.position_mm",
-                message=f"{where} puts the fragment reference point "
-                f"{-float(c.bone_clearance_mm[0]):.3f} mm inside the proximal bone cylinder "
-                f"(radius + safety distance {bone.radius_mm:g} mm)",
-                value=round(float(c.bone_clearance_mm[0]), 3),
+                message=message,
+                value=[float(x) for x in p],
                 limit=0.0,
-            )
-        )
-    fb = float(c.fragment_bone_clearance_mm[0])
-    if fb < -validator.contact_tolerance_mm:
-        problems.append(
-            FieldProblem(
-                field=field,
-                message=f"at {where} the fragment cylinder penetrates the proximal bone "
-                f"cylinder by at least {-fb:.3f} mm (contact tolerance "
-                f"{validator.contact_tolerance_mm:g} mm)",
-                value=round(fb, 3),
-                limit=-validator.contact_tolerance_mm,
             )
         )
     return problems
@@ -404,10 +413,10 @@ def reachability_problems(case: CaseSpec) -> list[FieldProblem]:
     The planner's own :class:`~planning.validity.StateValidator` on the case's
     scene decides, so a case accepted here never plans to ``invalid_start``.
     """
-    from app.services.cases import scene_from_case
+    from app.services.cases import problem_from_case
 
     try:
-        validator = StateValidator(scene_from_case(case))
+        validator = StateValidator(problem_from_case(case).scene)
     except PlanningError as err:
         return [FieldProblem(field="case", message=f"the scene cannot be built: {err}")]
     problems: list[FieldProblem] = []
