@@ -116,17 +116,25 @@ def plan_case_json(
     postprocessing: PostprocessConfig | None = None,
     motion: MotionOptions | None = None,
     include_edges: bool = False,
+    orientation: str = "interpolate",
 ) -> PlanOutcome:
     """Plan, and with ``motion`` smooth, time, certify and schedule: the whole pipeline.
 
     With a motion the path is planned in the scene grown by the execution buffer
     (:attr:`MotionOptions.buffer_mm`) and the motion is certified in the real
     scene. ``ok`` is true only for an exact path and, with a motion, a certified
-    one with a usable schedule; otherwise the JSON says why.
+    one with a usable schedule; otherwise the JSON says why. ``orientation``:
+    "interpolate" (the paper's mode) or "plan" (6-DOF), see :func:`planning.planners.plan`.
     """
     post = PostprocessConfig() if postprocessing is None else postprocessing
     buffer_mm = motion.buffer_mm if motion is not None else 0.0
-    result = plan(inflated_problem(problem, buffer_mm), planner, seed, postprocessing=post)
+    result = plan(
+        inflated_problem(problem, buffer_mm),
+        planner,
+        seed,
+        postprocessing=post,
+        orientation=orientation,
+    )
     data = plan_json(result, include_edges=include_edges)
     data["clearance_buffer_mm"] = buffer_mm
     ok = result.solved
@@ -152,4 +160,5 @@ def plan_with_options(problem: PlanningProblem, options: PlanOptions) -> PlanOut
         options.postprocessing(),
         options.motion_options(),
         include_edges=options.edges,
+        orientation=options.orientation,
     )

@@ -31,16 +31,53 @@ return only checked edges on the path).
 Pure position/rotation problems: when the start and goal *positions* coincide
 (a pure rotation), progress is undefined; the direct motion is then the only
 candidate and is reported as EXACT when valid, otherwise APPROXIMATE at the start.
+
+Configuration space (``orientation``)
+-------------------------------------
+Every planner and the post-processing work on *configurations* ``x``, vectors of
+dimension ``Context.dim``; :meth:`Context.poses` maps them to poses.
+
+* ``"interpolate"`` (the paper's mode, the default): ``x = position_mm`` (dim 3),
+  the rotation is the progress slerp above. Results are bit-identical to the
+  position-only planners this replaced.
+* ``"plan"`` (full 6-DOF): ``x = [position_mm, r * rotvec(R_start^T R)]`` (dim 6),
+  ``rotvec`` the rotation vector (axis times angle, rad) of the rotation relative to
+  the start, ``r`` = ``Context.rotation_metric_mm_per_rad``: the fragment radius when
+  the scene has a solid fragment, else ``CommonConfig.rotation_metric_mm_per_rad``
+  or :data:`DEFAULT_ROTATION_METRIC_MM_PER_RAD` (10 mm/rad, a typical diaphyseal
+  radius). So 1 deg of rotation weighs as ``r pi / 180`` mm, about as far as a
+  point of the fragment's surface moves. Motions are straight lines in ``x``:
+  position linear, rotation ``R(t) = R_start exp(v0 + t (v1 - v0))`` along the
+  rotation-vector chart. The angular velocity of that curve is ``J(v) dv/dt`` with
+  ``J`` the Jacobian of the SO(3) exponential, whose operator norm is <= 1 (its
+  singular values are 1 along ``v`` and ``|sin(|v|/2) / (|v|/2)| <= 1`` across), so
+  the angle swept along a motion is at most ``|v1 - v0|``: the validator's
+  Lipschitz certificate and its sampling density, given that figure as the
+  motion's angle, stay sound. The chart is used only inside ``|v| < pi``: rotation
+  parts are sampled in the box spanned by ``0`` and ``v_goal`` grown by
+  ``CommonConfig.rotation_margin_deg`` per component (checked to stay inside the
+  ball of radius pi), and steering and post-processing stay in convex hulls of
+  such points.
+
+The distance is the Euclidean norm in ``x`` (``sqrt(|dp|^2 + r^2 |dv|^2)`` mm in
+"plan"; in "interpolate" ``|dp| + w Theta |dlam|`` as above, Euclidean for the
+default ``w = 0``): a metric, straight lines are its geodesics, and it is the
+edge cost of RRT* and PRM. In "plan" the RRT* rewiring radius and the PRM
+connection radius shrink as ``gamma (log n / n)^(1/d)`` with the ``d``-ball volume
+(:meth:`Context.ball_radius`), capped by the configured radius; in "interpolate"
+they are the configured constants (the paper's setting).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
-from typing import Protocol
+from typing import Literal, Protocol
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+from scipy.special import gamma as gamma_fn
 
 from planning.errors import InvalidInputError
 from planning.pose import Pose, rotation_angle_rad
@@ -76,18 +113,30 @@ class CommonConfig:
     translation_resolution_mm : float in (0, 0.5]
     rotation_resolution_deg : float in (0, 0.5]
         Motion-check sampling resolution (see :mod:`planning.validity`).
+    rotation_metric_mm_per_rad : float in (0, 10^4] or None
+        Orientation "plan": the weight ``r`` of the rotation part of a configuration
+        (see the module docstring). ``None``: the fragment radius when the scene has a
+        fragment, else :data:`DEFAULT_ROTATION_METRIC_MM_PER_RAD`.
+    rotation_margin_deg : float in [0, 60]
+        Orientation "plan": the rotation-vector sampling box is the box spanned by the
+        start (0) and the goal rotation vector, grown by this much per component.
     """
 
     time_limit_s: float = 10.0
     rotation_weight_mm_per_rad: float = 0.0
     translation_resolution_mm: float = 0.5
     rotation_resolution_deg: float = 0.5
+    rotation_metric_mm_per_rad: float | None = None
+    rotation_margin_deg: float = 15.0
 
     def __post_init__(self) -> None:
         _bounded("time_limit_s", self.time_limit_s, 0.0, 600.0, low_open=True)
         _bounded("rotation_weight_mm_per_rad", self.rotation_weight_mm_per_rad, 0.0, 1e4)
         _bounded("translation_resolution_mm", self.translation_resolution_mm, 0.0, 0.5, True)
         _bounded("rotation_resolution_deg", self.rotation_resolution_deg, 0.0, 0.5, True)
+        if self.rotation_metric_mm_per_rad is not None:
+            _bounded("rotation_metric_mm_per_rad", self.rotation_metric_mm_per_rad, 0.0, 1e4, True)
+        _bounded("rotation_margin_deg", self.rotation_margin_deg, 0.0, 60.0)
 
     @property
     def resolution(self) -> Resolution:
@@ -124,6 +173,10 @@ class PathSummary:
         Sum of the geodesic rotation angles of the edges.
     nodes : int
         Waypoints, start and goal included ("workable nodes").
+    configurations : (N, dim) float or None
+        The planner's configurations of the waypoints (:class:`Context`), when the
+        path came from a planning context: positions in orientation "interpolate",
+        position and weighted rotation vector in "plan".
     """
 
     positions_mm: FloatArray
@@ -131,6 +184,7 @@ class PathSummary:
     path_length_mm: float
     rotation_deg: float
     nodes: int
+    configurations: FloatArray | None = field(default=None, compare=False)
 
     @classmethod
     def of(cls, positions_mm: FloatArray, rotations: FloatArray) -> PathSummary:
@@ -229,24 +283,55 @@ def _skew(v: FloatArray) -> FloatArray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+Orientation = Literal["interpolate", "plan"]
+ORIENTATIONS: tuple[str, ...] = ("interpolate", "plan")
+DEFAULT_ORIENTATION = "interpolate"
+"""The default: the paper's mode (see the module docstring and the report of the
+comparison on the paper case in :mod:`planning.planners.registry`)."""
+DEFAULT_ROTATION_METRIC_MM_PER_RAD = 10.0
+"""Rotation weight ``r`` in orientation "plan" without a fragment (mm per rad)."""
+
+
+def unit_ball_volume(d: int) -> float:
+    """Volume of the unit ball in ``d`` dimensions, ``pi^(d/2) / Gamma(d/2 + 1)``."""
+    return float(np.pi ** (d / 2.0) / gamma_fn(d / 2.0 + 1.0))
+
+
 @dataclass
 class Context:
     """Per-run machinery shared by the planners (not thread-safe; one per run).
 
+    Works on configurations ``x`` of dimension ``dim`` (see the module docstring).
+
     Attributes
     ----------
     problem : PlanningProblem
+    config : CommonConfig
+    orientation : {"interpolate", "plan"}
     validator : MotionValidator
     weight : float
-        ``rotation_weight_mm_per_rad``.
+        ``rotation_weight_mm_per_rad`` (orientation "interpolate").
+    dim : int
+        3 ("interpolate") or 6 ("plan").
+    start_x, goal_x : (dim,) float
+        Start and goal configurations.
+    low_x, high_x : (dim,) float
+        Sampling box of configurations (position part: the workspace box).
+    rotation_metric_mm_per_rad : float
+        ``r`` of orientation "plan" (``nan`` in "interpolate").
     """
 
     problem: PlanningProblem
     config: CommonConfig
+    orientation: str = DEFAULT_ORIENTATION
     validator: MotionValidator = field(init=False)
     t0: float = field(default_factory=time.perf_counter)
 
     def __post_init__(self) -> None:
+        if self.orientation not in ORIENTATIONS:
+            raise InvalidInputError(
+                f"orientation {self.orientation!r}: expected one of {', '.join(ORIENTATIONS)}"
+            )
         self.validator = make_validators(self.problem.scene, self.config.resolution)
         s, g = self.problem.start, self.problem.goal
         self.start_mm = np.array(s.position_mm, dtype=float)
@@ -266,6 +351,7 @@ class Context:
             k = _skew(w / np.linalg.norm(w))
         else:
             k = np.zeros((3, 3))
+            w = np.zeros(3)
         self._rk = s.rotation @ k
         self._rk2 = s.rotation @ k @ k
         self._r0 = np.array(s.rotation, dtype=float)
@@ -274,6 +360,83 @@ class Context:
         self.low = np.array(ws.low_mm, dtype=float)
         self.high = np.array(ws.high_mm, dtype=float)
         self.deadline = self.t0 + self.config.time_limit_s
+        self.planned = self.orientation == "plan"
+        if not self.planned:
+            self.dim = 3
+            self.rotation_metric_mm_per_rad = float("nan")
+            self.start_x = self.start_mm.copy()
+            self.goal_x = self.goal_mm.copy()
+            self.low_x, self.high_x = self.low.copy(), self.high.copy()
+            return
+        self.dim = 6
+        frag = self.problem.scene.fragment
+        r = self.config.rotation_metric_mm_per_rad
+        if r is None:
+            r = frag.radius_mm if frag is not None else DEFAULT_ROTATION_METRIC_MM_PER_RAD
+        self.rotation_metric_mm_per_rad = float(r)
+        v_goal = np.asarray(Rotation.from_matrix(rel).as_rotvec(), dtype=float)
+        margin = float(np.deg2rad(self.config.rotation_margin_deg))
+        v_lo = np.minimum(v_goal, 0.0) - margin
+        v_hi = np.maximum(v_goal, 0.0) + margin
+        corner = np.maximum(np.abs(v_lo), np.abs(v_hi))
+        if float(np.linalg.norm(corner)) >= np.pi - 1e-6:
+            raise InvalidInputError(
+                f"orientation 'plan': the rotation sampling box (start-goal angle "
+                f"{np.rad2deg(self.theta):.1f} deg, margin {self.config.rotation_margin_deg:g} "
+                f"deg) reaches {np.rad2deg(np.linalg.norm(corner)):.1f} deg from the start "
+                f"rotation; the rotation-vector chart needs < 180 deg (lower "
+                f"rotation_margin_deg)"
+            )
+        self.start_x = np.concatenate([self.start_mm, np.zeros(3)])
+        self.goal_x = np.concatenate([self.goal_mm, r * v_goal])
+        self.low_x = np.concatenate([self.low, r * v_lo])
+        self.high_x = np.concatenate([self.high, r * v_hi])
+
+    # ---- configurations
+    def positions(self, x: FloatArray) -> FloatArray:
+        """``(..., 3)`` position part of configurations ``(..., dim)``."""
+        return np.asarray(np.asarray(x, dtype=float)[..., :3], dtype=float)
+
+    def configurations(self, positions_mm: FloatArray) -> FloatArray:
+        """``(N, dim)`` configurations at positions ``(N, 3)`` on the interpolated
+        (progress-slerp) orientation: ``x = p`` in "interpolate", and in "plan" ``p``
+        with the rotation vector of the coupled rotation (e.g. to seed a 6-D plan
+        with a 3-D path)."""
+        p = np.asarray(positions_mm, dtype=float).reshape(-1, 3)
+        if not self.planned:
+            return p.copy()
+        rel = np.swapaxes(self._r0, -1, -2)[None] @ self.rotations(self.progress(p))
+        v = Rotation.from_matrix(rel).as_rotvec().reshape(-1, 3)
+        return np.concatenate([p, self.rotation_metric_mm_per_rad * v], axis=1)
+
+    def _chart_rotations(self, xr: FloatArray) -> FloatArray:
+        v = np.asarray(xr, dtype=float).reshape(-1, 3) / self.rotation_metric_mm_per_rad
+        rel = Rotation.from_rotvec(v).as_matrix().reshape(-1, 3, 3)
+        return np.asarray(self._r0[None] @ rel, dtype=float)
+
+    def poses(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Poses of configurations.
+
+        Parameters
+        ----------
+        x : (N, dim) float
+
+        Returns
+        -------
+        positions_mm : (N, 3) float
+            Base frame.
+        rotations : (N, 3, 3) float
+            ``base_R_platform``; exactly the start (goal) rotation at the start (goal)
+            configuration.
+        """
+        x = np.asarray(x, dtype=float).reshape(-1, self.dim)
+        p = np.array(x[:, :3], dtype=float)
+        if not self.planned:
+            return p, self.rotations(self.progress(p))
+        r = self._chart_rotations(x[:, 3:])
+        r[np.all(x == self.start_x, axis=1)] = self.problem.start.rotation
+        r[np.all(x == self.goal_x, axis=1)] = self.problem.goal.rotation
+        return p, r
 
     # ---- states
     def goal_tolerance_mm(self, configured_mm: float | None) -> float:
@@ -299,49 +462,101 @@ class Context:
         out[lam >= 1.0] = self.problem.goal.rotation
         return np.asarray(out, dtype=float)
 
-    def metric(
-        self, p: FloatArray, lam: FloatArray | float, q: FloatArray, lq: FloatArray | float
-    ) -> FloatArray:
-        """Pose-metric distances between states (broadcasting), mm."""
-        d = np.sqrt(((p - q) ** 2).sum(axis=-1))
-        return np.asarray(d + (self.weight * self.theta) * np.abs(lam - lq), dtype=float)
+    def metric(self, x: FloatArray, y: FloatArray) -> FloatArray:
+        """Distances between configurations ``(..., dim)`` (broadcasting), mm.
 
-    def states_valid(self, p: FloatArray) -> np.ndarray:
-        """``(N,)`` bool validity of positions (with their coupled rotations)."""
-        p = np.asarray(p, dtype=float).reshape(-1, 3)
-        return self.validator.states.valid_mask(p, self.rotations(self.progress(p)))
+        Euclidean in ``x``; in "interpolate" with ``w Theta > 0`` the translational
+        distance plus ``w Theta |dlam|`` (see the module docstring).
+        """
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        d = np.sqrt(((x - y) ** 2).sum(axis=-1))
+        wt = self.weight * self.theta
+        if self.planned or wt == 0.0:
+            return np.asarray(d, dtype=float)
+        lx = self._lam_any(x)
+        ly = self._lam_any(y)
+        return np.asarray(d + wt * np.abs(lx - ly), dtype=float)
 
-    def motions_valid(
-        self,
-        p0: FloatArray,
-        lam0: FloatArray | float,
-        p1: FloatArray,
-        lam1: FloatArray | float,
-    ) -> np.ndarray:
-        """``(M,)`` bool validity of motions between states (continuous check)."""
-        p0 = np.asarray(p0, dtype=float).reshape(-1, 3)
-        p1 = np.asarray(p1, dtype=float).reshape(-1, 3)
-        l0 = np.broadcast_to(np.asarray(lam0, dtype=float).reshape(-1), (p0.shape[0],))
-        l1 = np.broadcast_to(np.asarray(lam1, dtype=float).reshape(-1), (p0.shape[0],))
-        if p1.shape[0] != p0.shape[0]:
-            p1 = np.broadcast_to(p1, p0.shape)
-        if p0.shape[0] == 0:
+    def _lam_any(self, p: FloatArray) -> FloatArray:
+        shape = p.shape[:-1]
+        return self.progress(p.reshape(-1, 3)).reshape(shape)
+
+    def states_valid(self, x: FloatArray) -> np.ndarray:
+        """``(N,)`` bool validity of configurations ``(N, dim)``."""
+        return self.validator.states.valid_mask(*self.poses(x))
+
+    def motions_valid(self, x0: FloatArray, x1: FloatArray, *legacy: FloatArray) -> np.ndarray:
+        """``(M,)`` bool validity of the straight motions ``x0 -> x1`` (continuous check).
+
+        Parameters
+        ----------
+        x0, x1 : (M, dim) or (dim,) float
+            Motion ends (either may broadcast).
+        legacy :
+            The former call ``motions_valid(p0, lam0, p1, lam1)`` (orientation
+            "interpolate" only, ``lam`` being the progress of ``p``) is still accepted:
+            pass ``(p0, lam0, p1, lam1)`` and the progress values are recomputed.
+        """
+        if legacy:
+            if self.planned or len(legacy) != 2:
+                raise TypeError("motions_valid(x0, x1) takes two configuration arrays")
+            x1 = legacy[0]
+        a = np.asarray(x0, dtype=float).reshape(-1, self.dim)
+        b = np.asarray(x1, dtype=float).reshape(-1, self.dim)
+        if a.shape[0] != b.shape[0]:
+            if a.shape[0] == 1:
+                a = np.broadcast_to(a, b.shape)
+            else:
+                b = np.broadcast_to(b, a.shape)
+        if a.shape[0] == 0:
             return np.zeros(0, dtype=bool)
+        p0 = np.ascontiguousarray(a[:, :3])
+        p1 = np.ascontiguousarray(b[:, :3])
+        if not self.planned:
+            l0 = self.progress(p0)
+            l1 = self.progress(p1)
 
-        def rotations_at(sub: np.ndarray, owner: np.ndarray, frac: FloatArray) -> FloatArray:
-            a = l0[sub][owner]
-            return self.rotations(a + frac * (l1[sub][owner] - a))
+            def rotations_at(sub: np.ndarray, owner: np.ndarray, frac: FloatArray) -> FloatArray:
+                s = l0[sub][owner]
+                return self.rotations(s + frac * (l1[sub][owner] - s))
 
-        return self.validator.check_sampled(
-            np.ascontiguousarray(p0),
-            np.ascontiguousarray(p1),
-            self.theta * np.abs(l1 - l0),
-            rotations_at,
-        )
+            return self.validator.check_sampled(p0, p1, self.theta * np.abs(l1 - l0), rotations_at)
+        v0 = np.ascontiguousarray(a[:, 3:])
+        v1 = np.ascontiguousarray(b[:, 3:])
+        # the angle swept is at most |dv| / r (module docstring): the validator's bound
+        angles = np.sqrt(((v1 - v0) ** 2).sum(axis=1)) / self.rotation_metric_mm_per_rad
+
+        def chart_at(sub: np.ndarray, owner: np.ndarray, frac: FloatArray) -> FloatArray:
+            s = v0[sub][owner]
+            return self._chart_rotations(s + frac[:, None] * (v1[sub][owner] - s))
+
+        return self.validator.check_sampled(p0, p1, angles, chart_at)
 
     def sample_uniform(self, rng: np.random.Generator, n: int) -> FloatArray:
-        """``(n, 3)`` positions uniform in the workspace box."""
-        return np.asarray(rng.uniform(self.low, self.high, size=(n, 3)), dtype=float)
+        """``(n, dim)`` configurations uniform in the sampling box."""
+        return np.asarray(rng.uniform(self.low_x, self.high_x, size=(n, self.dim)), dtype=float)
+
+    def sample_rotation_part(self, rng: np.random.Generator, n: int) -> FloatArray:
+        """``(n, dim - 3)`` rotation parts uniform in their box (``(n, 0)`` in "interpolate")."""
+        if not self.planned:
+            return np.zeros((n, 0))
+        return np.asarray(rng.uniform(self.low_x[3:], self.high_x[3:], size=(n, 3)), dtype=float)
+
+    def ball_radius(self, n: int, cap_mm: float) -> float:
+        """RRT*/PRM* connection radius for ``n`` vertices, mm.
+
+        "plan": ``min(cap, gamma (log n / n)^(1/d))`` with ``gamma = 2 (1 + 1/d)^(1/d)
+        (mu / zeta_d)^(1/d)``, ``mu`` the volume of the sampling box (an upper bound
+        of the free volume) and ``zeta_d`` the unit ``d``-ball volume (Karaman &
+        Frazzoli 2011). "interpolate": ``cap`` (the paper's fixed radius).
+        """
+        if not self.planned or n < 2:
+            return float(cap_mm)
+        d = self.dim
+        mu = float(np.prod(self.high_x - self.low_x))
+        gam = 2.0 * (1.0 + 1.0 / d) ** (1.0 / d) * (mu / unit_ball_volume(d)) ** (1.0 / d)
+        return float(min(cap_mm, gam * (np.log(n) / n) ** (1.0 / d)))
 
     def timed_out(self) -> bool:
         return time.perf_counter() > self.deadline
@@ -359,16 +574,16 @@ class Context:
                 return status, "; ".join(why)
         return None
 
-    def summary(self, positions_mm: FloatArray) -> PathSummary:
-        """Path figures of positions with their coupled rotations (ends pinned exactly)."""
-        p = np.array(positions_mm, dtype=float).reshape(-1, 3)
-        r = self.rotations(self.progress(p))
+    def summary(self, x: FloatArray) -> PathSummary:
+        """Path figures of configurations ``(N, dim)`` (ends pinned exactly)."""
+        x = np.asarray(x, dtype=float).reshape(-1, self.dim)
+        p, r = self.poses(x)
         if p.shape[0]:
-            if np.array_equal(p[0], self.start_mm):
+            if np.array_equal(p[0], self.start_mm) and np.array_equal(x[0, 3:], self.start_x[3:]):
                 r[0] = self.problem.start.rotation
-            if np.array_equal(p[-1], self.goal_mm):
+            if np.array_equal(p[-1], self.goal_mm) and np.array_equal(x[-1, 3:], self.goal_x[3:]):
                 r[-1] = self.problem.goal.rotation
-        return PathSummary.of(p, r)
+        return replace(PathSummary.of(p, r), configurations=np.array(x, dtype=float))
 
 
 def extract_path(parent: np.ndarray, leaf: int) -> list[int]:
@@ -381,10 +596,11 @@ def extract_path(parent: np.ndarray, leaf: int) -> list[int]:
     return out[::-1]
 
 
-def tree_edges(positions: FloatArray, parent: np.ndarray, n: int) -> FloatArray:
-    """``(E, 2, 3)`` parent-child segments of the first ``n`` tree nodes."""
+def tree_edges(configurations: FloatArray, parent: np.ndarray, n: int) -> FloatArray:
+    """``(E, 2, 3)`` parent-child segments (positions) of the first ``n`` tree nodes."""
     idx = np.flatnonzero(parent[:n] >= 0)
-    return np.stack([positions[parent[idx]], positions[idx]], axis=1).reshape(-1, 2, 3)
+    p = configurations[:, :3]
+    return np.stack([p[parent[idx]], p[idx]], axis=1).reshape(-1, 2, 3)
 
 
 def trivial_result(
@@ -467,25 +683,26 @@ def finish(
 
 
 class Tree:
-    """Growable tree of states (positions, progress, parent, cost) in preallocated arrays.
+    """Growable tree of configurations (``(n, dim)``, parent, cost) in preallocated arrays.
 
-    Nearest-neighbour and radius queries are vectorised numpy over the live nodes
-    (a few thousand at most here), never a Python loop over nodes.
+    Nearest-neighbour and radius queries are exact, vectorised numpy over the live
+    nodes (a few thousand at most here: about 20 us per query at 5000 nodes in 6-D,
+    cheaper than rebuilding or querying a KD-tree from Python per iteration), never
+    a Python loop over nodes.
     """
 
     def __init__(self, ctx: Context, root: FloatArray, capacity: int = 1024) -> None:
         self.ctx = ctx
-        self.pos = np.empty((capacity, 3))
-        self.lam = np.empty(capacity)
+        self.pos = np.empty((capacity, ctx.dim))
         self.parent = np.full(capacity, -1, dtype=int)
         self.cost = np.zeros(capacity)
         self.children: list[list[int]] = []
         self.n = 0
-        self.add(root, float(ctx.progress(root[None])[0]), -1, 0.0)
+        self.add(root, -1, 0.0)
 
     def _grow(self) -> None:
         cap = self.pos.shape[0] * 2
-        for name in ("pos", "lam", "cost"):
+        for name in ("pos", "cost"):
             old = getattr(self, name)
             new = np.empty((cap, *old.shape[1:]))
             new[: self.n] = old[: self.n]
@@ -494,12 +711,11 @@ class Tree:
         par[: self.n] = self.parent[: self.n]
         self.parent = par
 
-    def add(self, p: FloatArray, lam: float, parent: int, cost: float) -> int:
+    def add(self, x: FloatArray, parent: int, cost: float) -> int:
         if self.n == self.pos.shape[0]:
             self._grow()
         i = self.n
-        self.pos[i] = p
-        self.lam[i] = lam
+        self.pos[i] = x
         self.parent[i] = parent
         self.cost[i] = cost
         self.children.append([])
@@ -508,11 +724,11 @@ class Tree:
         self.n += 1
         return i
 
-    def distances(self, p: FloatArray, lam: float) -> FloatArray:
-        return self.ctx.metric(self.pos[: self.n], self.lam[: self.n], p, lam)
+    def distances(self, x: FloatArray) -> FloatArray:
+        return self.ctx.metric(self.pos[: self.n], x)
 
-    def nearest(self, p: FloatArray, lam: float) -> int:
-        return int(np.argmin(self.distances(p, lam)))
+    def nearest(self, x: FloatArray) -> int:
+        return int(np.argmin(self.distances(x)))
 
     def reparent(self, i: int, new_parent: int, new_cost: float) -> None:
         old = int(self.parent[i])
@@ -528,6 +744,7 @@ class Tree:
             stack.extend(self.children[j])
 
     def path_to(self, leaf: int) -> FloatArray:
+        """``(N, dim)`` configurations from the root to ``leaf``."""
         return np.asarray(self.pos[extract_path(self.parent, leaf)], dtype=float)
 
     def edges(self) -> FloatArray:

@@ -26,6 +26,12 @@ attempt_max; see ``benchmarks/bench_planners.py``). With
 ``stall_reset_iterations = n > 0``, after ``n`` consecutive iterations that add no
 node, ``a_last`` is reset to the start's axial distance (the whole box) and the
 shrinking begins again. ``0`` is the literal paper method.
+
+Orientation "plan" (6-DOF, :mod:`planning.planners.base`): configurations are
+``[position, r rotvec]``; the sampling constraint applies to the position part as
+above (the axial slab), the rotation part is uniform in its box; the target bias
+and the weighted extension (eq. 3-5) act on the whole configuration, so the goal
+direction ``n_goal`` also turns the fragment towards the goal rotation.
 """
 
 from __future__ import annotations
@@ -126,6 +132,15 @@ class AxialSampler:
         return float(abs((self.ctx.goal_mm - x) @ self.ctx.axis))
 
     def sample(self) -> FloatArray | None:
+        """A configuration: the constrained position, then (in "plan") the rotation part."""
+        p = self._sample_position()
+        if p is None:
+            return None
+        if not self.ctx.planned:
+            return p
+        return np.concatenate([p, self.ctx.sample_rotation_part(self.rng, 1)[0]])
+
+    def _sample_position(self) -> FloatArray | None:
         lo = self.lo.copy()
         hi = self.hi.copy()
         lo[0] = max(lo[0], -self.a_last)
@@ -150,7 +165,7 @@ def improved_rrt_star(
 ) -> PlanResult:
     """Improved RRT* (paper Algorithm 1)."""
     sampler = AxialSampler(ctx, rng, cfg.max_resample_batches)
-    goal = ctx.goal_mm
+    goal = ctx.goal_x
     state = {"xi": cfg.xi0, "stalled": 0.0}
     a = float(cfg.attempt_max)
 

@@ -84,12 +84,7 @@ def lazy_prm(
         eidx = order[pos]
         unknown_e = eidx[estate[eidx] == 0]
         if unknown_e.size:
-            ok = ctx.motions_valid(
-                rm.pos[rm.ei[unknown_e]],
-                rm.lam[rm.ei[unknown_e]],
-                rm.pos[rm.ej[unknown_e]],
-                rm.lam[rm.ej[unknown_e]],
-            )
+            ok = ctx.motions_valid(rm.pos[rm.ei[unknown_e]], rm.pos[rm.ej[unknown_e]])
             estate[unknown_e] = np.where(ok, 1, -1)
             if not ok.all():
                 continue
@@ -100,7 +95,7 @@ def lazy_prm(
     if path is None:
         what = "time limit" if status is Status.TIMEOUT else f"max_nodes = {cfg.max_nodes}"
         reason = f"{what} reached with {rm.n} vertices; no valid start-goal path"
-        pts = ctx.start_mm[None]
+        pts = ctx.start_x[None]
     else:
         reason = f"valid shortest roadmap path after {iterations} lazy rounds"
         pts = rm.pos[path]

@@ -4,7 +4,8 @@ node or motion is removed; growth then goes on.
 
 Targets are the goal with probability ``goal_bias``, else uniform samples; steps
 are at most ``step_mm``; the goal counts as reached within ``u`` (goal tolerance),
-and the final motion to the goal is checked like every other edge.
+and the final motion to the goal is checked like every other edge. All in
+configurations (:mod:`planning.planners.base`): 3-D or 6-D by orientation.
 """
 
 from __future__ import annotations
@@ -65,8 +66,8 @@ class _LazyTree(Tree):
         super().__init__(ctx, root)
         self.checked[0] = True
 
-    def add(self, p: FloatArray, lam: float, parent: int, cost: float) -> int:
-        i = super().add(p, lam, parent, cost)
+    def add(self, x: FloatArray, parent: int, cost: float) -> int:
+        i = super().add(x, parent, cost)
         if i >= self.alive.shape[0]:
             self.alive = np.concatenate([self.alive, np.ones(self.alive.shape[0], bool)])
             self.checked = np.concatenate([self.checked, np.zeros(self.checked.shape[0], bool)])
@@ -74,8 +75,8 @@ class _LazyTree(Tree):
         self.checked[i] = False
         return i
 
-    def distances(self, p: FloatArray, lam: float) -> FloatArray:
-        d = super().distances(p, lam)
+    def distances(self, x: FloatArray) -> FloatArray:
+        d = super().distances(x)
         return np.asarray(np.where(self.alive[: self.n], d, np.inf), dtype=float)
 
     def remove_subtree(self, i: int) -> None:
@@ -94,8 +95,8 @@ def lazy_rrt(
     ctx: Context, rng: np.random.Generator, cfg: LazyRRTConfig, name: str, seed: int | None
 ) -> PlanResult:
     """LazyRRT."""
-    tree = _LazyTree(ctx, ctx.start_mm)
-    goal = ctx.goal_mm
+    tree = _LazyTree(ctx, ctx.start_x)
+    goal = ctx.goal_x
     u = ctx.goal_tolerance_mm(cfg.goal_tolerance_mm)
     status = Status.APPROXIMATE
     leaf = -1
@@ -104,24 +105,20 @@ def lazy_rrt(
         if (k & 15) == 0 and ctx.timed_out():
             status = Status.TIMEOUT
             break
-        if rng.random() < cfg.goal_bias:
-            x_rand, lam_rand = goal, 1.0
-        else:
-            x_rand = ctx.sample_uniform(rng, 1)[0]
-            lam_rand = float(ctx.progress(x_rand[None])[0])
-        i = tree.nearest(x_rand, lam_rand)
+        x_rand = goal if rng.random() < cfg.goal_bias else ctx.sample_uniform(rng, 1)[0]
+        i = tree.nearest(x_rand)
         x_new = steer(tree.pos[i], x_rand, cfg.step_mm)
         if float(np.sum((x_new - tree.pos[i]) ** 2)) < 1e-18:
             continue
-        new = tree.add(x_new, float(ctx.progress(x_new[None])[0]), i, 0.0)
+        new = tree.add(x_new, i, 0.0)
         gap = float(np.linalg.norm(x_new - goal))
         if gap >= u:
             continue
-        end = new if gap == 0.0 else tree.add(goal, 1.0, new, 0.0)
+        end = new if gap == 0.0 else tree.add(goal, new, 0.0)
         chain = np.asarray(extract_path(tree.parent, end), dtype=int)
         todo = chain[1:][~tree.checked[chain[1:]]]
         par = tree.parent[todo]
-        ok = ctx.motions_valid(tree.pos[par], tree.lam[par], tree.pos[todo], tree.lam[todo])
+        ok = ctx.motions_valid(tree.pos[par], tree.pos[todo])
         tree.checked[todo[ok]] = True
         if ok.all():
             leaf = end

@@ -17,8 +17,11 @@ Steps
    when both new edges are valid; ``alpha`` doubles on success and halves on
    rejection, so vertices settle taut against obstacles), then **shortcut** again.
 
-Rotations follow the positions through the planners' progress coupling
-(:mod:`planning.planners.base`), so a moved vertex keeps a consistent orientation.
+Everything works on configurations ``x`` (:mod:`planning.planners.base`): in
+orientation "interpolate" positions, whose rotations follow through the progress
+coupling, so a moved vertex keeps a consistent orientation; in "plan" position and
+weighted rotation vector, moved together. Lengths here are Euclidean in ``x``
+(the translational length in "interpolate").
 """
 
 from __future__ import annotations
@@ -70,14 +73,13 @@ def shortcut(ctx: Context, p: FloatArray) -> FloatArray:
     n = p.shape[0]
     if n <= 2:
         return p
-    lam = ctx.progress(p)
     keep = [0]
     i = 0
     while i < n - 1:
         js = np.arange(n - 1, i + 1, -1)
         j = i + 1
         if js.size:
-            ok = ctx.motions_valid(np.broadcast_to(p[i], (js.size, 3)), lam[i], p[js], lam[js])
+            ok = ctx.motions_valid(np.broadcast_to(p[i], (js.size, p.shape[1])), p[js])
             if ok.any():
                 j = int(js[int(np.argmax(ok))])
         keep.append(j)
@@ -103,7 +105,6 @@ def relax(ctx: Context, p: FloatArray, sweeps: int, tolerance_mm: float) -> Floa
     if n <= 2:
         return p
     alpha = np.ones(n)
-    lam = ctx.progress(p)
     for _ in range(sweeps):
         before = _length(p)
         for first in (1, 2):
@@ -112,18 +113,13 @@ def relax(ctx: Context, p: FloatArray, sweeps: int, tolerance_mm: float) -> Floa
                 continue
             goal = 0.5 * (p[idx - 1] + p[idx + 1])
             cand = p[idx] + alpha[idx, None] * (goal - p[idx])
-            lc = ctx.progress(cand)
             m = idx.size
             ok = ctx.motions_valid(
-                np.concatenate([p[idx - 1], cand]),
-                np.concatenate([lam[idx - 1], lc]),
-                np.concatenate([cand, p[idx + 1]]),
-                np.concatenate([lc, lam[idx + 1]]),
+                np.concatenate([p[idx - 1], cand]), np.concatenate([cand, p[idx + 1]])
             )
             good = ok[:m] & ok[m:]
             moved = idx[good]
             p[moved] = cand[good]
-            lam[moved] = lc[good]
             alpha[moved] = np.minimum(1.0, alpha[moved] * 2.0)
             alpha[idx[~good]] *= 0.5
         if before - _length(p) < tolerance_mm:
@@ -131,9 +127,10 @@ def relax(ctx: Context, p: FloatArray, sweeps: int, tolerance_mm: float) -> Floa
     return p
 
 
-def postprocess(ctx: Context, positions_mm: FloatArray, cfg: PostprocessConfig) -> FloatArray:
-    """The full post-processing pipeline; returns ``(N', 3)`` positions with the same ends."""
-    p = np.asarray(positions_mm, dtype=float)
+def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArray:
+    """The full post-processing pipeline on configurations ``(N, dim)``; returns
+    ``(N', dim)`` with the same ends."""
+    p = np.asarray(x, dtype=float).reshape(-1, ctx.dim)
     if not cfg.enabled or p.shape[0] < 2:
         return p
     q = shortcut(ctx, p)

@@ -7,6 +7,10 @@ goal first) is joined to its ``neighbours`` nearest vertices within
 soon as the start and the goal are in one connected component, as OMPL's PRM does
 with a path-length objective and no cost threshold; the path is then the shortest
 one in the roadmap. ``max_nodes`` vertices without a connection: APPROXIMATE.
+
+Vertices are configurations (:mod:`planning.planners.base`). In orientation "plan"
+the connection radius is ``Context.ball_radius(n, connection_radius_mm)`` (the
+PRM* radius in ``d = 6`` dimensions, capped); in "interpolate" the constant.
 """
 
 from __future__ import annotations
@@ -59,12 +63,12 @@ class PRMConfig:
 
 
 class Roadmap:
-    """Vertices (positions, progress) and weighted undirected edges, grown in batches."""
+    """Vertices (configurations ``(n, dim)``) and weighted undirected edges, grown in
+    batches."""
 
     def __init__(self, ctx: Context) -> None:
         self.ctx = ctx
-        self.pos = np.stack([ctx.start_mm, ctx.goal_mm])
-        self.lam = np.array([0.0, 1.0])
+        self.pos = np.stack([ctx.start_x, ctx.goal_x])
         self.ei = np.zeros(0, dtype=int)
         self.ej = np.zeros(0, dtype=int)
         self.w = np.zeros(0)
@@ -76,16 +80,14 @@ class Roadmap:
     def add_vertices(self, p: FloatArray) -> np.ndarray:
         first = self.n
         self.pos = np.concatenate([self.pos, p])
-        self.lam = np.concatenate([self.lam, self.ctx.progress(p)])
         return np.arange(first, self.n)
 
     def candidate_edges(
         self, new: np.ndarray, k: int, radius_mm: float
     ) -> tuple[np.ndarray, np.ndarray, FloatArray]:
         """Up to ``k`` nearest neighbours of each new vertex within the radius (deduplicated)."""
-        d = self.ctx.metric(
-            self.pos[new][:, None, :], self.lam[new][:, None], self.pos[None], self.lam[None]
-        )
+        d = self.ctx.metric(self.pos[new][:, None, :], self.pos[None])
+        radius_mm = self.ctx.ball_radius(self.n, radius_mm)
         d[np.arange(new.size), new] = np.inf
         kk = min(k, self.n - 1)
         if kk <= 0:
@@ -126,7 +128,8 @@ class Roadmap:
 
     def edges_mm(self, alive_edges: np.ndarray | None = None) -> FloatArray:
         sel = slice(None) if alive_edges is None else alive_edges
-        return np.stack([self.pos[self.ei[sel]], self.pos[self.ej[sel]]], axis=1).reshape(-1, 2, 3)
+        p = self.pos[:, :3]
+        return np.stack([p[self.ei[sel]], p[self.ej[sel]]], axis=1).reshape(-1, 2, 3)
 
 
 def prm(
@@ -141,7 +144,7 @@ def prm(
     while True:
         a, b, w = rm.candidate_edges(new, cfg.neighbours, cfg.connection_radius_mm)
         if a.size:
-            ok = ctx.motions_valid(rm.pos[a], rm.lam[a], rm.pos[b], rm.lam[b])
+            ok = ctx.motions_valid(rm.pos[a], rm.pos[b])
             rm.add_edges(a[ok], b[ok], w[ok])
         path = rm.shortest_path()
         if path is not None:
@@ -160,7 +163,7 @@ def prm(
         reason = (
             "time limit" if status is Status.TIMEOUT else f"max_nodes = {cfg.max_nodes}"
         ) + f" reached with {rm.n} vertices; start and goal are not connected"
-        pts = ctx.start_mm[None]
+        pts = ctx.start_x[None]
     else:
         reason = f"start and goal connected with {rm.n} vertices"
         pts = rm.pos[path]

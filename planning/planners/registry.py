@@ -12,6 +12,7 @@ import numpy as np
 
 from planning.errors import InvalidInputError
 from planning.planners.base import (
+    DEFAULT_ORIENTATION,
     Context,
     PlanResult,
     Status,
@@ -84,6 +85,7 @@ def plan(
     config: Any = None,
     postprocessing: PostprocessConfig | None = None,
     rng: np.random.Generator | None = None,
+    orientation: str = DEFAULT_ORIENTATION,
 ) -> PlanResult:
     """Run one planner on ``problem``.
 
@@ -98,6 +100,12 @@ def plan(
         Defaults to the registered one.
     postprocessing : PostprocessConfig, optional
         ``None`` or ``enabled=False``: raw planner output only.
+    orientation : {"interpolate", "plan"}
+        "interpolate" (the default, the paper's mode): plan the position, the
+        rotation slerped by progress along the start-goal axis. "plan": plan
+        position and rotation (6-DOF) in the configuration space of
+        :mod:`planning.planners.base`. Start == goal position: the direct motion in
+        either mode.
     """
     spec = get_planner(planner)
     cfg = spec.config if config is None else config
@@ -106,7 +114,7 @@ def plan(
             f"planner {planner!r} takes a {type(spec.config).__name__}, got {type(cfg).__name__}"
         )
     gen = rng if rng is not None else np.random.default_rng(seed)
-    ctx = Context(problem, cfg.common)
+    ctx = Context(problem, cfg.common, orientation)
     bad = ctx.end_problems()
     if bad is not None:
         return trivial_result(ctx, planner, seed, bad[0], bad[1])
@@ -122,7 +130,10 @@ def plan(
     ):
         return result
     t0 = time.perf_counter()
-    pts = postprocess(ctx, result.raw.positions_mm, postprocessing)
+    raw_x = result.raw.configurations
+    if raw_x is None:  # a path not built by ctx.summary (pure rotation): positions
+        raw_x = ctx.configurations(result.raw.positions_mm)
+    pts = postprocess(ctx, raw_x, postprocessing)
     t_post = time.perf_counter() - t0
     return dataclasses.replace(
         result,

@@ -4,6 +4,7 @@ Each iteration extends one tree one step of at most ``step_mm`` towards a unifor
 sample, then *connects* the other tree greedily towards the new node (steps of
 ``step_mm`` along the straight line, all checked in one batch, the valid prefix
 kept), and swaps the roles. The path joins the two trees where they meet.
+All in configurations (:mod:`planning.planners.base`): 3-D or 6-D by orientation.
 """
 
 from __future__ import annotations
@@ -47,8 +48,7 @@ class RRTConnectConfig:
 
 def _connect(ctx: Context, tree: Tree, target: FloatArray, step_mm: float) -> tuple[int, bool]:
     """Grow ``tree`` straight towards ``target``; ``(last node, reached)``."""
-    lam_t = float(ctx.progress(target[None])[0])
-    i = tree.nearest(target, lam_t)
+    i = tree.nearest(target)
     start = tree.pos[i]
     d = float(np.linalg.norm(target - start))
     if d < 1e-12:
@@ -57,14 +57,12 @@ def _connect(ctx: Context, tree: Tree, target: FloatArray, step_mm: float) -> tu
     frac = np.arange(1, k + 1) / k
     pts = start + frac[:, None] * (target - start)
     pts[-1] = target
-    lam = ctx.progress(pts)
     prev = np.concatenate([start[None], pts[:-1]])
-    lprev = np.concatenate([[tree.lam[i]], lam[:-1]])
-    ok = ctx.motions_valid(prev, lprev, pts, lam)
+    ok = ctx.motions_valid(prev, pts)
     m = int(np.argmin(ok)) if not ok.all() else k
     last = i
     for s in range(m):
-        last = tree.add(pts[s], float(lam[s]), last, 0.0)
+        last = tree.add(pts[s], last, 0.0)
     return last, m == k
 
 
@@ -72,8 +70,8 @@ def rrt_connect(
     ctx: Context, rng: np.random.Generator, cfg: RRTConnectConfig, name: str, seed: int | None
 ) -> PlanResult:
     """RRT-Connect."""
-    ta = Tree(ctx, ctx.start_mm)
-    tb = Tree(ctx, ctx.goal_mm)
+    ta = Tree(ctx, ctx.start_x)
+    tb = Tree(ctx, ctx.goal_x)
     a_is_start = True
     status = Status.APPROXIMATE
     joint: tuple[int, int] | None = None
@@ -83,12 +81,10 @@ def rrt_connect(
             status = Status.TIMEOUT
             break
         x_rand = ctx.sample_uniform(rng, 1)[0]
-        lam_rand = float(ctx.progress(x_rand[None])[0])
-        i = ta.nearest(x_rand, lam_rand)
+        i = ta.nearest(x_rand)
         x_new = steer(ta.pos[i], x_rand, cfg.step_mm)
-        lam_new = float(ctx.progress(x_new[None])[0])
-        if ctx.motions_valid(ta.pos[i], ta.lam[i], x_new, lam_new)[0]:
-            new = ta.add(x_new, lam_new, i, 0.0)
+        if ctx.motions_valid(ta.pos[i], x_new)[0]:
+            new = ta.add(x_new, i, 0.0)
             last, reached = _connect(ctx, tb, x_new, cfg.step_mm)
             if reached:
                 joint = (new, last) if a_is_start else (last, new)
@@ -105,7 +101,7 @@ def rrt_connect(
         pts = np.concatenate([head, tail[1:]])  # the meeting node once
         reason = f"trees met after {k} iterations"
     else:
-        gaps = np.linalg.norm(t_start.pos[: t_start.n] - ctx.goal_mm, axis=1)
+        gaps = np.linalg.norm(t_start.pos[: t_start.n] - ctx.goal_x, axis=1)
         leaf = int(np.argmin(gaps))
         pts = t_start.path_to(leaf)
         what = "time limit" if status is Status.TIMEOUT else f"attempt_max = {cfg.attempt_max}"

@@ -4,14 +4,19 @@ improved RRT* (:mod:`planning.planners.improved_rrt_star`).
 One iteration (paper Algorithm 1 without the two improvements):
 
 1. target: the goal with probability ``goal_bias`` (eq. 2), else uniform in the box;
-2. ``x_nearest``: the tree node nearest to the target (pose metric);
+2. ``x_nearest``: the tree node nearest to the target (the configuration metric);
 3. ``x_new``: a step of at most ``step_mm`` (sigma) from ``x_nearest`` towards the target;
 4. discard unless the motion ``x_nearest -> x_new`` is valid;
-5. choose-parent: among the nodes within ``rewire_radius_mm`` (r), the one giving
+5. choose-parent: among the nodes within ``rewire_radius_mm`` (r; in orientation
+   "plan" ``Context.ball_radius(n, r)``, the d-dimensional RRT* radius capped by r), the one giving
    ``x_new`` the lowest cost through a valid motion;
 6. rewire: nodes within r that get cheaper through ``x_new`` (valid motion) are re-parented;
-7. stop when ``|x_new - x_goal| < u`` (the goal tolerance) and the final motion to
+7. stop when ``|x_new - x_goal| < u`` (the goal tolerance, in the configuration
+   metric, so in "plan" the rotation must be close too) and the final motion to
    the goal is valid; the goal becomes the last node of the path.
+
+Everything is in configurations ``x`` (:mod:`planning.planners.base`): positions
+in orientation "interpolate", position and weighted rotation vector in "plan".
 
 After ``attempt_max`` iterations without reaching the goal the result is APPROXIMATE
 (path to the node nearest the goal).
@@ -87,11 +92,12 @@ def steer(x_from: FloatArray, x_to: FloatArray, step_mm: float) -> FloatArray:
 
 
 def uniform_target(ctx: Context, rng: np.random.Generator, goal_bias: float) -> Target:
-    """Eq. 2 with uniform random samples: the goal with probability ``goal_bias``."""
+    """Eq. 2 with uniform random samples (configurations): the goal with probability
+    ``goal_bias``."""
 
     def target(k: int) -> tuple[FloatArray, bool]:
         if rng.random() < goal_bias:
-            return ctx.goal_mm, True
+            return ctx.goal_x, True
         return ctx.sample_uniform(rng, 1)[0], False
 
     return target
@@ -110,10 +116,9 @@ def grow_rrt_star(
 
     ``feedback(added)`` is told after every iteration whether it added a node.
     """
-    tree = Tree(ctx, ctx.start_mm)
-    goal = ctx.goal_mm
+    tree = Tree(ctx, ctx.start_x)
+    goal = ctx.goal_x
     u = ctx.goal_tolerance_mm(cfg.goal_tolerance_mm)
-    r = cfg.rewire_radius_mm
     leaf = -1
     status = Status.APPROXIMATE
     k = 0
@@ -122,22 +127,20 @@ def grow_rrt_star(
             status = Status.TIMEOUT
             break
         x_rand, is_goal = target(k)
-        lam_rand = 1.0 if is_goal else float(ctx.progress(x_rand[None])[0])
-        i_near = tree.nearest(x_rand, lam_rand)
+        i_near = tree.nearest(x_rand)
         x_near = tree.pos[i_near]
         x_new = extend(x_near, x_rand, is_goal, k)
         if float(np.sum((x_new - x_near) ** 2)) < 1e-18:
             if feedback is not None:
                 feedback(False)
             continue
-        lam_new = float(ctx.progress(x_new[None])[0])
-        d = tree.distances(x_new, lam_new)
-        near = np.flatnonzero(d <= r)
+        d = tree.distances(x_new)
+        near = np.flatnonzero(d <= ctx.ball_radius(tree.n, cfg.rewire_radius_mm))
         if not np.any(near == i_near):
             near = np.append(near, i_near)
         # one batch: the nearest's motion (must be valid) and every near node's
         # (motions are symmetric, so this serves choose-parent and rewire alike)
-        ok = ctx.motions_valid(tree.pos[near], tree.lam[near], x_new, lam_new)
+        ok = ctx.motions_valid(tree.pos[near], x_new)
         if not ok[near == i_near][0]:
             if feedback is not None:
                 feedback(False)
@@ -148,7 +151,7 @@ def grow_rrt_star(
         via = tree.cost[good] + d[good]
         pick = int(np.argmin(via))
         best, best_cost = int(good[pick]), float(via[pick])
-        new = tree.add(x_new, lam_new, best, best_cost)
+        new = tree.add(x_new, best, best_cost)
         rew = good[(good != best) & (best_cost + d[good] < tree.cost[good] - 1e-12)]
         for j in rew:
             tree.reparent(int(j), new, best_cost + float(d[j]))
@@ -157,9 +160,9 @@ def grow_rrt_star(
         if gap < u:
             if gap == 0.0:
                 leaf = new
-            elif ctx.motions_valid(x_new, lam_new, goal, 1.0)[0]:
-                to_goal = float(ctx.metric(x_new, lam_new, goal, 1.0))
-                leaf = tree.add(goal, 1.0, new, best_cost + to_goal)
+            elif ctx.motions_valid(x_new, goal)[0]:
+                to_goal = float(ctx.metric(x_new, goal))
+                leaf = tree.add(goal, new, best_cost + to_goal)
             if leaf >= 0:
                 status = Status.EXACT
                 break
@@ -180,7 +183,7 @@ def tree_result(
     if leaf >= 0:
         reason = f"reached the goal after {iterations} iterations"
     else:
-        gaps = np.linalg.norm(tree.pos[: tree.n] - ctx.goal_mm, axis=1)
+        gaps = np.linalg.norm(tree.pos[: tree.n] - ctx.goal_x, axis=1)
         leaf = int(np.argmin(gaps))
         what = "time limit" if status is Status.TIMEOUT else f"attempt_max = {attempt_max}"
         reason = (
