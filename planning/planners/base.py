@@ -533,6 +533,34 @@ class Context:
 
         return self.validator.check_sampled(p0, p1, angles, chart_at)
 
+    def steer_to_goal(self, x_from: FloatArray, step_mm: float) -> FloatArray:
+        """A goal-biased step of at most ``step_mm`` from ``x_from``.
+
+        "interpolate": straight towards the goal. "plan": rotation first -- while the
+        rotation part differs from the goal's, a pure rotation step (ending exactly on
+        the goal rotation), then straight translation. This is the clinician's order
+        (correct rotation and angulation where the fragment is clear, then dock): a
+        final approach into bone contact is then a pure translation, whose clearance
+        shrinks no faster than the motion, which the validator can certify, whereas a
+        straight 6-D line into contact turns the fragment while touching.
+        """
+        x_from = np.asarray(x_from, dtype=float)
+        d = self.goal_x - x_from
+        if self.planned:
+            dr = d[3:]
+            nr = float(np.sqrt(dr @ dr))
+            if nr > 1e-12:
+                out = np.array(x_from, dtype=float)
+                if nr <= step_mm:
+                    out[3:] = self.goal_x[3:]
+                else:
+                    out[3:] = x_from[3:] + (step_mm / nr) * dr
+                return out
+        dist = float(np.sqrt(d @ d))
+        if dist <= step_mm:
+            return np.array(self.goal_x, dtype=float)
+        return np.asarray(x_from + (step_mm / dist) * d, dtype=float)
+
     def sample_uniform(self, rng: np.random.Generator, n: int) -> FloatArray:
         """``(n, dim)`` configurations uniform in the sampling box."""
         return np.asarray(rng.uniform(self.low_x, self.high_x, size=(n, self.dim)), dtype=float)

@@ -31,7 +31,10 @@ Orientation "plan" (6-DOF, :mod:`planning.planners.base`): configurations are
 ``[position, r rotvec]``; the sampling constraint applies to the position part as
 above (the axial slab), the rotation part is uniform in its box; the target bias
 and the weighted extension (eq. 3-5) act on the whole configuration, so the goal
-direction ``n_goal`` also turns the fragment towards the goal rotation.
+direction ``n_goal`` also turns the fragment towards the goal rotation. A
+goal-biased target (``x_rand = x_goal``) is stepped rotation first
+(:meth:`~planning.planners.base.Context.steer_to_goal`), so docking ends in a
+pure translation.
 """
 
 from __future__ import annotations
@@ -182,6 +185,8 @@ def improved_rrt_star(
     def extend(x_near: FloatArray, x_rand: FloatArray, is_goal: bool, k: int) -> FloatArray:
         xi = state["xi"]
         state["xi"] = xi * max(a - k, 0.0) / a  # eq. 6, for the next iteration
+        if is_goal and ctx.planned:  # 6-DOF goal step: rotation first (Context.steer_to_goal)
+            return ctx.steer_to_goal(x_near, cfg.step_mm)
         to_goal = goal - x_near
         dg = float(np.sqrt(to_goal @ to_goal))
         to_rand = x_rand - x_near

@@ -105,9 +105,13 @@ def lazy_rrt(
         if (k & 15) == 0 and ctx.timed_out():
             status = Status.TIMEOUT
             break
-        x_rand = goal if rng.random() < cfg.goal_bias else ctx.sample_uniform(rng, 1)[0]
+        to_goal = rng.random() < cfg.goal_bias
+        x_rand = goal if to_goal else ctx.sample_uniform(rng, 1)[0]
         i = tree.nearest(x_rand)
-        x_new = steer(tree.pos[i], x_rand, cfg.step_mm)
+        if to_goal and ctx.planned:  # 6-DOF goal step: rotation first
+            x_new = ctx.steer_to_goal(tree.pos[i], cfg.step_mm)
+        else:
+            x_new = steer(tree.pos[i], x_rand, cfg.step_mm)
         if float(np.sum((x_new - tree.pos[i]) ** 2)) < 1e-18:
             continue
         new = tree.add(x_new, i, 0.0)

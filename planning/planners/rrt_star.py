@@ -206,12 +206,17 @@ def tree_result(
 def rrt_star(
     ctx: Context, rng: np.random.Generator, cfg: RRTStarConfig, name: str, seed: int | None
 ) -> PlanResult:
-    """Baseline RRT*: uniform sampling with goal bias, straight-line steering."""
+    """Baseline RRT*: uniform sampling with goal bias, straight-line steering (goal steps
+    in orientation "plan": :meth:`Context.steer_to_goal`)."""
     return grow_rrt_star(
         ctx,
         name,
         seed,
         cfg,
         uniform_target(ctx, rng, cfg.goal_bias),
-        lambda x_near, x_rand, is_goal, k: steer(x_near, x_rand, cfg.step_mm),
+        lambda x_near, x_rand, is_goal, k: (
+            ctx.steer_to_goal(x_near, cfg.step_mm)
+            if is_goal and ctx.planned
+            else steer(x_near, x_rand, cfg.step_mm)
+        ),
     )
