@@ -132,7 +132,7 @@ def docking_tail_start(ctx: Context, x: FloatArray) -> int:
     """Index of the first vertex of the path's final pure-translation run (orientation
     "plan"): the vertices from there on all have the goal rotation. ``N - 1`` when the
     last edge turns (or in "interpolate")."""
-    n = x.shape[0]
+    n = int(x.shape[0])
     if not ctx.planned or n < 2:
         return n - 1
     same = np.all(x[:, 3:] == ctx.goal_x[3:], axis=1)
