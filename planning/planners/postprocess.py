@@ -50,6 +50,12 @@ class PostprocessConfig:
         Edges shorter than this are not split.
     tolerance_mm : float in (0, 1]
         Convergence threshold of a relaxation sweep (path length gain).
+    alternatives : int in [0, 50]
+        Other homotopy classes tried: up to this many valid two-edge paths through
+        via points (:func:`via_candidates`) are post-processed too and the shortest
+        result is kept (0: the input's class only).
+    via_directions : int in [1, 256]
+        Directions of the via-point rings.
     """
 
     enabled: bool = True
@@ -57,8 +63,12 @@ class PostprocessConfig:
     sweeps: int = 25
     min_edge_mm: float = 0.5
     tolerance_mm: float = 1e-3
+    alternatives: int = 3
+    via_directions: int = 16
 
     def __post_init__(self) -> None:
+        bounded("alternatives", self.alternatives, 0, 50)
+        bounded("via_directions", self.via_directions, 1, 256)
         bounded("rounds", self.rounds, 0, 10)
         bounded("sweeps", self.sweeps, 1, 500)
         bounded("min_edge_mm", self.min_edge_mm, 0.0, 50.0, low_open=True)
@@ -236,11 +246,110 @@ def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArr
     return _postprocess_run(ctx, p, cfg)
 
 
+SCREEN_ROUNDS = 2
+"""Densify-relax rounds every candidate homotopy class gets before the shortest is
+chosen (:func:`postprocess`)."""
+FINALISTS = 2
+"""Candidate classes post-processed to the end (the input's included)."""
+
+
+def via_candidates(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> list[FloatArray]:
+    """Two-edge paths ``x_0 -> v -> x_N`` in other homotopy classes, shortest first.
+
+    Via points ``v`` lie on rings around the end-to-end axis: ``cfg.via_directions``
+    directions normal to the axis, at axial fractions 1/3, 1/2, 2/3 and at radii 0.5
+    to 3 times the path's largest distance from the axis (the rotation part of
+    ``v``, in "plan", at the same fraction between the ends). Cheapest first, the
+    first valid via point (both motions checked in one batch) of each direction is
+    taken, directions at least 90 deg apart, at most ``cfg.alternatives``: each the
+    seed of another post-processing run.
+    """
+    a, b = x[0], x[-1]
+    e = b[:3] - a[:3]
+    span = float(np.sqrt(e @ e))
+    if cfg.alternatives == 0 or span <= 1e-9:
+        return []
+    e_hat = e / span
+    helper = np.eye(3)[int(np.argmin(np.abs(e_hat)))]
+    u = np.cross(e_hat, helper)
+    u /= np.linalg.norm(u)
+    w = np.cross(e_hat, u)
+    rel = x[:, :3] - a[:3]
+    perp = rel - np.outer(rel @ e_hat, e_hat)
+    dev = max(float(np.max(np.sqrt((perp**2).sum(axis=1)))), 0.05 * span)
+    ang = 2.0 * np.pi * np.arange(cfg.via_directions) / cfg.via_directions
+    dirs = np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * w
+    fr = np.array([1.0 / 3.0, 0.5, 2.0 / 3.0])
+    radii = dev * np.array([0.5, 1.0, 1.5, 2.0, 3.0])
+    f, r_mm, d = np.meshgrid(fr, radii, np.arange(dirs.shape[0]), indexing="ij")
+    f, r_mm, d = f.ravel(), r_mm.ravel(), d.ravel()
+    v = a + f[:, None] * (b - a)
+    v[:, :3] += r_mm[:, None] * dirs[d]
+    inside = np.all((v[:, :3] >= ctx.low) & (v[:, :3] <= ctx.high), axis=1)
+    v, d = v[inside], d[inside]
+    if v.shape[0] == 0:
+        return []
+    cost = np.sqrt(((v - a) ** 2).sum(axis=1)) + np.sqrt(((b - v) ** 2).sum(axis=1))
+    keep = cost < 1.5 * _length(x)
+    v, cost, d = v[keep], cost[keep], d[keep]
+    # per direction, its via points cheapest first; round k checks the k-th of every
+    # unresolved direction in one batch; a direction's first valid one is its choice
+    order = np.lexsort((cost, d))
+    dsorted = d[order]
+    first = np.searchsorted(dsorted, np.arange(cfg.via_directions))
+    count = np.bincount(dsorted, minlength=cfg.via_directions)
+    choice = np.full(cfg.via_directions, -1)
+    for k in range(int(count.max(initial=0))):
+        todo = np.flatnonzero((choice < 0) & (count > k))
+        if todo.size == 0:
+            break
+        idx = order[first[todo] + k]
+        m = idx.size
+        ok = ctx.motions_valid(
+            np.concatenate([np.broadcast_to(a, (m, a.size)), v[idx]]),
+            np.concatenate([v[idx], np.broadcast_to(b, (m, b.size))]),
+        )
+        good = ok[:m] & ok[m:]
+        choice[todo[good]] = idx[good]
+    # cheapest directions first, at least 90 deg apart
+    resolved = np.flatnonzero(choice >= 0)
+    out: list[FloatArray] = []
+    taken: list[int] = []
+    min_sep = max(1, cfg.via_directions // 4)
+    for k in resolved[np.argsort(cost[choice[resolved]], kind="stable")]:
+        if len(out) >= cfg.alternatives:
+            break
+        sep = [min((k - t) % cfg.via_directions, (t - k) % cfg.via_directions) for t in taken]
+        if any(s < min_sep for s in sep):
+            continue
+        out.append(np.stack([a, v[choice[k]], b]))
+        taken.append(int(k))
+    return out
+
+
 def _postprocess_run(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> FloatArray:
+    """Shortcut and densify-relax rounds. With alternatives, every candidate class
+    (the input's and :func:`via_candidates`') gets the first ``SCREEN_ROUNDS`` rounds
+    (few vertices, cheap); the input's class and the shortest other one go on with
+    the rest and the shorter result is returned: never longer than without
+    alternatives."""
     if p.shape[0] < 2:
         return p
-    q = shortcut(ctx, p)
-    for _ in range(cfg.rounds):
+    screen = min(SCREEN_ROUNDS, cfg.rounds)
+    runs = [_rounds(ctx, shortcut(ctx, p), cfg, screen)]
+    if cfg.alternatives:
+        runs += [
+            _rounds(ctx, shortcut(ctx, c), cfg, screen) for c in via_candidates(ctx, runs[0], cfg)
+        ]
+    # the input's class always goes on (so alternatives never make a path longer),
+    # with the shortest other one
+    finalists = runs[:1] + sorted(runs[1:], key=_length)[: FINALISTS - 1]
+    done = [shortcut(ctx, _rounds(ctx, q, cfg, cfg.rounds - screen)) for q in finalists]
+    return min(done, key=_length)
+
+
+def _rounds(ctx: Context, q: FloatArray, cfg: PostprocessConfig, rounds: int) -> FloatArray:
+    for _ in range(rounds):
         q = densify(q, cfg.min_edge_mm)
         q = relax(ctx, q, cfg.sweeps, cfg.tolerance_mm)
-    return shortcut(ctx, q)
+    return q

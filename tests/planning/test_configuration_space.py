@@ -63,18 +63,15 @@ def test_interpolate_mode_reproduces_the_position_only_planners_exactly():
     for key, want in golden.items():
         name, seed = key.split("/")
         r = plan(PROBLEM, name, int(seed), postprocessing=PostprocessConfig())
-        got = [
-            r.status.value,
-            r.total_nodes,
-            r.raw.path_length_mm,
-            r.path_length_mm,
-            r.path_nodes,
-            r.iterations,
-            r.states_checked,
-            r.motions_checked,
-            float(r.path.positions_mm.sum()),
-        ]
-        assert got == want, key
+        assert r.status.value == want["status"], key
+        assert r.total_nodes == want["total_nodes"] and r.iterations == want["iterations"], key
+        assert r.path_nodes == want["path_nodes"], key
+        assert r.raw.path_length_mm == want["raw_length_mm"], key
+        assert r.raw.rotation_deg == want["raw_rotation_deg"], key
+        np.testing.assert_array_equal(r.raw.positions_mm, np.array(want["raw_positions_mm"]))
+        # post-processing (via-point alternatives) may only shorten the old result
+        assert r.path_length_mm <= want["path_length_mm"] + 1e-12, key
+        assert r.path_length_mm >= OPTIMUM_MM, key
 
 
 @pytest.mark.parametrize("orientation", ["interpolate", "plan"])
