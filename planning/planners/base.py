@@ -714,9 +714,12 @@ class Tree:
     """Growable tree of configurations (``(n, dim)``, parent, cost) in preallocated arrays.
 
     Nearest-neighbour and radius queries are exact, vectorised numpy over the live
-    nodes (a few thousand at most here: about 20 us per query at 5000 nodes in 6-D,
-    cheaper than rebuilding or querying a KD-tree from Python per iteration), never
-    a Python loop over nodes.
+    nodes, never a Python loop over nodes. Not a KD-tree: a tree grows by one node
+    per iteration and RRT* needs every node's distance for choose-parent and rewire
+    anyway; the trees here stay at tens to hundreds of nodes (paper case: 44-220),
+    where one vectorised pass costs less than keeping a ``cKDTree`` current
+    (measured on the shared 2-core machine at 5000 6-D nodes: 1.5 ms per brute-force
+    query, 0.18 ms per ``cKDTree`` query, 12 ms per rebuild).
     """
 
     def __init__(self, ctx: Context, root: FloatArray, capacity: int = 1024) -> None:

@@ -251,6 +251,9 @@ SCREEN_ROUNDS = 2
 chosen (:func:`postprocess`)."""
 FINALISTS = 2
 """Candidate classes post-processed to the end (the input's included)."""
+SCREEN_SLACK = 0.002
+"""An other class is finished only when its screened length is below ``1 + this``
+times the input class's."""
 
 
 def via_candidates(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> list[FloatArray]:
@@ -343,7 +346,10 @@ def _postprocess_run(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> Flo
         ]
     # the input's class always goes on (so alternatives never make a path longer),
     # with the shortest other one
-    finalists = runs[:1] + sorted(runs[1:], key=_length)[: FINALISTS - 1]
+    # (an other class only when its screened length is within SCREEN_SLACK of the input's)
+    limit = (1.0 + SCREEN_SLACK) * _length(runs[0])
+    others = [q for q in sorted(runs[1:], key=_length) if _length(q) < limit]
+    finalists = runs[:1] + others[: FINALISTS - 1]
     done = [shortcut(ctx, _rounds(ctx, q, cfg, cfg.rounds - screen)) for q in finalists]
     return min(done, key=_length)
 
