@@ -192,11 +192,11 @@ def with_docking_tail(ctx: Context, x: FloatArray) -> FloatArray:
     At a docked goal (:func:`docking_direction`) the tail is the straight
     approach along the contact normal: the vertex ``[p_goal + a n, v_goal]`` with
     ``a`` = :data:`DOCKING_TAIL_MM` (halved up to four times until both new
-    motions are valid). Otherwise, when the last edge turns, the vertex
-    ``[p_{N-2}, v_goal]`` (finish the rotation in place, then translate). Each is
-    inserted only when its motions are valid. A final approach into contact is
-    then a translation, whose clearance shrinks no faster than the motion (see
-    :meth:`Context.steer_to_goal`).
+    motions are valid). Otherwise (no docked goal, or no valid normal tail), when
+    the last edge turns, the vertex ``[p_{N-2}, v_goal]`` (finish the rotation in
+    place, then translate). Each is inserted only when its motions are valid. A
+    final approach into contact is then a translation, whose clearance shrinks no
+    faster than the motion (see :meth:`Context.steer_to_goal`).
     """
     n = x.shape[0]
     if not ctx.planned or n < 2:
@@ -228,15 +228,15 @@ def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArr
     """The full post-processing pipeline on configurations ``(N, dim)``; returns
     ``(N', dim)`` with the same ends.
 
-    Orientation "plan": the path's final pure-translation run (the docking tail,
-    :func:`docking_tail_start`; made by :func:`with_docking_tail` when missing) is
-    post-processed apart from the rest, so shortcuts never merge the final
-    approach with the rotation.
+    Orientation "plan" with a docked goal (:func:`docking_direction`): the path's
+    final pure-translation run (the docking tail, :func:`docking_tail_start`; made
+    by :func:`with_docking_tail` when missing) is post-processed apart from the
+    rest, so shortcuts never merge the final approach with the rotation.
     """
     p = np.asarray(x, dtype=float).reshape(-1, ctx.dim)
     if not cfg.enabled or p.shape[0] < 2:
         return p
-    if ctx.planned:
+    if ctx.planned and docking_direction(ctx) is not None:
         p = with_docking_tail(ctx, p)
         k = docking_tail_start(ctx, p)
         if 0 < k < p.shape[0] - 1:
@@ -341,9 +341,11 @@ def _postprocess_run(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> Flo
     screen = min(SCREEN_ROUNDS, cfg.rounds)
     runs = [_rounds(ctx, shortcut(ctx, p), cfg, screen)]
     if cfg.alternatives:
-        runs += [
-            _rounds(ctx, shortcut(ctx, c), cfg, screen) for c in via_candidates(ctx, runs[0], cfg)
-        ]
+        cands = via_candidates(ctx, runs[0], cfg)
+        coupled = _coupled_candidate(ctx, p)
+        if coupled is not None:
+            cands.append(coupled)
+        runs += [_rounds(ctx, shortcut(ctx, c), cfg, screen) for c in cands]
     # the input's class always goes on (so alternatives never make a path longer),
     # with the shortest other one
     # (an other class only when its screened length is within SCREEN_SLACK of the input's)
@@ -352,6 +354,19 @@ def _postprocess_run(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> Flo
     finalists = runs[:1] + others[: FINALISTS - 1]
     done = [shortcut(ctx, _rounds(ctx, q, cfg, cfg.rounds - screen)) for q in finalists]
     return min(done, key=_length)
+
+
+def _coupled_candidate(ctx: Context, p: FloatArray) -> FloatArray | None:
+    """Orientation "plan": the path's positions with the progress-coupled rotation of
+    orientation "interpolate" (the paper's mode), when all its motions are valid; so
+    a 6-DOF plan also considers the interpolated orientation."""
+    if not ctx.planned or p.shape[0] < 2:
+        return None
+    c = ctx.configurations(p[:, :3])
+    c[0], c[-1] = ctx.start_x, ctx.goal_x
+    if not ctx.motions_valid(c[:-1], c[1:]).all():
+        return None
+    return np.asarray(c, dtype=float)
 
 
 def _rounds(ctx: Context, q: FloatArray, cfg: PostprocessConfig, rounds: int) -> FloatArray:
