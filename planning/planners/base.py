@@ -286,8 +286,8 @@ def _skew(v: FloatArray) -> FloatArray:
 Orientation = Literal["interpolate", "plan"]
 ORIENTATIONS: tuple[str, ...] = ("interpolate", "plan")
 DEFAULT_ORIENTATION = "interpolate"
-"""The default: the paper's mode (see the module docstring and the report of the
-comparison on the paper case in :mod:`planning.planners.registry`)."""
+"""The default: the paper's mode (see the module docstring, and the comparison on
+the paper case in :mod:`planning.planners.registry`)."""
 DEFAULT_ROTATION_METRIC_MM_PER_RAD = 10.0
 """Rotation weight ``r`` in orientation "plan" without a fragment (mm per rad)."""
 
@@ -660,8 +660,8 @@ def pure_rotation_result(ctx: Context, name: str, seed: int | None) -> PlanResul
     s, g = ctx.problem.start, ctx.problem.goal
     ok = bool(ctx.validator.check_motion(s, g))
     pts = np.stack([ctx.start_mm, ctx.goal_mm]) if ok else ctx.start_mm[None]
-    rots = np.stack([s.rotation, g.rotation]) if ok else s.rotation[None]
-    summary = PathSummary.of(pts, rots)
+    # the direct motion is the slerp, which in "plan" is the straight chart line too
+    summary = ctx.summary(np.stack([ctx.start_x, ctx.goal_x]) if ok else ctx.start_x[None])
     return finish(
         ctx,
         name,

@@ -1,4 +1,12 @@
-"""The six planners by CLI name, each with its frozen config, and :func:`plan`."""
+"""The six planners by CLI name, each with its frozen config, and :func:`plan`.
+
+Orientation default: "interpolate" (the paper's mode). Measured on the paper case
+(improved RRT*, post-processed, seeds 0-19, shared 2-core machine): "interpolate"
+45.143 mm mean / 45.182 max, rotation 20.877 deg, median 0.22 s; "plan" 45.159 mean
+/ 45.258 max, 21.01 deg, median 0.36 s; both 20/20 exact. "plan" is not equal or
+better there, so it is opt-in; it is the mode for cases the interpolated rotation
+cannot do (e.g. ``examples/docking_6dof_case.json``).
+"""
 
 from __future__ import annotations
 

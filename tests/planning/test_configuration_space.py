@@ -211,7 +211,15 @@ def test_pure_rotation_in_both_modes():
     b = Pose.from_euler_deg([20, 20, 600], [0, 0, 0])
     for orientation in ("interpolate", "plan"):
         r = plan(
-            PlanningProblem(PROBLEM.scene, a, b), "improved-rrt-star", 0, orientation=orientation
+            PlanningProblem(PROBLEM.scene, a, b),
+            "improved-rrt-star",
+            0,
+            postprocessing=PostprocessConfig(),
+            orientation=orientation,
         )
         assert r.status is Status.EXACT and r.raw.nodes == 2
-        assert r.rotation_deg == pytest.approx(5.0)
+        for path in (r.raw, r.path):
+            assert path.rotation_deg == pytest.approx(5.0)
+            np.testing.assert_array_equal(path.rotations[0], a.rotation)
+            np.testing.assert_array_equal(path.rotations[-1], b.rotation)
+            np.testing.assert_array_equal(path.positions_mm[-1], b.position_mm)
