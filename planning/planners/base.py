@@ -66,6 +66,13 @@ edge cost of RRT* and PRM. In "plan" the RRT* rewiring radius and the PRM
 connection radius shrink as ``gamma (log n / n)^(1/d)`` with the ``d``-ball volume
 (:meth:`Context.ball_radius`), capped by the configured radius; in "interpolate"
 they are the configured constants (the paper's setting).
+
+Docking in "plan": goal-biased steps turn first and then translate
+(:meth:`Context.steer_to_goal`), and at a goal in bone contact the post-processing
+keeps a pure-translation final approach along the contact normal
+(:func:`planning.planners.postprocess.with_docking_tail`): a straight 6-D line into
+contact turns the fragment while it touches, which neither the validator's
+Lipschitz cone nor the certificate can prove clear.
 """
 
 from __future__ import annotations
