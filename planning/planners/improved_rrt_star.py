@@ -26,6 +26,15 @@ attempt_max; see ``benchmarks/bench_planners.py``). With
 ``stall_reset_iterations = n > 0``, after ``n`` consecutive iterations that add no
 node, ``a_last`` is reset to the start's axial distance (the whole box) and the
 shrinking begins again. ``0`` is the literal paper method.
+
+Orientation "plan" (6-DOF, :mod:`planning.planners.base`): configurations are
+``[position, r rotvec]``; the sampling constraint applies to the position part as
+above (the axial slab), the rotation part is uniform in its box; the target bias
+and the weighted extension (eq. 3-5) act on the whole configuration, so the goal
+direction ``n_goal`` also turns the fragment towards the goal rotation. A
+goal-biased target (``x_rand = x_goal``) is stepped rotation first
+(:meth:`~planning.planners.base.Context.steer_to_goal`), so docking ends in a
+pure translation.
 """
 
 from __future__ import annotations
@@ -126,6 +135,15 @@ class AxialSampler:
         return float(abs((self.ctx.goal_mm - x) @ self.ctx.axis))
 
     def sample(self) -> FloatArray | None:
+        """A configuration: the constrained position, then (in "plan") the rotation part."""
+        p = self._sample_position()
+        if p is None:
+            return None
+        if not self.ctx.planned:
+            return p
+        return np.concatenate([p, self.ctx.sample_rotation_part(self.rng, 1)[0]])
+
+    def _sample_position(self) -> FloatArray | None:
         lo = self.lo.copy()
         hi = self.hi.copy()
         lo[0] = max(lo[0], -self.a_last)
@@ -150,7 +168,7 @@ def improved_rrt_star(
 ) -> PlanResult:
     """Improved RRT* (paper Algorithm 1)."""
     sampler = AxialSampler(ctx, rng, cfg.max_resample_batches)
-    goal = ctx.goal_mm
+    goal = ctx.goal_x
     state = {"xi": cfg.xi0, "stalled": 0.0}
     a = float(cfg.attempt_max)
 
@@ -167,6 +185,8 @@ def improved_rrt_star(
     def extend(x_near: FloatArray, x_rand: FloatArray, is_goal: bool, k: int) -> FloatArray:
         xi = state["xi"]
         state["xi"] = xi * max(a - k, 0.0) / a  # eq. 6, for the next iteration
+        if is_goal and ctx.planned:  # 6-DOF goal step: rotation first (Context.steer_to_goal)
+            return ctx.steer_to_goal(x_near, cfg.step_mm)
         to_goal = goal - x_near
         dg = float(np.sqrt(to_goal @ to_goal))
         to_rand = x_rand - x_near

@@ -17,8 +17,11 @@ Steps
    when both new edges are valid; ``alpha`` doubles on success and halves on
    rejection, so vertices settle taut against obstacles), then **shortcut** again.
 
-Rotations follow the positions through the planners' progress coupling
-(:mod:`planning.planners.base`), so a moved vertex keeps a consistent orientation.
+Everything works on configurations ``x`` (:mod:`planning.planners.base`): in
+orientation "interpolate" positions, whose rotations follow through the progress
+coupling, so a moved vertex keeps a consistent orientation; in "plan" position and
+weighted rotation vector, moved together. Lengths here are Euclidean in ``x``
+(the translational length in "interpolate").
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ import numpy as np
 
 from planning.planners.base import Context, bounded
 from planning.units import FloatArray
+from planning.validity import MARGIN_COLUMNS
 
 
 @dataclass(frozen=True)
@@ -46,6 +50,12 @@ class PostprocessConfig:
         Edges shorter than this are not split.
     tolerance_mm : float in (0, 1]
         Convergence threshold of a relaxation sweep (path length gain).
+    alternatives : int in [0, 50]
+        Other homotopy classes tried: up to this many valid two-edge paths through
+        via points (:func:`via_candidates`) are post-processed too and the shortest
+        result is kept (0: the input's class only).
+    via_directions : int in [1, 256]
+        Directions of the via-point rings.
     """
 
     enabled: bool = True
@@ -53,8 +63,12 @@ class PostprocessConfig:
     sweeps: int = 25
     min_edge_mm: float = 0.5
     tolerance_mm: float = 1e-3
+    alternatives: int = 3
+    via_directions: int = 16
 
     def __post_init__(self) -> None:
+        bounded("alternatives", self.alternatives, 0, 50)
+        bounded("via_directions", self.via_directions, 1, 256)
         bounded("rounds", self.rounds, 0, 10)
         bounded("sweeps", self.sweeps, 1, 500)
         bounded("min_edge_mm", self.min_edge_mm, 0.0, 50.0, low_open=True)
@@ -70,14 +84,13 @@ def shortcut(ctx: Context, p: FloatArray) -> FloatArray:
     n = p.shape[0]
     if n <= 2:
         return p
-    lam = ctx.progress(p)
     keep = [0]
     i = 0
     while i < n - 1:
         js = np.arange(n - 1, i + 1, -1)
         j = i + 1
         if js.size:
-            ok = ctx.motions_valid(np.broadcast_to(p[i], (js.size, 3)), lam[i], p[js], lam[js])
+            ok = ctx.motions_valid(np.broadcast_to(p[i], (js.size, p.shape[1])), p[js])
             if ok.any():
                 j = int(js[int(np.argmax(ok))])
         keep.append(j)
@@ -103,7 +116,6 @@ def relax(ctx: Context, p: FloatArray, sweeps: int, tolerance_mm: float) -> Floa
     if n <= 2:
         return p
     alpha = np.ones(n)
-    lam = ctx.progress(p)
     for _ in range(sweeps):
         before = _length(p)
         for first in (1, 2):
@@ -112,18 +124,13 @@ def relax(ctx: Context, p: FloatArray, sweeps: int, tolerance_mm: float) -> Floa
                 continue
             goal = 0.5 * (p[idx - 1] + p[idx + 1])
             cand = p[idx] + alpha[idx, None] * (goal - p[idx])
-            lc = ctx.progress(cand)
             m = idx.size
             ok = ctx.motions_valid(
-                np.concatenate([p[idx - 1], cand]),
-                np.concatenate([lam[idx - 1], lc]),
-                np.concatenate([cand, p[idx + 1]]),
-                np.concatenate([lc, lam[idx + 1]]),
+                np.concatenate([p[idx - 1], cand]), np.concatenate([cand, p[idx + 1]])
             )
             good = ok[:m] & ok[m:]
             moved = idx[good]
             p[moved] = cand[good]
-            lam[moved] = lc[good]
             alpha[moved] = np.minimum(1.0, alpha[moved] * 2.0)
             alpha[idx[~good]] *= 0.5
         if before - _length(p) < tolerance_mm:
@@ -131,13 +138,239 @@ def relax(ctx: Context, p: FloatArray, sweeps: int, tolerance_mm: float) -> Floa
     return p
 
 
-def postprocess(ctx: Context, positions_mm: FloatArray, cfg: PostprocessConfig) -> FloatArray:
-    """The full post-processing pipeline; returns ``(N', 3)`` positions with the same ends."""
-    p = np.asarray(positions_mm, dtype=float)
+def docking_tail_start(ctx: Context, x: FloatArray) -> int:
+    """Index of the first vertex of the path's final pure-translation run (orientation
+    "plan"): the vertices from there on all have the goal rotation. ``N - 1`` when the
+    last edge turns (or in "interpolate")."""
+    n = int(x.shape[0])
+    if not ctx.planned or n < 2:
+        return n - 1
+    same = np.all(x[:, 3:] == ctx.goal_x[3:], axis=1)
+    k = n - 1
+    while k > 0 and same[k - 1]:
+        k -= 1
+    return k
+
+
+DOCKED_CLEARANCE_MM = 0.01
+"""The goal is *docked* when its fragment-bone clearance is at most this."""
+DOCKING_TAIL_MM = 2.0
+"""Longest pure-translation final approach :func:`with_docking_tail` tries."""
+
+
+def docking_direction(ctx: Context) -> FloatArray | None:
+    """``(3,)`` unit direction out of bone contact at a docked goal, or ``None``.
+
+    The direction in which the fragment-bone clearance at the goal pose grows
+    fastest (central differences of the validator's clearance, 0.05 mm steps,
+    base frame); ``None`` when the goal is not docked (see
+    :data:`DOCKED_CLEARANCE_MM`) or there is no bone or fragment.
+    """
+    scene = ctx.problem.scene
+    if scene.bone is None or scene.fragment is None:
+        return None
+    col = MARGIN_COLUMNS.index("fragment_bone_clearance_mm")
+    goal = ctx.problem.goal
+    sv = ctx.validator.states
+    if float(sv.margins(goal.position_mm[None], goal.rotation[None])[0, col]) > (
+        DOCKED_CLEARANCE_MM
+    ):
+        return None
+    h = 0.05
+    steps = np.concatenate([np.eye(3), -np.eye(3)]) * h
+    m = sv.margins(goal.position_mm[None] + steps, np.broadcast_to(goal.rotation, (6, 3, 3)))
+    grad = (m[:3, col] - m[3:, col]) / (2.0 * h)
+    norm = float(np.linalg.norm(grad))
+    if not np.isfinite(norm) or norm < 1e-6:
+        return None
+    return np.asarray(grad / norm, dtype=float)
+
+
+def with_docking_tail(ctx: Context, x: FloatArray) -> FloatArray:
+    """Orientation "plan": make the path end with a pure translation into the goal.
+
+    At a docked goal (:func:`docking_direction`) the tail is the straight
+    approach along the contact normal: the vertex ``[p_goal + a n, v_goal]`` with
+    ``a`` = :data:`DOCKING_TAIL_MM` (halved up to four times until both new
+    motions are valid). Otherwise (no docked goal, or no valid normal tail), when
+    the last edge turns, the vertex ``[p_{N-2}, v_goal]`` (finish the rotation in
+    place, then translate). Each is inserted only when its motions are valid. A
+    final approach into contact is then a translation, whose clearance shrinks no
+    faster than the motion (see :meth:`Context.steer_to_goal`).
+    """
+    n = x.shape[0]
+    if not ctx.planned or n < 2:
+        return x
+    k = docking_tail_start(ctx, x)
+    normal = docking_direction(ctx)
+    if normal is not None:
+        a = DOCKING_TAIL_MM
+        for _ in range(5):
+            w = np.concatenate([ctx.goal_mm + a * normal, ctx.goal_x[3:]])
+            # join from the last vertex that still turns (the old tail is replaced)
+            j = max(k, 1) - 1 if k > 0 else 0
+            ok = ctx.motions_valid(np.stack([x[j], w]), np.stack([w, x[-1]]))
+            if ok.all():
+                return np.asarray(np.concatenate([x[: j + 1], w[None], x[-1:]]), dtype=float)
+            a *= 0.5
+    if k < n - 1:
+        return x
+    w = np.concatenate([x[-2, :3], ctx.goal_x[3:]])
+    if np.array_equal(w, x[-1]) or np.array_equal(w, x[-2]):
+        return x
+    ok = ctx.motions_valid(np.stack([x[-2], w]), np.stack([w, x[-1]]))
+    if not ok.all():
+        return x
+    return np.asarray(np.concatenate([x[:-1], w[None], x[-1:]]), dtype=float)
+
+
+def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArray:
+    """The full post-processing pipeline on configurations ``(N, dim)``; returns
+    ``(N', dim)`` with the same ends.
+
+    Orientation "plan" with a docked goal (:func:`docking_direction`): the path's
+    final pure-translation run (the docking tail, :func:`docking_tail_start`; made
+    by :func:`with_docking_tail` when missing) is post-processed apart from the
+    rest, so shortcuts never merge the final approach with the rotation.
+    """
+    p = np.asarray(x, dtype=float).reshape(-1, ctx.dim)
     if not cfg.enabled or p.shape[0] < 2:
         return p
-    q = shortcut(ctx, p)
-    for _ in range(cfg.rounds):
+    if ctx.planned and docking_direction(ctx) is not None:
+        p = with_docking_tail(ctx, p)
+        k = docking_tail_start(ctx, p)
+        if 0 < k < p.shape[0] - 1:
+            head = _postprocess_run(ctx, p[: k + 1], cfg)
+            tail = _postprocess_run(ctx, p[k:], cfg)
+            return np.asarray(np.concatenate([head, tail[1:]]), dtype=float)
+    return _postprocess_run(ctx, p, cfg)
+
+
+SCREEN_ROUNDS = 2
+"""Densify-relax rounds every candidate homotopy class gets before the shortest is
+chosen (:func:`postprocess`)."""
+FINALISTS = 2
+"""Candidate classes post-processed to the end (the input's included)."""
+SCREEN_SLACK = 0.002
+"""An other class is finished only when its screened length is below ``1 + this``
+times the input class's."""
+
+
+def via_candidates(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> list[FloatArray]:
+    """Two-edge paths ``x_0 -> v -> x_N`` in other homotopy classes, shortest first.
+
+    Via points ``v`` lie on rings around the end-to-end axis: ``cfg.via_directions``
+    directions normal to the axis, at axial fractions 1/3, 1/2, 2/3 and at radii 0.5
+    to 3 times the path's largest distance from the axis (the rotation part of
+    ``v``, in "plan", at the same fraction between the ends). Cheapest first, the
+    first valid via point (both motions checked in one batch) of each direction is
+    taken, directions at least 90 deg apart, at most ``cfg.alternatives``: each the
+    seed of another post-processing run.
+    """
+    a, b = x[0], x[-1]
+    e = b[:3] - a[:3]
+    span = float(np.sqrt(e @ e))
+    if cfg.alternatives == 0 or span <= 1e-9:
+        return []
+    e_hat = e / span
+    helper = np.eye(3)[int(np.argmin(np.abs(e_hat)))]
+    u = np.cross(e_hat, helper)
+    u /= np.linalg.norm(u)
+    w = np.cross(e_hat, u)
+    rel = x[:, :3] - a[:3]
+    perp = rel - np.outer(rel @ e_hat, e_hat)
+    dev = max(float(np.max(np.sqrt((perp**2).sum(axis=1)))), 0.05 * span)
+    ang = 2.0 * np.pi * np.arange(cfg.via_directions) / cfg.via_directions
+    dirs = np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * w
+    fr = np.array([1.0 / 3.0, 0.5, 2.0 / 3.0])
+    radii = dev * np.array([0.5, 1.0, 1.5, 2.0, 3.0])
+    f, r_mm, d = np.meshgrid(fr, radii, np.arange(dirs.shape[0]), indexing="ij")
+    f, r_mm, d = f.ravel(), r_mm.ravel(), d.ravel()
+    v = a + f[:, None] * (b - a)
+    v[:, :3] += r_mm[:, None] * dirs[d]
+    inside = np.all((v[:, :3] >= ctx.low) & (v[:, :3] <= ctx.high), axis=1)
+    v, d = v[inside], d[inside]
+    if v.shape[0] == 0:
+        return []
+    cost = np.sqrt(((v - a) ** 2).sum(axis=1)) + np.sqrt(((b - v) ** 2).sum(axis=1))
+    keep = cost < 1.5 * _length(x)
+    v, cost, d = v[keep], cost[keep], d[keep]
+    # per direction, its via points cheapest first; round k checks the k-th of every
+    # unresolved direction in one batch; a direction's first valid one is its choice
+    order = np.lexsort((cost, d))
+    dsorted = d[order]
+    first = np.searchsorted(dsorted, np.arange(cfg.via_directions))
+    count = np.bincount(dsorted, minlength=cfg.via_directions)
+    choice = np.full(cfg.via_directions, -1)
+    for k in range(int(count.max(initial=0))):
+        todo = np.flatnonzero((choice < 0) & (count > k))
+        if todo.size == 0:
+            break
+        idx = order[first[todo] + k]
+        m = idx.size
+        ok = ctx.motions_valid(
+            np.concatenate([np.broadcast_to(a, (m, a.size)), v[idx]]),
+            np.concatenate([v[idx], np.broadcast_to(b, (m, b.size))]),
+        )
+        good = ok[:m] & ok[m:]
+        choice[todo[good]] = idx[good]
+    # cheapest directions first, at least 90 deg apart
+    resolved = np.flatnonzero(choice >= 0)
+    out: list[FloatArray] = []
+    taken: list[int] = []
+    min_sep = max(1, cfg.via_directions // 4)
+    for k in resolved[np.argsort(cost[choice[resolved]], kind="stable")]:
+        if len(out) >= cfg.alternatives:
+            break
+        sep = [min((k - t) % cfg.via_directions, (t - k) % cfg.via_directions) for t in taken]
+        if any(s < min_sep for s in sep):
+            continue
+        out.append(np.stack([a, v[choice[k]], b]))
+        taken.append(int(k))
+    return out
+
+
+def _postprocess_run(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> FloatArray:
+    """Shortcut and densify-relax rounds. With alternatives, every candidate class
+    (the input's and :func:`via_candidates`') gets the first ``SCREEN_ROUNDS`` rounds
+    (few vertices, cheap); the input's class and the shortest other one go on with
+    the rest and the shorter result is returned: never longer than without
+    alternatives."""
+    if p.shape[0] < 2:
+        return p
+    screen = min(SCREEN_ROUNDS, cfg.rounds)
+    runs = [_rounds(ctx, shortcut(ctx, p), cfg, screen)]
+    if cfg.alternatives:
+        cands = via_candidates(ctx, runs[0], cfg)
+        coupled = _coupled_candidate(ctx, p)
+        if coupled is not None:
+            cands.append(coupled)
+        runs += [_rounds(ctx, shortcut(ctx, c), cfg, screen) for c in cands]
+    # the input's class always goes on (so alternatives never make a path longer),
+    # with the shortest other one
+    # (an other class only when its screened length is within SCREEN_SLACK of the input's)
+    limit = (1.0 + SCREEN_SLACK) * _length(runs[0])
+    others = [q for q in sorted(runs[1:], key=_length) if _length(q) < limit]
+    finalists = runs[:1] + others[: FINALISTS - 1]
+    done = [shortcut(ctx, _rounds(ctx, q, cfg, cfg.rounds - screen)) for q in finalists]
+    return min(done, key=_length)
+
+
+def _coupled_candidate(ctx: Context, p: FloatArray) -> FloatArray | None:
+    """Orientation "plan": the path's positions with the progress-coupled rotation of
+    orientation "interpolate" (the paper's mode), when all its motions are valid; so
+    a 6-DOF plan also considers the interpolated orientation."""
+    if not ctx.planned or p.shape[0] < 2:
+        return None
+    c = ctx.configurations(p[:, :3])
+    c[0], c[-1] = ctx.start_x, ctx.goal_x
+    if not ctx.motions_valid(c[:-1], c[1:]).all():
+        return None
+    return np.asarray(c, dtype=float)
+
+
+def _rounds(ctx: Context, q: FloatArray, cfg: PostprocessConfig, rounds: int) -> FloatArray:
+    for _ in range(rounds):
         q = densify(q, cfg.min_edge_mm)
         q = relax(ctx, q, cfg.sweeps, cfg.tolerance_mm)
-    return shortcut(ctx, q)
+    return q
