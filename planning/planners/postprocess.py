@@ -169,7 +169,7 @@ def docking_direction(ctx: Context) -> FloatArray | None:
     scene = ctx.problem.scene
     if scene.bone is None or scene.fragment is None:
         return None
-    col = MARGIN_COLUMNS.index("fragment_bone_clearance_mm")
+    col = MARGIN_COLUMNS.index("bone_clearance_mm")
     goal = ctx.problem.goal
     sv = ctx.validator.states
     if float(sv.margins(goal.position_mm[None], goal.rotation[None])[0, col]) > (
