@@ -289,12 +289,12 @@ class PlanOptions(BaseModel):
         motion = self.motion_options()
         if motion is None or motion.buffer_mm <= 0.0:
             return []
-        from app.services.cases import scene_from_case
+        from app.services.cases import problem_from_case
         from planning.scene import inflated
         from planning.validity import StateValidator
 
         buffer_mm = motion.buffer_mm
-        validator = StateValidator(inflated(scene_from_case(case), buffer_mm))
+        validator = StateValidator(inflated(problem_from_case(case).scene, buffer_mm))
         out = []
         for where in ("start", "goal"):
             pose = getattr(case, where).to_pose()

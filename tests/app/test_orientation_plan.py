@@ -82,3 +82,19 @@ def test_all_six_planners_find_the_planned_orientation_path(problem):
         r = plan(problem, name, 0, postprocessing=PostprocessConfig(), orientation="plan")
         assert r.status is Status.EXACT, (name, r.reason)
         assert r.path_length_mm >= GAP_MM - 1e-9
+
+
+def test_cli_orientation_plan_certifies_the_docking_case(capsys):
+    # the same must-show as a user types it: the flag comes from PlanOptions, the case's
+    # execution-buffer check must keep the dock points (start and goal touch the bone)
+    import json
+
+    from app.cli import main
+
+    code = main(
+        ["plan", str(CASE), "--seed", "0", "--orientation", "plan", "--schedule", "robot", "--json"]
+    )
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0, data.get("problems") or data["certificate"]
+    assert data["certificate"]["passed"] and data["schedule"]["usable"]
+    assert data["path_length_mm"] == pytest.approx(GAP_MM, abs=0.05)
