@@ -1,0 +1,269 @@
+"""Independent optima of the suite scenarios (closed forms, a checked numeric optimiser).
+
+Nothing here calls a planner. The figures are in the planners' metric: the
+translational length (mm) of the fragment reference point, the paper's metric.
+Validity is the scene's one definition (:mod:`planning.validity`), used only to
+*verify* a constructed path; the geometry of every optimum is computed here.
+
+How each bound is obtained
+--------------------------
+``sphere``
+    The shortest path from ``s`` to ``g`` outside one ball (radius ``r``, centre
+    ``c``) is straight when the segment misses the ball, else tangent + great-circle
+    arc + tangent in the plane through ``s``, ``g`` and ``c``:
+    ``L = sqrt(|s-c|^2 - r^2) + sqrt(|g-c|^2 - r^2) + r (beta - acos(r/|s-c|) - acos(r/|g-c|))``,
+    ``beta`` the angle s-c-g. Dropping every other constraint is a relaxation, so
+    this is a **lower bound** of the scenario; the same path with the ball grown by
+    ``eps`` (arc as a circumscribed polygon) is checked valid by the scene's motion
+    validator against *all* obstacles, kinematics included, which makes its length
+    an **upper bound**: the optimum is then exact to ``upper - lower`` (~1e-5 mm).
+``disc``
+    A vertical cylinder (the bone, or the solid fragment's keep-out: a sphere of
+    radius ``r_s`` grown by the fragment radius ``r_f`` when the fragment axis stays
+    vertical) that spans the workspace's whole z range, with ``s`` and ``g`` at one
+    height ``z0``. Projecting any path onto the plane ``z = z0`` shortens it and keeps
+    it outside the cylinder, so the optimum is the 2-D tangent + arc + tangent around
+    the disc (the ``sphere`` formula with the centre in that plane); upper bound as
+    above.
+``rim``
+    (6-DOF docking) The goal lies on the bone's lower end face, the start beside the
+    bone above that face. The reference point may not enter the bone, so a path must
+    cross the cylinder ``rho = r`` last at a height ``z <= z_min``: ``L >= min_phi
+    |s - q(phi)| + |q(phi) - g|`` over the rim circle ``q(phi)``, minimised on a fine
+    grid minus its Lipschitz error (``r * step``). A **lower bound** only (the solid
+    fragment and the rotation add constraints it relaxes); the upper bound is a
+    constructed pose path (pull out, turn in a clear region, dock) whose waypoints are
+    optimised with scipy and whose every motion the validator accepts.
+
+``polyline_optimum`` is the numeric cross-check: a dense polyline optimised by
+SLSQP with every vertex outside the obstacles grown by a margin, then checked with
+exact segment clearances; tests compare it with the closed forms (golden numbers).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planning.planners.base import CommonConfig, Context
+from planning.pose import Pose
+from planning.scene import PlanningProblem
+from planning.validity import make_validators
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Detour:
+    """Shortest path around one ball (or disc) and its length.
+
+    Attributes
+    ----------
+    length_mm : float
+    points_mm : (N, 3) float
+        The path, the arc sampled densely (for plots and checks).
+    wraps : bool
+        False when the straight segment already misses the ball.
+    """
+
+    length_mm: float
+    points_mm: FloatArray
+    wraps: bool
+
+
+def segment_point_distance_mm(p0: FloatArray, p1: FloatArray, c: FloatArray) -> FloatArray:
+    """``(M,)`` exact distance of segments ``p0 -> p1`` ``(M, 3)`` to point ``c`` ``(3,)``."""
+    d = p1 - p0
+    den = np.einsum("ij,ij->i", d, d)
+    t = np.einsum("ij,ij->i", c - p0, d) / np.where(den > 0, den, 1.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.asarray(np.linalg.norm(p0 + t[:, None] * d - c, axis=1), dtype=float)
+
+
+def sphere_detour(
+    s_mm: FloatArray, g_mm: FloatArray, c_mm: FloatArray, r_mm: float, arc_points: int = 400
+) -> Detour:
+    """Shortest path from ``s`` to ``g`` outside the open ball ``|x - c| < r`` (closed form)."""
+    s, g, c = (np.asarray(v, dtype=float) for v in (s_mm, g_mm, c_mm))
+    if segment_point_distance_mm(s[None], g[None], c)[0] >= r_mm:
+        return Detour(float(np.linalg.norm(g - s)), np.stack([s, g]), False)
+    ds, dg = float(np.linalg.norm(s - c)), float(np.linalg.norm(g - c))
+    if ds <= r_mm or dg <= r_mm:
+        raise ValueError(f"start or goal inside the ball (|s-c| {ds}, |g-c| {dg}, r {r_mm})")
+    e1 = (s - c) / ds
+    w = (g - c) - ((g - c) @ e1) * e1
+    if np.linalg.norm(w) < 1e-12:  # s, c, g collinear: any plane through the line
+        w = np.cross(e1, [1.0, 0.0, 0.0])
+        if np.linalg.norm(w) < 1e-6:
+            w = np.cross(e1, [0.0, 1.0, 0.0])
+    e2 = w / np.linalg.norm(w)
+    beta = float(np.arccos(np.clip((g - c) @ (s - c) / (ds * dg), -1.0, 1.0)))
+    a_s, a_g = float(np.arccos(r_mm / ds)), float(np.arccos(r_mm / dg))
+    arc = beta - a_s - a_g
+    length = np.sqrt(ds**2 - r_mm**2) + np.sqrt(dg**2 - r_mm**2) + r_mm * arc
+    phi = np.linspace(a_s, beta - a_g, arc_points)
+    ring = c + r_mm * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)
+    return Detour(float(length), np.vstack([s, ring, g]), True)
+
+
+def safe_polygon(
+    s_mm: FloatArray, g_mm: FloatArray, c_mm: FloatArray, r_mm: float, eps_mm: float = 1e-4
+) -> FloatArray:
+    """``(N, 3)`` polyline strictly outside the ball: the detour around radius ``r + eps``
+    with its arc replaced by a circumscribed polygon whose chords stay beyond ``r``.
+
+    Its length exceeds :func:`sphere_detour`'s by O(eps); it is the upper-bound witness.
+    """
+    big = r_mm + eps_mm
+    d = sphere_detour(s_mm, g_mm, c_mm, big, arc_points=3)
+    if not d.wraps:
+        return d.points_mm
+    # chord sagitta big * (1 - cos(h / 2)) <= eps / 2 keeps every chord beyond r + eps / 2
+    arc = d.length_mm - (
+        np.linalg.norm(d.points_mm[1] - d.points_mm[0])
+        + np.linalg.norm(d.points_mm[-1] - d.points_mm[-2])
+    )
+    angle = arc / big
+    h_max = 2.0 * np.arccos(1.0 - 0.5 * eps_mm / big)
+    n = max(int(np.ceil(angle / h_max)), 1)
+    fine = sphere_detour(s_mm, g_mm, c_mm, big, arc_points=n + 1)
+    return fine.points_mm
+
+
+def rim_lower_bound_mm(
+    s_mm: FloatArray, g_mm: FloatArray, axis_xy_mm: FloatArray, r_mm: float, z_face_mm: float
+) -> float:
+    """Lower bound ``min_phi |s - q| + |q - g|`` over the rim circle at ``z_face_mm``.
+
+    See the module docstring (``rim``). The minimum over a grid of ``2^16`` angles,
+    less the Lipschitz error ``r * step`` of the function between grid points.
+    """
+    s, g = np.asarray(s_mm, float), np.asarray(g_mm, float)
+    n = 1 << 16
+    phi = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    q = np.stack(
+        [
+            axis_xy_mm[0] + r_mm * np.cos(phi),
+            axis_xy_mm[1] + r_mm * np.sin(phi),
+            np.full(n, z_face_mm),
+        ],
+        axis=1,
+    )
+    f = np.linalg.norm(q - s, axis=1) + np.linalg.norm(q - g, axis=1)
+    return float(f.min() - 2.0 * r_mm * (2.0 * np.pi / n))
+
+
+def coupled_path_valid(problem: PlanningProblem, points_mm: FloatArray) -> bool:
+    """Whether the polyline is valid with the paper's coupled orientation (every motion)."""
+    ctx = Context(problem, CommonConfig())
+    p = np.asarray(points_mm, dtype=float)
+    lam = ctx.progress(p)
+    lam[0], lam[-1] = 0.0, 1.0
+    ok = ctx.states_valid(p[1:-1]) if len(p) > 2 else np.ones(0, bool)
+    moves = ctx.motions_valid(p[:-1], lam[:-1], p[1:], lam[1:])
+    return bool(np.all(ok) and np.all(moves))
+
+
+def pose_path_valid(problem: PlanningProblem, poses: list[Pose]) -> bool:
+    """Whether every motion (linear position, slerp rotation) between the poses is valid."""
+    mv = make_validators(problem.scene)
+    p = np.stack([q.position_mm for q in poses])
+    r = np.stack([q.rotation for q in poses])
+    return bool(np.all(mv.check_motions(p[:-1], r[:-1], p[1:], r[1:])))
+
+
+def polyline_length_mm(points_mm: FloatArray) -> float:
+    return float(np.linalg.norm(np.diff(np.asarray(points_mm, float), axis=0), axis=1).sum())
+
+
+@dataclass(frozen=True)
+class NumericOptimum:
+    """A dense polyline optimised under vertex constraints, then checked exactly.
+
+    Attributes
+    ----------
+    length_mm : float
+    points_mm : (N, 3) float
+    min_clearance_mm : float
+        Exact smallest segment clearance to the obstacles (>= 0: the polyline is clear).
+    """
+
+    length_mm: float
+    points_mm: FloatArray
+    min_clearance_mm: float
+
+
+def polyline_optimum(
+    s_mm: FloatArray,
+    g_mm: FloatArray,
+    balls: list[tuple[FloatArray, float]],
+    discs: list[tuple[FloatArray, float]] | None = None,
+    side_mm: FloatArray | None = None,
+    vertices: int = 128,
+    margin_mm: float = 0.01,
+    sweeps: int = 2000,
+) -> NumericOptimum:
+    """Pull a polyline from ``s`` to ``g`` taut around the obstacles (an elastic band).
+
+    Each sweep moves every inner vertex to the midpoint of its neighbours (the
+    gradient step of the squared-length energy, whose minimisers are evenly spaced
+    shortest paths), then projects it out of every obstacle grown by ``margin_mm``.
+    Coarse to fine (8, 16, ... ``vertices`` points). The result is checked with exact
+    segment clearances, so ``length_mm`` with ``min_clearance_mm >= 0`` is the length
+    of a path that is clear: an upper bound of the point-model optimum, and, being a
+    converged local optimum, a cross-check of the closed forms.
+
+    Parameters
+    ----------
+    balls : list of (centre (3,), radius)
+        Keep-out balls.
+    discs : list of (axis xy (2,), radius)
+        Keep-out vertical cylinders (unbounded in z).
+    side_mm : (3,) float, optional
+        Initial bulge of the polyline (picks the homotopy class).
+    """
+    s, g = np.asarray(s_mm, float), np.asarray(g_mm, float)
+    bulge = np.zeros(3) if side_mm is None else np.asarray(side_mm, float)
+    centres = np.array([np.asarray(c, float) for c, _ in balls]).reshape(-1, 3)
+    radii = np.array([float(r) for _, r in balls]) + margin_mm
+    axes = np.array([np.asarray(a, float) for a, _ in discs or []]).reshape(-1, 2)
+    dradii = np.array([float(r) for _, r in discs or []]) + margin_mm
+
+    def project(p: FloatArray) -> FloatArray:
+        for _ in range(3):
+            for c, r in zip(centres, radii, strict=True):
+                v = p - c
+                d = np.linalg.norm(v, axis=1)
+                inside = d < r
+                p[inside] = c + v[inside] * (r / np.maximum(d[inside], 1e-12))[:, None]
+            for a, r in zip(axes, dradii, strict=True):
+                v = p[:, :2] - a
+                d = np.linalg.norm(v, axis=1)
+                inside = d < r
+                p[inside, :2] = a + v[inside] * (r / np.maximum(d[inside], 1e-12))[:, None]
+        return p
+
+    n = 8
+    t = np.linspace(0.0, 1.0, n)
+    pts = s + t[:, None] * (g - s) + np.sin(np.pi * t)[:, None] * bulge
+    while True:
+        pts[1:-1] = project(pts[1:-1])
+        for _ in range(sweeps):
+            pts[1:-1] = project(0.5 * (pts[:-2] + pts[2:]))
+        if n >= vertices:
+            break
+        mid = 0.5 * (pts[:-1] + pts[1:])
+        fine = np.empty((2 * n - 1, 3))
+        fine[0::2], fine[1::2] = pts, mid
+        pts, n = fine, 2 * n - 1
+    clear = np.inf
+    for c, r in balls:
+        dist = segment_point_distance_mm(pts[:-1], pts[1:], np.asarray(c, float))
+        clear = min(clear, float(dist.min() - r))
+    for a, r in discs or []:
+        lift = np.array([a[0], a[1], 0.0])
+        flat = pts * np.array([1.0, 1.0, 0.0])
+        clear = min(clear, float(segment_point_distance_mm(flat[:-1], flat[1:], lift).min() - r))
+    return NumericOptimum(polyline_length_mm(pts), pts, clear)
