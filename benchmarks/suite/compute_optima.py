@@ -40,8 +40,11 @@ from app.services.cases import problem_from_case  # noqa: E402
 from planning.pose import Pose  # noqa: E402
 from planning.scene import PlanningProblem  # noqa: E402
 
-EPS_MM = 1e-4
-"""Growth of the binding obstacle for the upper-bound witness path."""
+EPS_MM = 2e-3
+"""Growth of the binding obstacle for the upper-bound witness path (and its piece length)."""
+
+PIECES = 200
+"""Each witness motion of the 6-DOF bracket is checked as this many pieces."""
 
 
 def _balls(problem: PlanningProblem) -> list[tuple[np.ndarray, float]]:
@@ -160,14 +163,14 @@ def rim_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any
     def cost(x: np.ndarray) -> float:
         ps = poses(x)
         length = polyline_length_mm(np.stack([p.position_mm for p in ps]))
-        return length if pose_path_valid(problem, ps) else length + 1e3
+        return length if pose_path_valid(problem, ps, PIECES) else length + 1e3
 
     x0 = np.array(suite.get("witness_x0", [s[0], bone.z_min_mm - 10.0, g[0] + 10.0, g[2] - 5.0]))
     res = minimize(
         cost, x0, method="Nelder-Mead", options={"xatol": 1e-5, "fatol": 1e-6, "maxiter": 4000}
     )
     witness = poses(res.x)
-    if not pose_path_valid(problem, witness):
+    if not pose_path_valid(problem, witness, PIECES):
         raise RuntimeError("no valid witness path found for the upper bound")
     upper = polyline_length_mm(np.stack([p.position_mm for p in witness]))
     return {
@@ -186,7 +189,8 @@ def rim_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any
             "(grid of 2^16 angles less its Lipschitz error); it relaxes the solid fragment and "
             "the rotation. upper: start -> pull out (start rotation) -> move while turning to "
             "the goal rotation -> dock, waypoints optimised by Nelder-Mead, every motion "
-            "(linear position, slerp rotation) accepted by the scene's motion validator"
+            "(linear position, slerp rotation) accepted by the scene's motion validator "
+            f"(checked as {PIECES} pieces each)"
         ),
     }
 

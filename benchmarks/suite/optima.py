@@ -42,6 +42,7 @@ exact segment clearances; tests compare it with the closed forms (golden numbers
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,7 +51,7 @@ from numpy.typing import NDArray
 from planning.planners.base import CommonConfig, Context
 from planning.pose import Pose
 from planning.scene import PlanningProblem
-from planning.validity import make_validators
+from planning.validity import make_validators, slerp_rotations
 
 FloatArray = NDArray[np.float64]
 
@@ -109,27 +110,33 @@ def sphere_detour(
 
 
 def safe_polygon(
-    s_mm: FloatArray, g_mm: FloatArray, c_mm: FloatArray, r_mm: float, eps_mm: float = 1e-4
+    s_mm: FloatArray, g_mm: FloatArray, c_mm: FloatArray, r_mm: float, eps_mm: float = 1e-3
 ) -> FloatArray:
-    """``(N, 3)`` polyline strictly outside the ball: the detour around radius ``r + eps``
-    with its arc replaced by a circumscribed polygon whose chords stay beyond ``r``.
+    """``(N, 3)`` polyline strictly outside the ball: the detour around radius ``r + eps``,
+    every segment (arc chords and tangent pieces) at most ``eps`` long.
 
+    The chords' sagitta ``eps^2 / (8 r)`` keeps them beyond ``r + eps / 2``. Short
+    segments matter for the solid model: the motion validator proves a sampled interval
+    clear only when its end margins exceed how far the fragment can move in it, so a
+    path that runs ``eps`` from an obstacle must be made of pieces of about ``eps``.
     Its length exceeds :func:`sphere_detour`'s by O(eps); it is the upper-bound witness.
     """
     big = r_mm + eps_mm
     d = sphere_detour(s_mm, g_mm, c_mm, big, arc_points=3)
     if not d.wraps:
-        return d.points_mm
-    # chord sagitta big * (1 - cos(h / 2)) <= eps / 2 keeps every chord beyond r + eps / 2
-    arc = d.length_mm - (
-        np.linalg.norm(d.points_mm[1] - d.points_mm[0])
-        + np.linalg.norm(d.points_mm[-1] - d.points_mm[-2])
-    )
-    angle = arc / big
-    h_max = 2.0 * np.arccos(1.0 - 0.5 * eps_mm / big)
-    n = max(int(np.ceil(angle / h_max)), 1)
-    fine = sphere_detour(s_mm, g_mm, c_mm, big, arc_points=n + 1)
-    return fine.points_mm
+        pieces = [d.points_mm]
+    else:
+        a, t_s, t_g, b = d.points_mm[0], d.points_mm[1], d.points_mm[-2], d.points_mm[-1]
+        arc = d.length_mm - float(np.linalg.norm(t_s - a) + np.linalg.norm(b - t_g))
+        fine = sphere_detour(s_mm, g_mm, c_mm, big, arc_points=int(np.ceil(arc / eps_mm)) + 1)
+        pieces = [np.stack([a, t_s]), fine.points_mm[1:-1], np.stack([t_g, b])]
+    out = []
+    for piece in pieces:
+        for p, q in itertools.pairwise(piece):
+            k = max(int(np.ceil(np.linalg.norm(q - p) / eps_mm)), 1)
+            out.append(p + np.linspace(0.0, 1.0, k + 1)[:-1, None] * (q - p))
+    out.append(pieces[-1][-1:])
+    return np.vstack(out)
 
 
 def rim_lower_bound_mm(
@@ -155,10 +162,29 @@ def rim_lower_bound_mm(
     return float(f.min() - 2.0 * r_mm * (2.0 * np.pi / n))
 
 
-def coupled_path_valid(problem: PlanningProblem, points_mm: FloatArray) -> bool:
-    """Whether the polyline is valid with the paper's coupled orientation (every motion)."""
+def subdivided(points_mm: FloatArray, step_mm: float) -> FloatArray:
+    """The same polyline with every segment cut into pieces at most ``step_mm`` long."""
+    p = np.asarray(points_mm, dtype=float)
+    out = []
+    for a, b in itertools.pairwise(p):
+        k = max(int(np.ceil(np.linalg.norm(b - a) / step_mm)), 1)
+        out.append(a + np.linspace(0.0, 1.0, k + 1)[:-1, None] * (b - a))
+    out.append(p[-1:])
+    return np.vstack(out)
+
+
+def coupled_path_valid(
+    problem: PlanningProblem, points_mm: FloatArray, step_mm: float | None = None
+) -> bool:
+    """Whether the polyline is valid with the paper's coupled orientation (every motion).
+
+    ``step_mm`` cuts the segments first (the same path, checked more finely: the motion
+    validator's interval test needs margins of about the piece length).
+    """
     ctx = Context(problem, CommonConfig())
     p = np.asarray(points_mm, dtype=float)
+    if step_mm is not None:
+        p = subdivided(p, step_mm)
     lam = ctx.progress(p)
     lam[0], lam[-1] = 0.0, 1.0
     ok = ctx.states_valid(p[1:-1]) if len(p) > 2 else np.ones(0, bool)
@@ -166,12 +192,24 @@ def coupled_path_valid(problem: PlanningProblem, points_mm: FloatArray) -> bool:
     return bool(np.all(ok) and np.all(moves))
 
 
-def pose_path_valid(problem: PlanningProblem, poses: list[Pose]) -> bool:
-    """Whether every motion (linear position, slerp rotation) between the poses is valid."""
+def pose_path_valid(problem: PlanningProblem, poses: list[Pose], pieces: int = 1) -> bool:
+    """Whether every motion (linear position, slerp rotation) between the poses is valid.
+
+    ``pieces`` cuts each motion into that many (the same motion, checked more finely).
+    """
     mv = make_validators(problem.scene)
     p = np.stack([q.position_mm for q in poses])
     r = np.stack([q.rotation for q in poses])
-    return bool(np.all(mv.check_motions(p[:-1], r[:-1], p[1:], r[1:])))
+    f = np.linspace(0.0, 1.0, pieces + 1)
+    m = p.shape[0] - 1
+    owner = np.repeat(np.arange(m), pieces + 1)
+    frac = np.tile(f, m)
+    pos = p[:-1][owner] + frac[:, None] * (p[1:] - p[:-1])[owner]
+    rot = slerp_rotations(r[:-1], r[1:], frac, owner)
+    pos, rot = pos.reshape(m, pieces + 1, 3), rot.reshape(m, pieces + 1, 3, 3)
+    a_p, b_p = pos[:, :-1].reshape(-1, 3), pos[:, 1:].reshape(-1, 3)
+    a_r, b_r = rot[:, :-1].reshape(-1, 3, 3), rot[:, 1:].reshape(-1, 3, 3)
+    return bool(np.all(mv.check_motions(a_p, a_r, b_p, b_r)))
 
 
 def polyline_length_mm(points_mm: FloatArray) -> float:
