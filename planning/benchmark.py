@@ -16,11 +16,13 @@ the runs to one :class:`BenchRow` per planner. Figures over successful runs:
 from __future__ import annotations
 
 import csv
+import inspect
 import io
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, fields
+from typing import Any
 
 import numpy as np
 
@@ -136,19 +138,44 @@ def summarize(planner: str, label: str, kind: str, records: Sequence[RunRecord])
     )
 
 
+def planner_accepts_orientation() -> bool:
+    """Whether :func:`planning.planners.registry.plan` takes an ``orientation`` argument."""
+    return "orientation" in inspect.signature(plan).parameters
+
+
+@dataclass(frozen=True)
+class _Mode:
+    """How the runs of one benchmark plan: orientation mode and the 6-D chart weight."""
+
+    orientation: str | None = None
+    rotation_weight_mm_per_rad: float | None = None
+
+
 def _one(
     problem: PlanningProblem,
     planner: str,
     seed: int,
     postprocessing: PostprocessConfig | None,
     ompl_budget_s: float,
+    mode: _Mode,
 ) -> RunRecord:
     if planner.startswith("ompl-"):
         from planning.ompl_peers import plan_ompl
 
-        r = plan_ompl(problem, planner.removeprefix("ompl-"), seed, ompl_budget_s, postprocessing)
-    else:
+        r = plan_ompl(
+            problem,
+            planner.removeprefix("ompl-"),
+            seed,
+            ompl_budget_s,
+            postprocessing,
+            orientation=mode.orientation or "interpolate",
+            rotation_weight_mm_per_rad=mode.rotation_weight_mm_per_rad,
+        )
+    elif mode.orientation is None:
         r = plan(problem, planner, seed, postprocessing=postprocessing)
+    else:
+        extra: dict[str, Any] = {"orientation": mode.orientation}
+        r = plan(problem, planner, seed, postprocessing=postprocessing, **extra)
     return RunRecord.of(r, seed)
 
 
@@ -157,8 +184,10 @@ def _chunk(
     tasks: list[tuple[str, int]],
     postprocessing: PostprocessConfig | None,
     ompl_budget_s: float,
+    mode: _Mode | None = None,
 ) -> list[RunRecord]:
-    return [_one(problem, p, s, postprocessing, ompl_budget_s) for p, s in tasks]
+    m = mode or _Mode()
+    return [_one(problem, p, s, postprocessing, ompl_budget_s, m) for p, s in tasks]
 
 
 Progress = Callable[[int, int, str], None]
@@ -176,6 +205,8 @@ def run_benchmark(
     ompl_peers: Sequence[str] = (),
     ompl_budget_s: float = 0.1,
     chunk: int = 10,
+    orientation: str | None = None,
+    rotation_weight_mm_per_rad: float | None = None,
 ) -> BenchReport:
     """Run every planner ``repetitions`` times and build the table rows.
 
@@ -187,9 +218,16 @@ def run_benchmark(
         Wall-time budget of each OMPL peer run.
     workers : int
         Worker processes (1: in this process).
+    orientation : {"interpolate", "plan"}, optional
+        Passed to every planner (``None``: the planners' default, not passed; the OMPL
+        peers then interpolate). Needs :func:`planner_accepts_orientation` for the
+        hexaplan planners.
+    rotation_weight_mm_per_rad : float, optional
+        The OMPL peers' 6-D chart weight in ``plan`` mode (see :mod:`planning.ompl_peers`).
     """
     if repetitions < 1:
         raise ValueError(f"repetitions must be >= 1, got {repetitions}")
+    mode = _Mode(orientation, rotation_weight_mm_per_rad)
     names = list(planners) + [f"ompl-{p}" for p in ompl_peers]
     tasks = [(p, seed0 + k) for p in names for k in range(repetitions)]
     groups = [tasks[i : i + chunk] for i in range(0, len(tasks), chunk)]
@@ -198,14 +236,15 @@ def run_benchmark(
     done = 0
     if workers <= 1:
         for g in groups:
-            records.extend(_chunk(problem, g, postprocessing, ompl_budget_s))
+            records.extend(_chunk(problem, g, postprocessing, ompl_budget_s, mode))
             done += len(g)
             if progress is not None:
                 progress(done, len(tasks), g[-1][0])
     else:
         with ProcessPoolExecutor(max_workers=workers) as pool:
             futures = {
-                pool.submit(_chunk, problem, g, postprocessing, ompl_budget_s): g for g in groups
+                pool.submit(_chunk, problem, g, postprocessing, ompl_budget_s, mode): g
+                for g in groups
             }
             for fut in as_completed(futures):
                 records.extend(fut.result())
@@ -266,4 +305,288 @@ def format_tables(report: BenchReport) -> str:
             f"{r.mean_motions_checked:>10.0f}"
         )
     lines += ["", f"wall time {report.wall_time_s:.1f} s"]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------- the suite
+
+BELOW_TOLERANCE_MM = 1e-9
+"""A path shorter than a scenario's lower bound by more than this is flagged."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One case of the path-quality suite, with its independently computed optimum.
+
+    Attributes
+    ----------
+    name : str
+    problem : PlanningProblem
+    lower_mm, upper_mm : float
+        Certified bracket of the optimal translational path length (the paper's
+        metric); no valid path is shorter than ``lower_mm``.
+    exact : bool
+        ``lower_mm`` is the optimum itself (an infimum: ``upper_mm - lower_mm`` is the
+        width of the witness that proves it).
+    orientation : {"interpolate", "plan"}
+        Orientation mode the scenario is planned in.
+    rotation_weight_mm_per_rad : float, optional
+        The OMPL peers' 6-D chart weight in ``plan`` mode.
+    """
+
+    name: str
+    problem: PlanningProblem
+    lower_mm: float
+    upper_mm: float
+    exact: bool
+    orientation: str = "interpolate"
+    rotation_weight_mm_per_rad: float | None = None
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.lower_mm) and 0.0 < self.lower_mm <= self.upper_mm):
+            raise ValueError(
+                f"scenario {self.name!r}: bracket [{self.lower_mm}, {self.upper_mm}] mm "
+                "must be finite with 0 < lower <= upper"
+            )
+        if self.orientation not in ("interpolate", "plan"):
+            raise ValueError(
+                f"scenario {self.name!r}: orientation {self.orientation!r} must be "
+                "'interpolate' or 'plan'"
+            )
+
+    @property
+    def reference(self) -> str:
+        """What the ratios divide by: ``"optimum"`` or ``"lower bound"``."""
+        return "optimum" if self.exact else "lower bound"
+
+
+@dataclass(frozen=True)
+class SuiteRow:
+    """One planner on one scenario: lengths as ratios to the scenario's reference.
+
+    Ratios are over successful (EXACT) runs; ``*_ratio`` is the post-processed path
+    (the planner's raw path when post-processing is off), ``*_raw_ratio`` the raw
+    path. ``below_lower`` counts runs whose raw or post-processed path is shorter
+    than the lower bound: a contradiction (a bug in the planner or the bound) that
+    must never happen.
+    """
+
+    scenario: str
+    planner: str
+    label: str
+    kind: str
+    reference: str
+    reference_mm: float
+    upper_mm: float
+    runs: int
+    success_rate: float
+    mean_ratio: float
+    max_ratio: float
+    mean_raw_ratio: float
+    max_raw_ratio: float
+    median_time_s: float
+    below_lower: int
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class SuiteReport:
+    """Rows of every scenario, the runs (per scenario), skipped planners, wall time."""
+
+    rows: list[SuiteRow]
+    records: dict[str, list[RunRecord]]
+    skipped: list[str]
+    repetitions: int
+    seed0: int
+    wall_time_s: float
+
+
+def _post_or_raw(r: RunRecord) -> float:
+    return r.postprocessed_length_mm if np.isfinite(r.postprocessed_length_mm) else r.path_length_mm
+
+
+def below_lower_bound(scenario: Scenario, record: RunRecord) -> bool:
+    """Whether a successful run's raw or post-processed path undercuts the lower bound."""
+    if record.status != Status.EXACT.value:
+        return False
+    lengths = [record.path_length_mm, record.postprocessed_length_mm]
+    return any(np.isfinite(x) and x < scenario.lower_mm - BELOW_TOLERANCE_MM for x in lengths)
+
+
+def suite_row(scenario: Scenario, row: BenchRow, records: Sequence[RunRecord]) -> SuiteRow:
+    """The suite figures of one planner's runs on ``scenario``."""
+    ok = [r for r in records if r.status == Status.EXACT.value]
+    ref = scenario.lower_mm
+    post = np.array([_post_or_raw(r) for r in ok], dtype=float) / ref
+    raw = np.array([r.path_length_mm for r in ok], dtype=float) / ref
+    nan = float("nan")
+    return SuiteRow(
+        scenario=scenario.name,
+        planner=row.planner,
+        label=row.label,
+        kind=row.kind,
+        reference=scenario.reference,
+        reference_mm=ref,
+        upper_mm=scenario.upper_mm,
+        runs=row.runs,
+        success_rate=row.success_rate,
+        mean_ratio=float(post.mean()) if post.size else nan,
+        max_ratio=float(post.max()) if post.size else nan,
+        mean_raw_ratio=float(raw.mean()) if raw.size else nan,
+        max_raw_ratio=float(raw.max()) if raw.size else nan,
+        median_time_s=row.median_time_s,
+        below_lower=sum(below_lower_bound(scenario, r) for r in records),
+    )
+
+
+def run_suite(
+    scenarios: Sequence[Scenario],
+    planners: Sequence[str] = PLANNER_NAMES,
+    repetitions: int = 100,
+    seed0: int = 0,
+    postprocessing: PostprocessConfig | None = None,
+    workers: int = 1,
+    progress: Callable[[str, int, int, str], None] | None = None,
+    ompl_peers: Sequence[str] = (),
+    ompl_budget_s: float = 0.1,
+    chunk: int = 10,
+) -> SuiteReport:
+    """Run :func:`run_benchmark` on every scenario, in its orientation mode.
+
+    The hexaplan planners get ``orientation=scenario.orientation`` when
+    :func:`planner_accepts_orientation`; otherwise a ``plan`` scenario skips them
+    (noted in ``skipped``) and an ``interpolate`` one runs them in their default (the
+    paper's interpolated orientation). The OMPL peers always run in the scenario's
+    mode. ``progress(scenario, done, total, planner)``.
+    """
+    accepts = planner_accepts_orientation()
+    t0 = time.perf_counter()
+    rows: list[SuiteRow] = []
+    records: dict[str, list[RunRecord]] = {}
+    skipped: list[str] = []
+    for sc in scenarios:
+        mine = list(planners)
+        orientation: str | None = sc.orientation if accepts else None
+        if sc.orientation == "plan" and not accepts and mine:
+            skipped.append(
+                f"{sc.name}: hexaplan planners skipped (plan() takes no orientation "
+                "argument yet; orientation='plan' needed)"
+            )
+            mine = []
+        if sc.orientation == "plan" and ompl_peers:
+            orientation = "plan"
+        if not mine and not ompl_peers:
+            records[sc.name] = []
+            continue
+
+        def report_progress(done: int, total: int, name: str, sc: Scenario = sc) -> None:
+            if progress is not None:
+                progress(sc.name, done, total, name)
+
+        rep = run_benchmark(
+            sc.problem,
+            mine,
+            repetitions=repetitions,
+            seed0=seed0,
+            postprocessing=postprocessing,
+            workers=workers,
+            progress=report_progress,
+            ompl_peers=ompl_peers,
+            ompl_budget_s=ompl_budget_s,
+            chunk=chunk,
+            orientation=orientation,
+            rotation_weight_mm_per_rad=sc.rotation_weight_mm_per_rad,
+        )
+        records[sc.name] = rep.records
+        for row in rep.rows:
+            rows.append(suite_row(sc, row, [r for r in rep.records if r.planner == row.planner]))
+    return SuiteReport(rows, records, skipped, repetitions, seed0, time.perf_counter() - t0)
+
+
+SUITE_ROW_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(SuiteRow))
+
+
+def suite_rows_csv(rows: Sequence[SuiteRow]) -> str:
+    """The suite rows as CSV text (header :data:`SUITE_ROW_FIELDS`)."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(SUITE_ROW_FIELDS), lineterminator="\n")
+    w.writeheader()
+    for row in rows:
+        w.writerow(asdict(row))
+    return buf.getvalue()
+
+
+TARGET_PLANNER = "improved-rrt-star"
+TARGET_MEAN_RATIO = 1.005
+TARGET_MAX_RATIO = 1.02
+TARGET_PEER = "ompl-InformedRRTstar"
+
+
+def target_lines(report: SuiteReport) -> list[str]:
+    """Issue 7's targets for improved RRT* per scenario: mean <= 1.005, max <= 1.02 x the
+    optimum, 100 % success, median time <= OMPL InformedRRT*'s in the same run."""
+    out = []
+    for name in report.records:
+        rows = {r.planner: r for r in report.rows if r.scenario == name}
+        me = rows.get(TARGET_PLANNER)
+        if me is None:
+            out.append(f"{name:<18} improved RRT* not run")
+            continue
+        peer = rows.get(TARGET_PEER)
+        checks = [
+            ("mean", me.mean_ratio <= TARGET_MEAN_RATIO, f"{me.mean_ratio:.4f}"),
+            ("max", me.max_ratio <= TARGET_MAX_RATIO, f"{me.max_ratio:.4f}"),
+            ("success", me.success_rate == 1.0, f"{100 * me.success_rate:.0f}%"),
+        ]
+        if peer is not None:
+            checks.append(
+                (
+                    "time",
+                    me.median_time_s <= peer.median_time_s,
+                    f"{me.median_time_s:.3f}s vs {peer.median_time_s:.3f}s",
+                )
+            )
+        text = "  ".join(f"{k} {v} {'ok' if good else 'MISS'}" for k, good, v in checks)
+        vs = "" if me.reference == "optimum" else " (vs lower bound)"
+        out.append(f"{name:<18} {text}{vs}")
+    return out
+
+
+def format_suite(report: SuiteReport) -> str:
+    """Per scenario and planner: success, mean/max length ratios, median time, flags."""
+    lines = [
+        f"Path quality suite ({report.repetitions} runs per planner, seeds "
+        f"{report.seed0}..{report.seed0 + report.repetitions - 1}); ratio = translational "
+        "length / optimum (or / lower bound of a bracket), over successful runs",
+    ]
+    head = (
+        f"{'planner':<24}{'success':>8}{'mean':>9}{'max':>9}{'mean raw':>10}{'max raw':>9}"
+        f"{'median s':>10}  flag"
+    )
+    for name in report.records:
+        rows = [r for r in report.rows if r.scenario == name]
+        if not rows:
+            continue
+        r0 = rows[0]
+        if r0.reference == "optimum":
+            ref = f"optimum {r0.reference_mm:.5f} mm"
+        else:
+            ref = f"bracket [{r0.reference_mm:.4f}, {r0.upper_mm:.4f}] mm"
+        lines += ["", f"{name}: {ref}", head]
+        for r in rows:
+            flag = f"BELOW LOWER BOUND x{r.below_lower}" if r.below_lower else ""
+            lines.append(
+                f"{r.label:<24}{100 * r.success_rate:>7.0f}%{r.mean_ratio:>9.4f}"
+                f"{r.max_ratio:>9.4f}{r.mean_raw_ratio:>10.4f}{r.max_raw_ratio:>9.4f}"
+                f"{r.median_time_s:>10.4f}  {flag}"
+            )
+    lines += ["", "Targets (issue 7, improved RRT* post-processed):", *target_lines(report)]
+    if report.skipped:
+        lines += ["", *(f"note: {s}" for s in report.skipped)]
+    below = sum(r.below_lower for r in report.rows)
+    lines += [
+        "",
+        f"paths below a lower bound: {below}" + ("  <-- MUST NEVER HAPPEN" if below else ""),
+        f"wall time {report.wall_time_s:.1f} s",
+    ]
     return "\n".join(lines)
