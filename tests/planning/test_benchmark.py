@@ -102,3 +102,84 @@ def test_ompl_peers_on_the_same_checker(problem):
     for rec in report.records:
         if rec.status == "exact":
             assert rec.path_length_mm >= 45.10678 - 1e-9
+
+
+# ------------------------------------------------------------------- the suite
+
+
+def _scenario(problem, lower=45.10678, upper=45.1082, exact=True, orientation="interpolate"):
+    from planning.benchmark import Scenario
+
+    return Scenario("paper", problem, lower, upper, exact, orientation)
+
+
+def test_scenario_refuses_an_unsound_bracket_or_mode(problem):
+    with pytest.raises(ValueError, match="bracket"):
+        _scenario(problem, lower=46.0, upper=45.0)
+    with pytest.raises(ValueError, match="orientation"):
+        _scenario(problem, orientation="sideways")
+
+
+def test_below_lower_bound_flags_raw_or_postprocessed(problem):
+    from planning.benchmark import below_lower_bound, suite_row
+
+    sc = _scenario(problem)
+    fine = RunRecord("x", 0, "exact", 47.0, 45.2, 20.0, 9, 500, 0.1, 0.1, 10, 5)
+    short_raw = RunRecord("x", 1, "exact", 45.0, float("nan"), 20.0, 9, 500, 0.1, 0.1, 10, 5)
+    short_post = RunRecord("x", 2, "exact", 47.0, 45.1, 20.0, 9, 500, 0.1, 0.1, 10, 5)
+    failed = RunRecord("x", 3, "timeout", 1.0, float("nan"), 0.0, 1, 500, 0.1, 0.1, 10, 5)
+    assert not below_lower_bound(sc, fine) and not below_lower_bound(sc, failed)
+    assert below_lower_bound(sc, short_raw) and below_lower_bound(sc, short_post)
+    recs = [fine, short_raw, short_post, failed]
+    row = suite_row(sc, summarize("x", "X", "hexaplan", recs), recs)
+    assert row.below_lower == 2 and row.success_rate == pytest.approx(0.75)
+    # post-processed length where there is one, else raw; ratios to the optimum
+    assert row.max_ratio == pytest.approx(45.2 / 45.10678)
+    assert row.mean_raw_ratio == pytest.approx((47.0 + 45.0 + 47.0) / 3 / 45.10678)
+
+
+def test_suite_end_to_end_never_below_the_optimum(problem):
+    from planning.benchmark import format_suite, run_suite, suite_rows_csv
+
+    shifted = PlanningProblem(
+        problem.scene,
+        Pose.from_euler_deg([12, 8, 562], [10, 12, 8]),
+        Pose.from_euler_deg([0, 0, 600], [0, 0, 0]),
+    )
+    from planning.benchmark import Scenario
+
+    # exact optimum of the shifted case: the closed form around the one sphere, computed here
+    c, r = np.array([5.0, 5, 580]), 7.5
+    s, g = shifted.start.position_mm, shifted.goal.position_mm
+    ds, dg = np.linalg.norm(s - c), np.linalg.norm(g - c)
+    beta = np.arccos((s - c) @ (g - c) / (ds * dg))
+    opt = (
+        np.sqrt(ds**2 - r**2)
+        + np.sqrt(dg**2 - r**2)
+        + r * (beta - np.arccos(r / ds) - np.arccos(r / dg))
+    )
+    scenarios = [
+        _scenario(problem),
+        Scenario("shifted", shifted, float(opt), float(opt) + 1e-3, True),
+    ]
+    peers = ["InformedRRTstar"] if ompl_available() else []
+    report = run_suite(
+        scenarios,
+        ["improved-rrt-star", "rrt-connect"],
+        repetitions=2,
+        postprocessing=PostprocessConfig(),
+        ompl_peers=peers,
+        ompl_budget_s=0.05,
+    )
+    assert [r.scenario for r in report.rows] == ["paper"] * (2 + len(peers)) + ["shifted"] * (
+        2 + len(peers)
+    )
+    for row in report.rows:
+        assert row.below_lower == 0
+        if row.kind == "hexaplan":
+            assert row.success_rate == 1.0
+            assert 1.0 <= row.mean_ratio <= row.max_ratio <= row.max_raw_ratio
+    text = format_suite(report)
+    assert "shifted: optimum" in text and "paths below a lower bound: 0" in text
+    assert "Targets" in text
+    assert len(suite_rows_csv(report.rows).splitlines()) == 1 + len(report.rows)

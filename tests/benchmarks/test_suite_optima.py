@@ -1,0 +1,185 @@
+"""The suite's independent optima: closed forms, their numeric cross-check, the files."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from app.commands.bench import load_scenario, load_suite
+from app.schemas.case import validate_case
+from app.services.cases import problem_from_case
+
+SUITE = Path(__file__).resolve().parents[2] / "benchmarks" / "suite"
+
+
+def _load(name: str) -> ModuleType:
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, SUITE / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+optima = _load("optima")
+
+
+def _scenario(name: str) -> tuple[dict, object]:
+    data = json.loads((SUITE / f"{name}.json").read_text(encoding="utf-8"))
+    return data, problem_from_case(validate_case(data["case"], reachability=False))
+
+
+def test_paper_case_closed_form_is_the_known_optimum():
+    d = optima.sphere_detour([10.0, 10, 560], [0.0, 0, 600], [5.0, 5, 580], 7.5)
+    assert d.wraps
+    assert d.length_mm == pytest.approx(45.10678, abs=5e-6)
+    # the sampled path has the formula's length and touches, never enters, the ball
+    assert optima.polyline_length_mm(d.points_mm) == pytest.approx(d.length_mm, abs=1e-3)
+    assert np.linalg.norm(d.points_mm - [5.0, 5, 580], axis=1).min() >= 7.5 - 1e-9
+
+
+def test_straight_when_the_segment_misses_the_ball():
+    d = optima.sphere_detour([0.0, 0, 0], [0.0, 0, 10], [5.0, 0, 5], 4.0)
+    assert not d.wraps and d.length_mm == pytest.approx(10.0)
+
+
+@settings(max_examples=60)
+@given(
+    st.tuples(*[st.floats(-20, 20)] * 3),
+    st.tuples(*[st.floats(-20, 20)] * 3),
+    st.floats(1.0, 8.0),
+)
+def test_detour_is_a_clear_path_no_shorter_than_the_chord(s, off, r):
+    s = np.array(s) + np.array([0.0, 0.0, -30.0])
+    g = np.array(off) + np.array([0.0, 0.0, 30.0])
+    c = np.zeros(3)
+    d = optima.sphere_detour(s, g, c, r)
+    assert d.length_mm >= np.linalg.norm(g - s) - 1e-9
+    # the witness polygon is strictly clear (exact segment distances) and only O(eps) longer
+    w = optima.safe_polygon(s, g, c, r, 0.01)
+    assert optima.segment_point_distance_mm(w[:-1], w[1:], c).min() > r
+    assert d.length_mm - 1e-9 <= optima.polyline_length_mm(w) <= d.length_mm + 0.02
+
+
+@pytest.mark.parametrize(
+    ("name", "kind"), [("offset_sphere", "ball"), ("bone_across", "disc"), ("narrow_gap", "ball")]
+)
+def test_closed_forms_agree_with_the_numeric_optimiser(name, kind):
+    data, problem = _scenario(name)
+    s, g = problem.start.position_mm, problem.goal.position_mm
+    balls = [(b.center_mm, b.radius_mm) for b in problem.scene.spheres]
+    discs = []
+    if kind == "disc":
+        discs = [(problem.scene.bone.center_xy_mm, problem.scene.bone.radius_mm)]
+    axis = g - s
+    side = np.cross(axis, [0.0, 0.0, 1.0])
+    if np.linalg.norm(side) < 1e-9:  # a vertical start-goal line
+        side = np.cross(axis, [0.0, 1.0, 0.0])
+    side /= np.linalg.norm(side)
+    best = min(
+        opt.length_mm
+        for sign in (1.0, -1.0)
+        if (
+            opt := optima.polyline_optimum(s, g, balls, discs, side_mm=15.0 * sign * side)
+        ).min_clearance_mm
+        >= 0.0
+    )
+    closed = data["suite"]["optimum_mm"]
+    # the numeric path is clear, so it cannot beat the optimum; it comes within its margin
+    assert closed <= best <= closed * (1.0 + 3e-4)
+
+
+def test_stored_bounds_match_the_closed_forms():
+    for name, sphere in (("paper", 0), ("offset_sphere", 0), ("several_spheres", 0)):
+        data, problem = _scenario(name)
+        b = problem.scene.spheres[sphere]
+        d = optima.sphere_detour(
+            problem.start.position_mm, problem.goal.position_mm, b.center_mm, b.radius_mm
+        )
+        assert data["suite"]["lower_mm"] == pytest.approx(d.length_mm, abs=1e-9)
+    data, problem = _scenario("solid_fragment")
+    b, frag = problem.scene.spheres[0], problem.scene.fragment
+    z0 = problem.start.position_mm[2]
+    d = optima.sphere_detour(
+        problem.start.position_mm,
+        problem.goal.position_mm,
+        [b.center_mm[0], b.center_mm[1], z0],
+        b.radius_mm + frag.radius_mm,
+    )
+    assert data["suite"]["lower_mm"] == pytest.approx(d.length_mm, abs=1e-9)
+    data, problem = _scenario("sixdof_dock")
+    bone = problem.scene.bone
+    lb = optima.rim_lower_bound_mm(
+        problem.start.position_mm,
+        problem.goal.position_mm,
+        bone.center_xy_mm,
+        bone.radius_mm,
+        bone.z_min_mm,
+    )
+    assert data["suite"]["lower_mm"] == pytest.approx(lb, abs=1e-9)
+    assert lb <= data["suite"]["upper_mm"]
+
+
+def test_witness_of_an_exact_optimum_is_valid_and_tight():
+    data, problem = _scenario("narrow_gap")
+    b = problem.scene.spheres[0]
+    s, g = problem.start.position_mm, problem.goal.position_mm
+    w = optima.safe_polygon(s, g, b.center_mm, b.radius_mm, 2e-3)
+    assert optima.coupled_path_valid(problem, w)
+    assert optima.polyline_length_mm(w) == pytest.approx(data["suite"]["upper_mm"], abs=1e-6)
+    # through the gap: the witness passes the second sphere closer than 3 mm
+    other = problem.scene.spheres[1]
+    gap = optima.segment_point_distance_mm(w[:-1], w[1:], other.center_mm).min()
+    assert 0.0 < gap - other.radius_mm < 3.0
+
+
+def test_sixdof_witness_is_valid_and_the_direct_motion_is_not():
+    from planning.pose import Pose
+
+    data, problem = _scenario("sixdof_dock")
+    poses = [
+        Pose.from_euler_deg(p["position_mm"], p["euler_deg"]) for p in data["suite"]["witness"]
+    ]
+    assert optima.pose_path_valid(problem, poses, 200)
+    length = optima.polyline_length_mm(np.stack([p.position_mm for p in poses]))
+    assert length == pytest.approx(data["suite"]["upper_mm"], abs=1e-6)
+    assert not optima.pose_path_valid(problem, [problem.start, problem.goal])
+
+
+def test_every_scenario_file_loads_with_a_sound_bracket():
+    scenarios = load_suite(str(SUITE))
+    names = {s.name for s in scenarios}
+    assert len(scenarios) >= 7 and "paper" in names
+    assert {s.orientation for s in scenarios} == {"interpolate", "plan"}
+    for s in scenarios:
+        assert 0 < s.lower_mm <= s.upper_mm
+        straight = np.linalg.norm(s.problem.goal.position_mm - s.problem.start.position_mm)
+        assert s.lower_mm >= straight
+        if s.exact:
+            assert s.upper_mm - s.lower_mm < 5e-3
+
+
+def test_bad_scenario_files_are_refused_with_the_field(tmp_path):
+    from app.commands.bench import ScenarioError
+
+    data = json.loads((SUITE / "paper.json").read_text(encoding="utf-8"))
+    del data["suite"]["lower_mm"]
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(data), encoding="utf-8")
+    with pytest.raises(ScenarioError, match="lower_mm"):
+        load_scenario(p)
+    data["suite"]["lower_mm"] = 50.0
+    data["suite"]["upper_mm"] = 40.0
+    p.write_text(json.dumps(data), encoding="utf-8")
+    with pytest.raises(ScenarioError, match="bracket"):
+        load_scenario(p)
