@@ -11,6 +11,14 @@ the runs to one :class:`BenchRow` per planner. Figures over successful runs:
   paper's figures are this ratio of means: 9.15 / 549.26 = 1.66 %);
 * ``success_rate`` (EXACT runs / runs, 0-1) and ``median_time_s`` over all runs
   (wall time of one run, post-processing included; ``median_plan_time_s`` without).
+
+The path-quality suite (``run_suite``, ``hexaplan bench --suite DIR``) runs the same
+benchmark on several :class:`Scenario` s, each carrying an optimum (or a certified
+bracket ``[lower_mm, upper_mm]``) computed independently of the planners
+(``benchmarks/suite/``), in the scenario's orientation mode, and reduces each
+planner's runs to a :class:`SuiteRow`: mean and max of length / optimum (the lower
+bound for a bracket), post-processed and raw, success rate, median wall time, and
+the count of paths shorter than the lower bound (which must be 0).
 """
 
 from __future__ import annotations
