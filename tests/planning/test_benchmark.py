@@ -7,6 +7,8 @@ import io
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from planning.benchmark import (
     ROW_FIELDS,
@@ -183,3 +185,35 @@ def test_suite_end_to_end_never_below_the_optimum(problem):
     assert "shifted: optimum" in text and "paths below a lower bound: 0" in text
     assert "Targets" in text
     assert len(suite_rows_csv(report.rows).splitlines()) == 1 + len(report.rows)
+
+
+@settings(max_examples=50)
+@given(st.tuples(*[st.floats(-3.0, 3.0)] * 3))
+def test_rotvec_chart_matches_scipy(v):
+    from scipy.spatial.transform import Rotation
+
+    from planning.ompl_peers import matrices_from_rotvecs, rotvec_from_matrix
+
+    m = matrices_from_rotvecs(np.array(v)[None])[0]
+    np.testing.assert_allclose(m, Rotation.from_rotvec(v).as_matrix(), atol=1e-12)
+    np.testing.assert_allclose(matrices_from_rotvecs(rotvec_from_matrix(m)[None])[0], m, atol=1e-9)
+
+
+@pytest.mark.skipif(not ompl_available(), reason="ompl (extra 'bench') not installed")
+def test_ompl_peer_plans_the_orientation_in_the_6d_chart(problem):
+    from planning.ompl_peers import plan_ompl
+    from planning.validity import make_validators
+
+    r = plan_ompl(problem, "RRTConnect", 0, 0.5, PostprocessConfig(), orientation="plan")
+    assert r.status.value == "exact" and r.postprocessed
+    path = r.path
+    np.testing.assert_allclose(path.positions_mm[0], problem.start.position_mm)
+    np.testing.assert_allclose(path.positions_mm[-1], problem.goal.position_mm)
+    np.testing.assert_allclose(path.rotations[0], problem.start.rotation, atol=1e-12)
+    np.testing.assert_allclose(path.rotations[-1], problem.goal.rotation, atol=1e-9)
+    # every waypoint pose is valid, and no orientation makes the point model shorter
+    sv = make_validators(problem.scene).states
+    assert sv.valid_mask(path.positions_mm, path.rotations).all()
+    assert min(r.raw.path_length_mm, path.path_length_mm) >= 45.10678 - 1e-9
+    with pytest.raises(ValueError, match="orientation"):
+        plan_ompl(problem, "RRTConnect", 0, 0.05, orientation="sideways")
