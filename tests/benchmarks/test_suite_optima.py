@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app.commands.bench import load_scenario, load_suite
+from app.commands.bench_suite import load_scenario, load_suite
 from app.schemas.case import validate_case
 from app.services.cases import problem_from_case
 
@@ -170,7 +170,7 @@ def test_every_scenario_file_loads_with_a_sound_bracket():
 
 
 def test_bad_scenario_files_are_refused_with_the_field(tmp_path):
-    from app.commands.bench import ScenarioError
+    from app.commands.bench_suite import ScenarioError
 
     data = json.loads((SUITE / "paper.json").read_text(encoding="utf-8"))
     del data["suite"]["lower_mm"]
