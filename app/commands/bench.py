@@ -4,6 +4,8 @@ Runs every planner (and, with the ``ompl`` package installed, OMPL's RRTstar,
 InformedRRTstar, BITstar, PRM and RRTConnect as peers on the same validity
 checker) ``--repetitions`` times with seeds ``--seed0 ...``; prints the paper's
 Table 1 and Table 2 with success rate and median time; progress goes to stderr.
+``hexaplan bench --suite DIR`` runs the path-quality suite instead
+(:mod:`app.commands.bench_suite`).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from app.commands import bench_suite
 from app.commands.common import EXIT_INVALID, dumps, load_case_or_report, number_in, report_problems
 from app.commands.output import OutputPathError, check_output_path, write_atomic
 from app.services.cases import problem_from_case
@@ -68,6 +71,8 @@ def run(args: argparse.Namespace) -> int:
         json_path, csv_path = _output_paths(args)
     except OutputPathError as err:
         return report_problems([err.as_problem()], False, "invalid output path")
+    if args.suite is not None or args.case is None:
+        return bench_suite.run(args)
     case = load_case_or_report(args.case, False)
     if case is None:
         return EXIT_INVALID
@@ -146,7 +151,8 @@ def _write_outputs(
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     b = sub.add_parser("bench", help="repeat every planner and print the paper's Tables 1-2")
-    b.add_argument("case", help="case JSON file")
+    b.add_argument("case", nargs="?", help="case JSON file (or --suite DIR)")
+    bench_suite.register_arguments(b)
     b.add_argument(
         "--repetitions",
         type=number_in(int, 1, MAX_REPETITIONS),
