@@ -1,20 +1,12 @@
-"""Planned polyline -> smoothed path, timed rod trajectory, certificate and schedule.
+"""Motion stage as the CLI and the API see it: settings in, plain JSON (mm, deg, s) out.
 
-Pure translation between the CLI/API and the planning core: argparse options in,
-plain JSON (mm, deg, s) out. Wiring into ``hexaplan plan``::
-
-    from app.services.motion import add_motion_arguments, motion_json, motion_ok, \\
-        motion_options_from_args, motion_requested, write_schedule_csv
-
-    add_motion_arguments(plan_parser)                      # in register()
-    ...
-    if motion_requested(args):                             # in run(), after planning
-        motion = motion_json(problem, positions_mm, rotations,
-                             motion_options_from_args(args))
-        data.update(motion)                                # smoothed, trajectory, ...
-        write_schedule_csv(motion, args.schedule_csv)      # no-op without --schedule-csv
-        if not motion_ok(motion):
-            exit_code = 1                                  # "not certified"
+The stage itself (smooth -> fit -> certify -> schedule) is domain logic in
+:mod:`planning.pipeline`; this module only translates: :func:`motion_result_json`
+turns its typed :class:`MotionResult` into the ``smoothed``, ``trajectory``,
+``certificate`` and ``schedule`` keys, :func:`write_schedule_csv` writes a usable
+schedule. ``add_motion_arguments`` and ``motion_options_from_args`` are the old
+argparse wiring, kept until the CLI derives its flags from
+:class:`app.schemas.options.PlanOptions` everywhere.
 
 Nothing is presented as usable unless it passed: a robot schedule is emitted only
 for a certified trajectory, a fixator schedule only when its own checks pass;
@@ -25,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -33,90 +24,68 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from app.reports import rounded as _r
+from planning import pipeline
 from planning.certify import (
     DEFAULT_CONDITION_NUMBER_MAX,
     DEFAULT_FK_TOLERANCE_DEG,
     DEFAULT_FK_TOLERANCE_MM,
-    Certificate,
-    CertificateLimits,
-    certify_trajectory,
-    scene_state_margins,
+)
+from planning.pipeline import (
+    DESIRED_RESOLUTION_MM,
+    MotionOutcome,
+    MotionSettings,
+    sample_for_fit,
 )
 from planning.pose import euler_deg_from_matrix
-from planning.robot import forward_kinematics_path, rod_lengths_mm
-from planning.scene import PlanningProblem, inflated
+from planning.robot import forward_kinematics_path
+from planning.scene import PlanningProblem
 from planning.schedule import (
     DEFAULT_ADJUSTMENTS_PER_DAY,
     DEFAULT_GRADUATION_MM,
     DEFAULT_RATE_MM_PER_DAY,
     DEFAULT_SAMPLE_RATE_HZ,
-    FixatorSchedule,
-    FixatorSettings,
-    RobotSchedule,
-    fixator_schedule,
-    robot_schedule,
 )
-from planning.smoothing import SmoothingResult, SmoothingSettings, SmoothPath, smooth_path
 from planning.trajectory import (
     DEFAULT_A_MAX_MM_S2,
-    DEFAULT_SAMPLE_SPACING_MM,
     DEFAULT_V_MAX_MM_S,
     FitKind,
-    RodLimits,
-    RodTrajectory,
-    fit_trajectory,
 )
 
-DESIRED_RESOLUTION_MM = 0.02
-"""Sampling of the desired path for the FK deviation (well below the tolerance)."""
+__all__ = [
+    "DESIRED_RESOLUTION_MM",
+    "MotionOptions",
+    "MotionResult",
+    "add_motion_arguments",
+    "full_precision",
+    "motion_json",
+    "motion_ok",
+    "motion_options_from_args",
+    "motion_requested",
+    "motion_result_json",
+    "run_motion",
+    "sample_for_fit",
+    "write_schedule_csv",
+]
+
 SMOOTHED_OUTPUT_SPACING_MM = 0.5
 """Spacing of the ``smoothed`` poses in the JSON (pose metric)."""
 
 
-@dataclass(frozen=True)
-class MotionOptions:
-    """What ``--smooth`` / ``--schedule`` and their companions ask for (documented defaults)."""
+def full_precision(x: ArrayLike) -> Any:
+    """A float array as nested lists at full precision, for a returned path.
 
-    schedule: str | None = None
-    fit: FitKind = FitKind.PIECEWISE
-    v_max_mm_s: float = DEFAULT_V_MAX_MM_S
-    a_max_mm_s2: float = DEFAULT_A_MAX_MM_S2
-    sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ
-    rate_mm_per_day: float = DEFAULT_RATE_MM_PER_DAY
-    adjustments_per_day: int = DEFAULT_ADJUSTMENTS_PER_DAY
-    graduation_mm: float = DEFAULT_GRADUATION_MM
-    fk_tolerance_mm: float = DEFAULT_FK_TOLERANCE_MM
-    fk_tolerance_deg: float = DEFAULT_FK_TOLERANCE_DEG
-    condition_number_max: float = DEFAULT_CONDITION_NUMBER_MAX
-    sample_spacing_mm: float = DEFAULT_SAMPLE_SPACING_MM
-    compare_fits: bool = True
-    clearance_buffer_mm: float | None = None
-    """Extra clearance kept while planning and smoothing, on top of the safety margins;
-    ``None`` = the default for the schedule (:attr:`buffer_mm`)."""
+    Paths are written unrounded so that what is written is itself valid: a path
+    touching a keep-out zone, rounded to 6 decimals, would read as penetrating
+    by ~1e-7 mm to anyone re-checking the JSON.
+    """
+    return np.asarray(x, dtype=float).tolist()
 
-    def __post_init__(self) -> None:
-        if self.schedule not in (None, "robot", "fixator"):
-            raise ValueError(f"schedule must be 'robot' or 'fixator', got {self.schedule!r}")
-        b = self.clearance_buffer_mm
-        if b is not None and not (math.isfinite(b) and 0.0 <= b <= 10.0):
-            raise ValueError(f"clearance_buffer_mm must be in [0, 10] mm, got {b}")
 
-    @property
-    def buffer_mm(self) -> float:
-        """Execution buffer in force.
-
-        The certificate accepts an actual (FK) motion up to ``fk_tolerance_mm`` off
-        the smoothed path and then checks clearance on that actual motion, with a
-        bound for what happens between its samples; so by default a robot plan
-        keeps ``fk_tolerance_mm`` of extra clearance, and a path that hugs a
-        keep-out zone still certifies. A manual fixator's struts are set to a
-        graduation, which moves the fragment off the planned path by up to about
-        one graduation, so by default the fixator plan keeps one graduation. The
-        certificate and the prescription are checked against the real zones.
-        """
-        if self.clearance_buffer_mm is not None:
-            return self.clearance_buffer_mm
-        return self.graduation_mm if self.schedule == "fixator" else self.fk_tolerance_mm
+MotionOptions = MotionSettings
+"""What ``--smooth`` / ``--schedule`` and their companions ask for: the core's
+:class:`planning.pipeline.MotionSettings` (frozen, bounded, documented defaults)."""
+MotionResult = MotionOutcome
+"""The core objects behind :func:`motion_json` (:class:`planning.pipeline.MotionOutcome`)."""
 
 
 def _bounded(kind: type, lo: float, hi: float, lo_open: bool = True) -> Any:
@@ -244,98 +213,16 @@ def motion_options_from_args(args: argparse.Namespace) -> MotionOptions:
     )
 
 
-@dataclass(frozen=True)
-class MotionResult:
-    """The core objects behind :func:`motion_json` (for the API and the benchmark)."""
-
-    smoothing: SmoothingResult
-    trajectory: RodTrajectory
-    certificate: Certificate
-    sample_u: np.ndarray
-    alternative: tuple[RodTrajectory, Certificate] | None
-    robot: RobotSchedule | None
-    fixator: FixatorSchedule | None
-
-
-def _limits(options: MotionOptions) -> CertificateLimits:
-    return CertificateLimits(
-        v_max_mm_s=options.v_max_mm_s,
-        a_max_mm_s2=options.a_max_mm_s2,
-        fk_tolerance_mm=options.fk_tolerance_mm,
-        fk_tolerance_deg=options.fk_tolerance_deg,
-        condition_number_max=options.condition_number_max,
-    )
-
-
-def sample_for_fit(
-    problem: PlanningProblem, path: SmoothPath, spacing_mm: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``u``, pose arc length ``s`` (mm) and IK rod lengths ``(M, 6)`` along ``path``."""
-    dense = path.dense(min(0.1, spacing_mm / 2))
-    m = max(8, int(np.ceil(dense.s_pose_mm[-1] / spacing_mm)) + 1)
-    u, pos, rot = path.at_arc_length(np.linspace(0.0, 1.0, m))
-    s = np.interp(u, dense.u, dense.s_pose_mm)
-    keep = np.concatenate([[True], np.diff(s) > 1e-12])
-    return u[keep], s[keep], rod_lengths_mm(problem.scene.geometry, pos[keep], rot[keep])
-
-
 def run_motion(
     problem: PlanningProblem,
     waypoint_positions_mm: ArrayLike,
     waypoint_rotations: ArrayLike,
     options: MotionOptions | None = None,
 ) -> MotionResult:
-    """Smooth, fit, certify and (optionally) schedule a planned polyline."""
-    opts = options or MotionOptions()
-    margins = scene_state_margins(problem.scene, opts.condition_number_max)
-    # smoothing keeps the execution buffer; certificate and schedules check the real scene
-    smoothing_margins = (
-        scene_state_margins(inflated(problem.scene, opts.buffer_mm), opts.condition_number_max)
-        if opts.buffer_mm > 0.0
-        else margins
-    )
-    smoothing = smooth_path(
-        problem.start,
-        problem.goal,
-        waypoint_positions_mm,
-        waypoint_rotations,
-        smoothing_margins,
-        SmoothingSettings(),
-    )
-    path = smoothing.path
-    u, s, lengths = sample_for_fit(problem, path, opts.sample_spacing_mm)
-    limits = RodLimits(opts.v_max_mm_s, opts.a_max_mm_s2)
-    desired = path.dense(DESIRED_RESOLUTION_MM)
-    cert_limits = _limits(opts)
-
-    def fit_and_certify(kind: FitKind) -> tuple[RodTrajectory, Certificate]:
-        traj = fit_trajectory(s, lengths, limits, kind)
-        cert = certify_trajectory(
-            problem, traj, desired.positions_mm, desired.rotations, cert_limits
-        )
-        return traj, cert
-
-    trajectory, certificate = fit_and_certify(opts.fit)
-    alternative = None
-    if opts.compare_fits:
-        other = FitKind.SINGLE if opts.fit is FitKind.PIECEWISE else FitKind.PIECEWISE
-        alternative = fit_and_certify(other)
-    robot = None
-    fixator = None
-    if opts.schedule == "robot" and certificate.passed and smoothing.passed:
-        robot = robot_schedule(trajectory, opts.sample_rate_hz)
-    if opts.schedule == "fixator" and smoothing.passed:
-        fixator = fixator_schedule(
-            problem.scene.geometry,
-            path,
-            margins,
-            FixatorSettings(
-                rate_mm_per_day=opts.rate_mm_per_day,
-                adjustments_per_day=opts.adjustments_per_day,
-                graduation_mm=opts.graduation_mm,
-            ),
-        )
-    return MotionResult(smoothing, trajectory, certificate, u, alternative, robot, fixator)
+    """Smooth, fit, certify and (optionally) schedule a planned polyline (the core's stage)."""
+    out = pipeline.run_motion(problem, waypoint_positions_mm, waypoint_rotations, options)
+    assert out is not None  # only a should_stop() makes it None
+    return out
 
 
 def _clean(x: Any) -> Any:
@@ -364,8 +251,8 @@ def motion_result_json(
     smoothed = {
         **sm.as_dict(),
         "clearance_buffer_mm": options.buffer_mm,
-        "position_mm": _r(sp),
-        "euler_deg": _r(euler_deg_from_matrix(sr)),
+        "position_mm": full_precision(sp),
+        "euler_deg": full_precision(euler_deg_from_matrix(sr)),
     }
 
     traj = result.trajectory

@@ -1,13 +1,18 @@
 """Planning as the CLI and the REST API see it: case in, plan JSON out.
 
-:func:`plan_json` is the one JSON shape of a plan result; :func:`plan_case_json`
-runs the whole pipeline (plan with the execution buffer, then smoothing, timed
-trajectory, certificate and schedule from :mod:`app.services.motion`) and says
-whether the result is usable. Front ends only translate around it.
+The pipeline itself (plan with the execution buffer, smoothing, timed trajectory,
+certificate, schedule, recovery) is :func:`planning.pipeline.run_pipeline`; this
+module only translates: options -> :class:`~planning.pipeline.PipelineSettings`,
+typed :class:`~planning.pipeline.PipelineResult` -> JSON. :func:`plan_json` is the
+one JSON shape of a plan result, :func:`pipeline_json` adds the motion keys
+(``smoothed``, ``trajectory``, ``certificate``, ``schedule``), ``attempts``,
+``verdict`` and ``verdict_reason``.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -15,10 +20,15 @@ import numpy as np
 
 from app.reports import rounded as _r
 from app.schemas.options import PlanOptions
-from app.services.motion import MotionOptions, motion_json, motion_ok
-from planning.errors import PlanningError
-from planning.planners import PathSummary, PlanResult, PostprocessConfig, plan
-from planning.scene import PlanningProblem, inflated_problem
+from app.services.motion import MotionOptions, full_precision, motion_result_json
+from planning.pipeline import (
+    DEFAULT_RECOVERY,
+    PipelineResult,
+    PipelineSettings,
+    run_pipeline,
+)
+from planning.planners import PathSummary, PlanResult, PostprocessConfig
+from planning.scene import PlanningProblem
 from planning.units import EULER_CONVENTION
 
 FIGURES_NOTE = (
@@ -29,14 +39,18 @@ FIGURES_NOTE = (
 
 
 def waypoints_json(path: PathSummary | None) -> dict[str, Any]:
-    """``position_mm`` (N x 3) and ``euler_deg`` (N x 3, ZYX) of a path's waypoints."""
+    """``position_mm`` (N x 3) and ``euler_deg`` (N x 3, ZYX) of a path's waypoints.
+
+    At full precision: the written waypoints are the checked ones (rounding would
+    make a path that touches an obstacle read as penetrating).
+    """
     if path is None:
         return {"position_mm": [], "euler_deg": [], "euler_convention": EULER_CONVENTION}
     from planning.pose import euler_deg_from_matrix
 
     return {
-        "position_mm": _r(path.positions_mm),
-        "euler_deg": _r(euler_deg_from_matrix(path.rotations)),
+        "position_mm": full_precision(path.positions_mm),
+        "euler_deg": full_precision(euler_deg_from_matrix(path.rotations)),
         "euler_convention": EULER_CONVENTION,
     }
 
@@ -109,6 +123,44 @@ def failed_motion_json(why: str) -> dict[str, Any]:
     }
 
 
+def stopped_plan_json(planner: str, seed: int, reason: str) -> dict[str, Any]:
+    """The plan keys when the pipeline was stopped before the first plan."""
+    return {
+        "planner": planner,
+        "seed": seed,
+        "status": "stopped",
+        "reason": reason,
+        "path_length_mm": None,
+        "rotation_deg": None,
+        "waypoints": waypoints_json(None),
+        "raw": None,
+        "figures_note": FIGURES_NOTE,
+    }
+
+
+def pipeline_json(
+    problem: PlanningProblem, result: PipelineResult, include_edges: bool = False
+) -> dict[str, Any]:
+    """The pipeline's typed result as the plan JSON (the keys of ``hexaplan plan --json``)."""
+    s = result.settings
+    if result.plan is None:
+        data = stopped_plan_json(s.planner, result.seed, result.reason)
+    else:
+        data = plan_json(result.plan, include_edges=include_edges)
+    data["clearance_buffer_mm"] = result.buffer_mm
+    if s.motion is not None:
+        if result.motion is not None:
+            data.update(motion_result_json(problem, result.motion, result.motion.settings))
+        else:
+            why = result.motion_error or result.reason
+            data.update(failed_motion_json(why))
+    data["requested_seed"] = result.requested_seed
+    data["attempts"] = [a.as_dict() for a in result.attempts]
+    data["verdict"] = result.verdict.value
+    data["verdict_reason"] = result.reason
+    return data
+
+
 def plan_case_json(
     problem: PlanningProblem,
     planner: str = "improved-rrt-star",
@@ -116,34 +168,45 @@ def plan_case_json(
     postprocessing: PostprocessConfig | None = None,
     motion: MotionOptions | None = None,
     include_edges: bool = False,
+    *,
+    recovery: bool = True,
+    time_budget_s: float | None = None,
+    progress: Callable[[float], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
 ) -> PlanOutcome:
     """Plan, and with ``motion`` smooth, time, certify and schedule: the whole pipeline.
 
     With a motion the path is planned in the scene grown by the execution buffer
     (:attr:`MotionOptions.buffer_mm`) and the motion is certified in the real
-    scene. ``ok`` is true only for an exact path and, with a motion, a certified
-    one with a usable schedule; otherwise the JSON says why.
+    scene; when it is refused, the recovery ladder runs (``recovery=False``: not).
+    ``ok`` is true only for an exact path and, with a motion, a certified one with
+    a usable schedule; otherwise the JSON says why (``verdict_reason``, ``attempts``).
+
+    Raises
+    ------
+    planning.errors.InvalidInputError
+        E.g. a schedule or trajectory that would exceed its stated size limit.
     """
     post = PostprocessConfig() if postprocessing is None else postprocessing
-    buffer_mm = motion.buffer_mm if motion is not None else 0.0
-    result = plan(inflated_problem(problem, buffer_mm), planner, seed, postprocessing=post)
-    data = plan_json(result, include_edges=include_edges)
-    data["clearance_buffer_mm"] = buffer_mm
-    ok = result.solved
-    if motion is None:
-        return PlanOutcome(data, ok)
-    if result.solved and result.path is not None:
-        try:
-            m = motion_json(problem, result.path.positions_mm, result.path.rotations, motion)
-        except PlanningError as err:  # e.g. start == goal: nothing to smooth or time
-            m = failed_motion_json(f"no motion could be made: {err}")
-    else:
-        m = failed_motion_json(f"no path was planned ({data['status']}: {data['reason']})")
-    data.update(m)
-    return PlanOutcome(data, ok and motion_ok(m))
+    settings = PipelineSettings(
+        planner=planner,
+        postprocess=post.enabled,
+        motion=motion,
+        recovery=DEFAULT_RECOVERY if recovery else (),
+    )
+    if time_budget_s is not None:
+        settings = dataclasses.replace(settings, time_budget_s=time_budget_s)
+    result = run_pipeline(problem, settings, seed, progress=progress, should_stop=should_stop)
+    return PlanOutcome(pipeline_json(problem, result, include_edges=include_edges), result.ok)
 
 
-def plan_with_options(problem: PlanningProblem, options: PlanOptions) -> PlanOutcome:
+def plan_with_options(
+    problem: PlanningProblem,
+    options: PlanOptions,
+    *,
+    progress: Callable[[float], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> PlanOutcome:
     """:func:`plan_case_json` driven by the one options model (CLI and REST alike)."""
     return plan_case_json(
         problem,
@@ -152,4 +215,6 @@ def plan_with_options(problem: PlanningProblem, options: PlanOptions) -> PlanOut
         options.postprocessing(),
         options.motion_options(),
         include_edges=options.edges,
+        progress=progress,
+        should_stop=should_stop,
     )
