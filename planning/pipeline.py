@@ -75,7 +75,7 @@ from planning.certify import (
 from planning.errors import InvalidInputError, PlanningError
 from planning.planners import PlanResult, PostprocessConfig, Status, plan
 from planning.planners.registry import get_planner
-from planning.pose import rotation_angle_rad
+from planning.pose import Pose, rotation_angle_rad
 from planning.robot import rod_lengths_mm
 from planning.scene import PlanningProblem, inflated, inflated_problem
 from planning.schedule import (
@@ -100,6 +100,7 @@ from planning.trajectory import (
     fit_trajectory,
 )
 from planning.units import FloatArray
+from planning.validity import make_validators
 
 DESIRED_RESOLUTION_MM = 0.02
 """Sampling of the desired path for the FK deviation (well below the tolerance)."""
@@ -253,6 +254,10 @@ class RecoveryStep:
         e.g. ``(("planner", "rrt-connect"),)``.
     buffer_floor_mm : float in [0, 10]
         Smallest buffer of this step, mm (for a request with no buffer).
+    dock_approach_mm : float in [0, 20]
+        When > 0 and the scene has a bone, plan to (from) the pose this far back
+        along the fragment's axis and dock (undock) by a straight move
+        (:func:`docking_approach`).
     """
 
     name: str
@@ -260,6 +265,7 @@ class RecoveryStep:
     seed_index: int = 0
     overrides: tuple[tuple[str, Any], ...] = ()
     buffer_floor_mm: float = 0.0
+    dock_approach_mm: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -268,17 +274,23 @@ class RecoveryStep:
         if not (isinstance(self.seed_index, int) and self.seed_index >= 0):
             raise InvalidInputError(f"seed_index must be an int >= 0, got {self.seed_index!r}")
         _check("buffer_floor_mm", self.buffer_floor_mm, 0.0, MAX_BUFFER_MM, lo_open=False)
+        _check("dock_approach_mm", self.dock_approach_mm, 0.0, 20.0, lo_open=False)
 
+
+DOCK_APPROACH_MM = 3.0
+"""Length of the straight docking approach of the recovery ladder, mm."""
 
 DEFAULT_RECOVERY: tuple[RecoveryStep, ...] = (
-    RecoveryStep("buffer x2", buffer_factor=2.0, buffer_floor_mm=0.1),
-    RecoveryStep("buffer x4", buffer_factor=4.0, buffer_floor_mm=0.2),
-    RecoveryStep("another seed", seed_index=1),
-    RecoveryStep("another seed, buffer x2", seed_index=2, buffer_factor=2.0, buffer_floor_mm=0.1),
-    RecoveryStep("another seed, buffer x4", seed_index=3, buffer_factor=4.0, buffer_floor_mm=0.2),
-    RecoveryStep("another seed, buffer x8", seed_index=4, buffer_factor=8.0, buffer_floor_mm=0.4),
+    RecoveryStep("straight dock", dock_approach_mm=DOCK_APPROACH_MM),
+    RecoveryStep("buffer x2", 2.0, buffer_floor_mm=0.1, dock_approach_mm=DOCK_APPROACH_MM),
+    RecoveryStep("buffer x4", 4.0, buffer_floor_mm=0.2, dock_approach_mm=DOCK_APPROACH_MM),
+    RecoveryStep("another seed", seed_index=1, dock_approach_mm=DOCK_APPROACH_MM),
+    RecoveryStep("another seed, buffer x2", 2.0, 2, buffer_floor_mm=0.1, dock_approach_mm=3.0),
+    RecoveryStep("another seed, buffer x4", 4.0, 3, buffer_floor_mm=0.2, dock_approach_mm=3.0),
 )
-"""The default ladder, tried in order after the requested attempt fails."""
+"""The default ladder, tried in order after the requested attempt fails. A step whose
+plan and path equal an earlier attempt's (e.g. "straight dock" without a bone) is
+skipped; a step whose plan equals an earlier one reuses it without re-planning."""
 
 
 @dataclass(frozen=True)
@@ -459,6 +471,11 @@ class Attempt:
     reason : str
     time_s : float
         Wall time of the attempt.
+    dock_approach_mm : float
+        Straight docking approach applied (0: none; see :func:`docking_approach`).
+    plan_reused_from : int or None
+        Index of the earlier attempt whose plan was reused (same planner, seed and
+        buffer), instead of planning again.
     """
 
     index: int
@@ -472,6 +489,8 @@ class Attempt:
     failed: tuple[str, ...]
     reason: str
     time_s: float
+    dock_approach_mm: float = 0.0
+    plan_reused_from: int | None = None
 
     def as_dict(self) -> dict[str, object]:
         return {
@@ -486,6 +505,8 @@ class Attempt:
             "failed": list(self.failed),
             "reason": self.reason,
             "time_s": round(self.time_s, 6),
+            "dock_approach_mm": self.dock_approach_mm,
+            "plan_reused_from": self.plan_reused_from,
         }
 
 
@@ -732,6 +753,83 @@ def run_motion(
     )
 
 
+@dataclass(frozen=True)
+class DockingApproach:
+    """A planning problem whose ends are moved back from the bone, and the moves.
+
+    Attributes
+    ----------
+    problem : PlanningProblem
+        What the planner is asked: from ``departure`` (or the start) to ``approach``
+        (or the goal).
+    start, goal : Pose
+        The real ends.
+    departure, approach : Pose or None
+        The inserted poses; ``None`` where that end is unchanged.
+    approach_mm : float
+        The straight stretch length (0 when neither end was moved).
+    """
+
+    problem: PlanningProblem
+    start: Pose
+    goal: Pose
+    departure: Pose | None
+    approach: Pose | None
+    approach_mm: float
+
+    def full_path(
+        self, positions_mm: FloatArray, rotations: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """The planner's waypoints with the straight departure and approach added."""
+        pos = [np.asarray(positions_mm, dtype=float).reshape(-1, 3)]
+        rot = [np.asarray(rotations, dtype=float).reshape(-1, 3, 3)]
+        if self.departure is not None:
+            pos.insert(0, self.start.position_mm[None])
+            rot.insert(0, self.start.rotation[None])
+        if self.approach is not None:
+            pos.append(self.goal.position_mm[None])
+            rot.append(self.goal.rotation[None])
+        return np.concatenate(pos), np.concatenate(rot)
+
+
+def docking_approach(problem: PlanningProblem, approach_mm: float) -> DockingApproach:
+    """Leave the start and dock at the goal by a pure translation along the fragment's axis.
+
+    A reduction starts and ends against the bone (clinically: pull out to length,
+    correct, then dock). A path that still turns in the last millimetres before
+    contact leaves the certificate no room between its samples, and a planner
+    asked to reach a goal in contact must hit a narrow passage. So the planner is
+    asked to reach the pose ``approach_mm`` back along the goal's platform ``z``
+    axis (base frame; the fragment's axis) with the goal's rotation, and the path
+    ends with the straight move onto the goal; the same at the start. An end is
+    moved only when its straight stretch passes the planner's motion validator in
+    ``problem``'s scene (pass the buffered one); without a bone nothing changes.
+
+    Parameters
+    ----------
+    problem : PlanningProblem
+    approach_mm : float >= 0
+    """
+    unchanged = DockingApproach(problem, problem.start, problem.goal, None, None, 0.0)
+    if problem.scene.bone is None or approach_mm <= 0.0:
+        return unchanged
+    mv = make_validators(problem.scene)
+
+    def back(pose: Pose) -> Pose | None:
+        moved = Pose(pose.position_mm - approach_mm * pose.rotation[:, 2], pose.rotation)
+        return moved if mv.check_motion(moved, pose) else None
+
+    departure, approach = back(problem.start), back(problem.goal)
+    if departure is None and approach is None:
+        return unchanged
+    moved = dataclasses.replace(
+        problem,
+        start=problem.start if departure is None else departure,
+        goal=problem.goal if approach is None else approach,
+    )
+    return DockingApproach(moved, problem.start, problem.goal, departure, approach, approach_mm)
+
+
 # --------------------------------------------------------------------------------------
 # the pipeline
 # --------------------------------------------------------------------------------------
@@ -771,28 +869,44 @@ def _planner_config(settings: PipelineSettings, time_limit_s: float) -> Any:
     return dataclasses.replace(cfg, common=common)
 
 
+def _plan_key(
+    settings: PipelineSettings, motion: MotionSettings | None, seed: int, dock_mm: float
+) -> tuple[Any, ...]:
+    buffer_mm = motion.buffer_mm if motion is not None else 0.0
+    return (settings.planner, settings.postprocess, seed, buffer_mm, dock_mm)
+
+
 def _attempt(
     problem: PlanningProblem,
     settings: PipelineSettings,
     motion: MotionSettings | None,
     seed: int,
     index: int,
-    step: str,
+    step: RecoveryStep,
     time_limit_s: float,
     stop: Callable[[], bool],
+    cached: tuple[int, PlanResult] | None,
 ) -> _AttemptOutput:
     t0 = time.perf_counter()
     buffer_mm = motion.buffer_mm if motion is not None else 0.0
-    result = plan(
-        inflated_problem(problem, buffer_mm),
-        settings.planner,
-        seed,
-        config=_planner_config(settings, time_limit_s),
-        postprocessing=PostprocessConfig(enabled=settings.postprocess),
-    )
+    dock = docking_approach(inflated_problem(problem, buffer_mm), step.dock_approach_mm)
+    planning_problem = dock.problem
+    if cached is not None:
+        reused_from: int | None = cached[0]
+        result = cached[1]
+    else:
+        reused_from = None
+        result = plan(
+            planning_problem,
+            settings.planner,
+            seed,
+            config=_planner_config(settings, time_limit_s),
+            postprocessing=PostprocessConfig(enabled=settings.postprocess),
+        )
     outcome: MotionOutcome | None = None
     error: str | None = None
     stopped = False
+    dock_mm = dock.approach_mm
     if motion is None:
         failed: tuple[str, ...] = () if result.solved else ("planner",)
         reason = result.reason
@@ -803,15 +917,10 @@ def _attempt(
     elif stop():
         stopped, failed, reason = True, ("stopped",), "stopped before the motion stage"
     else:
+        pos, rot = dock.full_path(result.path.positions_mm, result.path.rotations)
         try:
             outcome = run_motion(
-                problem,
-                result.path.positions_mm,
-                result.path.rotations,
-                motion,
-                settings.max_samples,
-                settings.max_days,
-                should_stop=stop,
+                problem, pos, rot, motion, settings.max_samples, settings.max_days, stop
             )
         except OutputLimitError:
             raise  # the request's fault, not an outcome
@@ -826,7 +935,7 @@ def _attempt(
             reason = "certified" if not failed else "motion refused: " + ", ".join(failed)
     attempt = Attempt(
         index=index,
-        step=step,
+        step=step.name,
         seed=seed,
         clearance_buffer_mm=buffer_mm,
         planner=settings.planner,
@@ -836,6 +945,8 @@ def _attempt(
         failed=failed,
         reason=reason,
         time_s=time.perf_counter() - t0,
+        dock_approach_mm=dock_mm,
+        plan_reused_from=reused_from,
     )
     return _AttemptOutput(attempt, result, outcome, error, settings, stopped)
 
@@ -892,30 +1003,40 @@ def run_pipeline(
     steps: list[RecoveryStep] = [RecoveryStep("requested")]
     if settings.motion is not None:
         steps += list(settings.recovery)
-    default_limit = get_planner(settings.planner).config.common.time_limit_s
     outputs: list[_AttemptOutput] = []
+    plans: dict[tuple[Any, ...], tuple[int, PlanResult]] = {}
+    tried: set[tuple[Any, ...]] = set()
+    has_bone = problem.scene.bone is not None
     stopped_reason = ""
     exhausted = False
-    for index, step in enumerate(steps):
+    for k, step in enumerate(steps):
         if stop():
-            stopped_reason = f"stopped (deadline or abort) before attempt {index}"
-            break
-        left = settings.time_budget_s - (time.perf_counter() - t0)
-        if left < MIN_ATTEMPT_TIME_S and index > 0:
-            exhausted = True
+            stopped_reason = f"stopped (deadline or abort) before attempt {len(outputs)}"
             break
         s, m = apply_step(settings, step)
+        attempt_seed = derived_seed(seed, step.seed_index)
+        key = _plan_key(s, m, attempt_seed, step.dock_approach_mm if has_bone else 0.0)
+        full_key = (*key, m)
+        if full_key in tried:
+            continue  # the same attempt again: nothing new to learn
+        tried.add(full_key)
+        left = settings.time_budget_s - (time.perf_counter() - t0)
+        if left < MIN_ATTEMPT_TIME_S and outputs:
+            exhausted = True
+            break
+        default_limit = float(get_planner(s.planner).config.common.time_limit_s)
         limit = s.planner_time_limit_s if s.planner_time_limit_s is not None else default_limit
-        if s.planner != settings.planner and s.planner_time_limit_s is None:
-            limit = get_planner(s.planner).config.common.time_limit_s
         limit = max(MIN_ATTEMPT_TIME_S, min(limit, left))
-        out = _attempt(
-            problem, s, m, derived_seed(seed, step.seed_index), index, step.name, limit, stop
-        )
+        cached = plans.get(key)
+        if cached is not None and cached[1].status is Status.TIMEOUT:
+            cached = None  # a timed-out plan may do better with the time it gets now
+        out = _attempt(problem, s, m, attempt_seed, len(outputs), step, limit, stop, cached)
+        if cached is None:
+            plans[key] = (len(outputs), out.plan)
         outputs.append(out)
-        report((index + 1) / len(steps))
+        report((k + 1) / len(steps))
         if out.stopped:
-            stopped_reason = f"stopped (deadline or abort) during attempt {index}"
+            stopped_reason = f"stopped (deadline or abort) during attempt {out.attempt.index}"
             break
         if not _recoverable(out):
             break
@@ -940,13 +1061,14 @@ def run_pipeline(
     else:
         verdict = Verdict.NOT_CERTIFIED
         last = outputs[-1].attempt
-        tail = (
-            "time budget exhausted"
-            if exhausted
-            else "recovery ladder exhausted"
-            if len(outputs) == len(steps) and len(steps) > 1
-            else "not recoverable by re-planning"
-        )
+        if exhausted:
+            tail = f"time budget of {settings.time_budget_s:g} s exhausted"
+        elif len(steps) == 1:
+            tail = "recovery off"
+        elif _recoverable(outputs[-1]):
+            tail = "recovery ladder exhausted"
+        else:
+            tail = "not recoverable by re-planning"
         reason = (
             f"{outputs[0].attempt.reason}; {len(outputs)} attempt(s), {tail} "
             f"(last: {last.step}: {last.reason})"
