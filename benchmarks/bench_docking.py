@@ -84,7 +84,11 @@ def run_case(
         if verbose:
             print(
                 f"  {path.stem} seed {seed}: {r.verdict.value} after {len(r.attempts)} "
-                f"attempt(s), {r.time_s:.1f} s ({r.reason[:120]})",
+                f"attempt(s), {r.time_s:.1f} s: "
+                + "; ".join(
+                    f"{a.step} {a.status.value} {','.join(a.failed) or 'ok'} {a.time_s:.1f}s"
+                    for a in r.attempts
+                ),
                 flush=True,
             )
     n = len(rows)

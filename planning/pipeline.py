@@ -258,6 +258,9 @@ class RecoveryStep:
         When > 0 and the scene has a bone, plan to (from) the pose this far back
         along the fragment's axis and dock (undock) by a straight move
         (:func:`docking_approach`).
+    for_failures : tuple of str
+        Tried only when the previous attempt failed one of these conditions (empty:
+        always); e.g. a larger buffer answers a clearance refusal, not a timeout.
     """
 
     name: str
@@ -266,6 +269,7 @@ class RecoveryStep:
     overrides: tuple[tuple[str, Any], ...] = ()
     buffer_floor_mm: float = 0.0
     dock_approach_mm: float = 0.0
+    for_failures: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -280,13 +284,18 @@ class RecoveryStep:
 DOCK_APPROACH_MM = 3.0
 """Length of the straight docking approach of the recovery ladder, mm."""
 
+CLEARANCE_FAILURES: tuple[str, ...] = (*STATE_CONDITIONS, "smoothed_path", "schedule")
+"""Refusals a larger execution buffer can answer."""
+
+_DOCK = DOCK_APPROACH_MM
 DEFAULT_RECOVERY: tuple[RecoveryStep, ...] = (
-    RecoveryStep("straight dock", dock_approach_mm=DOCK_APPROACH_MM),
-    RecoveryStep("buffer x2", 2.0, buffer_floor_mm=0.1, dock_approach_mm=DOCK_APPROACH_MM),
-    RecoveryStep("buffer x4", 4.0, buffer_floor_mm=0.2, dock_approach_mm=DOCK_APPROACH_MM),
-    RecoveryStep("another seed", seed_index=1, dock_approach_mm=DOCK_APPROACH_MM),
-    RecoveryStep("another seed, buffer x2", 2.0, 2, buffer_floor_mm=0.1, dock_approach_mm=3.0),
-    RecoveryStep("another seed, buffer x4", 4.0, 3, buffer_floor_mm=0.2, dock_approach_mm=3.0),
+    RecoveryStep("straight dock", dock_approach_mm=_DOCK),
+    RecoveryStep("buffer x2", 2.0, 0, (), 0.1, _DOCK, CLEARANCE_FAILURES),
+    RecoveryStep("another seed", 1.0, 1, dock_approach_mm=_DOCK),
+    RecoveryStep("buffer x4", 4.0, 0, (), 0.2, _DOCK, CLEARANCE_FAILURES),
+    RecoveryStep("another seed, buffer x2", 2.0, 2, (), 0.1, _DOCK),
+    RecoveryStep("a third seed", 1.0, 3, dock_approach_mm=_DOCK),
+    RecoveryStep("another seed, buffer x4", 4.0, 4, (), 0.2, _DOCK),
 )
 """The default ladder, tried in order after the requested attempt fails. A step whose
 plan and path equal an earlier attempt's (e.g. "straight dock" without a bone) is
@@ -1013,6 +1022,9 @@ def run_pipeline(
         if stop():
             stopped_reason = f"stopped (deadline or abort) before attempt {len(outputs)}"
             break
+        last_failed = set(outputs[-1].attempt.failed) if outputs else set()
+        if step.for_failures and not last_failed & set(step.for_failures):
+            continue  # this step answers another kind of refusal
         s, m = apply_step(settings, step)
         attempt_seed = derived_seed(seed, step.seed_index)
         key = _plan_key(s, m, attempt_seed, step.dock_approach_mm if has_bone else 0.0)
