@@ -18,14 +18,20 @@ Recovery
 When a motion is asked for and the smoothing, the certificate or the schedule refuses
 it, or the planner runs out of time, the pipeline does not answer "not certified" at
 once: it walks the ladder :attr:`PipelineSettings.recovery` (by default
-:data:`DEFAULT_RECOVERY`: a larger execution buffer, x2 and x4, then other seeds
-derived deterministically from the requested one, :func:`derived_seed`) within
+:data:`DEFAULT_RECOVERY`: a straight docking approach, a larger execution buffer,
+x2 and x4, and other seeds derived deterministically from the requested one,
+:func:`derived_seed`) within
 :attr:`PipelineSettings.time_budget_s`, and stops at the first certified motion.
-Each step is one :class:`RecoveryStep` (a line: buffer factor, seed index and
-settings overrides), so adding a step, e.g. planning the orientation, is one line.
-Every attempt is recorded (:class:`Attempt`) with its seed, buffer, planner time
-limit and why it failed: re-running :func:`run_pipeline` with that seed and
-``clearance_buffer_mm`` and no recovery reproduces it (up to planner time limits).
+The first step, "straight dock", is a local repair for a fragment docking onto a
+bone: plan to the pose :data:`DOCK_APPROACH_MM` back along the fragment's axis and
+dock by a pure translation (:func:`docking_approach`). Each step is one
+:class:`RecoveryStep` (a line: buffer factor, seed index, settings overrides, the
+kind of refusal it answers), so adding a step, e.g. planning the orientation
+(``overrides=(("orientation", "plan"),)`` once that setting exists), is one line.
+Every attempt is recorded (:class:`Attempt`) with its seed, buffer, docking
+approach, planner time limit and why it failed: re-running :func:`run_pipeline`
+with that seed, ``clearance_buffer_mm`` and ``dock_approach_mm`` and
+``recovery=()`` reproduces it (up to the wall-clock planner time limit).
 
 Failures re-planning cannot fix end the ladder at once: an invalid start or goal, a
 rod velocity/acceleration or rest condition, or an FK deviation of the chosen fit
@@ -73,7 +79,7 @@ from planning.certify import (
     scene_state_margins,
 )
 from planning.errors import InvalidInputError, PlanningError
-from planning.planners import PlanResult, PostprocessConfig, Status, plan
+from planning.planners import PathSummary, PlanResult, PostprocessConfig, Status, plan
 from planning.planners.registry import get_planner
 from planning.pose import Pose, rotation_angle_rad
 from planning.robot import rod_lengths_mm
@@ -254,10 +260,6 @@ class RecoveryStep:
         e.g. ``(("planner", "rrt-connect"),)``.
     buffer_floor_mm : float in [0, 10]
         Smallest buffer of this step, mm (for a request with no buffer).
-    dock_approach_mm : float in [0, 20]
-        When > 0 and the scene has a bone, plan to (from) the pose this far back
-        along the fragment's axis and dock (undock) by a straight move
-        (:func:`docking_approach`).
     for_failures : tuple of str
         Tried only when the previous attempt failed one of these conditions (empty:
         always); e.g. a larger buffer answers a clearance refusal, not a timeout.
@@ -268,7 +270,6 @@ class RecoveryStep:
     seed_index: int = 0
     overrides: tuple[tuple[str, Any], ...] = ()
     buffer_floor_mm: float = 0.0
-    dock_approach_mm: float = 0.0
     for_failures: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
@@ -278,7 +279,6 @@ class RecoveryStep:
         if not (isinstance(self.seed_index, int) and self.seed_index >= 0):
             raise InvalidInputError(f"seed_index must be an int >= 0, got {self.seed_index!r}")
         _check("buffer_floor_mm", self.buffer_floor_mm, 0.0, MAX_BUFFER_MM, lo_open=False)
-        _check("dock_approach_mm", self.dock_approach_mm, 0.0, 20.0, lo_open=False)
 
 
 DOCK_APPROACH_MM = 3.0
@@ -287,15 +287,15 @@ DOCK_APPROACH_MM = 3.0
 CLEARANCE_FAILURES: tuple[str, ...] = (*STATE_CONDITIONS, "smoothed_path", "schedule")
 """Refusals a larger execution buffer can answer."""
 
-_DOCK = DOCK_APPROACH_MM
+_DOCKED = (("dock_approach_mm", DOCK_APPROACH_MM),)
 DEFAULT_RECOVERY: tuple[RecoveryStep, ...] = (
-    RecoveryStep("straight dock", dock_approach_mm=_DOCK),
-    RecoveryStep("buffer x2", 2.0, 0, (), 0.1, _DOCK, CLEARANCE_FAILURES),
-    RecoveryStep("another seed", 1.0, 1, dock_approach_mm=_DOCK),
-    RecoveryStep("buffer x4", 4.0, 0, (), 0.2, _DOCK, CLEARANCE_FAILURES),
-    RecoveryStep("another seed, buffer x2", 2.0, 2, (), 0.1, _DOCK),
-    RecoveryStep("a third seed", 1.0, 3, dock_approach_mm=_DOCK),
-    RecoveryStep("another seed, buffer x4", 4.0, 4, (), 0.2, _DOCK),
+    RecoveryStep("straight dock", overrides=_DOCKED),
+    RecoveryStep("buffer x2", 2.0, 0, _DOCKED, 0.1, CLEARANCE_FAILURES),
+    RecoveryStep("another seed", 1.0, 1, _DOCKED),
+    RecoveryStep("buffer x4", 4.0, 0, _DOCKED, 0.2, CLEARANCE_FAILURES),
+    RecoveryStep("another seed, buffer x2", 2.0, 2, _DOCKED, 0.1),
+    RecoveryStep("a third seed", 1.0, 3, _DOCKED),
+    RecoveryStep("another seed, buffer x4", 4.0, 4, _DOCKED, 0.2),
 )
 """The default ladder, tried in order after the requested attempt fails. A step whose
 plan and path equal an earlier attempt's (e.g. "straight dock" without a bone) is
@@ -325,6 +325,11 @@ class PipelineSettings:
         Largest robot schedule / trajectory time series, samples.
     max_days : int in [1, 36500]
         Largest fixator prescription, days.
+    dock_approach_mm : float in [0, 20]
+        When > 0 and the scene has a bone: plan to (from) the pose this far back
+        along the fragment's axis and dock (undock) by a straight move
+        (:func:`docking_approach`); 0 (default): plan to the goal itself. The
+        recovery ladder sets it.
     """
 
     planner: str = "improved-rrt-star"
@@ -335,6 +340,7 @@ class PipelineSettings:
     recovery: tuple[RecoveryStep, ...] = DEFAULT_RECOVERY
     max_samples: int = MAX_SAMPLES_DEFAULT
     max_days: int = MAX_DAYS_DEFAULT
+    dock_approach_mm: float = 0.0
 
     def __post_init__(self) -> None:
         get_planner(self.planner)  # InvalidInputError naming the choices
@@ -345,6 +351,7 @@ class PipelineSettings:
             raise InvalidInputError(f"max_samples = {self.max_samples} must be in [2, 1e7]")
         if not 1 <= self.max_days <= 36500:
             raise InvalidInputError(f"max_days = {self.max_days} must be in [1, 36500]")
+        _check("dock_approach_mm", self.dock_approach_mm, 0.0, 20.0, lo_open=False)
         known = {f.name for f in dataclasses.fields(PipelineSettings)} | {
             f.name for f in dataclasses.fields(MotionSettings)
         }
@@ -529,7 +536,9 @@ class PipelineResult:
     Attributes
     ----------
     plan : PlanResult or None
-        ``None`` only when stopped before the first plan.
+        ``None`` only when stopped before the first plan. With a docking approach its
+        ``path`` is start -> planned path -> goal (the path that was smoothed) and
+        ``raw`` the planner's own path between the moved ends.
     motion : MotionOutcome or None
         ``None`` without a motion request, or when none could be made.
     motion_error : str or None
@@ -898,7 +907,7 @@ def _attempt(
 ) -> _AttemptOutput:
     t0 = time.perf_counter()
     buffer_mm = motion.buffer_mm if motion is not None else 0.0
-    dock = docking_approach(inflated_problem(problem, buffer_mm), step.dock_approach_mm)
+    dock = docking_approach(inflated_problem(problem, buffer_mm), settings.dock_approach_mm)
     planning_problem = dock.problem
     if cached is not None:
         reused_from: int | None = cached[0]
@@ -912,6 +921,14 @@ def _attempt(
             config=_planner_config(settings, time_limit_s),
             postprocessing=PostprocessConfig(enabled=settings.postprocess),
         )
+        if dock.approach_mm > 0.0 and result.path is not None and result.solved:
+            # the returned path is the one smoothed: the straight stretches included
+            result = dataclasses.replace(
+                result,
+                path=PathSummary.of(
+                    *dock.full_path(result.path.positions_mm, result.path.rotations)
+                ),
+            )
     outcome: MotionOutcome | None = None
     error: str | None = None
     stopped = False
@@ -926,7 +943,7 @@ def _attempt(
     elif stop():
         stopped, failed, reason = True, ("stopped",), "stopped before the motion stage"
     else:
-        pos, rot = dock.full_path(result.path.positions_mm, result.path.rotations)
+        pos, rot = result.path.positions_mm, result.path.rotations
         try:
             outcome = run_motion(
                 problem, pos, rot, motion, settings.max_samples, settings.max_days, stop
@@ -1027,7 +1044,7 @@ def run_pipeline(
             continue  # this step answers another kind of refusal
         s, m = apply_step(settings, step)
         attempt_seed = derived_seed(seed, step.seed_index)
-        key = _plan_key(s, m, attempt_seed, step.dock_approach_mm if has_bone else 0.0)
+        key = _plan_key(s, m, attempt_seed, s.dock_approach_mm if has_bone else 0.0)
         full_key = (*key, m)
         if full_key in tried:
             continue  # the same attempt again: nothing new to learn

@@ -207,7 +207,11 @@ def plan_with_options(
     progress: Callable[[float], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
 ) -> PlanOutcome:
-    """:func:`plan_case_json` driven by the one options model (CLI and REST alike)."""
+    """:func:`plan_case_json` driven by the one options model (CLI and REST alike).
+
+    ``time_budget_s`` and ``recovery`` are taken from the model when it declares
+    them (else the pipeline's defaults: 60 s, recovery on).
+    """
     return plan_case_json(
         problem,
         options.planner,
@@ -215,6 +219,8 @@ def plan_with_options(
         options.postprocessing(),
         options.motion_options(),
         include_edges=options.edges,
+        recovery=bool(getattr(options, "recovery", True)),
+        time_budget_s=getattr(options, "time_budget_s", None),
         progress=progress,
         should_stop=should_stop,
     )

@@ -85,6 +85,8 @@ def test_pipeline_settings_are_bounded() -> None:
         PipelineSettings(recovery=(RecoveryStep("x", overrides=(("colour", 1),)),))
     with pytest.raises(InvalidInputError, match="buffer_factor"):
         RecoveryStep("x", buffer_factor=0.5)
+    with pytest.raises(InvalidInputError, match="dock_approach_mm"):
+        PipelineSettings(dock_approach_mm=25.0)
 
 
 def test_apply_step_scales_the_buffer_with_floor_and_cap_and_overrides() -> None:
@@ -225,6 +227,27 @@ def test_docking_approach_moves_the_ends_back_along_the_fragment_axis() -> None:
 
 
 def test_default_ladder_starts_with_the_straight_dock_and_uses_derived_seeds() -> None:
-    assert DEFAULT_RECOVERY[0].dock_approach_mm > 0 and DEFAULT_RECOVERY[0].seed_index == 0
+    first = DEFAULT_RECOVERY[0]
+    assert dict(first.overrides)["dock_approach_mm"] > 0 and first.seed_index == 0
+    s, _ = apply_step(PipelineSettings(motion=ROBOT), first)
+    assert s.dock_approach_mm == dict(first.overrides)["dock_approach_mm"]
     assert len({s.name for s in DEFAULT_RECOVERY}) == len(DEFAULT_RECOVERY)
     assert any(s.seed_index > 0 for s in DEFAULT_RECOVERY)
+
+
+def test_docking_case_certifies_with_the_straight_dock() -> None:
+    # the bayonet docking case (examples/docking_bayonet.json); the bench runs 20 seeds
+    p = docking()
+    settings = PipelineSettings(motion=ROBOT, dock_approach_mm=3.0, recovery=())
+    r = run_pipeline(p, settings, 4)  # type: ignore[arg-type]
+    assert r.verdict is Verdict.CERTIFIED, r.reason
+    (attempt,) = r.attempts
+    assert attempt.dock_approach_mm == 3.0 and attempt.seed == 4
+    assert r.motion is not None and r.motion.certificate.passed
+    # the returned path ends with 3 mm of pure translation along the goal's axis
+    assert r.plan is not None and r.plan.path is not None and r.plan.raw is not None
+    pos, rot = r.plan.path.positions_mm, r.plan.path.rotations
+    np.testing.assert_array_equal(pos[-1], p.goal.position_mm)  # type: ignore[attr-defined]
+    np.testing.assert_allclose(pos[-2], [0.0, 0.0, 597.0], atol=1e-9)
+    np.testing.assert_array_equal(rot[-2], rot[-1])
+    np.testing.assert_allclose(r.plan.raw.positions_mm[-1], [0.0, 0.0, 597.0], atol=1.0)
