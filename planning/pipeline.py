@@ -315,7 +315,9 @@ class PipelineSettings:
     motion : MotionSettings or None
         ``None``: plan only (no smoothing, certificate or schedule, no recovery).
     time_budget_s : float in (0, 3600]
-        Wall-clock budget of the whole call, recovery included.
+        Wall-clock budget of the whole call, recovery included: an attempt starts
+        only within it and its planner gets at most what is left; the motion stage
+        of the last attempt (seconds) may run past it.
     planner_time_limit_s : float in (0, 600] or None
         Per-attempt planner limit (``None``: the planner's default), never more
         than the budget left.
