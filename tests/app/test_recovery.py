@@ -41,7 +41,7 @@ def test_certified_plan_json_has_one_attempt_the_verdict_and_progress() -> None:
     assert attempt["status"] == "exact" and attempt["failed"] == []
 
 
-def test_refused_motion_lists_why_in_attempts_and_verdict_reason() -> None:
+def test_stopped_before_planning_is_a_verdict_in_the_json() -> None:
     outcome = plan_case_json(
         PROBLEM, seed=0, motion=None, include_edges=False, should_stop=lambda: True
     )
