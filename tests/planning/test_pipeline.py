@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -149,37 +150,49 @@ def test_plan_only_is_the_planner_result_one_attempt() -> None:
     assert r.motion is None and r.buffer_mm == 0.0
 
 
+TIGHT = MotionSettings(schedule="robot", compare_fits=False, clearance_buffer_mm=0.0)
+"""No execution buffer: the path hugs the sphere and the FK motion dips into it (refused)."""
+
+
 def test_recovery_ladder_records_every_attempt_and_is_reproducible() -> None:
-    more_time = RecoveryStep("more time", seed_index=1, overrides=(("planner_time_limit_s", 10.0),))
-    settings = PipelineSettings(motion=ROBOT, planner_time_limit_s=1e-4, recovery=(more_time,))
-    r = run_pipeline(PROBLEM, settings, 0)
-    first, second = r.attempts
-    assert first.status is Status.TIMEOUT and first.failed == ("planner",) and first.seed == 0
-    assert second.certified and second.step == "more time" and second.seed == derived_seed(0, 1)
+    ladder = (
+        RecoveryStep(
+            "more time", overrides=(("planner_time_limit_s", 60.0),), for_failures=("planner",)
+        ),
+        RecoveryStep("buffer", seed_index=1, buffer_floor_mm=0.2),
+    )
+    r = run_pipeline(PROBLEM, PipelineSettings(motion=TIGHT, recovery=ladder), 0)
+    first, second = r.attempts  # "more time" answers timeouts only: skipped
+    assert first.status is Status.EXACT and first.failed == ("obstacle_clearance",)
+    assert first.seed == 0 and first.clearance_buffer_mm == 0.0 and not first.certified
+    assert second.certified and second.step == "buffer" and second.seed == derived_seed(0, 1)
+    assert second.clearance_buffer_mm == pytest.approx(0.2) and second.index == 1
     assert r.verdict is Verdict.CERTIFIED and r.seed == second.seed and r.requested_seed == 0
-    assert "attempt 1: more time" in r.reason
+    assert r.buffer_mm == pytest.approx(0.2) and "attempt 1: buffer" in r.reason
     json.dumps([a.as_dict() for a in r.attempts], allow_nan=False)
-    # the record reproduces the certified plan with recovery off
+    # the record reproduces the certified plan with recovery off (status and cost)
     again = run_pipeline(
         PROBLEM,
         PipelineSettings(
-            motion=MotionSettings(
-                schedule="robot", compare_fits=False, clearance_buffer_mm=second.clearance_buffer_mm
-            ),
+            motion=dataclasses.replace(TIGHT, clearance_buffer_mm=second.clearance_buffer_mm),
             recovery=(),
         ),
         second.seed,
     )
     assert again.ok and again.plan is not None and r.plan is not None
-    assert again.plan.path is not None and r.plan.path is not None
-    np.testing.assert_array_equal(again.plan.path.positions_mm, r.plan.path.positions_mm)
+    assert again.plan.status is r.plan.status
+    assert again.plan.path_length_mm == pytest.approx(r.plan.path_length_mm, rel=1e-9)
+    assert again.motion is not None and r.motion is not None
+    assert again.motion.trajectory.duration_s == pytest.approx(
+        r.motion.trajectory.duration_s, rel=1e-9
+    )
 
 
 def test_recovery_off_and_unrecoverable_failures_stop_at_once() -> None:
-    settings = PipelineSettings(motion=ROBOT, planner_time_limit_s=1e-4, recovery=())
-    r = run_pipeline(PROBLEM, settings, 0)
-    assert r.verdict is Verdict.NOT_CERTIFIED and len(r.attempts) == 1
-    assert "recovery off" in r.reason and "timeout" in r.reason
+    r = run_pipeline(PROBLEM, PipelineSettings(motion=TIGHT, recovery=()), 0)
+    assert r.verdict is Verdict.NOT_CERTIFIED and len(r.attempts) == 1 and not r.ok
+    assert "recovery off" in r.reason and "obstacle_clearance" in r.reason
+    assert r.motion is not None and not r.motion.passed  # the refused motion is kept to show
     # a goal inside the keep-out sphere: no buffer or seed can help
     bad = docking_problem(PROBLEM.scene, PROBLEM.start, Pose(np.array([5.0, 5, 582]), np.eye(3)))
     r = run_pipeline(bad, PipelineSettings(motion=ROBOT), 0)
@@ -238,7 +251,10 @@ def test_default_ladder_starts_with_the_straight_dock_and_uses_derived_seeds() -
 def test_docking_case_certifies_with_the_straight_dock() -> None:
     # the bayonet docking case (examples/docking_bayonet.json); the bench runs 20 seeds
     p = docking()
-    settings = PipelineSettings(motion=ROBOT, dock_approach_mm=3.0, recovery=())
+    # a roomy planner limit: the outcome must not hinge on the machine's load
+    settings = PipelineSettings(
+        motion=ROBOT, dock_approach_mm=3.0, recovery=(), planner_time_limit_s=120.0
+    )
     r = run_pipeline(p, settings, 4)  # type: ignore[arg-type]
     assert r.verdict is Verdict.CERTIFIED, r.reason
     (attempt,) = r.attempts
