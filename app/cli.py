@@ -10,7 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from app.commands import bench, kinematics, plan
+from app.commands import bench, kinematics, plan, serve, worker
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -21,6 +21,8 @@ def build_parser() -> argparse.ArgumentParser:
     kinematics.register(sub)
     plan.register(sub)
     bench.register(sub)
+    serve.register(sub)
+    worker.register(sub)
     return parser
 
 

@@ -1,0 +1,396 @@
+"""Job execution: one :func:`run_plan` for the local process pool and the PostgreSQL queue.
+
+A job carries its id only; everything else (case version, options, seed) is in
+its database row. :func:`run_plan` claims the row (``queued -> running``, guarded,
+so a job runs at most once), computes, and stores the result in the same
+transaction that marks it done. ``should_stop()`` and ``progress(fraction)`` are
+the plug-in points the pipeline takes (passed on when it accepts them).
+
+Dispatchers:
+
+- :class:`LocalPool` (embedded default, SQLite): a ``ProcessPoolExecutor``; the
+  planning never runs on the event loop.
+- :class:`QueueDispatcher` (PostgreSQL): procrastinate defers ``hexaplan.run_job``;
+  ``hexaplan worker`` processes (any number, any machine) run it.
+"""
+
+from __future__ import annotations
+
+import inspect
+import logging
+import multiprocessing
+import signal
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from sqlalchemy import Engine
+from sqlalchemy.orm import Session, sessionmaker
+
+from app import repositories as repo
+from app.db import make_engine, session_factory
+
+log = logging.getLogger("hexaplan.jobs")
+
+ShouldStop = Callable[[], bool]
+Progress = Callable[[float], None]
+QUEUE_NAME = "hexaplan"
+TASK_NAME = "hexaplan.run_job"
+
+
+def software_version() -> str:
+    try:
+        return metadata.version("hexaplan")
+    except metadata.PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+        return "unknown"
+
+
+class JobTimeout(Exception):
+    """The job ran past the planning time budget."""
+
+
+# --- the computation -----------------------------------------------------------------------
+
+
+def _with_hooks(fn: Callable[..., Any], should_stop: ShouldStop, progress: Progress) -> Any:
+    """``fn`` with ``should_stop=`` / ``progress=`` bound when it accepts them."""
+    params = inspect.signature(fn).parameters
+    kwargs: dict[str, Any] = {}
+    if "should_stop" in params:
+        kwargs["should_stop"] = should_stop
+    if "progress" in params:
+        kwargs["progress"] = progress
+    return lambda *a: fn(*a, **kwargs)
+
+
+def compute_plan(
+    case_data: dict[str, Any],
+    options: dict[str, Any],
+    should_stop: ShouldStop,
+    progress: Progress,
+) -> tuple[dict[str, Any], bool]:
+    """The plan JSON (keys of ``hexaplan plan --json``) and whether it is usable."""
+    from app.schemas.case import validate_case
+    from app.schemas.options import PlanOptions
+    from app.services.cases import problem_from_case
+    from app.services.planning import plan_with_options
+
+    problem = problem_from_case(validate_case(case_data, reachability=False))
+    run = _with_hooks(plan_with_options, should_stop, progress)
+    outcome = run(problem, PlanOptions.model_validate(options))
+    return outcome.data, bool(outcome.ok)
+
+
+MOTION_KEYS = ("smoothed", "trajectory", "certificate", "schedule", "clearance_buffer_mm")
+
+
+def compute_smoothing(
+    case_data: dict[str, Any], parent: dict[str, Any], options: dict[str, Any]
+) -> tuple[dict[str, Any], bool]:
+    """Re-smooth and re-time a finished plan's waypoints (no re-planning)."""
+    from app.schemas.case import validate_case
+    from app.schemas.options import PlanOptions
+    from app.services.cases import problem_from_case
+    from app.services.motion import motion_json, motion_ok
+    from app.services.planning import failed_motion_json
+    from planning.pose import matrix_from_euler_deg
+
+    problem = problem_from_case(validate_case(case_data, reachability=False))
+    motion = PlanOptions.model_validate({**options, "smooth": True}).motion_options()
+    assert motion is not None
+    data = {k: v for k, v in parent.items() if k not in MOTION_KEYS}
+    wp = parent["waypoints"]
+    if parent["status"] != "exact" or len(wp["position_mm"]) < 2:
+        m = failed_motion_json(f"the plan has no exact path to smooth ({parent['status']})")
+    else:
+        rotations = matrix_from_euler_deg(np.asarray(wp["euler_deg"], float))
+        m = motion_json(problem, np.asarray(wp["position_mm"], float), rotations, motion)
+    data.update(m)
+    data["clearance_buffer_mm"] = motion.buffer_mm
+    return data, motion_ok(m)
+
+
+def compute_benchmark(
+    case_data: dict[str, Any], options: dict[str, Any], progress: Progress
+) -> tuple[dict[str, Any], bool]:
+    from dataclasses import asdict
+
+    from app.schemas.case import validate_case
+    from app.services.cases import problem_from_case
+    from planning.benchmark import rows_csv, run_benchmark
+    from planning.planners import PostprocessConfig
+
+    problem = problem_from_case(validate_case(case_data, reachability=False))
+    report = run_benchmark(
+        problem,
+        options["planners"],
+        repetitions=options["repetitions"],
+        seed0=options["seed0"],
+        postprocessing=PostprocessConfig(enabled=not options["raw"]),
+        workers=1,
+        progress=lambda done, total, _p: progress(done / total),
+    )
+    out = {
+        "repetitions": report.repetitions,
+        "seed0": report.seed0,
+        "wall_time_s": round(report.wall_time_s, 3),
+        "postprocessed": not options["raw"],
+        "rows": [finite_json(asdict(r)) for r in report.rows],
+        "runs": [finite_json(asdict(r)) for r in report.records],
+        "csv": rows_csv(report.rows),
+    }
+    return out, True
+
+
+def finite_json(x: Any) -> Any:
+    """``x`` with every non-finite float replaced by ``None`` (strict JSON)."""
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: finite_json(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [finite_json(v) for v in x]
+    return x
+
+
+# --- one job, start to end ------------------------------------------------------------------
+
+
+def run_plan(
+    plan_id: str,
+    should_stop: ShouldStop,
+    progress: Progress,
+    *,
+    sessions: sessionmaker[Session],
+) -> str:
+    """Claim, run and store one job (plan, smoothing or benchmark); its final state.
+
+    Returns ``"skipped"`` when the job was not ``queued`` (done elsewhere, or gone):
+    that is what makes a job run exactly once among several workers.
+    """
+    with sessions.begin() as s:
+        if not repo.claim_job(s, job_id=plan_id):
+            return "skipped"
+        job = repo.get_job(s, job_id=plan_id, kinds=("plan", "smoothing", "benchmark"))
+        assert job is not None
+        version = repo.get_version_by_pk(s, version_id=job.case_version_id)
+        assert version is not None
+        kind, options, case_data = job.kind, dict(job.options), dict(version.data)
+        parent = None
+        if job.parent_id is not None:
+            p = repo.get_job(s, job_id=job.parent_id, kinds=("plan", "smoothing"))
+            parent = None if p is None else p.result
+    log.info("job %s (%s) started", plan_id, kind)
+    try:
+        if kind == "plan":
+            result, ok = compute_plan(case_data, options, should_stop, progress)
+        elif kind == "smoothing":
+            if parent is None:
+                raise RuntimeError("the plan this smoothing derives from has no result")
+            result, ok = compute_smoothing(case_data, parent, options)
+        else:
+            result, ok = compute_benchmark(case_data, options, progress)
+    except JobTimeout as err:
+        with sessions.begin() as s:
+            repo.fail_job(s, job_id=plan_id, error=str(err))
+        log.warning("job %s failed: %s", plan_id, err)
+        return "failed"
+    except Exception as err:
+        with sessions.begin() as s:
+            repo.fail_job(s, job_id=plan_id, error=f"internal error: {type(err).__name__}: {err}")
+        log.exception("job %s failed", plan_id)
+        return "failed"
+    with sessions.begin() as s:
+        repo.finish_job(
+            s, job_id=plan_id, result=result, certificate=result.get("certificate"), ok=ok
+        )
+    log.info("job %s done (ok=%s)", plan_id, ok)
+    return "done"
+
+
+class _Throttled:
+    """``progress(fraction)`` writing to the job row at most every ``every_s`` seconds."""
+
+    def __init__(self, sessions: sessionmaker[Session], job_id: str, every_s: float = 0.5):
+        self.sessions, self.job_id, self.every_s, self.last = sessions, job_id, every_s, 0.0
+
+    def __call__(self, fraction: float) -> None:
+        t = time.monotonic()
+        if t - self.last < self.every_s:
+            return
+        self.last = t
+        with self.sessions.begin() as s:
+            repo.set_progress(s, job_id=self.job_id, progress=float(fraction))
+
+
+_ENGINES: dict[str, Engine] = {}
+
+
+def _sessions_for(url: str) -> sessionmaker[Session]:
+    if url not in _ENGINES:
+        _ENGINES[url] = make_engine(url)
+    return session_factory(_ENGINES[url])
+
+
+def execute(
+    database_url: str,
+    job_id: str,
+    time_budget_s: float,
+    should_abort: ShouldStop | None = None,
+) -> str:
+    """Entry point in a worker process (pool or procrastinate): run one job within its budget.
+
+    In a process's main thread the budget is enforced by a timer signal (the job
+    then fails with the budget named); elsewhere through ``should_stop``.
+    """
+    sessions = _sessions_for(database_url)
+    deadline = time.monotonic() + time_budget_s
+
+    def should_stop() -> bool:
+        return time.monotonic() > deadline or (should_abort is not None and should_abort())
+
+    in_main = threading.current_thread() is threading.main_thread()
+    if in_main:
+
+        def _alarm(_signum: int, _frame: Any) -> None:
+            raise JobTimeout(f"the job exceeded the planning time budget of {time_budget_s:g} s")
+
+        signal.signal(signal.SIGALRM, _alarm)
+        signal.setitimer(signal.ITIMER_REAL, time_budget_s)
+    try:
+        return run_plan(job_id, should_stop, _Throttled(sessions, job_id), sessions=sessions)
+    finally:
+        if in_main:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+
+
+# --- dispatchers -----------------------------------------------------------------------------
+
+
+class Dispatcher(Protocol):
+    """Where the API hands a job id for execution."""
+
+    async def submit(self, job_id: str) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def _pool_initializer() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server handles Ctrl-C, not the workers
+
+
+class LocalPool:
+    """Embedded default: jobs in a local process pool (planning never on the event loop)."""
+
+    def __init__(self, database_url: str, workers: int, time_budget_s: float) -> None:
+        self.database_url, self.time_budget_s = database_url, time_budget_s
+        self.pool = ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("forkserver"),
+            initializer=_pool_initializer,
+        )
+
+    async def submit(self, job_id: str) -> None:
+        self.submit_sync(job_id)
+
+    def submit_sync(self, job_id: str) -> None:
+        fut = self.pool.submit(execute, self.database_url, job_id, self.time_budget_s)
+        fut.add_done_callback(lambda f: self._done(job_id, f))
+
+    def _done(self, job_id: str, fut: Future[str]) -> None:
+        if fut.cancelled():
+            return
+        err = fut.exception()
+        if err is not None:  # the worker process died (killed, out of memory...)
+            log.error("job %s: worker process failed: %s", job_id, type(err).__name__)
+            sessions = _sessions_for(self.database_url)
+            with sessions.begin() as s:
+                repo.fail_job(
+                    s, job_id=job_id, error=f"the worker process died ({type(err).__name__})"
+                )
+
+    def close(self) -> None:
+        """Stop now: drop queued work, end running workers (their jobs fail, retryable)."""
+        processes = list((getattr(self.pool, "_processes", None) or {}).values())
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        for p in processes:
+            if p.is_alive():
+                p.terminate()
+        for p in processes:
+            p.join(timeout=5)
+
+
+def libpq_dsn(url: str) -> str:
+    """A SQLAlchemy PostgreSQL URL as a libpq connection string."""
+    from sqlalchemy.engine import make_url
+
+    u = make_url(url).set(drivername="postgresql")
+    return u.render_as_string(hide_password=False)
+
+
+def procrastinate_app(database_url: str, time_budget_s: float) -> Any:
+    """The procrastinate app with the one task, ``hexaplan.run_job(job_id)``."""
+    import procrastinate
+
+    papp = procrastinate.App(
+        connector=procrastinate.PsycopgConnector(conninfo=libpq_dsn(database_url))
+    )
+
+    @papp.task(name=TASK_NAME, queue=QUEUE_NAME, pass_context=True)
+    def run_job(context: Any, job_id: str) -> str:
+        return execute(database_url, job_id, time_budget_s, should_abort=context.should_abort)
+
+    return papp
+
+
+def apply_queue_schema(engine: Engine, papp: Any) -> None:
+    """Create procrastinate's tables once (guarded by an advisory lock against races)."""
+    from sqlalchemy import text
+
+    with engine.begin() as conn:
+        conn.execute(text("SELECT pg_advisory_xact_lock(72616)"))
+        exists = conn.execute(text("SELECT to_regclass('procrastinate_jobs')")).scalar()
+        if exists is None:
+            sql = papp.schema_manager.get_schema()
+            conn.connection.driver_connection.execute(sql)  # type: ignore[union-attr]
+
+
+class QueueDispatcher:
+    """PostgreSQL: jobs deferred to procrastinate, run by ``hexaplan worker`` processes."""
+
+    def __init__(self, database_url: str, time_budget_s: float) -> None:
+        self.papp = procrastinate_app(database_url, time_budget_s)
+        self._opened = False
+
+    async def open(self) -> None:
+        await self.papp.open_async()
+        self._opened = True
+
+    async def submit(self, job_id: str) -> None:
+        task = self.papp.tasks[TASK_NAME]
+        await task.configure(queueing_lock=job_id).defer_async(job_id=job_id)
+
+    async def aclose(self) -> None:
+        if self._opened:
+            await self.papp.close_async()
+            self._opened = False
+
+    def close(self) -> None:
+        pass
+
+
+def schedule_csv(plan: dict[str, Any]) -> str | None:
+    """The usable schedule of a plan as CSV text (the CLI's ``--schedule-csv`` format)."""
+    from app.services.motion import write_schedule_csv
+
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "schedule.csv"
+        if not write_schedule_csv(plan, str(path)):
+            return None
+        return path.read_text(encoding="utf-8")

@@ -1,0 +1,185 @@
+"""The FastAPI application: :func:`create_app` builds everything from one ``Settings``.
+
+On start: migrations, then recovery (jobs a dead server left ``running`` are
+marked ``failed`` and retryable; ``queued`` ones are handed to the pool again),
+then the dispatcher (local process pool, or procrastinate on PostgreSQL). On
+stop: the pool is shut down and its running jobs are marked failed the same way.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from typing import Any
+
+from fastapi import FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from app import errors
+from app import repositories as repo
+from app.config import Settings
+from app.db import make_engine, run_migrations, session_factory
+from app.jobs import Dispatcher, LocalPool, QueueDispatcher, apply_queue_schema, software_version
+from app.routes import api_router
+from app.routes import health as health_routes
+from app.schemas.case import CaseSpec
+
+log = logging.getLogger("hexaplan.api")
+
+DESCRIPTION = """Preoperative path planning for hexapod (6-UPU) orthopedic robots and fixators.
+
+Units: mm, degrees, seconds. Euler angles intrinsic Z-Y-X. A plan is a job: POST returns
+202 and its URL; GET it until `job.state` is `done` (the keys of `hexaplan plan --json` then
+appear at the top level) or `failed` (retry with POST .../retry). Authentication: a bearer
+token when the server has tokens configured.
+"""
+
+
+class BodyLimit:
+    """Refuse request bodies over ``max_bytes`` with 413 (declared or streamed)."""
+
+    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+        self.app, self.max_bytes = app, max_bytes
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        declared = dict(scope.get("headers") or []).get(b"content-length")
+        if declared is not None and (not declared.isdigit() or int(declared) > self.max_bytes):
+            await self._refuse(send)
+            return
+        seen = 0
+        started = False
+
+        async def limited() -> Message:
+            nonlocal seen
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > self.max_bytes:
+                    raise _TooLarge
+            return message
+
+        async def tracking_send(message: Message) -> None:
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, limited, tracking_send)
+        except _TooLarge:
+            if not started:
+                await self._refuse(send)
+
+    async def _refuse(self, send: Send) -> None:
+        body = (
+            b'{"error": "request body too large: limit %d bytes", "problems": []}' % self.max_bytes
+        )
+        await send(
+            {
+                "type": "http.response.start",
+                "status": 413,
+                "headers": [
+                    (b"content-type", b"application/json"),
+                    (b"content-length", str(len(body)).encode()),
+                ],
+            }
+        )
+        await send({"type": "http.response.body", "body": body})
+
+
+class _TooLarge(Exception):
+    pass
+
+
+def _recover(app: FastAPI, settings: Settings) -> list[str]:
+    """Jobs a dead server left behind: ``running`` -> failed (retryable); queued ones re-run."""
+    with app.state.sessions.begin() as s:
+        failed = repo.fail_interrupted(s, states=("running",))
+        queued = repo.queued_ids(s)
+    if failed:
+        log.warning("%d job(s) interrupted by a stop were marked failed: %s", len(failed), failed)
+    return queued
+
+
+def create_app(settings: Settings, dispatcher: Dispatcher | None = None) -> FastAPI:
+    """The API for ``settings``; ``dispatcher`` overrides where jobs run (tests)."""
+    engine = make_engine(settings.url)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        run_migrations(engine)
+        d = dispatcher
+        pool: LocalPool | None = None
+        queue: QueueDispatcher | None = None
+        if d is None and settings.uses_queue:
+            queue = QueueDispatcher(settings.url, settings.plan_time_budget_s)
+            apply_queue_schema(engine, queue.papp)
+            await queue.open()
+            d = queue
+        elif d is None:
+            pool = LocalPool(settings.url, settings.job_workers, settings.plan_time_budget_s)
+            d = pool
+        app.state.dispatcher = d
+        if not settings.uses_queue:  # one embedded server owns every job
+            for job_id in _recover(app, settings):
+                await d.submit(job_id)
+        log.info("hexaplan API ready (database: %s)", engine.dialect.name)
+        try:
+            yield
+        finally:
+            if pool is not None:
+                pool.close()
+                _recover(app, settings)
+            if queue is not None:
+                await queue.aclose()
+            if dispatcher is not None:
+                dispatcher.close()
+            engine.dispose()
+
+    app = FastAPI(
+        title="hexaplan",
+        version=software_version(),
+        description=DESCRIPTION,
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.engine = engine
+    app.state.sessions = session_factory(engine)
+    errors.install(app)
+    app.include_router(api_router())
+    # unversioned aliases for probes (Docker HEALTHCHECK, load balancers)
+    app.add_api_route("/health", health_routes.health, include_in_schema=False)
+    app.add_api_route("/ready", health_routes.ready, include_in_schema=False)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=list(settings.cors_origins),
+            allow_methods=["GET", "POST", "PUT", "DELETE"],
+            allow_headers=["Authorization", "Content-Type"],
+        )
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            from fastapi.openapi.utils import get_openapi
+
+            schema = get_openapi(
+                title=app.title,
+                version=app.version,
+                description=app.description,
+                routes=app.routes,
+            )
+            case_schema = CaseSpec.model_json_schema(ref_template="#/components/schemas/{model}")
+            components = schema.setdefault("components", {}).setdefault("schemas", {})
+            components.update(case_schema.pop("$defs", {}))
+            components["CaseSpec"] = case_schema
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+    return app

@@ -1,0 +1,17 @@
+"""One router per resource, assembled under ``/api/v1`` by :func:`api_router`."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Depends
+
+from app.deps import require_token
+from app.routes import benchmarks, cases, health, kinematics, plans
+
+
+def api_router() -> APIRouter:
+    router = APIRouter(prefix="/api/v1")
+    router.include_router(health.router)
+    secured = [Depends(require_token)]
+    for module in (cases, plans, benchmarks, kinematics):
+        router.include_router(module.router, dependencies=secured)
+    return router
