@@ -23,8 +23,9 @@ import signal
 import tempfile
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Protocol
@@ -168,6 +169,7 @@ def run_plan(
     progress: Progress,
     *,
     sessions: sessionmaker[Session],
+    time_budget_s: float | None = None,
 ) -> str:
     """Claim, run and store one job (plan, smoothing or benchmark); its final state.
 
@@ -188,14 +190,15 @@ def run_plan(
             parent = None if p is None else p.result
     log.info("job %s (%s) started", plan_id, kind)
     try:
-        if kind == "plan":
-            result, ok = compute_plan(case_data, options, should_stop, progress)
-        elif kind == "smoothing":
-            if parent is None:
-                raise RuntimeError("the plan this smoothing derives from has no result")
-            result, ok = compute_smoothing(case_data, parent, options)
-        else:
-            result, ok = compute_benchmark(case_data, options, progress)
+        with time_limit(time_budget_s):
+            if kind == "plan":
+                result, ok = compute_plan(case_data, options, should_stop, progress)
+            elif kind == "smoothing":
+                if parent is None:
+                    raise RuntimeError("the plan this smoothing derives from has no result")
+                result, ok = compute_smoothing(case_data, parent, options)
+            else:
+                result, ok = compute_benchmark(case_data, options, progress)
     except JobTimeout as err:
         with sessions.begin() as s:
             repo.fail_job(s, job_id=plan_id, error=str(err))
@@ -244,30 +247,43 @@ def execute(
     time_budget_s: float,
     should_abort: ShouldStop | None = None,
 ) -> str:
-    """Entry point in a worker process (pool or procrastinate): run one job within its budget.
-
-    In a process's main thread the budget is enforced by a timer signal (the job
-    then fails with the budget named); elsewhere through ``should_stop``.
-    """
+    """Entry point in a worker process (pool or procrastinate): run one job within its budget."""
     sessions = _sessions_for(database_url)
     deadline = time.monotonic() + time_budget_s
 
     def should_stop() -> bool:
         return time.monotonic() > deadline or (should_abort is not None and should_abort())
 
-    in_main = threading.current_thread() is threading.main_thread()
-    if in_main:
+    return run_plan(
+        job_id,
+        should_stop,
+        _Throttled(sessions, job_id),
+        sessions=sessions,
+        time_budget_s=time_budget_s,
+    )
 
-        def _alarm(_signum: int, _frame: Any) -> None:
-            raise JobTimeout(f"the job exceeded the planning time budget of {time_budget_s:g} s")
 
-        signal.signal(signal.SIGALRM, _alarm)
-        signal.setitimer(signal.ITIMER_REAL, time_budget_s)
+@contextmanager
+def time_limit(budget_s: float | None) -> Iterator[None]:
+    """Raise :class:`JobTimeout` in the block after ``budget_s`` (main thread only).
+
+    Elsewhere (procrastinate runs sync tasks in threads) the budget is enforced
+    through ``should_stop`` once the pipeline takes it.
+    """
+    if budget_s is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _alarm(_signum: int, _frame: Any) -> None:
+        raise JobTimeout(f"the job exceeded the planning time budget of {budget_s:g} s")
+
+    previous = signal.signal(signal.SIGALRM, _alarm)
+    signal.setitimer(signal.ITIMER_REAL, budget_s)
     try:
-        return run_plan(job_id, should_stop, _Throttled(sessions, job_id), sessions=sessions)
+        yield
     finally:
-        if in_main:
-            signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 # --- dispatchers -----------------------------------------------------------------------------
@@ -283,6 +299,12 @@ class Dispatcher(Protocol):
 
 def _pool_initializer() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server handles Ctrl-C, not the workers
+    try:  # Linux: a worker dies with its parent instead of planning on as an orphan
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
 
 
 class LocalPool:
