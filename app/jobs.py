@@ -31,11 +31,12 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-from sqlalchemy import Engine
+from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from app import repositories as repo
 from app.db import make_engine, session_factory
+from app.models import Job
 
 log = logging.getLogger("hexaplan.jobs")
 
@@ -383,6 +384,34 @@ def apply_queue_schema(engine: Engine, papp: Any) -> None:
             conn.connection.driver_connection.execute(sql)  # type: ignore[union-attr]
 
 
+async def fail_stalled(papp: Any, database_url: str, heartbeat_s: float = 60.0) -> list[str]:
+    """Jobs whose worker stopped sending heartbeats (it died): failed, retryable; their ids.
+
+    Run by ``hexaplan worker`` on start (inside ``papp.open_async()``).
+    """
+    from procrastinate.jobs import Status
+
+    sessions = _sessions_for(database_url)
+    failed = []
+    for pjob in await papp.job_manager.get_stalled_jobs(
+        queue=QUEUE_NAME, seconds_since_heartbeat=heartbeat_s
+    ):
+        await papp.job_manager.finish_job_by_id_async(
+            pjob.id, status=Status.FAILED, delete_job=False
+        )
+        job_id = str(pjob.task_kwargs.get("job_id"))
+        with sessions.begin() as s:
+            for j in s.scalars(
+                select(Job).where(Job.id == job_id, Job.state.in_(("queued", "running")))
+            ):
+                j.error = repo.INTERRUPTED.format(state=j.state, kind="plan", id=j.id)
+                j.state = "failed"
+        failed.append(job_id)
+    if failed:
+        log.warning("%d stalled job(s) marked failed: %s", len(failed), failed)
+    return failed
+
+
 class QueueDispatcher:
     """PostgreSQL: jobs deferred to procrastinate, run by ``hexaplan worker`` processes."""
 
@@ -395,8 +424,13 @@ class QueueDispatcher:
         self._opened = True
 
     async def submit(self, job_id: str) -> None:
+        from procrastinate.exceptions import AlreadyEnqueued
+
         task = self.papp.tasks[TASK_NAME]
-        await task.configure(queueing_lock=job_id).defer_async(job_id=job_id)
+        try:
+            await task.configure(queueing_lock=job_id).defer_async(job_id=job_id)
+        except AlreadyEnqueued:  # a double submit: the job is in the queue once already
+            log.info("job %s is already enqueued", job_id)
 
     async def aclose(self) -> None:
         if self._opened:

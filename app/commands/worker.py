@@ -7,6 +7,7 @@ number of machines share the queue (procrastinate); each job runs exactly once.
 from __future__ import annotations
 
 import argparse
+import asyncio
 import sys
 
 EXIT_INVALID = 2
@@ -24,13 +25,19 @@ def run(args: argparse.Namespace) -> int:
         )
         return EXIT_INVALID
     from app.db import make_engine, run_migrations
-    from app.jobs import QUEUE_NAME, apply_queue_schema, procrastinate_app
+    from app.jobs import QUEUE_NAME, apply_queue_schema, fail_stalled, procrastinate_app
 
     engine = make_engine(settings.url)
     run_migrations(engine)
     papp = procrastinate_app(settings.url, settings.plan_time_budget_s)
     apply_queue_schema(engine, papp)
     engine.dispose()
+
+    async def recover() -> None:
+        async with papp.open_async():
+            await fail_stalled(papp, settings.url)
+
+    asyncio.run(recover())
     with papp.open():
         papp.run_worker(
             queues=[QUEUE_NAME],

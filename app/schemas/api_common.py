@@ -46,6 +46,7 @@ class JobState(BaseModel):
     progress: float = Field(ge=0.0, le=1.0)
     error: str | None = Field(description="why the job failed (null unless failed)")
     attempts: int = Field(ge=0, description="times the job was started")
+    worker: str | None = Field(description="host:pid of the process that last ran it")
     created_at: str
     started_at: str | None
     finished_at: str | None

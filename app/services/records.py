@@ -65,6 +65,7 @@ def job_state(job: Job) -> dict[str, Any]:
         "progress": float(job.progress),
         "error": job.error,
         "attempts": job.attempts,
+        "worker": job.worker,
         "created_at": iso(job.created_at),
         "started_at": iso(job.started_at),
         "finished_at": iso(job.finished_at),
