@@ -7,12 +7,14 @@ import logging
 import math
 from typing import Any
 
+import numpy as np
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.schemas.case import CaseValidationError, FieldProblem
+from planning.errors import InvalidInputError
 
 log = logging.getLogger("hexaplan.api")
 
@@ -72,6 +74,18 @@ def problems_from_errors(errors: Any, strip: tuple[str, ...] = ("body",)) -> lis
     return out
 
 
+def _allowed_methods(request: Request) -> set[str]:
+    """The methods the OpenAPI document lists for the request's path."""
+    import re
+
+    path = request.url.path
+    for template, ops in request.app.openapi().get("paths", {}).items():
+        pattern = "^" + re.sub(r"\\{[^/]+\\}", "[^/]+", re.escape(template)) + "$"
+        if re.match(pattern, path):
+            return {m.upper() for m in ops}
+    return set()
+
+
 def _body(error: str, problems: list[FieldProblem]) -> dict[str, Any]:
     return {"error": error, "problems": [p.model_dump(mode="json") for p in problems]}
 
@@ -90,10 +104,35 @@ def install(app: FastAPI) -> None:
         return JSONResponse(_body("invalid request", problems_from_errors(exc.errors())), 422)
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(_request: Request, exc: StarletteHTTPException) -> JSONResponse:
-        return JSONResponse(
-            _body(str(exc.detail), []), exc.status_code, headers=getattr(exc, "headers", None)
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        headers = dict(getattr(exc, "headers", None) or {})
+        if exc.status_code == 405:  # every method the path answers, not just one route's
+            allowed = _allowed_methods(request)
+            if allowed:
+                headers["Allow"] = ", ".join(sorted(allowed))
+        if exc.status_code == 400:  # an unparsable body is invalid input like any other
+            problem = FieldProblem(field="body", message=str(exc.detail))
+            return JSONResponse(_body("invalid request", [problem]), 422)
+        return JSONResponse(_body(str(exc.detail), []), exc.status_code, headers=headers)
+
+    @app.exception_handler(InvalidInputError)
+    async def _core_input(_request: Request, exc: InvalidInputError) -> JSONResponse:
+        # input the schema let through but the core refuses (e.g. a hinge limit that
+        # underflows to 0 rad): still the caller's input, so 422, never a 500
+        problem = FieldProblem(field="body", message=str(exc))
+        return JSONResponse(_body("invalid input", [problem]), 422)
+
+    async def _numeric(request: Request, exc: Exception) -> JSONResponse:
+        # numerics on request input that break down (e.g. a 5e-324 mm platform radius makes
+        # the Jacobian's SVD diverge): the input is degenerate, a 422 that says so
+        log.warning("degenerate input on %s: %s", request.url.path, type(exc).__name__)
+        problem = FieldProblem(
+            field="body", message=f"degenerate geometry, the kinematics cannot be computed: {exc}"
         )
+        return JSONResponse(_body("invalid input", [problem]), 422)
+
+    app.add_exception_handler(np.linalg.LinAlgError, _numeric)
+    app.add_exception_handler(ArithmeticError, _numeric)
 
     @app.exception_handler(Exception)
     async def _internal(request: Request, exc: Exception) -> JSONResponse:  # pragma: no cover

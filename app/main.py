@@ -25,6 +25,7 @@ from app.jobs import Dispatcher, LocalPool, QueueDispatcher, apply_queue_schema,
 from app.routes import api_router
 from app.routes import health as health_routes
 from app.schemas.case import CaseSpec
+from app.schemas.kinematics_api import ForwardRequest, InverseRequest
 
 log = logging.getLogger("hexaplan.api")
 
@@ -174,10 +175,11 @@ def create_app(settings: Settings, dispatcher: Dispatcher | None = None) -> Fast
                 description=app.description,
                 routes=app.routes,
             )
-            case_schema = CaseSpec.model_json_schema(ref_template="#/components/schemas/{model}")
             components = schema.setdefault("components", {}).setdefault("schemas", {})
-            components.update(case_schema.pop("$defs", {}))
-            components["CaseSpec"] = case_schema
+            for model in (CaseSpec, InverseRequest, ForwardRequest):  # strictly parsed bodies
+                body = model.model_json_schema(ref_template="#/components/schemas/{model}")
+                components.update(body.pop("$defs", {}))
+                components[model.__name__] = body
             app.openapi_schema = schema
         return app.openapi_schema
 

@@ -6,6 +6,7 @@ from fastapi import APIRouter, Depends
 
 from app.deps import require_token
 from app.routes import benchmarks, cases, health, kinematics, plans
+from app.schemas.api_common import error_responses
 
 
 def api_router() -> APIRouter:
@@ -13,5 +14,5 @@ def api_router() -> APIRouter:
     router.include_router(health.router)
     secured = [Depends(require_token)]
     for module in (cases, plans, benchmarks, kinematics):
-        router.include_router(module.router, dependencies=secured)
+        router.include_router(module.router, dependencies=secured, responses=error_responses(401))
     return router

@@ -11,23 +11,13 @@ from app import repositories as repo
 from app.deps import SessionDep, SettingsDep
 from app.errors import ApiError
 from app.models import Case
-from app.schemas.api_common import error_responses, paper_case
+from app.schemas.api_common import error_responses, json_body, paper_case
 from app.schemas.cases_api import CaseList, CasePublic
 from app.services.records import case_public, parse_case
 
 router = APIRouter(tags=["cases"])
 
-CASE_BODY = {
-    "requestBody": {
-        "required": True,
-        "content": {
-            "application/json": {
-                "schema": {"$ref": "#/components/schemas/CaseSpec"},
-                "example": paper_case(),
-            }
-        },
-    }
-}
+CASE_BODY = json_body("CaseSpec", paper_case())
 CaseId = Annotated[str, Query(max_length=64)]
 
 

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Any
 
 import numpy as np
-from fastapi import APIRouter, Body
+from fastapi import APIRouter, Request
 
 from app.jobs import finite_json
 from app.reports import geometry_json, pose_report_json
-from app.schemas.api_common import error_responses
+from app.schemas.api_common import error_responses, json_body
 from app.schemas.case import RobotSpec
 from app.schemas.kinematics_api import ForwardRequest, InverseRequest, KinematicsList
+from app.services.records import parse_json_body
 from planning.pose import euler_deg_from_matrix
 from planning.robot import forward_kinematics, pose_report
 
@@ -30,13 +31,11 @@ def robot_default() -> dict[str, Any]:
     "/kinematics/inverse",
     response_model=KinematicsList,
     summary="Inverse kinematics: rods, twelve hinges, condition number, feasibility per pose",
+    openapi_extra=json_body("InverseRequest", {"poses": [_PAPER_POSE]}),
     responses=error_responses(401, 413, 422),
 )
-def inverse(
-    body: Annotated[
-        InverseRequest, Body(openapi_examples={"paper start": {"value": {"poses": [_PAPER_POSE]}}})
-    ],
-) -> Any:
+async def inverse(request: Request) -> Any:
+    body = parse_json_body(InverseRequest, await request.body())
     geometry = body.robot.to_geometry()
     items = [
         finite_json(pose_report_json(pose_report(geometry, p.to_pose()), f"pose {i}"))
@@ -49,14 +48,11 @@ def inverse(
     "/kinematics/forward",
     response_model=KinematicsList,
     summary="Forward kinematics (Newton) of rod-length sets; non-converged ones say so",
+    openapi_extra=json_body("ForwardRequest", {"rod_lengths_mm": [[691.8] * 6]}),
     responses=error_responses(401, 413, 422),
 )
-def forward(
-    body: Annotated[
-        ForwardRequest,
-        Body(openapi_examples={"goal": {"value": {"rod_lengths_mm": [[691.8] * 6]}}}),
-    ],
-) -> Any:
+async def forward(request: Request) -> Any:
+    body = parse_json_body(ForwardRequest, await request.body())
     geometry = body.robot.to_geometry()
     fk = forward_kinematics(geometry, np.asarray(body.rod_lengths_mm), body.initial_position_mm)
     items = []

@@ -64,3 +64,18 @@ def error_responses(*codes: int) -> dict[int | str, dict[str, Any]]:
         503: "job queue full (see Retry-After) or database unavailable",
     }
     return {c: {"model": Problem, "description": text[c]} for c in codes}
+
+
+def json_body(model: str, example: Any) -> dict[str, Any]:
+    """``openapi_extra`` for a route that parses its JSON body itself (strictly)."""
+    return {
+        "requestBody": {
+            "required": True,
+            "content": {
+                "application/json": {
+                    "schema": {"$ref": f"#/components/schemas/{model}"},
+                    "example": example,
+                }
+            },
+        }
+    }

@@ -3,17 +3,16 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from app.models import CaseVersion, Job
 from app.schemas.case import (
     CaseSpec,
     CaseValidationError,
     FieldProblem,
-    _problems_from_pydantic,
     reachability_problems,
 )
 from app.schemas.options import PlanOptions
@@ -25,12 +24,22 @@ def iso(t: datetime | None) -> str | None:
     return None if t is None else t.isoformat() + "Z"
 
 
+M = TypeVar("M", bound=BaseModel)
+
+
+def parse_json_body(model: type[M], body: bytes) -> M:
+    """Strict JSON parse (types exactly as the schema says) or 422 listing every problem."""
+    from app.errors import problems_from_errors
+
+    try:
+        return model.model_validate_json(body, strict=True)
+    except ValidationError as err:
+        raise CaseValidationError(problems_from_errors(err.errors(include_url=False))) from None
+
+
 def parse_case(body: bytes, max_obstacles: int) -> CaseSpec:
     """Strictly parse and validate a case body (JSON types as the schema says, reachable)."""
-    try:
-        case = CaseSpec.model_validate_json(body, strict=True)
-    except ValidationError as err:
-        raise CaseValidationError(_problems_from_pydantic(err)) from None
+    case = parse_json_body(CaseSpec, body)
     if len(case.obstacles) > max_obstacles:
         raise CaseValidationError(
             [

@@ -170,3 +170,20 @@ def test_openapi_documents_the_paper_case(api: tuple[TestClient, Recorder]) -> N
     assert example["start"]["euler_deg"] == [12.0, 15.0, 10.0]
     assert "CaseSpec" in spec["components"]["schemas"]
     assert {"201", "422", "413", "401"} <= set(post["responses"])
+
+
+def test_degenerate_robots_are_422_not_500(
+    api: tuple[TestClient, Recorder], paper: dict[str, Any]
+) -> None:
+    """Found by schemathesis: radii and limits that underflow once converted."""
+    client, _ = api
+    for key in ("platform_radius_mm", "hinge_angle_max_deg"):
+        bad = copy.deepcopy(paper)
+        bad["robot"][key] = 5e-324
+        r = client.post(f"{API}/cases", json=bad)
+        assert r.status_code == 422, (key, r.text)
+        r = client.post(
+            f"{API}/kinematics/inverse", json={"robot": bad["robot"], "poses": [paper["start"]]}
+        )
+        assert r.status_code == 422, (key, r.text)
+    assert count(client) == 0
