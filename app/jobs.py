@@ -25,6 +25,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
@@ -312,9 +313,12 @@ class LocalPool:
     """Embedded default: jobs in a local process pool (planning never on the event loop)."""
 
     def __init__(self, database_url: str, workers: int, time_budget_s: float) -> None:
-        self.database_url, self.time_budget_s = database_url, time_budget_s
-        self.pool = ProcessPoolExecutor(
-            max_workers=workers,
+        self.database_url, self.time_budget_s, self.workers = database_url, time_budget_s, workers
+        self.pool = self._new_pool()
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(
+            max_workers=self.workers,
             mp_context=multiprocessing.get_context("forkserver"),
             initializer=_pool_initializer,
         )
@@ -323,7 +327,12 @@ class LocalPool:
         self.submit_sync(job_id)
 
     def submit_sync(self, job_id: str) -> None:
-        fut = self.pool.submit(execute, self.database_url, job_id, self.time_budget_s)
+        try:
+            fut = self.pool.submit(execute, self.database_url, job_id, self.time_budget_s)
+        except BrokenProcessPool:  # a worker was killed (e.g. out of memory): start afresh
+            log.warning("the job pool was broken by a dead worker; starting a new pool")
+            self.pool = self._new_pool()
+            fut = self.pool.submit(execute, self.database_url, job_id, self.time_budget_s)
         fut.add_done_callback(lambda f: self._done(job_id, f))
 
     def _done(self, job_id: str, fut: Future[str]) -> None:

@@ -257,3 +257,37 @@ def test_benchmark_job_tables(api: tuple[TestClient, Recorder], paper: dict[str,
     assert text.splitlines()[0].startswith("planner")
     big = client.post(f"{API}/cases/{case_id}/benchmarks", json={"repetitions": 101})
     assert big.status_code == 422 and big.json()["problems"][0]["limit"] == 100
+
+
+def test_local_pool_survives_a_killed_worker(tmp_path: Path, paper: dict[str, Any]) -> None:
+    """A worker killed mid-job (out of memory, say): that job fails, the next one runs."""
+    import os
+    import signal
+    import time as _time
+
+    from app.config import Settings
+    from app.jobs import LocalPool
+    from app.main import create_app
+
+    settings = Settings(sqlite_path=tmp_path / "pool.db", job_workers=1)
+    with TestClient(create_app(settings)) as client:
+        pool: LocalPool = client.app.state.dispatcher  # type: ignore[attr-defined]
+        case_id = new_case(client, paper)
+        first = client.post(f"{API}/cases/{case_id}/plans", json={"schedule": "fixator"})
+        first_id = first.json()["id"]
+        deadline = _time.monotonic() + 30
+        while client.get(f"{API}/plans/{first_id}").json()["job"]["state"] != "running":
+            assert _time.monotonic() < deadline
+            _time.sleep(0.02)
+        for p in list(pool.pool._processes.values()):  # type: ignore[union-attr]
+            os.kill(p.pid, signal.SIGKILL)
+        while client.get(f"{API}/plans/{first_id}").json()["job"]["state"] == "running":
+            assert _time.monotonic() < deadline
+            _time.sleep(0.05)
+        failed = client.get(f"{API}/plans/{first_id}").json()["job"]
+        assert failed["state"] == "failed" and "worker process died" in failed["error"]
+        second = client.post(f"{API}/cases/{case_id}/plans", json={}).json()["id"]
+        while client.get(f"{API}/plans/{second}").json()["job"]["state"] in ("queued", "running"):
+            assert _time.monotonic() < deadline + 30
+            _time.sleep(0.05)
+        assert client.get(f"{API}/plans/{second}").json()["job"]["state"] == "done"
