@@ -16,9 +16,11 @@ Dispatchers:
 
 from __future__ import annotations
 
+import functools
 import inspect
 import logging
 import multiprocessing
+import os
 import signal
 import tempfile
 import threading
@@ -47,6 +49,7 @@ QUEUE_NAME = "hexaplan"
 TASK_NAME = "hexaplan.run_job"
 
 
+@functools.cache
 def software_version() -> str:
     try:
         return metadata.version("hexaplan")
@@ -301,6 +304,7 @@ class Dispatcher(Protocol):
 
 def _pool_initializer() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server handles Ctrl-C, not the workers
+    os.nice(10)  # planning yields the CPU to the API process: /health stays fast under load
     try:  # Linux: a worker dies with its parent instead of planning on as an orphan
         import ctypes
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request, Response
+from fastapi.concurrency import run_in_threadpool
 from sqlalchemy.exc import IntegrityError
 
 from app import repositories as repo
@@ -42,10 +43,15 @@ def live_case(session: SessionDep, case_id: str) -> Case:
     responses=error_responses(401, 413, 422),
 )
 async def create_case(request: Request, session: SessionDep, settings: SettingsDep) -> Any:
-    data = await _case_data(request, settings)
-    _case, version = repo.create_case(session, data=data)
-    session.commit()
-    return case_public(version)
+    body = await request.body()
+
+    def work() -> dict[str, Any]:  # validation (kinematics) and the write, off the event loop
+        data = parse_case(body, settings.max_obstacles).model_dump(mode="json")
+        _case, version = repo.create_case(session, data=data)
+        session.commit()
+        return case_public(version)
+
+    return await run_in_threadpool(work)
 
 
 @router.get(

@@ -15,7 +15,8 @@ router = APIRouter(tags=["health"])
 
 
 @router.get("/health", summary="Liveness: the process answers (no database)")
-def health() -> dict[str, Any]:
+async def health() -> dict[str, Any]:
+    """On the event loop itself: no thread hop, no database."""
     return {"status": "ok", "version": software_version()}
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal, cast
 
 from fastapi import APIRouter, Body, Query
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, PlainTextResponse, Response
 from pydantic import BaseModel
 
@@ -68,6 +69,15 @@ async def create_plan(
     dispatcher: DispatcherDep,
     options: Annotated[PlanOptions, Body(openapi_examples={"paper": {"value": PLAN_EXAMPLE}})],
 ) -> Any:
+    job = await run_in_threadpool(_new_plan, session, settings, case_id, options)
+    await dispatcher.submit(job.id)
+    return accepted(job)
+
+
+def _new_plan(
+    session: SessionDep, settings: SettingsDep, case_id: str, options: PlanOptions
+) -> Job:
+    """Check and store a plan job (database work off the event loop)."""
     case = live_case(session, case_id)
     version = repo.get_version(session, case_id=case_id, version=case.current_version)
     assert version is not None
@@ -84,8 +94,7 @@ async def create_plan(
         software_version=software_version(),
     )
     session.commit()
-    await dispatcher.submit(job.id)
-    return accepted(job)
+    return job
 
 
 @router.get(
