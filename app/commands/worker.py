@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
 
     async def recover() -> None:
         async with papp.open_async():
-            await fail_stalled(papp, settings.url)
+            await fail_stalled(papp, settings.url, settings.stalled_after_s)
 
     asyncio.run(recover())
     with papp.open():

@@ -93,3 +93,37 @@ def test_two_workers_share_the_queue_each_job_done_exactly_once(
     pids = {str(w.pid) for w in workers}
     ran_by = [p["job"]["worker"].rsplit(":", 1)[1] for p in plans]
     assert set(ran_by) == pids, ran_by  # both workers took jobs
+
+
+def test_job_of_a_killed_worker_is_failed_and_retryable(
+    tmp_path: Path, postgres_url: str, paper: dict[str, Any]
+) -> None:
+    import signal
+    import time
+
+    from app.config import Settings
+    from app.main import create_app
+
+    env = {**os.environ, "HEXAPLAN_DATABASE_URL": postgres_url, "HEXAPLAN_STALLED_AFTER_S": "1"}
+    cmd = [sys.executable, "-m", "app.cli", "worker"]
+    with TestClient(create_app(Settings(database_url=postgres_url))) as client:
+        case_id = client.post(f"{API}/cases", json=paper).json()["id"]
+        plan_id = client.post(f"{API}/cases/{case_id}/plans", json={"schedule": "fixator"}).json()[
+            "id"
+        ]
+        worker = subprocess.Popen(cmd, env=env, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 60
+        while client.get(f"{API}/plans/{plan_id}").json()["job"]["state"] != "running":
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        worker.send_signal(signal.SIGKILL)
+        worker.wait()
+        time.sleep(1.5)  # its heartbeat goes stale
+        # a new worker fails the dead one's job on start (the queue is then empty)
+        subprocess.run([*cmd, "--once"], env=env, check=True, timeout=120)
+        plan = client.get(f"{API}/plans/{plan_id}").json()
+        assert plan["job"]["state"] == "failed" and "retry" in plan["job"]["error"].lower()
+        assert client.post(f"{API}/plans/{plan_id}/retry").status_code == 202
+        subprocess.run([*cmd, "--once"], env=env, check=True, timeout=120)
+        plan = client.get(f"{API}/plans/{plan_id}").json()
+    assert plan["job"]["state"] == "done" and plan["job"]["attempts"] == 2
