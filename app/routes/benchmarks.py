@@ -12,7 +12,7 @@ from app.deps import DispatcherDep, SessionDep, SettingsDep
 from app.errors import ApiError
 from app.jobs import software_version
 from app.routes.cases import live_case
-from app.routes.plans import accepted, check_queue
+from app.routes.plans import accepted, check_queue, enqueue
 from app.schemas.api_common import error_responses
 from app.schemas.case import FieldProblem
 from app.schemas.plans_api import BenchmarkPublic, BenchmarkRequest, JobAccepted
@@ -67,7 +67,7 @@ async def create_benchmark(
         software_version=software_version(),
     )
     session.commit()
-    await dispatcher.submit(job.id)
+    await enqueue(dispatcher, session, job)
     return accepted(job)
 
 
@@ -132,5 +132,5 @@ async def retry_benchmark(
         raise ApiError(409, f"benchmark {benchmark_id} changed state; read it again")
     session.commit()
     session.refresh(job)
-    await dispatcher.submit(job.id)
+    await enqueue(dispatcher, session, job)
     return accepted(job)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from typing import Annotated, Any, Literal, cast
 
 from fastapi import APIRouter, Body, Query
@@ -22,6 +23,7 @@ from app.schemas.plans_api import JobAccepted, PlanList, PlanPublic, SmoothingRe
 from app.services.records import job_state, job_url, plan_public, sample_problems
 
 router = APIRouter(tags=["plans"])
+log = logging.getLogger("hexaplan.api")
 PLAN_KINDS = ("plan", "smoothing")
 RETRY_AFTER_S = 10
 
@@ -36,6 +38,22 @@ def check_queue(session: SessionDep, settings: SettingsDep) -> None:
             f"job queue full: {pending} jobs queued or running, limit {settings.queue_max}",
             headers={"Retry-After": str(RETRY_AFTER_S)},
         )
+
+
+async def enqueue(dispatcher: DispatcherDep, session: SessionDep, job: Job) -> None:
+    """Hand the stored job to the runner; if that fails, the job fails (retryable) and 503."""
+    try:
+        await dispatcher.submit(job.id)
+    except Exception as err:
+        log.error("job %s could not be queued: %s", job.id, type(err).__name__)
+        repo.fail_job(session, job_id=job.id, error=f"the job could not be queued: {err}")
+        session.commit()
+        raise ApiError(
+            503,
+            f"the job could not be queued ({type(err).__name__}); it is stored as failed, "
+            "retry it later",
+            headers={"Retry-After": str(RETRY_AFTER_S)},
+        ) from None
 
 
 def accepted(job: Job) -> JSONResponse:
@@ -70,7 +88,7 @@ async def create_plan(
     options: Annotated[PlanOptions, Body(openapi_examples={"paper": {"value": PLAN_EXAMPLE}})],
 ) -> Any:
     job = await run_in_threadpool(_new_plan, session, settings, case_id, options)
-    await dispatcher.submit(job.id)
+    await enqueue(dispatcher, session, job)
     return accepted(job)
 
 
@@ -150,7 +168,7 @@ async def retry_plan(
         raise ApiError(409, f"plan {plan_id} changed state; read it again")
     session.commit()
     session.refresh(job)
-    await dispatcher.submit(job.id)
+    await enqueue(dispatcher, session, job)
     return accepted(job)
 
 
@@ -195,7 +213,7 @@ async def resmooth(
         parent_id=parent.id,
     )
     session.commit()
-    await dispatcher.submit(job.id)
+    await enqueue(dispatcher, session, job)
     return accepted(job)
 
 

@@ -291,3 +291,27 @@ def test_local_pool_survives_a_killed_worker(tmp_path: Path, paper: dict[str, An
             assert _time.monotonic() < deadline + 30
             _time.sleep(0.05)
         assert client.get(f"{API}/plans/{second}").json()["job"]["state"] == "done"
+
+
+class _BrokenQueue:
+    async def submit(self, job_id: str) -> None:
+        raise ConnectionError("queue database unreachable")
+
+    def close(self) -> None:
+        pass
+
+
+def test_a_job_that_cannot_be_queued_is_503_and_stored_failed(
+    tmp_path: Path, paper: dict[str, Any]
+) -> None:
+    from app.config import Settings
+    from app.main import create_app
+
+    app = create_app(Settings(sqlite_path=tmp_path / "q.db"), dispatcher=_BrokenQueue())
+    with TestClient(app) as client:
+        case_id = new_case(client, paper)
+        r = client.post(f"{API}/cases/{case_id}/plans", json={})
+        assert r.status_code == 503 and r.headers["retry-after"] == "10"
+        (plan,) = client.get(f"{API}/cases/{case_id}/plans").json()["items"]
+        assert plan["job"]["state"] == "failed"
+        assert "could not be queued" in plan["job"]["error"]
