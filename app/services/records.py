@@ -130,6 +130,10 @@ def sample_problems(case: CaseSpec, options: PlanOptions, max_samples: int) -> l
     """
     if not options.motion_requested:
         return []
+    problems: list[FieldProblem] = []
+    shared = getattr(options, "size_problems", None)  # the CLI's own checks (PlanOptions on main)
+    if callable(shared):
+        problems += [FieldProblem.model_validate(p) for p in shared(case)]
     geometry = case.robot.to_geometry()
     from planning.robot import rod_lengths_mm
 
@@ -140,7 +144,6 @@ def sample_problems(case: CaseSpec, options: PlanOptions, max_samples: int) -> l
     )
     duration_s = float(np.max(dl)) / options.v_max_mm_s
     n_robot = duration_s * options.sample_rate_hz
-    problems = []
     if n_robot > max_samples:
         problems.append(
             FieldProblem(
