@@ -24,6 +24,8 @@ COMMANDS: dict[str, str] = {
     "kinematics": "rods, hinges and feasibility at start and goal",
     "plan": "plan a path with one planner (and with --smooth/--schedule a certified motion)",
     "bench": "repeat every planner and print the paper's Tables 1-2",
+    "serve": "run the REST API (embedded SQLite by default)",
+    "worker": "run plan jobs from the PostgreSQL queue",
 }
 """Subcommand -> one-line help; each is the module ``app.commands.<name>`` with
 ``register(subparsers)`` and a ``run(args)`` set as ``func``."""

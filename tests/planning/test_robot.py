@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from planning.errors import InvalidInputError
@@ -43,7 +43,9 @@ eulers = st.tuples(st.floats(-20, 20), st.floats(-20, 20), st.floats(-20, 20))
 def test_fk_of_ik_returns_the_pose(p: tuple[float, ...], e: tuple[float, ...]) -> None:
     rot = matrix_from_euler_deg(e)
     ik = inverse_kinematics(GEOM, p, rot)
-    assert feasible_mask(GEOM, ik)[0], "strategy must stay in the feasible workspace"
+    # the property is about feasible poses: a box corner at 20 deg about all three axes
+    # (e.g. (11, 0, 540) mm, (20, 20, 20) deg: rod 1 at 568.8 mm) lies outside the robot
+    assume(bool(feasible_mask(GEOM, ik)[0]))
     fk = forward_kinematics(GEOM, ik.rod_lengths_mm, [0.0, 0.0, 600.0])
     assert fk.all_converged
     assert np.max(np.abs(fk.position_mm[0] - np.asarray(p))) <= 1e-9
