@@ -4,9 +4,8 @@ The stage itself (smooth -> fit -> certify -> schedule) is domain logic in
 :mod:`planning.pipeline`; this module only translates: :func:`motion_result_json`
 turns its typed :class:`MotionResult` into the ``smoothed``, ``trajectory``,
 ``certificate`` and ``schedule`` keys, :func:`write_schedule_csv` writes a usable
-schedule. ``add_motion_arguments`` and ``motion_options_from_args`` are the old
-argparse wiring, kept until the CLI derives its flags from
-:class:`app.schemas.options.PlanOptions` everywhere.
+schedule. Options come from :class:`app.schemas.options.PlanOptions` (the CLI flags
+and the REST body alike); nothing here parses arguments.
 
 Nothing is presented as usable unless it passed: a robot schedule is emitted only
 for a certified trajectory, a fixator schedule only when its own checks pass;
@@ -15,7 +14,6 @@ otherwise ``schedule`` says ``usable: false`` and why, without rows.
 
 from __future__ import annotations
 
-import argparse
 import math
 from pathlib import Path
 from typing import Any
@@ -25,11 +23,6 @@ from numpy.typing import ArrayLike
 
 from app.reports import rounded as _r
 from planning import pipeline
-from planning.certify import (
-    DEFAULT_CONDITION_NUMBER_MAX,
-    DEFAULT_FK_TOLERANCE_DEG,
-    DEFAULT_FK_TOLERANCE_MM,
-)
 from planning.pipeline import (
     DESIRED_RESOLUTION_MM,
     MotionOutcome,
@@ -39,28 +32,14 @@ from planning.pipeline import (
 from planning.pose import euler_deg_from_matrix
 from planning.robot import forward_kinematics_path
 from planning.scene import PlanningProblem
-from planning.schedule import (
-    DEFAULT_ADJUSTMENTS_PER_DAY,
-    DEFAULT_GRADUATION_MM,
-    DEFAULT_RATE_MM_PER_DAY,
-    DEFAULT_SAMPLE_RATE_HZ,
-)
-from planning.trajectory import (
-    DEFAULT_A_MAX_MM_S2,
-    DEFAULT_V_MAX_MM_S,
-    FitKind,
-)
 
 __all__ = [
     "DESIRED_RESOLUTION_MM",
     "MotionOptions",
     "MotionResult",
-    "add_motion_arguments",
     "full_precision",
     "motion_json",
     "motion_ok",
-    "motion_options_from_args",
-    "motion_requested",
     "motion_result_json",
     "run_motion",
     "sample_for_fit",
@@ -86,131 +65,6 @@ MotionOptions = MotionSettings
 :class:`planning.pipeline.MotionSettings` (frozen, bounded, documented defaults)."""
 MotionResult = MotionOutcome
 """The core objects behind :func:`motion_json` (:class:`planning.pipeline.MotionOutcome`)."""
-
-
-def _bounded(kind: type, lo: float, hi: float, lo_open: bool = True) -> Any:
-    def parse(text: str) -> Any:
-        try:
-            value = kind(text)
-        except ValueError as err:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a {kind.__name__}") from err
-        ok = (value > lo if lo_open else value >= lo) and value <= hi and math.isfinite(value)
-        if not ok:
-            bracket = "(" if lo_open else "["
-            raise argparse.ArgumentTypeError(f"{value} is outside {bracket}{lo:g}, {hi:g}]")
-        return value
-
-    return parse
-
-
-def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the smoothing / trajectory / schedule options to a ``plan`` parser."""
-    g = parser.add_argument_group("motion (smoothing, rod trajectory, certificate, schedule)")
-    g.add_argument(
-        "--smooth",
-        action="store_true",
-        help="smooth the path (cubic B-spline, repaired until valid), fit the timed rod "
-        "trajectory and certify it",
-    )
-    g.add_argument(
-        "--schedule",
-        choices=("robot", "fixator"),
-        default=None,
-        help="add a robot time series or a fixator day-by-day prescription (implies --smooth)",
-    )
-    g.add_argument(
-        "--fit",
-        choices=[k.value for k in FitKind],
-        default=FitKind.PIECEWISE.value,
-        help="rod-length fit: piecewise 7th-degree C3 spline (default) or the paper's single "
-        "7th-degree polynomial",
-    )
-    g.add_argument(
-        "--v-max-mm-s",
-        type=_bounded(float, 0.0, 1000.0),
-        default=DEFAULT_V_MAX_MM_S,
-        help=f"rod velocity limit, mm/s (default {DEFAULT_V_MAX_MM_S:g})",
-    )
-    g.add_argument(
-        "--a-max-mm-s2",
-        type=_bounded(float, 0.0, 1000.0),
-        default=DEFAULT_A_MAX_MM_S2,
-        help=f"rod acceleration limit, mm/s^2 (default {DEFAULT_A_MAX_MM_S2:g})",
-    )
-    g.add_argument(
-        "--sample-rate-hz",
-        type=_bounded(float, 0.0, 1000.0),
-        default=DEFAULT_SAMPLE_RATE_HZ,
-        help=f"robot schedule / trajectory sample rate, Hz (default {DEFAULT_SAMPLE_RATE_HZ:g})",
-    )
-    g.add_argument(
-        "--rate-mm-per-day",
-        type=_bounded(float, 0.0, 10.0),
-        default=DEFAULT_RATE_MM_PER_DAY,
-        help=f"fixator correction rate, mm/day (default {DEFAULT_RATE_MM_PER_DAY:g})",
-    )
-    g.add_argument(
-        "--adjustments-per-day",
-        type=int,
-        choices=(1, 2, 3, 4),
-        default=DEFAULT_ADJUSTMENTS_PER_DAY,
-        help=f"fixator adjustments a day (default {DEFAULT_ADJUSTMENTS_PER_DAY})",
-    )
-    g.add_argument(
-        "--graduation-mm",
-        type=_bounded(float, 0.0, 5.0, lo_open=False),
-        default=DEFAULT_GRADUATION_MM,
-        help=f"fixator strut scale step, mm; 0 = no rounding (default {DEFAULT_GRADUATION_MM:g})",
-    )
-    g.add_argument(
-        "--fk-tolerance-mm",
-        type=_bounded(float, 0.0, 10.0),
-        default=DEFAULT_FK_TOLERANCE_MM,
-        help="certificate: largest deviation of the actual (FK) motion from the smoothed path, "
-        f"mm (default {DEFAULT_FK_TOLERANCE_MM:g}; rotation {DEFAULT_FK_TOLERANCE_DEG:g} deg)",
-    )
-    g.add_argument(
-        "--condition-number-max",
-        type=_bounded(float, 1.0, 1e6, lo_open=False),
-        default=DEFAULT_CONDITION_NUMBER_MAX,
-        help="certificate: largest Jacobian condition number (distance from a singularity; "
-        f"default {DEFAULT_CONDITION_NUMBER_MAX:g})",
-    )
-    g.add_argument(
-        "--clearance-buffer-mm",
-        type=_bounded(float, 0.0, 10.0, lo_open=False),
-        default=None,
-        help="extra clearance kept while planning and smoothing, on top of the case's safety "
-        "margins (default: one strut graduation for --schedule fixator, else the FK "
-        "tolerance); the certificate and the schedule check the real keep-out zones",
-    )
-    g.add_argument(
-        "--schedule-csv",
-        default=None,
-        metavar="PATH",
-        help="also write the schedule as CSV to PATH (only when it is usable)",
-    )
-
-
-def motion_requested(args: argparse.Namespace) -> bool:
-    """``--smooth`` or ``--schedule`` was given."""
-    return bool(getattr(args, "smooth", False) or getattr(args, "schedule", None))
-
-
-def motion_options_from_args(args: argparse.Namespace) -> MotionOptions:
-    return MotionOptions(
-        schedule=args.schedule,
-        fit=FitKind(args.fit),
-        v_max_mm_s=args.v_max_mm_s,
-        a_max_mm_s2=args.a_max_mm_s2,
-        sample_rate_hz=args.sample_rate_hz,
-        rate_mm_per_day=args.rate_mm_per_day,
-        adjustments_per_day=args.adjustments_per_day,
-        graduation_mm=args.graduation_mm,
-        fk_tolerance_mm=args.fk_tolerance_mm,
-        condition_number_max=args.condition_number_max,
-        clearance_buffer_mm=getattr(args, "clearance_buffer_mm", None),
-    )
 
 
 def run_motion(

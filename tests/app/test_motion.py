@@ -1,8 +1,7 @@
-"""app.services.motion: CLI options, and the smoothed/trajectory/certificate/schedule JSON."""
+"""app.services.motion: the smoothed/trajectory/certificate/schedule JSON."""
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 from typing import Any
@@ -13,58 +12,13 @@ from motion_paths import detour, paper_problem
 
 from app.services.motion import (
     MotionOptions,
-    add_motion_arguments,
     motion_json,
     motion_ok,
-    motion_options_from_args,
-    motion_requested,
     write_schedule_csv,
 )
 from planning.trajectory import FitKind
 
 PROBLEM = paper_problem()
-
-
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser()
-    add_motion_arguments(p)
-    return p
-
-
-def test_arguments_defaults_and_values() -> None:
-    args = _parser().parse_args([])
-    assert not motion_requested(args)
-    opts = motion_options_from_args(args)
-    assert opts == MotionOptions()
-    args = _parser().parse_args(
-        [
-            *("--schedule", "fixator", "--fit", "single"),
-            *("--v-max-mm-s", "3", "--a-max-mm-s2", "0.5", "--sample-rate-hz", "20"),
-            *("--rate-mm-per-day", "0.5", "--adjustments-per-day", "4", "--graduation-mm", "0.25"),
-        ]
-    )
-    assert motion_requested(args)  # --schedule implies --smooth
-    opts = motion_options_from_args(args)
-    assert opts.fit is FitKind.SINGLE and opts.schedule == "fixator"
-    assert (opts.v_max_mm_s, opts.a_max_mm_s2, opts.sample_rate_hz) == (3.0, 0.5, 20.0)
-    assert (opts.rate_mm_per_day, opts.adjustments_per_day, opts.graduation_mm) == (0.5, 4, 0.25)
-
-
-@pytest.mark.parametrize(
-    "bad",
-    [
-        "--v-max-mm-s 0",
-        "--a-max-mm-s2 -1",
-        "--adjustments-per-day 5",
-        "--schedule both",
-        "--graduation-mm 9",
-        "--sample-rate-hz nan",
-    ],
-)
-def test_bad_arguments_exit_2(bad: str) -> None:
-    with pytest.raises(SystemExit) as exc:
-        _parser().parse_args(bad.split())
-    assert exc.value.code == 2
 
 
 @pytest.fixture(scope="module")
