@@ -236,37 +236,14 @@ def motion_ok(data: dict[str, Any]) -> bool:
 
 
 def write_schedule_csv(data: dict[str, Any], path: str | None) -> bool:
-    """Write a usable schedule from :func:`motion_json` output as CSV; ``False`` if none."""
-    sched = data.get("schedule")
-    if path is None or not sched or not sched.get("usable"):
+    """Write a usable schedule from :func:`motion_json` output as CSV; ``False`` if none.
+
+    The text is :func:`app.reports.schedule_csv_text` (the CLI's ``--schedule-csv``).
+    """
+    from app.reports import schedule_csv_text
+
+    text = schedule_csv_text(data.get("schedule"))
+    if path is None or text is None:
         return False
-    if sched["kind"] == "robot":
-        header = (
-            ["t_s"]
-            + [f"rod{i}_mm" for i in range(1, 7)]
-            + [f"rod{i}_v_mm_s" for i in range(1, 7)]
-            + [f"rod{i}_a_mm_s2" for i in range(1, 7)]
-        )
-        rows = [
-            [t, *ls, *vs, *acc]
-            for t, ls, vs, acc in zip(
-                sched["t_s"],
-                sched["rod_lengths_mm"],
-                sched["rod_velocities_mm_s"],
-                sched["rod_accelerations_mm_s2"],
-                strict=True,
-            )
-        ]
-    else:
-        header = (
-            ["day", "adjustment"]
-            + [f"strut{i}_mm" for i in range(1, 7)]
-            + ["x_mm", "y_mm", "z_mm", "step_mm"]
-        )
-        rows = [
-            [r["day"], r["adjustment"], *r["strut_lengths_mm"], *r["position_mm"], r["step_mm"]]
-            for r in sched["rows"]
-        ]
-    text = ",".join(header) + "\n" + "\n".join(",".join(str(x) for x in row) for row in rows)
-    Path(path).write_text(text + "\n", encoding="utf-8")
+    Path(path).write_text(text, encoding="utf-8")
     return True
