@@ -540,8 +540,13 @@ class Context:
 
         return self.validator.check_sampled(p0, p1, angles, chart_at)
 
-    def steer_to_goal(self, x_from: FloatArray, step_mm: float) -> FloatArray:
+    def steer_to_goal(
+        self, x_from: FloatArray, step_mm: float, goal: FloatArray | None = None
+    ) -> FloatArray:
         """A goal-biased step of at most ``step_mm`` from ``x_from``.
+
+        ``goal`` (``(dim,)``, default the goal configuration) is where it steers to
+        (e.g. a docking approach pose).
 
         "interpolate": straight towards the goal. "plan": rotation first -- while the
         rotation part differs from the goal's, a pure rotation step (ending exactly on
@@ -552,20 +557,21 @@ class Context:
         straight 6-D line into contact turns the fragment while touching.
         """
         x_from = np.asarray(x_from, dtype=float)
-        d = self.goal_x - x_from
+        g = self.goal_x if goal is None else np.asarray(goal, dtype=float)
+        d = g - x_from
         if self.planned:
             dr = d[3:]
             nr = float(np.sqrt(dr @ dr))
             if nr > 1e-12:
                 out = np.array(x_from, dtype=float)
                 if nr <= step_mm:
-                    out[3:] = self.goal_x[3:]
+                    out[3:] = g[3:]
                 else:
                     out[3:] = x_from[3:] + (step_mm / nr) * dr
                 return out
         dist = float(np.sqrt(d @ d))
         if dist <= step_mm:
-            return np.array(self.goal_x, dtype=float)
+            return np.array(g, dtype=float)
         return np.asarray(x_from + (step_mm / dist) * d, dtype=float)
 
     def sample_uniform(self, rng: np.random.Generator, n: int) -> FloatArray:

@@ -35,6 +35,17 @@ direction ``n_goal`` also turns the fragment towards the goal rotation. A
 goal-biased target (``x_rand = x_goal``) is stepped rotation first
 (:meth:`~planning.planners.base.Context.steer_to_goal`), so docking ends in a
 pure translation.
+
+Docked goals in "plan" (``dock_approach_mm > 0``): when the goal pose is in bone
+contact (:func:`planning.planners.postprocess.docking_direction`), the tree aims at
+the *approach pose* ``[p_goal + a n, v_goal]`` (``a`` = ``dock_approach_mm`` along
+the contact normal ``n``, the goal rotation) instead, and the path ends with the
+straight docking translation from it (checked once, before the tree grows). A tree
+asked for the docked goal itself must arrive within ``u`` with the goal rotation
+already next to the bone, where a turning step hits it: on
+``benchmarks/suite/sixdof_dock.json`` 23 of 100 seeds reached the goal in 10 s.
+When the approach pose or its docking motion is invalid, the goal is planned to
+directly, as before. Orientation "interpolate" is unchanged.
 """
 
 from __future__ import annotations
@@ -45,6 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planning.planners.base import CommonConfig, Context, PlanResult, bounded
+from planning.planners.postprocess import docking_direction
 from planning.planners.rrt_star import RRTStarConfig, grow_rrt_star
 from planning.units import FloatArray
 
@@ -70,6 +82,9 @@ class ImprovedRRTStarConfig:
     stall_reset_iterations : int in [0, 10^6]
         Reset the sampling constraint after this many consecutive iterations without
         a new node (see the module docstring); 0 disables (the literal paper method).
+    dock_approach_mm : float in [0, 100]
+        Orientation "plan", docked goal: plan to the approach pose this far back along
+        the contact normal, then dock straight (module docstring); 0 disables.
     """
 
     step_mm: float = 2.0
@@ -81,12 +96,14 @@ class ImprovedRRTStarConfig:
     sampling_constraint: bool = True
     max_resample_batches: int = 1000
     stall_reset_iterations: int = 25
+    dock_approach_mm: float = 4.0
     common: CommonConfig = field(default_factory=CommonConfig)
 
     def __post_init__(self) -> None:
         bounded("xi0", self.xi0, 0.0, 1.0)
         bounded("max_resample_batches", self.max_resample_batches, 1, 10**6)
         bounded("stall_reset_iterations", self.stall_reset_iterations, 0, 10**6)
+        bounded("dock_approach_mm", self.dock_approach_mm, 0.0, 100.0)
         self.as_rrt_star()  # validates the shared fields
 
     def as_rrt_star(self) -> RRTStarConfig:
@@ -159,6 +176,28 @@ class AxialSampler:
         return None
 
 
+def docking_approach(ctx: Context, approach_mm: float) -> FloatArray | None:
+    """``(dim,)`` approach configuration of a docked goal, or ``None``.
+
+    Orientation "plan" only: ``[p_goal + approach_mm n, v_goal]`` with ``n`` the unit
+    contact normal at the goal (:func:`~planning.planners.postprocess.docking_direction`),
+    when that pose is valid and inside the workspace box and the pure translation
+    from it to the goal passes the motion validator; else ``None`` (also for
+    ``approach_mm = 0`` or a goal not in bone contact).
+    """
+    if not ctx.planned or approach_mm <= 0.0:
+        return None
+    normal = docking_direction(ctx)
+    if normal is None:
+        return None
+    w = np.concatenate([ctx.goal_mm + approach_mm * normal, ctx.goal_x[3:]])
+    if np.any(w[:3] < ctx.low) or np.any(w[:3] > ctx.high):
+        return None
+    if not (ctx.states_valid(w[None])[0] and ctx.motions_valid(w, ctx.goal_x)[0]):
+        return None
+    return np.asarray(w, dtype=float)
+
+
 def improved_rrt_star(
     ctx: Context,
     rng: np.random.Generator,
@@ -168,7 +207,8 @@ def improved_rrt_star(
 ) -> PlanResult:
     """Improved RRT* (paper Algorithm 1)."""
     sampler = AxialSampler(ctx, rng, cfg.max_resample_batches)
-    goal = ctx.goal_x
+    approach = docking_approach(ctx, cfg.dock_approach_mm)
+    goal = ctx.goal_x if approach is None else approach
     state = {"xi": cfg.xi0, "stalled": 0.0}
     a = float(cfg.attempt_max)
 
@@ -186,7 +226,7 @@ def improved_rrt_star(
         xi = state["xi"]
         state["xi"] = xi * max(a - k, 0.0) / a  # eq. 6, for the next iteration
         if is_goal and ctx.planned:  # 6-DOF goal step: rotation first (Context.steer_to_goal)
-            return ctx.steer_to_goal(x_near, cfg.step_mm)
+            return ctx.steer_to_goal(x_near, cfg.step_mm, goal)
         to_goal = goal - x_near
         dg = float(np.sqrt(to_goal @ to_goal))
         to_rand = x_rand - x_near
@@ -205,7 +245,9 @@ def improved_rrt_star(
             sampler.reset()
             state["stalled"] = 0.0
 
-    result = grow_rrt_star(ctx, name, seed, cfg.as_rrt_star(), target, extend, feedback)
+    result = grow_rrt_star(
+        ctx, name, seed, cfg.as_rrt_star(), target, extend, feedback, approach=approach
+    )
     if sampler.resets:
         result = dataclasses.replace(
             result, reason=f"{result.reason} ({sampler.resets} stall resets)"

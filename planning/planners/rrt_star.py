@@ -111,13 +111,19 @@ def grow_rrt_star(
     target: Target,
     extend: Extend,
     feedback: Callable[[bool], None] | None = None,
+    approach: FloatArray | None = None,
 ) -> PlanResult:
     """The RRT* loop shared by RRT* and improved RRT* (see the module docstring).
 
     ``feedback(added)`` is told after every iteration whether it added a node.
+    ``approach`` : (dim,) float, optional
+        A configuration whose motion to the goal the caller has checked valid (a
+        docking approach pose, :func:`planning.planners.improved_rrt_star.docking_approach`):
+        the tree then stops within ``u`` of it instead of the goal, and the path ends
+        ``... -> approach -> goal``. ``target``/``extend`` should aim at it too.
     """
     tree = Tree(ctx, ctx.start_x)
-    goal = ctx.goal_x
+    goal = ctx.goal_x if approach is None else np.asarray(approach, dtype=float)
     u = ctx.goal_tolerance_mm(cfg.goal_tolerance_mm)
     leaf = -1
     status = Status.APPROXIMATE
@@ -163,6 +169,9 @@ def grow_rrt_star(
             elif ctx.motions_valid(x_new, goal)[0]:
                 to_goal = float(ctx.metric(x_new, goal))
                 leaf = tree.add(goal, new, best_cost + to_goal)
+            if leaf >= 0 and approach is not None:
+                to_goal = float(ctx.metric(tree.pos[leaf], ctx.goal_x))
+                leaf = tree.add(ctx.goal_x, leaf, float(tree.cost[leaf]) + to_goal)
             if leaf >= 0:
                 status = Status.EXACT
                 break
