@@ -25,7 +25,11 @@ for good (on the paper case 72 of 100 seeds end APPROXIMATE after
 attempt_max; see ``benchmarks/bench_planners.py``). With
 ``stall_reset_iterations = n > 0``, after ``n`` consecutive iterations that add no
 node, ``a_last`` is reset to the start's axial distance (the whole box) and the
-shrinking begins again. ``0`` is the literal paper method.
+shrinking begins again. ``0`` is the literal paper method. In orientation "plan" a
+stall reset also switches to unconstrained (uniform) samples until the tree grows
+again: in 6-D the slab's samples make the nodes nearest the goal (e.g. a fragment
+turned early and jammed beside the bone on ``benchmarks/suite/sixdof_dock.json``)
+the nearest node of almost every sample, and the re-shrinking slab keeps them so.
 
 Orientation "plan" (6-DOF, :mod:`planning.planners.base`): configurations are
 ``[position, r rotvec]``; the sampling constraint applies to the position part as
@@ -209,13 +213,13 @@ def improved_rrt_star(
     sampler = AxialSampler(ctx, rng, cfg.max_resample_batches)
     approach = docking_approach(ctx, cfg.dock_approach_mm)
     goal = ctx.goal_x if approach is None else approach
-    state = {"xi": cfg.xi0, "stalled": 0.0}
+    state = {"xi": cfg.xi0, "stalled": 0.0, "explore": 0.0}
     a = float(cfg.attempt_max)
 
     def target(k: int) -> tuple[FloatArray, bool]:
         if rng.random() < cfg.goal_bias:
             return goal, True
-        if cfg.sampling_constraint:
+        if cfg.sampling_constraint and not state["explore"]:
             x = sampler.sample()
             if x is None:  # pragma: no cover - cap not reached in practice
                 return goal, True
@@ -240,10 +244,14 @@ def improved_rrt_star(
 
     def feedback(added: bool) -> None:
         state["stalled"] = 0.0 if added else state["stalled"] + 1.0
+        if added:
+            state["explore"] = 0.0
         n = cfg.stall_reset_iterations
         if n and state["stalled"] >= n:
             sampler.reset()
             state["stalled"] = 0.0
+            # 6-DOF: explore (unconstrained samples) until the tree grows again
+            state["explore"] = 1.0 if ctx.planned else 0.0
 
     result = grow_rrt_star(
         ctx, name, seed, cfg.as_rrt_star(), target, extend, feedback, approach=approach

@@ -79,3 +79,17 @@ def test_improved_rrt_star_docks_straight_from_the_approach_pose(dock):
     r0 = plan(dock.problem, "improved-rrt-star", 3, config=cfg0, orientation="plan")
     assert r0.raw is not None and r0.raw.configurations is not None
     assert not any(np.array_equal(c, w) for c in r0.raw.configurations)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_sixdof_dock_is_solved_within_600_iterations(dock, seed):
+    # before the approach pose and the 6-D exploration after a stall, seeds 0 and 2
+    # timed out at 10 s (~1300 iterations) with the tree jammed beside the bone
+    cfg = dataclasses.replace(
+        PLANNERS["improved-rrt-star"].config,
+        attempt_max=600,
+        common=CommonConfig(time_limit_s=60.0),
+    )
+    r = plan(dock.problem, "improved-rrt-star", seed, config=cfg, orientation="plan")
+    assert r.status is Status.EXACT, r.reason
+    assert r.raw is not None and r.raw.path_length_mm >= dock.lower_mm
