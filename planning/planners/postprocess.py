@@ -16,6 +16,8 @@ Steps
    lengthens the path, by convexity of ``|v - a| + |v - b|`` -- accepting a move only
    when both new edges are valid; ``alpha`` doubles on success and halves on
    rejection, so vertices settle taut against obstacles), then **shortcut** again.
+3. **Polish** (``polish``): one more densify-relax-shortcut where a rejected vertex
+   may still move a single position coordinate when that shortens its edges.
 
 Everything works on configurations ``x`` (:mod:`planning.planners.base`): in
 orientation "interpolate" positions, whose rotations follow through the progress
@@ -56,6 +58,12 @@ class PostprocessConfig:
         result is kept (0: the input's class only).
     via_directions : int in [1, 256]
         Directions of the via-point rings.
+    polish : bool
+        After the rounds, one more densify-relax-shortcut on the result in which a
+        vertex whose move is rejected may still move one position coordinate
+        (:func:`relax` ``coordinate_moves``): straightens a path taut against a solid
+        in the directions that do not approach it (e.g. a height dip beside a vertical
+        keep-out). Never lengthens the path.
     """
 
     enabled: bool = True
@@ -65,6 +73,7 @@ class PostprocessConfig:
     tolerance_mm: float = 1e-3
     alternatives: int = 3
     via_directions: int = 16
+    polish: bool = True
 
     def __post_init__(self) -> None:
         bounded("alternatives", self.alternatives, 0, 50)
@@ -109,13 +118,24 @@ def densify(p: FloatArray, min_edge_mm: float) -> FloatArray:
     return np.asarray(np.stack(out), dtype=float)
 
 
-def relax(ctx: Context, p: FloatArray, sweeps: int, tolerance_mm: float) -> FloatArray:
-    """Red-black validity-keeping relaxation of the interior vertices (see module doc)."""
+def relax(
+    ctx: Context,
+    p: FloatArray,
+    sweeps: int,
+    tolerance_mm: float,
+    coordinate_moves: bool = False,
+) -> FloatArray:
+    """Red-black validity-keeping relaxation of the interior vertices (see module doc).
+
+    ``coordinate_moves``: where a vertex's move is rejected, also try moving one
+    position coordinate alone (x, y, z in turn), accepted only when
+    it shortens the vertex's two edges and they stay valid."""
     p = np.array(p, dtype=float)
     n = p.shape[0]
     if n <= 2:
         return p
     alpha = np.ones(n)
+    beta = np.ones((n, 3))
     for _ in range(sweeps):
         before = _length(p)
         for first in (1, 2):
@@ -133,9 +153,71 @@ def relax(ctx: Context, p: FloatArray, sweeps: int, tolerance_mm: float) -> Floa
             p[moved] = cand[good]
             alpha[moved] = np.minimum(1.0, alpha[moved] * 2.0)
             alpha[idx[~good]] *= 0.5
+            if coordinate_moves:
+                for c in range(3):
+                    _coordinate_moves(ctx, p, idx[~good], goal[~good], beta, c)
         if before - _length(p) < tolerance_mm:
             break
     return p
+
+
+def straighten_coordinates(ctx: Context, p: FloatArray) -> FloatArray:
+    """Replace one position coordinate of the whole path by its straight profile.
+
+    For ``c`` in x, y, z: coordinate ``c`` of every vertex becomes the linear
+    interpolation between the ends' by the cumulative length of the other
+    coordinates (the shortest profile of ``c`` over that arc), kept when the path
+    gets shorter and all its edges are valid. Undoes a height dip of a path taut
+    around a vertical solid, where single vertices cannot move (their relaxation
+    moves point into the solid). ``(N, dim)`` in, ``(N, dim)`` out.
+    """
+    p = np.array(p, dtype=float)
+    if p.shape[0] <= 2:
+        return p
+    for c in range(3):
+        other = [k for k in range(p.shape[1]) if k != c]
+        seg = np.sqrt((np.diff(p[:, other], axis=0) ** 2).sum(axis=1))
+        total = float(seg.sum())
+        if total <= 1e-12:
+            continue
+        s = np.concatenate([[0.0], np.cumsum(seg)]) / total
+        q = np.array(p, dtype=float)
+        q[1:-1, c] = p[0, c] + s[1:-1] * (p[-1, c] - p[0, c])
+        if _length(q) < _length(p) - 1e-12 and ctx.motions_valid(q[:-1], q[1:]).all():
+            p = q
+    return p
+
+
+def _coordinate_moves(
+    ctx: Context, p: FloatArray, idx: np.ndarray, goal: FloatArray, beta: FloatArray, c: int
+) -> None:
+    """Vertices ``idx`` whose full relaxation move was rejected: move position
+    coordinate ``c`` alone a fraction ``beta[idx, c]`` towards ``goal`` (their
+    neighbours' midpoints), in place, where that shortens the two edges and both stay
+    valid. Taut against a solid, the full move points into it; one coordinate (e.g.
+    the height beside a vertical keep-out) may still straighten."""
+    if idx.size == 0:
+        return
+    cand = np.array(p[idx], dtype=float)
+    cand[:, c] += beta[idx, c] * (goal[:, c] - cand[:, c])
+
+    def two_edges(v: FloatArray) -> FloatArray:
+        a, b = p[idx - 1], p[idx + 1]
+        return np.asarray(
+            np.sqrt(((v - a) ** 2).sum(axis=1)) + np.sqrt(((b - v) ** 2).sum(axis=1)),
+            dtype=float,
+        )
+
+    shorter = two_edges(cand) < two_edges(p[idx]) - 1e-12
+    idx, cand = idx[shorter], cand[shorter]
+    if idx.size == 0:
+        return
+    m = idx.size
+    ok = ctx.motions_valid(np.concatenate([p[idx - 1], cand]), np.concatenate([cand, p[idx + 1]]))
+    good = ok[:m] & ok[m:]
+    p[idx[good]] = cand[good]
+    beta[idx[good], c] = np.minimum(1.0, beta[idx[good], c] * 2.0)
+    beta[idx[~good], c] *= 0.5
 
 
 def docking_tail_start(ctx: Context, x: FloatArray) -> int:
@@ -246,6 +328,8 @@ def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArr
     return _postprocess_run(ctx, p, cfg)
 
 
+POLISH_ROUNDS = 2
+"""Densify-relax rounds of the polish step (:class:`PostprocessConfig` ``polish``)."""
 SCREEN_ROUNDS = 2
 """Densify-relax rounds every candidate homotopy class gets before the shortest is
 chosen (:func:`postprocess`)."""
@@ -353,7 +437,20 @@ def _postprocess_run(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> Flo
     others = [q for q in sorted(runs[1:], key=_length) if _length(q) < limit]
     finalists = runs[:1] + others[: FINALISTS - 1]
     done = [shortcut(ctx, _rounds(ctx, q, cfg, cfg.rounds - screen)) for q in finalists]
-    return min(done, key=_length)
+    best = min(done, key=_length)
+    if cfg.polish:
+        # never longer: every relaxation move and shortcut only shortens
+        best = straighten_coordinates(ctx, best)
+        for _ in range(POLISH_ROUNDS):
+            best = relax(
+                ctx,
+                densify(best, cfg.min_edge_mm),
+                cfg.sweeps,
+                cfg.tolerance_mm,
+                coordinate_moves=True,
+            )
+        best = shortcut(ctx, best)
+    return best
 
 
 def _coupled_candidate(ctx: Context, p: FloatArray) -> FloatArray | None:
