@@ -118,18 +118,28 @@ def densify(p: FloatArray, min_edge_mm: float) -> FloatArray:
     return np.asarray(np.stack(out), dtype=float)
 
 
+PERSIST_MOVE_MM = 0.5
+""":func:`relax` with ``persist`` goes on while a rejected move was longer than this."""
+
+
 def relax(
     ctx: Context,
     p: FloatArray,
     sweeps: int,
     tolerance_mm: float,
     coordinate_moves: bool = False,
+    persist: bool = False,
 ) -> FloatArray:
     """Red-black validity-keeping relaxation of the interior vertices (see module doc).
 
     ``coordinate_moves``: where a vertex's move is rejected, also try moving one
     position coordinate alone (x, y, z in turn), accepted only when
-    it shortens the vertex's two edges and they stay valid."""
+    it shortens the vertex's two edges and they stay valid.
+
+    The sweeps stop when one gains less than ``tolerance_mm``; with ``persist``
+    only when, moreover, no rejected move was longer than :data:`PERSIST_MOVE_MM` (a
+    two-edge path whose via vertex's first moves point into a solid would
+    otherwise stop at once, unrelaxed)."""
     p = np.array(p, dtype=float)
     n = p.shape[0]
     if n <= 2:
@@ -138,6 +148,7 @@ def relax(
     beta = np.ones((n, 3))
     for _ in range(sweeps):
         before = _length(p)
+        pending = False
         for first in (1, 2):
             idx = np.arange(first, n - 1, 2)
             if idx.size == 0:
@@ -149,6 +160,9 @@ def relax(
                 np.concatenate([p[idx - 1], cand]), np.concatenate([cand, p[idx + 1]])
             )
             good = ok[:m] & ok[m:]
+            if persist and not good.all():
+                tried = np.sqrt(((cand[~good] - p[idx[~good]]) ** 2).sum(axis=1))
+                pending = pending or bool(np.any(tried > PERSIST_MOVE_MM))
             moved = idx[good]
             p[moved] = cand[good]
             alpha[moved] = np.minimum(1.0, alpha[moved] * 2.0)
@@ -156,7 +170,7 @@ def relax(
             if coordinate_moves:
                 for c in range(3):
                     _coordinate_moves(ctx, p, idx[~good], goal[~good], beta, c)
-        if before - _length(p) < tolerance_mm:
+        if before - _length(p) < tolerance_mm and not pending:
             break
     return p
 
@@ -429,7 +443,12 @@ def _postprocess_run(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> Flo
         coupled = _coupled_candidate(ctx, p)
         if coupled is not None:
             cands.append(coupled)
-        runs += [_rounds(ctx, shortcut(ctx, c), cfg, screen) for c in cands]
+        # candidates (few vertices, cheap): their coordinates straightened, all the
+        # rounds, relaxed persistently (a via vertex's first moves often hit a solid)
+        runs += [
+            _rounds(ctx, straighten_coordinates(ctx, shortcut(ctx, c)), cfg, screen, True)
+            for c in cands
+        ]
     # the input's class always goes on (so alternatives never make a path longer),
     # with the shortest other one
     # (an other class only when its screened length is within SCREEN_SLACK of the input's)
@@ -466,8 +485,10 @@ def _coupled_candidate(ctx: Context, p: FloatArray) -> FloatArray | None:
     return np.asarray(c, dtype=float)
 
 
-def _rounds(ctx: Context, q: FloatArray, cfg: PostprocessConfig, rounds: int) -> FloatArray:
+def _rounds(
+    ctx: Context, q: FloatArray, cfg: PostprocessConfig, rounds: int, persist: bool = False
+) -> FloatArray:
     for _ in range(rounds):
         q = densify(q, cfg.min_edge_mm)
-        q = relax(ctx, q, cfg.sweeps, cfg.tolerance_mm)
+        q = relax(ctx, q, cfg.sweeps, cfg.tolerance_mm, persist=persist)
     return q

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from app.commands.bench_suite import load_scenario
 from planning.planners import PostprocessConfig, Status, plan
 from planning.planners.base import CommonConfig, Context
-from planning.planners.postprocess import relax, straighten_coordinates
+from planning.planners.postprocess import densify, relax, straighten_coordinates
 
 SUITE = Path(__file__).resolve().parents[2] / "benchmarks" / "suite"
 
@@ -85,3 +85,18 @@ def test_polish_shortens_the_post_processed_solid_fragment_path(solid):
     x = with_polish.path.configurations
     ctx = Context(solid.problem, CommonConfig(), "interpolate")
     assert ctx.motions_valid(x[:-1], x[1:]).all()
+
+
+def test_persistent_relaxation_does_not_stop_at_a_blocked_via_vertex(solid):
+    # a via candidate far out on the short side: its vertex's first moves (halfway to
+    # the ends' midpoint) enter the grown keep-out, so the first sweep gains nothing
+    ctx = Context(solid.problem, CommonConfig(), "interpolate")
+    via = np.array([-0.236, 16.216, 557.73])
+    p = densify(np.stack([ctx.start_mm, via, ctx.goal_mm]), 0.5)
+    assert ctx.motions_valid(p[:-1], p[1:]).all()
+    plain = relax(ctx, p, 25, 1e-3)
+    assert _length(plain) == pytest.approx(_length(p), abs=1e-3)
+    kept = relax(ctx, p, 25, 1e-3, persist=True)
+    assert _length(kept) < _length(p) - 0.5
+    assert ctx.motions_valid(kept[:-1], kept[1:]).all()
+    np.testing.assert_array_equal(kept[[0, -1]], p[[0, -1]])
