@@ -25,7 +25,11 @@ for good (on the paper case 72 of 100 seeds end APPROXIMATE after
 attempt_max; see ``benchmarks/bench_planners.py``). With
 ``stall_reset_iterations = n > 0``, after ``n`` consecutive iterations that add no
 node, ``a_last`` is reset to the start's axial distance (the whole box) and the
-shrinking begins again. ``0`` is the literal paper method.
+shrinking begins again. ``0`` is the literal paper method. In orientation "plan" a
+stall reset also switches to unconstrained (uniform) samples until the tree grows
+again: in 6-D the slab's samples make the nodes nearest the goal (e.g. a fragment
+turned early and jammed beside the bone on ``benchmarks/suite/sixdof_dock.json``)
+the nearest node of almost every sample, and the re-shrinking slab keeps them so.
 
 Orientation "plan" (6-DOF, :mod:`planning.planners.base`): configurations are
 ``[position, r rotvec]``; the sampling constraint applies to the position part as
@@ -35,6 +39,17 @@ direction ``n_goal`` also turns the fragment towards the goal rotation. A
 goal-biased target (``x_rand = x_goal``) is stepped rotation first
 (:meth:`~planning.planners.base.Context.steer_to_goal`), so docking ends in a
 pure translation.
+
+Docked goals in "plan" (``dock_approach_mm > 0``): when the goal pose is in bone
+contact (:func:`planning.planners.postprocess.docking_direction`), the tree aims at
+the *approach pose* ``[p_goal + a n, v_goal]`` (``a`` = ``dock_approach_mm`` along
+the contact normal ``n``, the goal rotation) instead, and the path ends with the
+straight docking translation from it (checked once, before the tree grows). A tree
+asked for the docked goal itself must arrive within ``u`` with the goal rotation
+already next to the bone, where a turning step hits it: on
+``benchmarks/suite/sixdof_dock.json`` 23 of 100 seeds reached the goal in 10 s.
+When the approach pose or its docking motion is invalid, the goal is planned to
+directly, as before. Orientation "interpolate" is unchanged.
 """
 
 from __future__ import annotations
@@ -45,6 +60,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planning.planners.base import CommonConfig, Context, PlanResult, bounded
+from planning.planners.postprocess import docking_direction
 from planning.planners.rrt_star import RRTStarConfig, grow_rrt_star
 from planning.units import FloatArray
 
@@ -70,6 +86,9 @@ class ImprovedRRTStarConfig:
     stall_reset_iterations : int in [0, 10^6]
         Reset the sampling constraint after this many consecutive iterations without
         a new node (see the module docstring); 0 disables (the literal paper method).
+    dock_approach_mm : float in [0, 100]
+        Orientation "plan", docked goal: plan to the approach pose this far back along
+        the contact normal, then dock straight (module docstring); 0 disables.
     """
 
     step_mm: float = 2.0
@@ -81,12 +100,14 @@ class ImprovedRRTStarConfig:
     sampling_constraint: bool = True
     max_resample_batches: int = 1000
     stall_reset_iterations: int = 25
+    dock_approach_mm: float = 4.0
     common: CommonConfig = field(default_factory=CommonConfig)
 
     def __post_init__(self) -> None:
         bounded("xi0", self.xi0, 0.0, 1.0)
         bounded("max_resample_batches", self.max_resample_batches, 1, 10**6)
         bounded("stall_reset_iterations", self.stall_reset_iterations, 0, 10**6)
+        bounded("dock_approach_mm", self.dock_approach_mm, 0.0, 100.0)
         self.as_rrt_star()  # validates the shared fields
 
     def as_rrt_star(self) -> RRTStarConfig:
@@ -159,6 +180,28 @@ class AxialSampler:
         return None
 
 
+def docking_approach(ctx: Context, approach_mm: float) -> FloatArray | None:
+    """``(dim,)`` approach configuration of a docked goal, or ``None``.
+
+    Orientation "plan" only: ``[p_goal + approach_mm n, v_goal]`` with ``n`` the unit
+    contact normal at the goal (:func:`~planning.planners.postprocess.docking_direction`),
+    when that pose is valid and inside the workspace box and the pure translation
+    from it to the goal passes the motion validator; else ``None`` (also for
+    ``approach_mm = 0`` or a goal not in bone contact).
+    """
+    if not ctx.planned or approach_mm <= 0.0:
+        return None
+    normal = docking_direction(ctx)
+    if normal is None:
+        return None
+    w = np.concatenate([ctx.goal_mm + approach_mm * normal, ctx.goal_x[3:]])
+    if np.any(w[:3] < ctx.low) or np.any(w[:3] > ctx.high):
+        return None
+    if not (ctx.states_valid(w[None])[0] and ctx.motions_valid(w, ctx.goal_x)[0]):
+        return None
+    return np.asarray(w, dtype=float)
+
+
 def improved_rrt_star(
     ctx: Context,
     rng: np.random.Generator,
@@ -168,14 +211,15 @@ def improved_rrt_star(
 ) -> PlanResult:
     """Improved RRT* (paper Algorithm 1)."""
     sampler = AxialSampler(ctx, rng, cfg.max_resample_batches)
-    goal = ctx.goal_x
-    state = {"xi": cfg.xi0, "stalled": 0.0}
+    approach = docking_approach(ctx, cfg.dock_approach_mm)
+    goal = ctx.goal_x if approach is None else approach
+    state = {"xi": cfg.xi0, "stalled": 0.0, "explore": 0.0}
     a = float(cfg.attempt_max)
 
     def target(k: int) -> tuple[FloatArray, bool]:
         if rng.random() < cfg.goal_bias:
             return goal, True
-        if cfg.sampling_constraint:
+        if cfg.sampling_constraint and not state["explore"]:
             x = sampler.sample()
             if x is None:  # pragma: no cover - cap not reached in practice
                 return goal, True
@@ -186,7 +230,7 @@ def improved_rrt_star(
         xi = state["xi"]
         state["xi"] = xi * max(a - k, 0.0) / a  # eq. 6, for the next iteration
         if is_goal and ctx.planned:  # 6-DOF goal step: rotation first (Context.steer_to_goal)
-            return ctx.steer_to_goal(x_near, cfg.step_mm)
+            return ctx.steer_to_goal(x_near, cfg.step_mm, goal)
         to_goal = goal - x_near
         dg = float(np.sqrt(to_goal @ to_goal))
         to_rand = x_rand - x_near
@@ -200,12 +244,18 @@ def improved_rrt_star(
 
     def feedback(added: bool) -> None:
         state["stalled"] = 0.0 if added else state["stalled"] + 1.0
+        if added:
+            state["explore"] = 0.0
         n = cfg.stall_reset_iterations
         if n and state["stalled"] >= n:
             sampler.reset()
             state["stalled"] = 0.0
+            # 6-DOF: explore (unconstrained samples) until the tree grows again
+            state["explore"] = 1.0 if ctx.planned else 0.0
 
-    result = grow_rrt_star(ctx, name, seed, cfg.as_rrt_star(), target, extend, feedback)
+    result = grow_rrt_star(
+        ctx, name, seed, cfg.as_rrt_star(), target, extend, feedback, approach=approach
+    )
     if sampler.resets:
         result = dataclasses.replace(
             result, reason=f"{result.reason} ({sampler.resets} stall resets)"
