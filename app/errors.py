@@ -51,10 +51,18 @@ def problems_from_errors(errors: Any, strip: tuple[str, ...] = ("body",)) -> lis
     out = []
     for e in errors:
         loc = [p for p in e.get("loc", ()) if p not in strip] or ["body"]
+        ctx = e.get("ctx") or {}
+        if e.get("type") == "json_invalid" and loc and isinstance(loc[0], int):
+            # FastAPI's unparsable body: its location is ("body", character offset)
+            problem = FieldProblem(
+                field="body",
+                message=f"invalid JSON at character {loc[0]}: {ctx.get('error', 'decode error')}",
+            )
+            out.append(problem)
+            continue
         field = ""
         for part in loc:
             field += f"[{part}]" if isinstance(part, int) else (f".{part}" if field else str(part))
-        ctx = e.get("ctx") or {}
         limit = next(
             (
                 ctx[k]

@@ -223,18 +223,38 @@ def run_plan(
 
 
 class _Throttled:
-    """``progress(fraction)`` writing to the job row at most every ``every_s`` seconds."""
+    """``progress(fraction)`` writing to the job row: in [0, 1], non-decreasing, throttled.
 
-    def __init__(self, sessions: sessionmaker[Session], job_id: str, every_s: float = 0.5):
-        self.sessions, self.job_id, self.every_s, self.last = sessions, job_id, every_s, 0.0
+    A value is written when it is new (above the last one written) and either
+    ``every_s`` seconds have passed or it moved by at least ``step``: a throttle
+    by time alone drops a stage report that follows another within ``every_s``,
+    leaving the job at the earlier figure for the whole next stage. 1.0 is left
+    to :func:`repositories.finish_job` (written with the result, never before).
+    """
+
+    def __init__(
+        self,
+        sessions: sessionmaker[Session],
+        job_id: str,
+        every_s: float = 0.5,
+        step: float = 0.02,
+    ):
+        self.sessions, self.job_id, self.every_s, self.step = sessions, job_id, every_s, step
+        self.last_t, self.written = -float("inf"), 0.0
 
     def __call__(self, fraction: float) -> None:
-        t = time.monotonic()
-        if t - self.last < self.every_s:
+        f = float(fraction)
+        if not np.isfinite(f):
             return
-        self.last = t
+        f = min(max(f, 0.0), 0.99)  # done (1.0) only with the stored result
+        if f <= self.written:
+            return
+        t = time.monotonic()
+        if t - self.last_t < self.every_s and f - self.written < self.step:
+            return
+        self.last_t, self.written = t, f
         with self.sessions.begin() as s:
-            repo.set_progress(s, job_id=self.job_id, progress=float(fraction))
+            repo.set_progress(s, job_id=self.job_id, progress=f)
 
 
 _ENGINES: dict[str, Engine] = {}

@@ -13,7 +13,7 @@ from app.schemas.api_common import error_responses, json_body
 from app.schemas.case import RobotSpec
 from app.schemas.kinematics_api import ForwardRequest, InverseRequest, KinematicsList
 from app.services.records import parse_json_body
-from planning.pose import euler_deg_from_matrix
+from planning.pose import Pose, euler_deg_from_matrix
 from planning.robot import forward_kinematics, pose_report
 
 router = APIRouter(tags=["kinematics"])
@@ -47,7 +47,8 @@ async def inverse(request: Request) -> Any:
 @router.post(
     "/kinematics/forward",
     response_model=KinematicsList,
-    summary="Forward kinematics (Newton) of rod-length sets; non-converged ones say so",
+    summary="Forward kinematics (Newton) of rod-length sets, with the feasibility of the pose "
+    "reached; non-converged ones say so",
     openapi_extra=json_body("ForwardRequest", {"rod_lengths_mm": [[691.8] * 6]}),
     responses=error_responses(401, 413, 422),
 )
@@ -58,15 +59,22 @@ async def forward(request: Request) -> Any:
     items = []
     for k in range(len(body.rod_lengths_mm)):
         ok = bool(fk.converged[k]) and bool(np.all(np.isfinite(fk.position_mm[k])))
-        items.append(
-            {
-                "converged": ok,
-                "iterations": int(fk.iterations[k]),
-                "residual_mm": float(fk.residual_mm[k]) if np.isfinite(fk.residual_mm[k]) else None,
-                "position_mm": np.round(fk.position_mm[k], 6).tolist() if ok else None,
-                "euler_deg": np.round(euler_deg_from_matrix(fk.rotation[k]), 6).tolist()
-                if ok
-                else None,
-            }
-        )
+        item: dict[str, Any] = {
+            "converged": ok,
+            "iterations": int(fk.iterations[k]),
+            "residual_mm": float(fk.residual_mm[k]) if np.isfinite(fk.residual_mm[k]) else None,
+            "position_mm": np.round(fk.position_mm[k], 6).tolist() if ok else None,
+            "euler_deg": np.round(euler_deg_from_matrix(fk.rotation[k]), 6).tolist()
+            if ok
+            else None,
+            "feasible": None,  # unknown: no pose was found
+            "condition_number": None,
+            "violations": [],
+        }
+        if ok:  # the pose the rods reach, checked against the limits like an inverse pose
+            pose = Pose(np.asarray(fk.position_mm[k], float), np.asarray(fk.rotation[k], float))
+            report = pose_report_json(pose_report(geometry, pose), f"rod set {k}")
+            for key in ("feasible", "condition_number", "violations"):
+                item[key] = report[key]
+        items.append(finite_json(item))
     return {"count": len(items), "items": items}

@@ -17,7 +17,7 @@ from app.jobs import schedule_csv, software_version
 from app.models import Job
 from app.routes.cases import live_case
 from app.schemas.api_common import error_responses
-from app.schemas.case import CaseSpec, CaseValidationError
+from app.schemas.case import CaseSpec
 from app.schemas.options import PlanOptions
 from app.schemas.plans_api import JobAccepted, PlanList, PlanPublic, SmoothingRequest
 from app.services.records import job_state, job_url, plan_public, sample_problems
@@ -101,7 +101,7 @@ def _new_plan(
     assert version is not None
     problems = sample_problems(CaseSpec.model_validate(version.data), options, settings.max_samples)
     if problems:
-        raise CaseValidationError(problems)
+        raise ApiError(422, "invalid request", problems)
     check_queue(session, settings)
     job = repo.create_job(
         session,
@@ -201,7 +201,7 @@ async def resmooth(
     full = PlanOptions.model_validate(merged)
     problems = sample_problems(CaseSpec.model_validate(version.data), full, settings.max_samples)
     if problems:
-        raise CaseValidationError(problems)
+        raise ApiError(422, "invalid request", problems)
     check_queue(session, settings)
     job = repo.create_job(
         session,
@@ -239,7 +239,10 @@ def read_schedule(
         raise ApiError(409, f"plan {plan_id} is {job.state}; no schedule yet")
     sched = job.result.get("schedule")
     if not sched:
-        raise ApiError(404, f"plan {plan_id} was made without a schedule (option schedule)")
+        if not job.options.get("schedule"):
+            raise ApiError(404, f"plan {plan_id} was made without a schedule (option schedule)")
+        why = job.result.get("verdict_reason") or job.result.get("status")
+        raise ApiError(409, f"plan {plan_id} has no usable schedule: {why}")
     if kind is not None and sched.get("kind") != kind:
         raise ApiError(
             404, f"plan {plan_id} has a {sched.get('kind')} schedule, not a {kind} schedule"

@@ -28,13 +28,19 @@ M = TypeVar("M", bound=BaseModel)
 
 
 def parse_json_body(model: type[M], body: bytes) -> M:
-    """Strict JSON parse (types exactly as the schema says) or 422 listing every problem."""
-    from app.errors import problems_from_errors
+    """Strict JSON parse (types exactly as the schema says) or 422 listing every problem.
+
+    The 422 says ``invalid case`` for a case body, ``invalid request`` for any other.
+    """
+    from app.errors import ApiError, problems_from_errors
 
     try:
         return model.model_validate_json(body, strict=True)
     except ValidationError as err:
-        raise CaseValidationError(problems_from_errors(err.errors(include_url=False))) from None
+        problems = problems_from_errors(err.errors(include_url=False))
+        if model is CaseSpec:
+            raise CaseValidationError(problems) from None
+        raise ApiError(422, "invalid request", problems) from None
 
 
 def parse_case(body: bytes, max_obstacles: int) -> CaseSpec:
@@ -121,7 +127,14 @@ def benchmark_public(job: Job, version: int) -> dict[str, Any]:
 
 
 def sample_problems(case: CaseSpec, options: PlanOptions, max_samples: int) -> list[FieldProblem]:
-    """Refuse a plan whose schedule would need more than ``max_samples`` rows.
+    """The problems of a plan request known before planning (empty list: none).
+
+    First :meth:`PlanOptions.size_problems` (the CLI's own checks: sizes against
+    the core's limits, condition number, execution buffer), then this server's
+    ``max_samples`` limit, reported only for a field the shared checks did not
+    already name (one problem per cause, not two wordings of it).
+
+    Refuse a plan whose schedule would need more than ``max_samples`` rows.
 
     Lower bounds, known before planning: a robot moves each rod at most
     ``v_max_mm_s``, so it needs at least ``max |dL| / v_max`` seconds, sampled at
@@ -130,10 +143,8 @@ def sample_problems(case: CaseSpec, options: PlanOptions, max_samples: int) -> l
     """
     if not options.motion_requested:
         return []
-    problems: list[FieldProblem] = []
-    shared = getattr(options, "size_problems", None)  # the CLI's own checks (PlanOptions on main)
-    if callable(shared):
-        problems += [FieldProblem.model_validate(p) for p in shared(case)]
+    problems = [FieldProblem.model_validate(p) for p in options.size_problems(case)]
+    named = {p.field for p in problems}
     geometry = case.robot.to_geometry()
     from planning.robot import rod_lengths_mm
 
@@ -144,7 +155,7 @@ def sample_problems(case: CaseSpec, options: PlanOptions, max_samples: int) -> l
     )
     duration_s = float(np.max(dl)) / options.v_max_mm_s
     n_robot = duration_s * options.sample_rate_hz
-    if n_robot > max_samples:
+    if n_robot > max_samples and "v_max_mm_s" not in named:
         problems.append(
             FieldProblem(
                 field="v_max_mm_s",
@@ -158,7 +169,7 @@ def sample_problems(case: CaseSpec, options: PlanOptions, max_samples: int) -> l
     if options.schedule == "fixator":
         d_mm = float(np.linalg.norm(b.position_mm - a.position_mm))
         rows = d_mm / options.rate_mm_per_day * options.adjustments_per_day
-        if rows > max_samples:
+        if rows > max_samples and "rate_mm_per_day" not in named:
             problems.append(
                 FieldProblem(
                     field="rate_mm_per_day",
