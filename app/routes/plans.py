@@ -118,6 +118,7 @@ def _new_plan(
 @router.get(
     "/plans/{plan_id}",
     response_model=PlanPublic,
+    response_model_exclude_unset=True,  # plan keys only once done, as the CLI prints them
     summary="A plan: job state, and once done the keys of `hexaplan plan --json`",
     responses=error_responses(401, 404, 422),
 )
@@ -129,6 +130,7 @@ def read_plan(plan_id: str, session: SessionDep) -> Any:
 @router.get(
     "/cases/{case_id}/plans",
     response_model=PlanList,
+    response_model_exclude_unset=True,
     summary="The plans of a case",
     responses=error_responses(401, 404, 422),
 )

@@ -63,6 +63,31 @@ class PlanPublic(BaseModel):
     software_version: str
     job: JobState
     ok: bool | None = Field(description="done, and usable (exact path; certified motion)")
+    # the main keys of `hexaplan plan --json`, present once job.state is done (absent before;
+    # every other key of the plan JSON joins them, e.g. waypoints, path_length_mm, iterations)
+    status: str | None = Field(
+        None, description="once done: the planner's status (exact, approximate, stopped, ...)"
+    )
+    verdict: str | None = Field(
+        None, description="once done: the pipeline's verdict (certified, refused, stopped, ...)"
+    )
+    verdict_reason: str | None = Field(None, description="once done: why, in one line")
+    attempts: list[dict[str, Any]] | None = Field(
+        None, description="once done: every pipeline attempt (step, seed, buffer, outcome)"
+    )
+    requested_seed: int | None = Field(None, description="once done: the seed asked for")
+    certificate: dict[str, Any] | None = Field(
+        None, description="once done, with a motion: the certificate (passed, failed, reason)"
+    )
+    trajectory: dict[str, Any] | None = Field(
+        None, description="once done, with a motion: the timed rod trajectory"
+    )
+    schedule: dict[str, Any] | None = Field(
+        None,
+        description="once done, with option schedule: the robot time series (t_s, rod lengths, "
+        "velocities, accelerations) or the fixator prescription (rows with day, session, order, "
+        "readings_mm, ...); also GET /plans/{id}/schedule",
+    )
 
 
 class PlanList(BaseModel):

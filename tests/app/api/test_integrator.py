@@ -2,14 +2,28 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
+import pytest
 from api_support import Recorder, make_client
 from fastapi.testclient import TestClient
 
+from app.cli import main
+
+TIMINGS = {"time_s", "plan_time_s", "postprocess_time_s", "wall_time_s"}
+
 API = "/api/v1"
 START = {"position_mm": [10.0, 10.0, 560.0], "euler_deg": [12.0, 15.0, 10.0]}
+
+
+def without_timings(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: without_timings(v) for k, v in x.items() if k not in TIMINGS}
+    if isinstance(x, list):
+        return [without_timings(v) for v in x]
+    return x
 
 
 def _case(client: TestClient, paper: dict[str, Any]) -> str:
@@ -124,3 +138,36 @@ def test_schedule_is_404_only_for_a_plan_made_without_one(
     r = client.get(f"{API}/plans/{none_id}/schedule")
     assert r.status_code == 404 and "without a schedule" in r.json()["error"]
     assert client.get(f"{API}/plans/{with_id}/schedule").status_code == 200
+
+
+def test_a_plan_reads_the_same_from_the_api_and_the_cli(
+    api: tuple[TestClient, Recorder],
+    paper: dict[str, Any],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Same case, options and seed: the API's plan has every key of ``hexaplan plan --json``
+    with the same values apart from timings (pipeline and fixator prescription keys too)."""
+    client, jobs = api
+    case_id = _case(client, paper)
+    options = {"seed": 0, "schedule": "fixator"}
+    plan_id = client.post(f"{API}/cases/{case_id}/plans", json=options).json()["id"]
+    assert jobs.run() == ["done"]
+    plan = client.get(f"{API}/plans/{plan_id}").json()
+    path = tmp_path / "case.json"
+    path.write_text(json.dumps(paper), encoding="utf-8")
+    capsys.readouterr()
+    assert main(["plan", str(path), "--json", "--seed", "0", "--schedule", "fixator"]) == 0
+    cli = json.loads(capsys.readouterr().out)
+    for key in ("attempts", "verdict", "verdict_reason", "certificate", "schedule"):
+        assert key in cli, key
+    assert cli["verdict"] == "certified"
+    assert {"session", "order", "readings_mm"} <= set(cli["schedule"]["rows"][0])
+    assert json.dumps(without_timings({k: plan[k] for k in cli}), sort_keys=True) == json.dumps(
+        without_timings(cli), sort_keys=True
+    )
+    # the OpenAPI document names the pipeline keys a client reads
+    props = client.get("/openapi.json").json()["components"]["schemas"]["PlanPublic"]
+    assert {"status", "verdict", "verdict_reason", "attempts", "schedule"} <= set(
+        props["properties"]
+    )
