@@ -237,6 +237,8 @@ def read_schedule(
     format: Annotated[Literal["json", "csv"], Query()] = "json",
 ) -> Response:
     job = get_plan(session, plan_id)
+    if job.state == "failed":
+        raise ApiError(409, f"plan {plan_id} failed, it has no schedule: {job.error}")
     if job.state != "done" or job.result is None:
         raise ApiError(409, f"plan {plan_id} is {job.state}; no schedule yet")
     sched = job.result.get("schedule")

@@ -11,6 +11,7 @@ from api_support import Recorder, make_client
 from fastapi.testclient import TestClient
 
 from app.cli import main
+from app.jobs import execute
 
 TIMINGS = {"time_s", "plan_time_s", "postprocess_time_s", "wall_time_s"}
 
@@ -171,3 +172,16 @@ def test_a_plan_reads_the_same_from_the_api_and_the_cli(
     assert {"status", "verdict", "verdict_reason", "attempts", "schedule"} <= set(
         props["properties"]
     )
+
+
+def test_schedule_of_a_failed_plan_says_it_failed_and_why(
+    api: tuple[TestClient, Recorder], paper: dict[str, Any]
+) -> None:
+    client, jobs = api
+    case_id = _case(client, paper)
+    plan_id = client.post(f"{API}/cases/{case_id}/plans", json={"schedule": "robot"}).json()["id"]
+    jobs.ids.clear()
+    assert execute(jobs.url, plan_id, 1e-4) == "failed"  # a budget no plan can meet
+    r = client.get(f"{API}/plans/{plan_id}/schedule")
+    assert r.status_code == 409
+    assert "failed" in r.json()["error"] and "time budget" in r.json()["error"]
