@@ -17,7 +17,7 @@ from app.jobs import schedule_csv, software_version
 from app.models import Job
 from app.routes.cases import live_case
 from app.schemas.api_common import error_responses
-from app.schemas.case import CaseSpec, CaseValidationError
+from app.schemas.case import CaseSpec
 from app.schemas.options import PlanOptions
 from app.schemas.plans_api import JobAccepted, PlanList, PlanPublic, SmoothingRequest
 from app.services.records import job_state, job_url, plan_public, sample_problems
@@ -101,7 +101,7 @@ def _new_plan(
     assert version is not None
     problems = sample_problems(CaseSpec.model_validate(version.data), options, settings.max_samples)
     if problems:
-        raise CaseValidationError(problems)
+        raise ApiError(422, "invalid request", problems)
     check_queue(session, settings)
     job = repo.create_job(
         session,
@@ -118,6 +118,7 @@ def _new_plan(
 @router.get(
     "/plans/{plan_id}",
     response_model=PlanPublic,
+    response_model_exclude_unset=True,  # plan keys only once done, as the CLI prints them
     summary="A plan: job state, and once done the keys of `hexaplan plan --json`",
     responses=error_responses(401, 404, 422),
 )
@@ -129,6 +130,7 @@ def read_plan(plan_id: str, session: SessionDep) -> Any:
 @router.get(
     "/cases/{case_id}/plans",
     response_model=PlanList,
+    response_model_exclude_unset=True,
     summary="The plans of a case",
     responses=error_responses(401, 404, 422),
 )
@@ -201,7 +203,7 @@ async def resmooth(
     full = PlanOptions.model_validate(merged)
     problems = sample_problems(CaseSpec.model_validate(version.data), full, settings.max_samples)
     if problems:
-        raise CaseValidationError(problems)
+        raise ApiError(422, "invalid request", problems)
     check_queue(session, settings)
     job = repo.create_job(
         session,
@@ -235,11 +237,16 @@ def read_schedule(
     format: Annotated[Literal["json", "csv"], Query()] = "json",
 ) -> Response:
     job = get_plan(session, plan_id)
+    if job.state == "failed":
+        raise ApiError(409, f"plan {plan_id} failed, it has no schedule: {job.error}")
     if job.state != "done" or job.result is None:
         raise ApiError(409, f"plan {plan_id} is {job.state}; no schedule yet")
     sched = job.result.get("schedule")
     if not sched:
-        raise ApiError(404, f"plan {plan_id} was made without a schedule (option schedule)")
+        if not job.options.get("schedule"):
+            raise ApiError(404, f"plan {plan_id} was made without a schedule (option schedule)")
+        why = job.result.get("verdict_reason") or job.result.get("status")
+        raise ApiError(409, f"plan {plan_id} has no usable schedule: {why}")
     if kind is not None and sched.get("kind") != kind:
         raise ApiError(
             404, f"plan {plan_id} has a {sched.get('kind')} schedule, not a {kind} schedule"
