@@ -683,6 +683,7 @@ def fixator_stage(
     path: SmoothPath,
     margins: Callable[[FloatArray, FloatArray], dict[str, FloatArray]],
     motion: MotionSettings,
+    should_stop: Callable[[], bool] | None = None,
 ) -> FixatorSchedule:
     """The one call of the fixator prescription (its signature is about to change).
 
@@ -695,8 +696,16 @@ def fixator_stage(
     margins : callable
         State margins of the real scene (:func:`planning.certify.scene_state_margins`).
     motion : MotionSettings
+    should_stop : callable, optional
+        Polled every session (abort or the pipeline's time budget).
     """
-    return fixator_schedule(problem.scene.geometry, path, margins, motion.fixator_settings())
+    return fixator_schedule(
+        problem.scene.geometry,
+        path,
+        margins,
+        motion.fixator_settings(),
+        should_stop=should_stop,
+    )
 
 
 def run_motion(
@@ -707,6 +716,7 @@ def run_motion(
     max_samples: int = MAX_SAMPLES_DEFAULT,
     max_days: int = MAX_DAYS_DEFAULT,
     should_stop: Callable[[], bool] | None = None,
+    fixator_deadline_s: float | None = None,
 ) -> MotionOutcome | None:
     """Smooth, fit, certify and (optionally) schedule a planned polyline.
 
@@ -722,6 +732,10 @@ def run_motion(
         Output limits (see :func:`check_output_bounds`).
     should_stop : callable, optional
         Polled between stages; ``None`` is returned when it says stop.
+    fixator_deadline_s : float, optional
+        ``time.perf_counter()`` value past which the fixator prescription stops (polled
+        every session, like ``should_stop``): a prescription that could not be
+        finished in time is returned unusable, saying so.
 
     Raises
     ------
@@ -779,7 +793,12 @@ def run_motion(
     if opts.schedule == "robot" and certificate.passed and smoothing.passed:
         robot = robot_schedule(trajectory, opts.sample_rate_hz)
     if opts.schedule == "fixator" and smoothing.passed:
-        fixator = fixator_stage(problem, path, margins, opts)
+        deadline = fixator_deadline_s
+
+        def fixator_stop() -> bool:
+            return stop() or (deadline is not None and time.perf_counter() > deadline)
+
+        fixator = fixator_stage(problem, path, margins, opts, should_stop=fixator_stop)
     return MotionOutcome(
         smoothing, trajectory, certificate, u, alternative, robot, fixator, settings=opts
     )
@@ -918,6 +937,7 @@ def _attempt(
     time_limit_s: float,
     stop: Callable[[], bool],
     cached: tuple[int, PlanResult] | None,
+    deadline_s: float | None = None,
 ) -> _AttemptOutput:
     t0 = time.perf_counter()
     buffer_mm = motion.buffer_mm if motion is not None else 0.0
@@ -961,7 +981,14 @@ def _attempt(
         pos, rot = result.path.positions_mm, result.path.rotations
         try:
             outcome = run_motion(
-                problem, pos, rot, motion, settings.max_samples, settings.max_days, stop
+                problem,
+                pos,
+                rot,
+                motion,
+                settings.max_samples,
+                settings.max_days,
+                stop,
+                fixator_deadline_s=deadline_s,
             )
         except OutputLimitError:
             raise  # the request's fault, not an outcome
@@ -1075,7 +1102,18 @@ def run_pipeline(
         cached = plans.get(key)
         if cached is not None and cached[1].status is Status.TIMEOUT:
             cached = None  # a timed-out plan may do better with the time it gets now
-        out = _attempt(problem, s, m, attempt_seed, len(outputs), step, limit, stop, cached)
+        out = _attempt(
+            problem,
+            s,
+            m,
+            attempt_seed,
+            len(outputs),
+            step,
+            limit,
+            stop,
+            cached,
+            deadline_s=t0 + settings.time_budget_s,
+        )
         if cached is None:
             plans[key] = (len(outputs), out.plan)
         outputs.append(out)

@@ -53,6 +53,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -637,6 +638,7 @@ def fixator_schedule(
     legacy_settings: FixatorSettings | None = None,
     *,
     condition_number_max: float | None = None,
+    should_stop: Callable[[], bool] | None = None,
 ) -> FixatorSchedule:
     """Strut-by-strut prescription along ``path`` (see the module docstring).
 
@@ -651,6 +653,10 @@ def fixator_schedule(
     condition_number_max : float, optional
         Bound of the condition-number condition (default
         :data:`planning.certify.DEFAULT_CONDITION_NUMBER_MAX`).
+    should_stop : callable, optional
+        Polled before every session (abort, or the caller's time budget): when it says
+        stop the prescription ends there and is returned unusable, with a note saying
+        where it stopped (never a partial prescription presented as passed).
 
     Notes
     -----
@@ -678,7 +684,7 @@ def fixator_schedule(
         cfg = settings or FixatorSettings()
     if condition_number_max is None:
         condition_number_max = DEFAULT_CONDITION_NUMBER_MAX
-    return _prescribe(real, path, cfg, float(condition_number_max))
+    return _prescribe(real, path, cfg, float(condition_number_max), should_stop)
 
 
 def _candidates(
@@ -832,7 +838,11 @@ def _attempt_session(
 
 
 def _prescribe(
-    scene: Scene, path: SmoothPath, cfg: FixatorSettings, condition_number_max: float
+    scene: Scene,
+    path: SmoothPath,
+    cfg: FixatorSettings,
+    condition_number_max: float,
+    should_stop: Callable[[], bool] | None = None,
 ) -> FixatorSchedule:
     g = scene.geometry
     k_day = cfg.adjustments_per_day
@@ -886,6 +896,12 @@ def _prescribe(
     while not np.allclose(cur_mm, final_mm, rtol=0.0, atol=1e-9):
         if len(sessions) >= _MAX_SESSIONS:
             notes.append(f"stopped after {_MAX_SESSIONS} sessions without reaching the goal")
+            break
+        if should_stop is not None and should_stop():
+            notes.append(
+                f"stopped on day {day_no}, session {sess_no} (abort or the time budget) "
+                "before the prescription reached the goal"
+            )
             break
         fresh = budget.travel_mm >= cfg.rate_mm_per_day and budget.rotation_rad >= rate_rad
         cost, turn = _strut_costs(scene, cur_p, cur_r, rho)

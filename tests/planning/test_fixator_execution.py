@@ -289,3 +289,18 @@ def test_a_rate_below_one_graduation_move_is_refused_saying_why() -> None:
     assert "no setting change fits the day's rate (0.3 mm" in note
     assert "cheapest one-graduation move (strut" in note
     assert sch.max_day_travel_mm <= 0.3  # what was prescribed before it stopped held the rate
+
+
+def test_a_stop_ends_the_prescription_unusable_saying_where() -> None:
+    # the pipeline's time budget reaches the fixator stage through should_stop: a
+    # prescription cut short is never presented as passed
+    calls = {"n": 0}
+
+    def stop_after_five() -> bool:
+        calls["n"] += 1
+        return calls["n"] > 5
+
+    sch = fixator_schedule(PROBLEM.scene, _paper_path(0), should_stop=stop_after_five)
+    assert not sch.passed and sch.failure is None  # unsafe nowhere, only unfinished
+    assert len(sch.sessions) == 5
+    assert any("stopped on day 6, session 1" in n for n in sch.notes)

@@ -271,3 +271,17 @@ def test_docking_case_certifies_with_the_straight_dock() -> None:
     np.testing.assert_allclose(pos[-2], [0.0, 0.0, 597.0], atol=1e-9)
     np.testing.assert_array_equal(rot[-2], rot[-1])
     np.testing.assert_allclose(r.plan.raw.positions_mm[-1], [0.0, 0.0, 597.0], atol=1.0)
+
+
+def test_the_fixator_stage_keeps_to_the_time_budget() -> None:
+    # a fixator prescription is hundreds of sessions of checked strut moves: the pipeline's
+    # budget bounds it (before, only the planner and the attempts were bounded)
+    settings = PipelineSettings(
+        motion=MotionSettings(schedule="fixator", compare_fits=False),
+        recovery=(),
+        time_budget_s=1.0,  # the prescription alone takes about 1.5 s of CPU
+    )
+    r = run_pipeline(PROBLEM, settings, 0)
+    assert r.motion is not None and r.motion.fixator is not None
+    assert not r.motion.fixator.passed and not r.ok
+    assert any("time budget" in n for n in r.motion.fixator.notes)
