@@ -187,10 +187,15 @@ def motion_result_json(
         else:
             body = fx.as_dict()
             body.pop("rows")
+            why = [fx.failure.message] if fx.failure is not None else []
+            why += list(fx.notes)
+            if fx.flags:
+                first = fx.flags[0].as_dict()["message"]
+                why.append(f"{len(fx.flags)} strut range flag(s), first: {first}")
             schedule = {
                 "usable": False,
                 "reason": "the prescription did not pass its own checks (rate, strut range, "
-                "clearance)",
+                "clearance)" + (": " + "; ".join(why) if why else ""),
                 **body,
             }
     return {

@@ -100,3 +100,12 @@ def test_fixator_schedule_json() -> None:
     assert len(sched["rows"]) == sched["total_sessions"] + 1  # + the day-0 row
     assert sched["rows"][0]["day"] == 0 and sched["rows"][1]["order"]
     json.dumps(data, allow_nan=False)
+
+
+def test_an_unusable_fixator_schedule_says_why() -> None:
+    # e.g. a rate no single graduation move fits: the reason carries the schedule's own words
+    pts, rots = detour(PROBLEM, 9.5)
+    opts = MotionOptions(schedule="fixator", compare_fits=False, rate_mm_per_day=0.3)
+    sched = motion_json(PROBLEM, pts, rots, opts)["schedule"]
+    assert not sched["usable"]
+    assert "no setting change fits the day's rate" in sched["reason"]
