@@ -358,6 +358,7 @@ def cylinder_cylinder_clearance_mm(
     b1_mm: ArrayLike,
     radius_b_mm: float,
     iterations: int = 40,
+    refine_below_mm: float = np.inf,
 ) -> tuple[FloatArray, FloatArray]:
     """Certified bracket ``(lower, upper)`` of the signed clearance of cylinder pairs.
 
@@ -370,6 +371,13 @@ def cylinder_cylinder_clearance_mm(
     radius_a_mm, radius_b_mm : float
     iterations : int
         Alternating-projection steps.
+    refine_below_mm : float
+        Pairs whose cheap bound -- the distance of the two axes (segments) minus both
+        radii, a lower bound because each cylinder lies inside the capsule around
+        its axis -- is ``>= refine_below_mm`` keep that bound as ``lower`` (it is
+        then at least ``refine_below_mm``) and the distance of the axes' closest
+        points (both inside the cylinders) as ``upper``; only the others are bracketed
+        by projections. The default refines every pair.
 
     Returns
     -------
@@ -386,20 +394,106 @@ def cylinder_cylinder_clearance_mm(
     n = a0.shape[0]
     b0 = np.broadcast_to(np.asarray(b0_mm, dtype=float).reshape(-1, 3), (n, 3))
     b1 = np.broadcast_to(np.asarray(b1_mm, dtype=float).reshape(-1, 3), (n, 3))
-    pa = 0.5 * (a0 + a1)
-    pb = project_onto_cylinder_mm(pa, b0, b1, radius_b_mm)
-    for _ in range(iterations):
-        pa = project_onto_cylinder_mm(pb, a0, a1, radius_a_mm)
-        pb = project_onto_cylinder_mm(pa, b0, b1, radius_b_mm)
-    gap = pb - pa
-    upper = _norm(gap)
+    if not np.isfinite(refine_below_mm):
+        return _cylinder_cylinder_bracket_mm(a0, a1, radius_a_mm, b0, b1, radius_b_mm, iterations)
+    axes_mm = segment_segment_distance_mm(a0, a1, b0, b1)
+    lower = np.asarray(axes_mm - radius_a_mm - radius_b_mm, dtype=float)
+    upper = np.asarray(axes_mm, dtype=float).copy()
+    near = np.flatnonzero(~(lower >= refine_below_mm))
+    if near.size:
+        lower[near], upper[near] = _cylinder_cylinder_bracket_mm(
+            a0[near], a1[near], radius_a_mm, b0[near], b1[near], radius_b_mm, iterations
+        )
+    return lower, upper
+
+
+_CONVERGED_MM = 1e-10
+"""Alternating projections stop once no point moves by more than this (mm)."""
+
+
+def _cylinder_projector(
+    e0: FloatArray, e1: FloatArray, radius_mm: float
+) -> Callable[[FloatArray], FloatArray]:
+    """:func:`project_onto_cylinder_mm` onto fixed cylinders, their axes computed once."""
+    axis = e1 - e0
+    length = _norm(axis)
+    u = axis / np.maximum(length, _EPS)[..., None]
+
+    def project(points_mm: FloatArray) -> FloatArray:
+        rel = points_mm - e0
+        s = np.einsum("...i,...i->...", rel, u)
+        radial = rel - s[..., None] * u
+        rho = np.sqrt(np.einsum("...i,...i->...", radial, radial))
+        scale = np.minimum(1.0, radius_mm / np.maximum(rho, _EPS))
+        s_clipped = np.minimum(np.maximum(s, 0.0), length)
+        return np.asarray(e0 + s_clipped[..., None] * u + scale[..., None] * radial, dtype=float)
+
+    return project
+
+
+def _cylinder_cylinder_bracket_mm(
+    a0: FloatArray,
+    a1: FloatArray,
+    radius_a_mm: float,
+    b0: FloatArray,
+    b1: FloatArray,
+    radius_b_mm: float,
+    iterations: int,
+) -> tuple[FloatArray, FloatArray]:
+    """The projections' bracket of :func:`cylinder_cylinder_clearance_mm` (``(N, 3)`` ends).
+
+    The separating-axis bound over the fixed directions (axes, their cross product,
+    :data:`_DIRECTIONS`) is computed once; the projections stop early once no point
+    moves by more than :data:`_CONVERGED_MM`.
+    """
+    n = a0.shape[0]
     ua = a1 - a0
     ub = b1 - b0
     cross = np.cross(ua, ub)
-    cands = [gap, ua, -ua, ub, -ub, cross, -cross]
-    dirs = np.concatenate(
-        [np.stack(cands, axis=1), np.broadcast_to(_DIRECTIONS, (n, *_DIRECTIONS.shape))], axis=1
+    fixed = np.concatenate(
+        [
+            np.stack([ua, -ua, ub, -ub, cross, -cross], axis=1),
+            np.broadcast_to(_DIRECTIONS, (n, *_DIRECTIONS.shape)),
+        ],
+        axis=1,
     )
+    fixed_lower = np.max(_separations_mm(fixed, a0, a1, radius_a_mm, b0, b1, radius_b_mm), axis=1)
+
+    def bracket(pa: FloatArray, pb: FloatArray) -> tuple[FloatArray, FloatArray]:
+        gap = pb - pa
+        along = _separations_mm(gap[:, None, :], a0, a1, radius_a_mm, b0, b1, radius_b_mm)
+        return np.maximum(fixed_lower, along[:, 0]), _norm(gap)
+
+    project_a = _cylinder_projector(a0, a1, radius_a_mm)
+    project_b = _cylinder_projector(b0, b1, radius_b_mm)
+    pa = 0.5 * (a0 + a1)
+    pb = project_b(pa)
+    for _ in range(iterations):
+        pa_new = project_a(pb)
+        pb_new = project_b(pa_new)
+        moved = max(
+            np.max(np.abs(pa_new - pa), initial=0.0), np.max(np.abs(pb_new - pb), initial=0.0)
+        )
+        pa, pb = pa_new, pb_new
+        if moved <= _CONVERGED_MM:  # a fixed point: more steps change nothing
+            break
+    lower, upper = bracket(pa, pb)
+    return np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+
+
+def _separations_mm(
+    dirs: FloatArray,
+    a0: FloatArray,
+    a1: FloatArray,
+    radius_a_mm: float,
+    b0: FloatArray,
+    b1: FloatArray,
+    radius_b_mm: float,
+) -> FloatArray:
+    """``(N, D)`` separations ``min_B d.x - max_A d.x`` along directions ``(N, D, 3)``.
+
+    Each is a lower bound of the signed clearance; near-zero directions give ``-inf``.
+    """
     norms = _norm(dirs)
     ok = norms > 1e-9
     unit = dirs / np.where(ok, norms, 1.0)[..., None]
@@ -407,10 +501,7 @@ def cylinder_cylinder_clearance_mm(
         cylinder_support_mm(b0[:, None, :], b1[:, None, :], radius_b_mm, -unit)
         + cylinder_support_mm(a0[:, None, :], a1[:, None, :], radius_a_mm, unit)
     )
-    # sep is, per direction d (from A towards B), min_B d.x - max_A d.x
-    sep = np.where(ok, sep, -np.inf)
-    lower = np.max(sep, axis=1)
-    return np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    return np.asarray(np.where(ok, sep, -np.inf), dtype=float)
 
 
 # -------------------------------------------------------------------------- capsules

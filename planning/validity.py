@@ -348,8 +348,10 @@ class StateValidator:
             if s.bone is not None:
                 assert taper is not None
                 b0, b1 = self._bone_ends()
+                # far pairs keep the axes' bound: still >= REFINE_BELOW_MM after the offsets
+                far_mm = REFINE_BELOW_MM + self._frag_sd + float(np.max(taper, initial=0.0))
                 lower, _ = cylinder_cylinder_clearance_mm(
-                    e0, e1, f.radius_mm, b0, b1, s.bone.radius_mm
+                    e0, e1, f.radius_mm, b0, b1, s.bone.radius_mm, refine_below_mm=far_mm
                 )
                 frag_bone = lower - taper - self._frag_sd
             rod_frag = (

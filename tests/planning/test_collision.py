@@ -166,6 +166,36 @@ def test_cylinder_cylinder_bracket_contains_sampled_distance(a0, da, ra, b0, db,
 
 
 @settings(max_examples=40, deadline=None)
+@given(vec, vec, radius, vec, vec, radius, st.floats(-5.0, 40.0))
+def test_cylinder_cylinder_early_exit_keeps_a_lower_bound(a0, da, ra, b0, db, rb, refine):
+    da = da if np.linalg.norm(da) > 1 else da + np.array([0, 0, 5.0])
+    db = db if np.linalg.norm(db) > 1 else db + np.array([5.0, 0, 0])
+    a1, b1 = a0 + da, b0 + db
+    lo, up = cylinder_cylinder_clearance_mm(
+        a0[None], a1[None], ra, b0[None], b1[None], rb, refine_below_mm=refine
+    )
+    full_lo, full_up = cylinder_cylinder_clearance_mm(
+        a0[None], a1[None], ra, b0[None], b1[None], rb
+    )
+    pa = _cyl_points(a0, a1, ra, 4000)
+    d_sample = np.min(np.maximum(point_cylinder_clearance_mm(pa, b0, b1, rb), 0.0))
+    assert lo[0] <= d_sample + 1e-7  # never overstated
+    assert lo[0] <= up[0] + 1e-7
+    assert up[0] >= full_lo[0] - 1e-7  # an upper bound of the distance
+    if lo[0] < refine:  # refined: exactly the full bracket
+        assert lo[0] == full_lo[0] and up[0] == full_up[0]
+
+
+def test_cylinder_cylinder_early_exit_far_pair():
+    # parallel side by side: axes 30 apart, radii 10 and 5 -> clearance 15 (the axes' bound)
+    args = ([[0, 0, 0]], [[0, 0, 50]], 10.0, [30, 0, 10], [30, 0, 40], 5.0)
+    lo, up = cylinder_cylinder_clearance_mm(*args, refine_below_mm=10.0)
+    assert np.isclose(lo[0], 15.0, atol=1e-9) and np.isclose(up[0], 30.0)
+    lo, up = cylinder_cylinder_clearance_mm(*args, refine_below_mm=20.0)
+    assert np.isclose(lo[0], 15.0, atol=1e-9) and up[0] < 30.0 - 1.0
+
+
+@settings(max_examples=40, deadline=None)
 @given(vec, vec, radius, vec, vec, radius, st.integers(0, 10_000), vec)
 def test_clearances_invariant_under_rigid_motion(a0, da, ra, b0, db, rb, seed, shift):
     da = da if np.linalg.norm(da) > 1 else da + np.array([0, 0, 5.0])
