@@ -468,15 +468,17 @@ def _cylinder_cylinder_bracket_mm(
     project_b = _cylinder_projector(b0, b1, radius_b_mm)
     pa = 0.5 * (a0 + a1)
     pb = project_b(pa)
-    for _ in range(iterations):
+    for step in range(1, iterations + 1):
         pa_new = project_a(pb)
         pb_new = project_b(pa_new)
-        moved = max(
-            np.max(np.abs(pa_new - pa), initial=0.0), np.max(np.abs(pb_new - pb), initial=0.0)
-        )
+        if step % 4 == 0:  # every 4th step (the test costs a few projections' overhead)
+            moved = max(
+                np.max(np.abs(pa_new - pa), initial=0.0), np.max(np.abs(pb_new - pb), initial=0.0)
+            )
+            if moved <= _CONVERGED_MM:  # a fixed point: more steps change nothing
+                pa, pb = pa_new, pb_new
+                break
         pa, pb = pa_new, pb_new
-        if moved <= _CONVERGED_MM:  # a fixed point: more steps change nothing
-            break
     lower, upper = bracket(pa, pb)
     return np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
 
