@@ -71,10 +71,8 @@ def run(args: argparse.Namespace) -> int:
         json_path, csv_path = _output_paths(args)
     except OutputPathError as err:
         return report_problems([err.as_problem()], False, "invalid output path")
-    if args.suite is not None or args.case is None:
-        return bench_suite.run(args)
-    case = load_case_or_report(args.case, False)
-    if case is None:
+    if (args.case is None) == (args.suite is None):
+        print("error: give either CASE.json or --suite DIR", file=sys.stderr)
         return EXIT_INVALID
     planners = args.planners.split(",") if args.planners else list(PLANNER_NAMES)
     unknown = [p for p in planners if p not in PLANNER_NAMES]
@@ -97,6 +95,11 @@ def run(args: argparse.Namespace) -> int:
             peers = list(OMPL_PLANNERS)
         else:
             print("note: ompl not installed (extra 'bench'); OMPL peers skipped", file=sys.stderr)
+    if args.suite is not None:
+        return bench_suite.run_suite_command(args, planners, peers)
+    case = load_case_or_report(args.case, False)
+    if case is None:
+        return EXIT_INVALID
     report = run_benchmark(
         problem_from_case(case),
         planners,

@@ -29,8 +29,7 @@ from planning.benchmark import (
     suite_rows_csv,
     target_lines,
 )
-from planning.ompl_peers import OMPL_PLANNERS, ompl_available
-from planning.planners import PLANNER_NAMES, PostprocessConfig
+from planning.planners import PostprocessConfig
 
 
 def _clean(x: Any) -> Any:
@@ -158,25 +157,6 @@ def run_suite_command(args: argparse.Namespace, planners: list[str], peers: list
     if csv_path:
         Path(csv_path).write_text(suite_rows_csv(report.rows), encoding="utf-8")
     return 0
-
-
-def run(args: argparse.Namespace) -> int:
-    """``bench --suite``: the planners and peers as ``bench CASE.json`` picks them."""
-    if (args.case is None) == (args.suite is None):
-        print("error: give either CASE.json or --suite DIR", file=sys.stderr)
-        return EXIT_INVALID
-    planners = args.planners.split(",") if args.planners else list(PLANNER_NAMES)
-    unknown = [p for p in planners if p not in PLANNER_NAMES]
-    if unknown:
-        print(f"error: unknown planner(s) {', '.join(unknown)}", file=sys.stderr)
-        return EXIT_INVALID
-    peers: list[str] = []
-    if not args.no_ompl:
-        if ompl_available():
-            peers = list(OMPL_PLANNERS)
-        else:
-            print("note: ompl not installed (extra 'bench'); OMPL peers skipped", file=sys.stderr)
-    return run_suite_command(args, planners, peers)
 
 
 def register_arguments(b: argparse.ArgumentParser) -> None:
