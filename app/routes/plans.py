@@ -14,7 +14,7 @@ from app import repositories as repo
 from app.deps import DispatcherDep, SessionDep, SettingsDep
 from app.errors import ApiError
 from app.jobs import schedule_csv, software_version
-from app.models import Job
+from app.models import CaseVersion, Job
 from app.routes.cases import live_case
 from app.schemas.api_common import error_responses
 from app.schemas.case import CaseSpec
@@ -99,17 +99,31 @@ def _new_plan(
     case = live_case(session, case_id)
     version = repo.get_version(session, case_id=case_id, version=case.current_version)
     assert version is not None
+    return _store_job(session, settings, "plan", version, options, options.seed)
+
+
+def _store_job(
+    session: SessionDep,
+    settings: SettingsDep,
+    kind: str,
+    version: CaseVersion,
+    options: PlanOptions,
+    seed: int | None,
+    parent_id: str | None = None,
+) -> Job:
+    """Size-check a plan or smoothing request, check the queue, store its job (committed)."""
     problems = sample_problems(CaseSpec.model_validate(version.data), options, settings.max_samples)
     if problems:
         raise ApiError(422, "invalid request", problems)
     check_queue(session, settings)
     job = repo.create_job(
         session,
-        kind="plan",
+        kind=kind,
         version=version,
         options=options.model_dump(mode="json"),
-        seed=options.seed,
+        seed=seed,
         software_version=software_version(),
+        parent_id=parent_id,
     )
     session.commit()
     return job
@@ -201,20 +215,7 @@ async def resmooth(
     body = cast(BaseModel, options).model_dump(mode="json")
     merged = {**parent.options, **body, "smooth": True}
     full = PlanOptions.model_validate(merged)
-    problems = sample_problems(CaseSpec.model_validate(version.data), full, settings.max_samples)
-    if problems:
-        raise ApiError(422, "invalid request", problems)
-    check_queue(session, settings)
-    job = repo.create_job(
-        session,
-        kind="smoothing",
-        version=version,
-        options=full.model_dump(mode="json"),
-        seed=parent.seed,
-        software_version=software_version(),
-        parent_id=parent.id,
-    )
-    session.commit()
+    job = _store_job(session, settings, "smoothing", version, full, parent.seed, parent.id)
     await enqueue(dispatcher, session, job)
     return accepted(job)
 
