@@ -29,6 +29,11 @@ sphere's ``safety_margin_mm`` grows its radius; the bone's and the fragment's
 faces included. The bone's margin tapers to 0 near the start and the goal (a
 reduction starts and ends in contact, :func:`planning.scene.tapered_margin_mm`);
 the fragment's does not.
+
+Clinical entry: ``clinical`` (:mod:`app.schemas.clinical`) gives the case in the
+frame software's terms; ``start``, ``goal`` and ``workspace`` may then be omitted and
+are derived from it (a given one must agree). The dumped case holds both, and
+validates again to itself.
 """
 
 from __future__ import annotations
@@ -46,11 +51,13 @@ from pydantic import (
     ValidationError,
     ValidationInfo,
     field_validator,
+    model_validator,
 )
 
+from app.schemas.clinical import ClinicalEntry, DerivationError, derive
 from app.schemas.limits import UntrustedInputError, load_json_bytes, read_bounded
 from planning.errors import PlanningError
-from planning.pose import Pose
+from planning.pose import Pose, euler_deg_from_matrix, rotation_angle_rad
 from planning.robot import (
     DEFAULT_BASE_JOINT_ANGLES_DEG,
     DEFAULT_BASE_RADIUS_MM,
@@ -237,8 +244,13 @@ class CaseSpec(_Strict):
         default="ZYX",
         description="intrinsic Z-Y-X, scipy Rotation.from_euler spelling; the only one accepted",
     )
-    start: PoseSpec = Field(description="distal fragment pose now (the start)")
-    goal: PoseSpec = Field(description="target pose: reduced onto the proximal fragment")
+    start: PoseSpec = Field(
+        description="distal fragment pose now (the start); derived when `clinical` is given"
+    )
+    goal: PoseSpec = Field(
+        description="target pose: reduced onto the proximal fragment; derived when "
+        "`clinical` is given"
+    )
     obstacles: Annotated[list[SphereObstacle], Field(max_length=MAX_OBSTACLES)] = Field(
         default_factory=list
     )
@@ -247,6 +259,105 @@ class CaseSpec(_Strict):
     goal_tolerance_mm: Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=50.0)] = 1.0
     fragment: FragmentSpec | None = None
     robot: RobotSpec = Field(default_factory=RobotSpec)
+    clinical: ClinicalEntry | None = Field(
+        default=None,
+        description="the case in clinical terms (deformity, mounting and frame parameters, "
+        "app/schemas/clinical.py); when given, start, goal and workspace may be omitted and "
+        "are derived (the stored case keeps this entry and the derived poses)",
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _derive_from_clinical(cls, data: Any) -> Any:
+        # fills start / goal / workspace (and ring radii from the frame) when a clinical
+        # entry stands in for them; whatever is wrong is reported by the field validation
+        # (a placeholder pose never survives it: _clinical_agrees re-derives and refuses)
+        if not isinstance(data, dict) or data.get("clinical") is None:
+            return data
+        return _with_clinical_derivation(data)
+
+    @field_validator("clinical")
+    @classmethod
+    def _clinical_agrees(cls, v: ClinicalEntry | None, info: ValidationInfo) -> Any:
+        if v is None:
+            return v
+        robot, start, goal = (info.data.get(k) for k in ("robot", "start", "goal"))
+        if robot is None or start is None or goal is None:
+            return v  # their own problems are reported
+        f = v.frame
+        for name, diameter, radius_name in (
+            ("proximal_ring_diameter_mm", f.proximal_ring_diameter_mm, "base_radius_mm"),
+            ("distal_ring_diameter_mm", f.distal_ring_diameter_mm, "platform_radius_mm"),
+        ):
+            radius = float(getattr(robot, radius_name))
+            if diameter is not None and abs(2.0 * radius - diameter) > 1e-9:
+                raise ValueError(
+                    f"frame.{name} = {diameter:g} mm disagrees with robot.{radius_name} = "
+                    f"{radius:g} mm (joint circle diameter {2.0 * radius:g} mm); leave "
+                    f"robot.{radius_name} out to take it from the frame"
+                )
+        try:
+            derived = derive(v, robot.to_geometry())
+        except DerivationError as err:
+            raise ValueError(str(err)) from None
+        for name, given, pose in (("start", start, derived.start), ("goal", goal, derived.goal)):
+            entered = given.to_pose()
+            dp = float(np.linalg.norm(entered.position_mm - pose.position_mm))
+            da = math.degrees(float(rotation_angle_rad(entered.rotation, pose.rotation)))
+            if dp > CLINICAL_POSE_AGREEMENT_MM or da > CLINICAL_POSE_AGREEMENT_DEG:
+                raise ValueError(
+                    f"{name} disagrees with the {name} derived from the clinical entry by "
+                    f"{dp:.4g} mm / {da:.4g} deg ({derived.start_from}); omit {name} to "
+                    "derive it"
+                )
+        return v
+
+
+CLINICAL_POSE_AGREEMENT_MM = 1e-6
+CLINICAL_POSE_AGREEMENT_DEG = 1e-6
+DERIVED_WORKSPACE_MARGIN_MM = 40.0
+"""A case with a clinical entry and no workspace gets the box around its derived start
+and goal grown by this much on every side."""
+_PLACEHOLDER_POSE = {"position_mm": [0.0, 0.0, 0.0], "euler_deg": [0.0, 0.0, 0.0]}
+
+
+def _pose_json(pose: Pose) -> dict[str, list[float]]:
+    return {
+        "position_mm": [float(x) for x in pose.position_mm],
+        "euler_deg": [float(x) for x in euler_deg_from_matrix(pose.rotation)],
+    }
+
+
+def _with_clinical_derivation(data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` with the start, goal, workspace and ring radii a clinical entry gives."""
+    out = dict(data)
+    derived = None
+    try:
+        entry = ClinicalEntry.model_validate(out["clinical"], strict=True)
+        robot = out.get("robot", {})
+        if isinstance(robot, dict):
+            robot = dict(robot)
+            f = entry.frame
+            if f.proximal_ring_diameter_mm is not None and "base_radius_mm" not in robot:
+                robot["base_radius_mm"] = f.proximal_ring_diameter_mm / 2.0
+            if f.distal_ring_diameter_mm is not None and "platform_radius_mm" not in robot:
+                robot["platform_radius_mm"] = f.distal_ring_diameter_mm / 2.0
+            out["robot"] = robot
+        geometry = RobotSpec.model_validate(robot, strict=True).to_geometry()
+        derived = derive(entry, geometry)
+    except (ValidationError, ValueError, PlanningError):
+        derived = None
+    for key in ("start", "goal"):
+        if key not in out:
+            pose = None if derived is None else getattr(derived, key)
+            out[key] = dict(_PLACEHOLDER_POSE) if pose is None else _pose_json(pose)
+    if "workspace" not in out and derived is not None:
+        ends = np.stack([derived.start.position_mm, derived.goal.position_mm])
+        out["workspace"] = {
+            "low_mm": [float(x) for x in ends.min(axis=0) - DERIVED_WORKSPACE_MARGIN_MM],
+            "high_mm": [float(x) for x in ends.max(axis=0) + DERIVED_WORKSPACE_MARGIN_MM],
+        }
+    return out
 
 
 class FieldProblem(BaseModel):
@@ -422,6 +533,11 @@ def reachability_problems(case: CaseSpec) -> list[FieldProblem]:
     problems: list[FieldProblem] = []
     for field in ("start", "goal"):
         problems += _pose_problems(case, validator, field, getattr(case, field))
+    if case.clinical is not None:  # say where a pose the clinician did not type came from
+        how = "struts as mounted" if case.clinical.frame.strut_lengths_mm else "radiographs"
+        for p in problems:
+            if p.field.startswith(("start", "goal")):
+                p.message += f" (pose derived from the clinical entry: {how})"
     return problems
 
 
