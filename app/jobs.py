@@ -87,9 +87,9 @@ def compute_plan(
     from app.services.cases import problem_from_case
     from app.services.planning import plan_with_options
 
-    problem = problem_from_case(validate_case(case_data, reachability=False))
+    case = validate_case(case_data, reachability=False)
     run = _with_hooks(plan_with_options, should_stop, progress)
-    outcome = run(problem, PlanOptions.model_validate(options))
+    outcome = run(problem_from_case(case), PlanOptions.model_validate(options), case)
     return outcome.data, bool(outcome.ok)
 
 
@@ -107,7 +107,8 @@ def compute_smoothing(
     from app.services.planning import failed_motion_json
     from planning.pose import matrix_from_euler_deg
 
-    problem = problem_from_case(validate_case(case_data, reachability=False))
+    case = validate_case(case_data, reachability=False)
+    problem = problem_from_case(case)
     motion = PlanOptions.model_validate({**options, "smooth": True}).motion_options()
     assert motion is not None
     data = {k: v for k, v in parent.items() if k not in MOTION_KEYS}
@@ -119,6 +120,9 @@ def compute_smoothing(
         m = motion_json(problem, np.asarray(wp["position_mm"], float), rotations, motion)
     data.update(m)
     data["clearance_buffer_mm"] = motion.buffer_mm
+    from app.services.clinical import clinical_blocks
+
+    data.update(clinical_blocks(case, data))  # the track follows the new motion
     return data, motion_ok(m)
 
 

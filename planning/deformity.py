@@ -174,11 +174,15 @@ class DeformityParameters:
         return float(deg_from_rad(np.arctan2(t_lat, t_ap)))
 
     def labelled(self) -> dict[str, dict[str, float | str]]:
-        """Each field as ``{"value": |x|, "label": ...}`` (the positive label at 0)."""
+        """Each field as ``{"value": |x|, "label": ...}``; ``"none"`` below 1e-9 (deg or mm)."""
         out: dict[str, dict[str, float | str]] = {}
         for name, (pos, neg) in LABELS.items():
             v = float(getattr(self, name))
-            out[name.rsplit("_", 1)[0]] = {"value": abs(v), "label": pos if v >= 0 else neg}
+            label = "none" if abs(v) < 1e-9 else (pos if v > 0 else neg)
+            out[name.rsplit("_", 1)[0]] = {
+                "value": 0.0 if label == "none" else abs(v),
+                "label": label,
+            }
         return out
 
     def as_array(self) -> FloatArray:

@@ -200,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
     from app.services.cases import problem_from_case
     from app.services.planning import plan_with_options
 
-    outcome = plan_with_options(problem_from_case(case), options)
+    outcome = plan_with_options(problem_from_case(case), options, case)
     code = EXIT_OK if outcome.ok else EXIT_NOT_FOUND
     if csv_path is not None and not _write_csv(outcome.data, csv_path, args.force):
         code = EXIT_INVALID

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from app.reports import rounded as _r
+from app.schemas.case import CaseSpec
 from app.schemas.options import PlanOptions
 from app.services.motion import MotionOptions, full_precision, motion_result_json
 from planning.pipeline import (
@@ -208,6 +209,7 @@ def plan_case_json(
 def plan_with_options(
     problem: PlanningProblem,
     options: PlanOptions,
+    case: CaseSpec | None = None,
     *,
     progress: Callable[[float], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
@@ -215,9 +217,11 @@ def plan_with_options(
     """:func:`plan_case_json` driven by the one options model (CLI and REST alike).
 
     ``time_budget_s`` and ``recovery`` are taken from the model when it declares
-    them (else the pipeline's defaults: 60 s, recovery on).
+    them (else the pipeline's defaults: 60 s, recovery on). With the ``case`` and a
+    clinical entry in it, the plan also carries the ``clinical`` and
+    ``deformity_track`` blocks (:mod:`app.services.clinical`).
     """
-    return plan_case_json(
+    outcome = plan_case_json(
         problem,
         options.planner,
         options.seed,
@@ -230,3 +234,7 @@ def plan_with_options(
         progress=progress,
         should_stop=should_stop,
     )
+    from app.services.clinical import clinical_blocks
+
+    outcome.data.update(clinical_blocks(case, outcome.data))
+    return outcome
