@@ -82,6 +82,23 @@ def _motion_lines(data: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _clinical_lines(data: dict[str, Any]) -> list[str]:
+    """The mounting check and the deformity left at the end, for a clinical case."""
+    clinical, track = data.get("clinical"), data.get("deformity_track")
+    if not clinical:
+        return []
+    check = clinical.get("mounting_check")
+    lines = [f"mounting check: {check['message'] if check else clinical['mounting_check_note']}"]
+    if track and track.get("final"):
+        left = [
+            f"{v['value']:.3f} {v['label']}"
+            for v in track["final"]["labelled"].values()
+            if v["label"] != "none" and v["value"] >= 5e-4
+        ]
+        lines.append(f"deformity left at the end ({track['kind']}): " + (", ".join(left) or "none"))
+    return lines
+
+
 def verdict(data: dict[str, Any], motion: bool, ok: bool) -> str:
     """The one verdict line of a plan: ``CERTIFIED ...`` or ``NOT CERTIFIED: why``."""
     if not motion:
@@ -128,6 +145,7 @@ def text_report(data: dict[str, Any], motion: bool, ok: bool) -> str:
         lines += _path_lines(data)
     if motion:
         lines += _motion_lines(data)
+    lines += _clinical_lines(data)
     lines.append(verdict(data, motion, ok))
     return "\n".join(lines)
 
