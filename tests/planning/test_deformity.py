@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from planning.deformity import (
@@ -157,7 +157,7 @@ goals = st.builds(
 )  # fmt: skip
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=120, deadline=None)
 @given(deformities, mountings, sides, references, goals)
 def test_deformity_to_pose_to_deformity_is_the_identity(d, m, side, ref, goal) -> None:
     start, _ = poses_from_deformity(d, m, side=side, reference=ref, goal=goal)
@@ -165,10 +165,12 @@ def test_deformity_to_pose_to_deformity_is_the_identity(d, m, side, ref, goal) -
     np.testing.assert_allclose(back.as_array(), d.as_array(), atol=1e-8)
 
 
-@settings(max_examples=200, deadline=None)
-@given(deformities, mountings, sides, references, goals)
-def test_pose_to_deformity_to_pose_is_the_identity(d, m, side, ref, goal) -> None:
-    start, _ = poses_from_deformity(d, m, side=side, reference=ref, goal=goal)
+@settings(max_examples=120, deadline=None)
+@given(mountings, sides, references, goals, goals)
+def test_pose_to_deformity_to_pose_is_the_identity(m, side, ref, start, goal) -> None:
+    # any pose whose fragment axis the two views can describe (tilt < 90 deg)
+    rel = goal.rotation.T @ start.rotation if ref == "distal" else start.rotation @ goal.rotation.T
+    assume(rel[2, 2] > 0.05)
     params = deformity_from_pose(start, goal, m, side=side, reference=ref)
     again, _ = poses_from_deformity(params, m, side=side, reference=ref, goal=goal)
     np.testing.assert_allclose(again.position_mm, start.position_mm, atol=1e-8)

@@ -42,6 +42,16 @@ def test_a_clinical_case_is_stored_with_its_entry_and_derived_poses(
     assert plan["clinical"]["mounting_check"]["within_tolerance"] is True
     assert plan["deformity_track"]["kind"] == "robot"
     assert plan["deformity_track"]["axial_rotation_deg"][0] == -8.0
+    # a re-smoothing at another speed gets its own track (not the parent's)
+    r = client.post(
+        f"{API}/plans/{plan['id']}/smoothing", json={"schedule": "robot", "v_max_mm_s": 1.0}
+    )
+    assert r.status_code == 202, r.text
+    assert jobs.run() == ["done"]
+    derived = client.get(f"{API}/plans/{r.json()['id']}").json()
+    track, parent = derived["deformity_track"], plan["deformity_track"]
+    assert track["kind"] == "robot" and len(track["t_s"]) > len(parent["t_s"])
+    assert len(track["t_s"]) == derived["schedule"]["n_samples"]
 
 
 def test_impossible_clinical_entries_are_422_with_field_value_and_limit(
