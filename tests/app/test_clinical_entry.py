@@ -255,3 +255,25 @@ def test_remaining_deformity_along_the_path_when_no_schedule(capsys) -> None:
     assert float(np.linalg.norm(first - start.position_mm)) < 1e-9
     assert track["axial_rotation_deg"][0] == pytest.approx(-8.0, abs=2e-4)  # 8 deg external
     assert track["ap_angulation_deg"][-1] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_distal_reference_labels_map_through_the_reference() -> None:
+    # with a distal reference the moving ring is the proximal one: "proximal" is toward it
+    def case(mounting: dict[str, Any]) -> Any:
+        data = radiographic_case(ap_angulation={"deg": 3, "label": "valgus"})
+        data["clinical"]["reference"] = "distal"
+        data["clinical"]["mounting"] = mounting
+        return validate_case(data)
+
+    labelled = case({"axial_offset": {"mm": 250, "label": "proximal"}})
+    signed = case({"axial_offset_mm": 250.0})
+    assert labelled.start == signed.start
+    want, _ = poses_from_deformity(
+        DeformityParameters(ap_angulation_deg=-3.0),
+        MountingParameters(axial_offset_mm=250.0),
+        side="right",
+        reference="distal",
+        goal=neutral_pose(600.0),
+    )
+    np.testing.assert_allclose(signed.start.position_mm, want.position_mm, atol=1e-12)
+    assert case({"axial_offset": {"mm": 250, "label": "distal"}}).start != signed.start
