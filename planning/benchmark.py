@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from planning.planners.base import PlanResult, Status
+from planning.planners.base import PathSummary, PlanResult, Status
 from planning.planners.postprocess import PostprocessConfig
 from planning.planners.registry import PLANNER_NAMES, PLANNERS, plan
 from planning.scene import PlanningProblem
@@ -56,9 +56,14 @@ class RunRecord:
     plan_time_s: float
     states_checked: int
     motions_checked: int
+    metric_length_mm: float = float("nan")
+    postprocessed_metric_length_mm: float = float("nan")
 
     @classmethod
     def of(cls, r: PlanResult, seed: int) -> RunRecord:
+        """The figures of ``r``; ``*metric_length_mm``: the length in the planner's
+        configuration metric (:func:`configuration_length_mm`), NaN without
+        configurations."""
         raw = r.raw.path_length_mm if r.raw is not None else float("nan")
         return cls(
             planner=r.planner,
@@ -73,7 +78,22 @@ class RunRecord:
             plan_time_s=r.plan_time_s,
             states_checked=r.states_checked,
             motions_checked=r.motions_checked,
+            metric_length_mm=configuration_length_mm(r.raw),
+            postprocessed_metric_length_mm=(
+                configuration_length_mm(r.path) if r.postprocessed else float("nan")
+            ),
         )
+
+
+def configuration_length_mm(path: PathSummary | None) -> float:
+    """Length of a path in the planner's configuration metric: the sum of the
+    Euclidean lengths of its edges in ``x`` (:mod:`planning.planners.base`), which is
+    ``sqrt(|dp|^2 + r^2 |dv|^2)`` per edge in orientation "plan" (the cost the
+    planners minimise there); NaN when the path has no configurations."""
+    if path is None or path.configurations is None:
+        return float("nan")
+    x = np.asarray(path.configurations, dtype=float)
+    return float(np.linalg.norm(np.diff(x, axis=0), axis=1).sum()) if len(x) > 1 else 0.0
 
 
 @dataclass(frozen=True)
@@ -340,6 +360,10 @@ class Scenario:
         Orientation mode the scenario is planned in.
     rotation_weight_mm_per_rad : float, optional
         The OMPL peers' 6-D chart weight in ``plan`` mode.
+    metric : {"translational", "configuration"}
+        The length the bracket bounds and the ratios use: the reference point's
+        translational length (the paper's metric), or the configuration metric the
+        planners minimise in orientation "plan" (:func:`configuration_length_mm`).
     """
 
     name: str
@@ -349,6 +373,7 @@ class Scenario:
     exact: bool
     orientation: str = "interpolate"
     rotation_weight_mm_per_rad: float | None = None
+    metric: str = "translational"
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.lower_mm) and 0.0 < self.lower_mm <= self.upper_mm):
@@ -360,6 +385,11 @@ class Scenario:
             raise ValueError(
                 f"scenario {self.name!r}: orientation {self.orientation!r} must be "
                 "'interpolate' or 'plan'"
+            )
+        if self.metric not in ("translational", "configuration"):
+            raise ValueError(
+                f"scenario {self.name!r}: metric {self.metric!r} must be "
+                "'translational' or 'configuration'"
             )
 
     @property
@@ -395,6 +425,7 @@ class SuiteRow:
     median_time_s: float
     below_lower: int
     note: str = ""
+    metric: str = "translational"
 
 
 @dataclass(frozen=True)
@@ -409,15 +440,24 @@ class SuiteReport:
     wall_time_s: float
 
 
-def _post_or_raw(r: RunRecord) -> float:
-    return r.postprocessed_length_mm if np.isfinite(r.postprocessed_length_mm) else r.path_length_mm
+def _lengths(r: RunRecord, metric: str = "translational") -> tuple[float, float]:
+    """``(raw, post-processed)`` length of a run in ``metric`` (see :class:`Scenario`)."""
+    if metric == "configuration":
+        return r.metric_length_mm, r.postprocessed_metric_length_mm
+    return r.path_length_mm, r.postprocessed_length_mm
+
+
+def _post_or_raw(r: RunRecord, metric: str = "translational") -> float:
+    raw, post = _lengths(r, metric)
+    return post if np.isfinite(post) else raw
 
 
 def below_lower_bound(scenario: Scenario, record: RunRecord) -> bool:
-    """Whether a successful run's raw or post-processed path undercuts the lower bound."""
+    """Whether a successful run's raw or post-processed path undercuts the lower bound
+    (in the scenario's metric)."""
     if record.status != Status.EXACT.value:
         return False
-    lengths = [record.path_length_mm, record.postprocessed_length_mm]
+    lengths = list(_lengths(record, scenario.metric))
     return any(np.isfinite(x) and x < scenario.lower_mm - BELOW_TOLERANCE_MM for x in lengths)
 
 
@@ -425,8 +465,8 @@ def suite_row(scenario: Scenario, row: BenchRow, records: Sequence[RunRecord]) -
     """The suite figures of one planner's runs on ``scenario``."""
     ok = [r for r in records if r.status == Status.EXACT.value]
     ref = scenario.lower_mm
-    post = np.array([_post_or_raw(r) for r in ok], dtype=float) / ref
-    raw = np.array([r.path_length_mm for r in ok], dtype=float) / ref
+    post = np.array([_post_or_raw(r, scenario.metric) for r in ok], dtype=float) / ref
+    raw = np.array([_lengths(r, scenario.metric)[0] for r in ok], dtype=float) / ref
     nan = float("nan")
     return SuiteRow(
         scenario=scenario.name,
@@ -444,6 +484,7 @@ def suite_row(scenario: Scenario, row: BenchRow, records: Sequence[RunRecord]) -
         max_raw_ratio=float(raw.max()) if raw.size else nan,
         median_time_s=row.median_time_s,
         below_lower=sum(below_lower_bound(scenario, r) for r in records),
+        metric=scenario.metric,
     )
 
 
@@ -565,7 +606,8 @@ def format_suite(report: SuiteReport) -> str:
     lines = [
         f"Path quality suite ({report.repetitions} runs per planner, seeds "
         f"{report.seed0}..{report.seed0 + report.repetitions - 1}); ratio = translational "
-        "length / optimum (or / lower bound of a bracket), over successful runs",
+        "length (configuration length where a scenario says so) / optimum (or / lower bound "
+        "of a bracket), over successful runs",
     ]
     head = (
         f"{'planner':<24}{'success':>8}{'mean':>9}{'max':>9}{'mean raw':>10}{'max raw':>9}"
@@ -580,6 +622,8 @@ def format_suite(report: SuiteReport) -> str:
             ref = f"optimum {r0.reference_mm:.5f} mm"
         else:
             ref = f"bracket [{r0.reference_mm:.4f}, {r0.upper_mm:.4f}] mm"
+        if r0.metric == "configuration":
+            ref += " (configuration metric sqrt(|dp|^2 + r^2 |dv|^2))"
         lines += ["", f"{name}: {ref}", head]
         for r in rows:
             flag = f"BELOW LOWER BOUND x{r.below_lower}" if r.below_lower else ""

@@ -78,6 +78,7 @@ def load_scenario(path: Path) -> Scenario:
             exact=bool(suite.get("exact", False)),
             orientation=str(suite.get("orientation", "interpolate")),
             rotation_weight_mm_per_rad=None if weight is None else float(weight),
+            metric=str(suite.get("metric", "translational")),
         )
     except KeyError as err:
         raise ScenarioError(f"{path}: suite.{err.args[0]} is missing") from None
@@ -134,6 +135,7 @@ def run_suite_command(args: argparse.Namespace, planners: list[str], peers: list
                     "upper_mm": s.upper_mm,
                     "exact": s.exact,
                     "orientation": s.orientation,
+                    "metric": s.metric,
                 }
                 for s in scenarios
             ],

@@ -26,13 +26,17 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from optima import (  # noqa: E402
+    configuration_length_mm,
     coupled_path_valid,
+    minkowski_lower_bound_mm,
     polyline_length_mm,
     polyline_optimum,
     pose_path_valid,
     rim_lower_bound_mm,
     safe_polygon,
     sphere_detour,
+    tilt_dock_optimum,
+    tilt_witness_uz,
 )
 
 from app.schemas.case import validate_case  # noqa: E402
@@ -148,12 +152,38 @@ def disc_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, An
     }
 
 
+def _weight(problem: PlanningProblem, suite: dict[str, Any]) -> float:
+    """The chart weight ``r`` of the configuration metric: the planners use the fragment
+    radius (``CommonConfig.rotation_metric_mm_per_rad`` None); the file must agree."""
+    frag = problem.scene.fragment
+    assert frag is not None
+    r = float(suite["rotation_weight_mm_per_rad"])
+    if abs(r - frag.radius_mm) > 1e-12:
+        raise ValueError(f"rotation_weight_mm_per_rad {r} must equal the fragment radius")
+    return r
+
+
+def _rotvec(rot: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return np.asarray(Rotation.from_matrix(rot).as_rotvec(), dtype=float)
+
+
+def _pose_list(poses: list[Pose]) -> list[dict[str, list[float]]]:
+    return [
+        {"position_mm": p.position_mm.tolist(), "euler_deg": p.euler_deg.tolist()} for p in poses
+    ]
+
+
 def rim_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any]:
     bone = problem.scene.bone
     assert bone is not None
+    r = _weight(problem, suite)
     s_pose, g_pose = problem.start, problem.goal
     s, g = s_pose.position_mm, g_pose.position_mm
-    lower = rim_lower_bound_mm(s, g, np.asarray(bone.center_xy_mm), bone.radius_mm, bone.z_min_mm)
+    rim = rim_lower_bound_mm(s, g, np.asarray(bone.center_xy_mm), bone.radius_mm, bone.z_min_mm)
+    turn_mm = r * float(np.linalg.norm(_rotvec(s_pose.rotation.T @ g_pose.rotation)))
+    lower = minkowski_lower_bound_mm(rim, turn_mm)
 
     def poses(x: np.ndarray) -> list[Pose]:
         a = np.array([x[0], s[1], x[1]])
@@ -162,7 +192,7 @@ def rim_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any
 
     def cost(x: np.ndarray) -> float:
         ps = poses(x)
-        length = polyline_length_mm(np.stack([p.position_mm for p in ps]))
+        length = configuration_length_mm(ps, r)
         return length if pose_path_valid(problem, ps, PIECES) else length + 1e3
 
     x0 = np.array(suite.get("witness_x0", [s[0], bone.z_min_mm - 10.0, g[0] + 10.0, g[2] - 5.0]))
@@ -172,30 +202,142 @@ def rim_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any
     witness = poses(res.x)
     if not pose_path_valid(problem, witness, PIECES):
         raise RuntimeError("no valid witness path found for the upper bound")
-    upper = polyline_length_mm(np.stack([p.position_mm for p in witness]))
+    upper = configuration_length_mm(witness, r)
     return {
+        "metric": "configuration",
         "lower_mm": lower,
         "upper_mm": upper,
         "optimum_mm": None,
         "exact": False,
         "numeric_mm": None,
-        "witness": [
-            {"position_mm": p.position_mm.tolist(), "euler_deg": p.euler_deg.tolist()}
-            for p in witness
-        ],
+        "translational_lower_mm": rim,
+        "translational_upper_mm": polyline_length_mm(np.stack([p.position_mm for p in witness])),
+        "witness": _pose_list(witness),
         "how": (
-            "lower: the reference point may not enter the bone, so a path crosses the cylinder "
-            "rho = r last at or below the end face: min over the rim circle of |s - q| + |q - g| "
-            "(grid of 2^16 angles less its Lipschitz error); it relaxes the solid fragment and "
-            "the rotation. upper: start -> pull out (start rotation) -> move while turning to "
-            "the goal rotation -> dock, waypoints optimised by Nelder-Mead, every motion "
-            "(linear position, slerp rotation) accepted by the scene's motion validator "
+            "configuration metric sqrt(|dp|^2 + r^2 |dv|^2) (r the fragment radius, the "
+            "planners' cost in orientation plan). lower: sqrt(L_p^2 + (r theta)^2) "
+            "(Minkowski), L_p the translational rim bound (the reference point may not enter "
+            "the bone, so a path crosses the cylinder rho = r last at or below the end face: "
+            "min over the rim circle of |s - q| + |q - g|, grid of 2^16 angles less its "
+            "Lipschitz error), theta the start-goal rotation angle; it relaxes the solid "
+            "fragment. upper: start -> pull out (start rotation) -> move while turning to "
+            "the goal rotation -> dock, waypoints optimised by Nelder-Mead in the "
+            "configuration metric, every motion (linear position, slerp rotation = the "
+            "chart's straight line here) accepted by the scene's motion validator "
             f"(checked as {PIECES} pieces each)"
         ),
     }
 
 
-METHODS = {"sphere": sphere_method, "disc": disc_method, "rim": rim_method}
+TILT_EPS_MM = 1e-2
+"""Offset of the ``tilt`` witness below the relaxed obstacle."""
+TILT_PIECE_MM = 2e-3
+"""Longest piece of the ``tilt`` witness."""
+
+
+def tilt_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any]:
+    """Exact optimum of a tilted fragment docking coaxially onto the bone's end face.
+
+    Argument (also in the README). Let ``r`` be the fragment radius (= the chart
+    weight), ``t`` the tilt of the fragment axis from the bone axis (vertical), ``z``
+    the reference point's height above the bone's lower face. The top face is a disc
+    of radius ``r`` about the reference point; its highest point lies ``r sin t`` above
+    it, horizontally ``r cos t <= r`` from it. The workspace keeps the reference point
+    within ``w`` (its xy half-width, the box centred on the bone axis) of the axis, with
+    ``sqrt(2) w + r < R_bone``, and below ``z_max - r``: so that point is inside the
+    open bone whenever ``z + r sin t > 0``. Every valid pose therefore has
+    ``z <= f(u) = -r sin(u / r)``, ``u = r t``. Along a motion ``|dz| <= |dp|`` and
+    ``r |dt| <= r |omega| <= r |dv|`` (the chart's exponential Jacobian has norm <= 1),
+    so the curve ``(u, z)`` is no longer than the motion in the configuration metric.
+    A curve reaching ``t = pi / 2`` is longer than ``r (pi - t_start)``, more than the
+    optimum below (checked). Otherwise it lies in ``D = {0 <= u <= pi r / 2, z <= f(u)}``,
+    where ``f`` is convex: with ``C`` the convex hull of ``A`` (the start) and the
+    epigraph ``K`` of ``f``, after its last point in ``C \\ int K`` (on the tangent
+    segment ``A T``) the curve lies outside ``C``, and its nearest-point projection
+    onto ``C`` (1-Lipschitz) runs along ``dC`` to ``B``: the length is at least
+    ``|A - T| + arc(T -> B)`` (:func:`optima.tilt_dock_optimum`). A path with the
+    reference point on the axis turning about one horizontal axis realises the curve,
+    so the bound is the optimum (an infimum: that path slides in contact); the witness
+    runs ``eps`` below it and is checked by the scene's motion validator.
+    """
+    sc = problem.scene
+    bone, frag = sc.bone, sc.fragment
+    assert bone is not None and frag is not None
+    r = _weight(problem, suite)
+    s_pose, g_pose = problem.start, problem.goal
+    axis = np.array([bone.center_xy_mm[0], bone.center_xy_mm[1]])
+    lo, hi = sc.workspace.low_mm, sc.workspace.high_mm
+    w = float(np.max(np.abs(np.concatenate([lo[:2] - axis, hi[:2] - axis]))))
+    if not np.sqrt(2.0) * w + frag.radius_mm < bone.radius_mm:
+        raise ValueError("tilt: the workspace must keep the top face's rim inside the bone disc")
+    if not hi[2] + frag.radius_mm < bone.z_max_mm:
+        raise ValueError("tilt: the workspace must keep the top face below the bone's far end")
+    for name, pose in (("start", s_pose), ("goal", g_pose)):
+        if not np.allclose(pose.position_mm[:2], axis, atol=1e-12):
+            raise ValueError(f"tilt: the {name} must lie on the bone axis")
+    if not np.allclose(g_pose.rotation, np.eye(3), atol=1e-12):
+        raise ValueError("tilt: the goal rotation must be the identity (coaxial)")
+    n = _rotvec(s_pose.rotation)
+    tilt = float(np.linalg.norm(n))
+    if tilt == 0.0 or abs(n[2]) > 1e-12:
+        raise ValueError("tilt: the start must be tilted about one horizontal axis")
+    n = n / tilt
+    z_face = bone.z_min_mm
+    u_a, z_a = r * tilt, float(s_pose.position_mm[2] - z_face)
+    if abs(float(g_pose.position_mm[2]) - z_face) > 1e-12:
+        raise ValueError("tilt: the goal must dock at the bone's end face")
+    opt = tilt_dock_optimum(u_a, z_a, r)
+    if not r * (np.pi - tilt) > opt.length_mm:
+        raise ValueError("tilt: curves through t = pi/2 are not excluded by length")
+    lower = opt.length_mm - 1e-9
+
+    from scipy.spatial.transform import Rotation
+
+    uz = tilt_witness_uz(u_a, z_a, r, TILT_EPS_MM, TILT_PIECE_MM)
+    rot = Rotation.from_rotvec(np.outer(uz[:, 0] / r, n)).as_matrix()
+    base = s_pose.position_mm
+    witness = [
+        Pose(np.array([base[0], base[1], z_face + z]), rm)
+        for (_, z), rm in zip(uz, rot, strict=True)
+    ]
+    witness[0], witness[-1] = s_pose, g_pose
+    if not pose_path_valid(problem, witness, 1):
+        raise RuntimeError("tilt: the witness path is not valid")
+    upper = configuration_length_mm(witness, r)
+    straight = [s_pose, g_pose]
+    return {
+        "metric": "configuration",
+        "lower_mm": lower,
+        "upper_mm": upper,
+        "optimum_mm": lower,
+        "exact": True,
+        "numeric_mm": None,
+        "tangent_tilt_deg": float(np.rad2deg(opt.tangent_u_mm / r)),
+        "straight_mm": configuration_length_mm(straight, r),
+        "straight_valid": pose_path_valid(problem, straight, 200),
+        "witness_vertices": len(witness),
+        "how": (
+            "configuration metric sqrt(|dp|^2 + r^2 |dv|^2), r the fragment radius. "
+            "relaxation: the top face's highest rim point (r sin t above the reference "
+            "point, inside the bone disc because the workspace keeps the point near the axis) "
+            "may not enter the bone, so every valid pose has z <= -r sin(u / r), u = r t; "
+            "projecting a motion onto (u, z) does not lengthen it; that region's complement is "
+            "convex, so the shortest curve is the tangent from the start to the curve plus "
+            "the curve (projection onto the convex hull of the start and the epigraph): "
+            "exact optimum (an infimum, in sliding contact). witness: that curve lowered by "
+            f"{TILT_EPS_MM:g} mm, pieces of {TILT_PIECE_MM:g} mm, turning about one horizontal "
+            "axis (the chart's straight line), then a pure translation into contact, every "
+            "motion accepted by the scene's motion validator"
+        ),
+    }
+
+
+METHODS = {
+    "sphere": sphere_method,
+    "disc": disc_method,
+    "rim": rim_method,
+    "tilt": tilt_method,
+}
 FIGURES = ("lower_mm", "upper_mm", "optimum_mm", "numeric_mm")
 
 

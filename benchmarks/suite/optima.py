@@ -305,3 +305,131 @@ def polyline_optimum(
         flat = pts * np.array([1.0, 1.0, 0.0])
         clear = min(clear, float(segment_point_distance_mm(flat[:-1], flat[1:], lift).min() - r))
     return NumericOptimum(polyline_length_mm(pts), pts, clear)
+
+
+def configuration_length_mm(poses: list[Pose], weight_mm_per_rad: float) -> float:
+    """Length of a pose polyline in the planners' orientation-"plan" metric.
+
+    ``x = [p, r rotvec(R_0^T R)]`` (``R_0`` the first pose's rotation, ``r`` =
+    ``weight_mm_per_rad``), summed Euclidean edge lengths ``sqrt(|dp|^2 + r^2 |dv|^2)``.
+    This is the length of the motion the planners make between the poses (straight
+    in ``x``); it equals the slerp motion :func:`pose_path_valid` checks whenever each
+    edge turns about one fixed axis through ``R_0`` (e.g. the edges of the witnesses
+    here, which turn from ``v = 0`` or keep ``v`` fixed, or turn about one axis).
+    """
+    from scipy.spatial.transform import Rotation
+
+    r0 = poses[0].rotation
+    p = np.stack([q.position_mm for q in poses])
+    v = np.stack([Rotation.from_matrix(r0.T @ q.rotation).as_rotvec() for q in poses])
+    x = np.concatenate([p, weight_mm_per_rad * v], axis=1)
+    return float(np.linalg.norm(np.diff(x, axis=0), axis=1).sum())
+
+
+def minkowski_lower_bound_mm(translational_lower_mm: float, rotation_lower_mm: float) -> float:
+    """``sqrt(L_p^2 + L_v^2)``: a lower bound of ``int sqrt(|p'|^2 + r^2 |v'|^2)`` ds.
+
+    Minkowski's integral inequality: the integral of the norm of ``(|p'|, r |v'|)`` is at
+    least the norm of its integrals ``(int |p'|, int r |v'|)``, and each integral is at
+    least its own lower bound (``L_p`` the translational one; ``L_v = r |v_goal|``, the
+    chart distance of the rotation part, straight lines being the chart's shortest).
+    """
+    return float(np.hypot(translational_lower_mm, rotation_lower_mm))
+
+
+@dataclass(frozen=True)
+class TiltDock:
+    """The exact optimum of the ``tilt`` scenario in the plane ``(u, z)``.
+
+    ``u = r t`` (``t`` the fragment axis' tilt, ``r`` the fragment radius = the chart
+    weight), ``z`` the reference point's height relative to the bone's end face; the
+    relaxed obstacle is ``z > f(u) = -r sin(u / r)``. The start ``A = (u_a, z_a)`` lies
+    below the curve, the goal ``B = (0, 0)`` on it.
+
+    Attributes
+    ----------
+    length_mm : float
+        ``|A - T| + arc(T -> B)``: the tangent from ``A`` to the curve, then the curve.
+    tangent_u_mm : float
+        ``u`` of the tangent point ``T`` (0 when the segment ``A -> B`` misses the obstacle:
+        then the optimum is that segment).
+    """
+
+    length_mm: float
+    tangent_u_mm: float
+
+
+def tilt_curve_mm(u_mm: FloatArray, r_mm: float) -> FloatArray:
+    """``f(u) = -r sin(u / r)``: the highest rim point of a top face tilted ``u / r`` rad
+    lies ``r sin(u / r)`` above the reference point."""
+    return np.asarray(-r_mm * np.sin(np.asarray(u_mm, float) / r_mm), dtype=float)
+
+
+def tilt_arc_mm(u_mm: float, r_mm: float) -> float:
+    """Arc length of ``f`` from ``u = 0`` to ``u_mm`` (adaptive quadrature, ~1e-13 mm)."""
+    from scipy.integrate import quad
+
+    val, _ = quad(lambda w: np.sqrt(1.0 + np.cos(w / r_mm) ** 2), 0.0, u_mm, epsabs=1e-14)
+    return float(val)
+
+
+def tilt_dock_optimum(u_a_mm: float, z_a_mm: float, r_mm: float) -> TiltDock:
+    """Shortest path from ``A = (u_a, z_a)`` (``z_a <= f(u_a)``) to ``(0, 0)`` in
+    ``{z <= f(u)}``, ``0 <= u_a < pi r / 2`` (see :class:`TiltDock`, the proof in the
+    README and :func:`compute_optima.tilt_method`).
+
+    ``f`` is convex on ``[0, pi r / 2]`` (``f'' = sin(u / r) / r >= 0``), so the taut
+    string from ``A`` is a tangent segment to ``T`` and then the curve; ``T`` solves
+    ``f(u) - z_a = f'(u) (u - u_a)``, whose left side minus right side is increasing in
+    ``u`` on ``[0, u_a]`` (derivative ``f''(u) (u_a - u) >= 0``): a unique root, by
+    bisection to 1e-15 mm; the length is stationary in ``u`` at ``T``, so that error
+    enters squared.
+    """
+    from scipy.optimize import brentq
+
+    if not (0.0 <= u_a_mm < 0.5 * np.pi * r_mm):
+        raise ValueError(f"u_a = {u_a_mm} mm must lie in [0, pi r / 2) = [0, {np.pi * r_mm / 2})")
+    f0 = float(tilt_curve_mm(np.array(u_a_mm), r_mm))
+    if z_a_mm > f0 + 1e-12:
+        raise ValueError(f"start z {z_a_mm} mm lies above the curve f(u_a) = {f0} mm")
+
+    def gap(u: float) -> float:
+        f = float(tilt_curve_mm(np.array(u), r_mm))
+        return f - z_a_mm + np.cos(u / r_mm) * (u - u_a_mm)
+
+    if gap(0.0) >= 0.0:  # the segment A -> B stays below the curve: straight
+        return TiltDock(float(np.hypot(u_a_mm, z_a_mm)), 0.0)
+    u_t = float(brentq(gap, 0.0, u_a_mm, xtol=1e-15))
+    z_t = float(tilt_curve_mm(np.array(u_t), r_mm))
+    length = float(np.hypot(u_a_mm - u_t, z_a_mm - z_t)) + tilt_arc_mm(u_t, r_mm)
+    return TiltDock(length, u_t)
+
+
+def tilt_witness_uz(
+    u_a_mm: float, z_a_mm: float, r_mm: float, eps_mm: float = 1e-2, piece_mm: float = 2e-3
+) -> FloatArray:
+    """``(N, 2)`` polyline ``(u, z)`` strictly inside ``{z < f(u)}`` from ``A`` to
+    ``(0, -eps)``, then ``(0, 0)``: the tangent to the curve lowered by ``eps``, chords of
+    that curve ``eps`` long (sagitta ``<= eps^2 / (8 r)``, so they stay below ``f``), and
+    the final pure translation of ``eps``; every piece at most ``piece_mm`` long (the
+    motion validator's interval test needs margins of a few piece lengths: a turn moves
+    the fragment's far end ``sqrt(r^2 + length^2) / r`` times faster than ``u``)."""
+    opt = tilt_dock_optimum(u_a_mm, z_a_mm + eps_mm, r_mm)
+    u_t = opt.tangent_u_mm
+    k = max(int(np.ceil(tilt_arc_mm(u_t, r_mm) / eps_mm)), 1)
+    u = np.linspace(u_t, 0.0, k + 1)
+    curve = np.stack([u, tilt_curve_mm(u, r_mm) - eps_mm], axis=1)
+    a = np.array([u_a_mm, z_a_mm])
+    pts = np.vstack([a[None], curve, [[0.0, 0.0]]])
+    return subdivided_2d(pts, piece_mm)
+
+
+def subdivided_2d(points: FloatArray, step: float) -> FloatArray:
+    """The same 2-D polyline, every segment cut into pieces at most ``step`` long."""
+    p = np.asarray(points, dtype=float)
+    out = []
+    for a, b in itertools.pairwise(p):
+        k = max(int(np.ceil(np.linalg.norm(b - a) / step)), 1)
+        out.append(a + np.linspace(0.0, 1.0, k + 1)[:-1, None] * (b - a))
+    out.append(p[-1:])
+    return np.vstack(out)

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planning.planners.base import Context, bounded
+from planning.planners.sixdof_polish import polish_docked
 from planning.units import FloatArray
 from planning.validity import MARGIN_COLUMNS
 
@@ -338,7 +339,7 @@ def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArr
         if 0 < k < p.shape[0] - 1:
             head = _postprocess_run(ctx, p[: k + 1], cfg)
             tail = _postprocess_run(ctx, p[k:], cfg)
-            return np.asarray(np.concatenate([head, tail[1:]]), dtype=float)
+            return polish_docked(ctx, np.asarray(np.concatenate([head, tail[1:]]), dtype=float))
     return _postprocess_run(ctx, p, cfg)
 
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 
 from app.commands.bench_suite import load_scenario, load_suite
 from app.schemas.case import validate_case
@@ -126,8 +127,12 @@ def test_stored_bounds_match_the_closed_forms():
         bone.radius_mm,
         bone.z_min_mm,
     )
-    assert data["suite"]["lower_mm"] == pytest.approx(lb, abs=1e-9)
-    assert lb <= data["suite"]["upper_mm"]
+    turn = Rotation.from_matrix(problem.start.rotation.T @ problem.goal.rotation).magnitude()
+    r = data["suite"]["rotation_weight_mm_per_rad"]
+    assert data["suite"]["metric"] == "configuration"
+    assert data["suite"]["translational_lower_mm"] == pytest.approx(lb, abs=1e-9)
+    assert data["suite"]["lower_mm"] == pytest.approx(np.hypot(lb, r * turn), abs=1e-9)
+    assert data["suite"]["lower_mm"] <= data["suite"]["upper_mm"]
 
 
 def test_witness_of_an_exact_optimum_is_valid_and_tight():
@@ -151,9 +156,65 @@ def test_sixdof_witness_is_valid_and_the_direct_motion_is_not():
         Pose.from_euler_deg(p["position_mm"], p["euler_deg"]) for p in data["suite"]["witness"]
     ]
     assert optima.pose_path_valid(problem, poses, 200)
-    length = optima.polyline_length_mm(np.stack([p.position_mm for p in poses]))
+    r = data["suite"]["rotation_weight_mm_per_rad"]
+    length = optima.configuration_length_mm(poses, r)
     assert length == pytest.approx(data["suite"]["upper_mm"], abs=1e-6)
+    trans = optima.polyline_length_mm(np.stack([p.position_mm for p in poses]))
+    assert trans == pytest.approx(data["suite"]["translational_upper_mm"], abs=1e-6)
     assert not optima.pose_path_valid(problem, [problem.start, problem.goal])
+
+
+def _tilt_start(problem):
+    rv = Rotation.from_matrix(problem.start.rotation).as_rotvec()
+    r = problem.scene.fragment.radius_mm
+    return r * float(np.linalg.norm(rv)), float(problem.start.position_mm[2] - 600.0), r
+
+
+def test_tilt_optimum_is_stored_exact_and_beats_no_valid_path():
+    data, problem = _scenario("sixdof_tilt")
+    suite = data["suite"]
+    u_a, z_a, r = _tilt_start(problem)
+    opt = optima.tilt_dock_optimum(u_a, z_a, r)
+    assert suite["exact"] and suite["metric"] == "configuration"
+    assert suite["lower_mm"] == pytest.approx(opt.length_mm, abs=2e-9)
+    assert suite["lower_mm"] <= opt.length_mm
+    # the straight 6-D motion is shorter than the optimum and collides; so does the
+    # paper's coupled orientation (progress slerp) on that line
+    straight = optima.configuration_length_mm([problem.start, problem.goal], r)
+    assert straight < suite["lower_mm"]
+    assert not optima.pose_path_valid(problem, [problem.start, problem.goal], 200)
+    line = np.linspace(problem.start.position_mm, problem.goal.position_mm, 400)
+    assert not optima.coupled_path_valid(problem, line)
+    # the witness: strictly below the relaxed obstacle, valid, within 4e-3 mm
+    uz = optima.tilt_witness_uz(u_a, z_a, r, 1e-2, 2e-3)
+    assert np.all(uz[1:-1, 1] < optima.tilt_curve_mm(uz[1:-1, 0], r))
+    assert suite["upper_mm"] - suite["lower_mm"] < 4e-3
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(5.0, 60.0), st.floats(0.02, 1.0), st.integers(0, 2**32 - 1))
+def test_no_polyline_below_the_tilt_curve_is_shorter_than_the_optimum(tilt_deg, gap, seed):
+    r = 10.0
+    u_a = r * np.deg2rad(tilt_deg)
+    z_a = float(optima.tilt_curve_mm(np.array(u_a), r)) - gap
+    opt = optima.tilt_dock_optimum(u_a, z_a, r)
+    assert opt.length_mm >= np.hypot(u_a, z_a) - 1e-12
+    # the eps-witness stays strictly in the region and is only O(eps) longer
+    w = optima.tilt_witness_uz(u_a, z_a, r, 1e-2, 5e-2)
+    assert np.all(w[1:-1, 1] < optima.tilt_curve_mm(w[1:-1, 0], r))
+    wl = float(np.linalg.norm(np.diff(w, axis=0), axis=1).sum())
+    assert opt.length_mm - 1e-9 <= wl <= opt.length_mm + 0.05
+    # random polylines inside the region (densely checked) are never shorter
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        k = int(rng.integers(1, 6))
+        u = np.sort(rng.uniform(0.0, u_a, k))[::-1]
+        z = optima.tilt_curve_mm(u, r) - rng.uniform(0.0, 3.0, k)
+        pts = np.vstack([[u_a, z_a], np.stack([u, z], axis=1), [0.0, 0.0]])
+        dense = optima.subdivided_2d(pts, 1e-3)
+        if np.all(dense[:, 1] <= optima.tilt_curve_mm(dense[:, 0], r) + 1e-12):
+            length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+            assert length >= opt.length_mm - 1e-9
 
 
 def test_every_scenario_file_loads_with_a_sound_bracket():
