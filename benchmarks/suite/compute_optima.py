@@ -32,6 +32,7 @@ from optima import (  # noqa: E402
     polyline_length_mm,
     polyline_optimum,
     pose_path_valid,
+    relax_axis_witness,
     rim_lower_bound_mm,
     safe_polygon,
     sphere_detour,
@@ -169,6 +170,16 @@ def _rotvec(rot: np.ndarray) -> np.ndarray:
     return np.asarray(Rotation.from_matrix(rot).as_rotvec(), dtype=float)
 
 
+def _rotation(rotvec: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return np.asarray(Rotation.from_rotvec(rotvec).as_matrix(), dtype=float)
+
+
+WITNESS_PIECES = 200
+"""Each motion of the relaxed 6-DOF witness is checked as this many pieces."""
+
+
 def _pose_list(poses: list[Pose]) -> list[dict[str, list[float]]]:
     return [
         {"position_mm": p.position_mm.tolist(), "euler_deg": p.euler_deg.tolist()} for p in poses
@@ -199,9 +210,22 @@ def rim_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any
     res = minimize(
         cost, x0, method="Nelder-Mead", options={"xatol": 1e-5, "fatol": 1e-6, "maxiter": 4000}
     )
-    witness = poses(res.x)
-    if not pose_path_valid(problem, witness, PIECES):
+    coarse = poses(res.x)
+    if not pose_path_valid(problem, coarse, PIECES):
         raise RuntimeError("no valid witness path found for the upper bound")
+    # then pulled taut (positions and the fraction of the start-goal rotation)
+    lam0 = np.array([0.0, 0.0, 1.0, 1.0])
+    pos, lam = relax_axis_witness(problem, np.stack([p.position_mm for p in coarse]), lam0, r)
+    witness = (
+        [s_pose]
+        + [
+            Pose(p, s_pose.rotation @ _rotation(f * _rotvec(s_pose.rotation.T @ g_pose.rotation)))
+            for p, f in zip(pos[1:-1], lam[1:-1], strict=True)
+        ]
+        + [g_pose]
+    )
+    if not pose_path_valid(problem, witness, WITNESS_PIECES):
+        raise RuntimeError("the relaxed witness path is not valid")
     upper = configuration_length_mm(witness, r)
     return {
         "metric": "configuration",
@@ -222,9 +246,10 @@ def rim_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any
             "Lipschitz error), theta the start-goal rotation angle; it relaxes the solid "
             "fragment. upper: start -> pull out (start rotation) -> move while turning to "
             "the goal rotation -> dock, waypoints optimised by Nelder-Mead in the "
-            "configuration metric, every motion (linear position, slerp rotation = the "
-            "chart's straight line here) accepted by the scene's motion validator "
-            f"(checked as {PIECES} pieces each)"
+            "configuration metric, then pulled taut (densified to 1, 0.5, 0.25 mm, red-black "
+            "midpoint relaxation; every rotation on the start-goal geodesic, so slerp = the "
+            "chart's straight line), every motion accepted by the scene's motion validator "
+            f"(checked as {WITNESS_PIECES} pieces each)"
         ),
     }
 

@@ -433,3 +433,83 @@ def subdivided_2d(points: FloatArray, step: float) -> FloatArray:
         out.append(a + np.linspace(0.0, 1.0, k + 1)[:-1, None] * (b - a))
     out.append(p[-1:])
     return np.vstack(out)
+
+
+def relax_axis_witness(
+    problem: PlanningProblem,
+    positions_mm: FloatArray,
+    lam: FloatArray,
+    weight_mm_per_rad: float,
+    edges_mm: tuple[float, ...] = (1.0, 0.5, 0.25),
+    sweeps: int = 60,
+    piece_mm: float = 0.02,
+) -> tuple[FloatArray, FloatArray]:
+    """Pull a witness taut: positions ``(N, 3)`` and rotation fractions ``lam`` ``(N,)``.
+
+    The poses are ``(p_i, R_start exp(lam_i v_goal))`` (``v_goal`` the start-goal
+    rotation vector): every rotation lies on that one geodesic, so the slerp between
+    two of them *is* the configuration chart's straight line and the configuration
+    length is ``sum sqrt(|dp|^2 + (r |v_goal| dlam)^2)``. Coarse to fine (edges at most
+    ``edges_mm`` in ``(p, r |v_goal| lam)``), red-black sweeps move each inner vertex a
+    fraction ``alpha`` towards its neighbours' midpoint (never longer), accepted only
+    when the scene's motion validator passes both new motions; ``alpha`` doubles on
+    success and halves on rejection; a motion counts as valid when the validator passes
+    it cut into pieces of at most ``piece_mm``. Written apart from the planners' post-processing
+    (only the scene's validity is shared), as the suite's optima must be.
+    """
+    from scipy.spatial.transform import Rotation
+
+    mv = make_validators(problem.scene)
+    r0 = problem.start.rotation
+    vg = Rotation.from_matrix(r0.T @ problem.goal.rotation).as_rotvec()
+    scale = weight_mm_per_rad * float(np.linalg.norm(vg))
+    y = np.concatenate(
+        [np.asarray(positions_mm, float), scale * np.asarray(lam, float)[:, None]], 1
+    )
+
+    def rot(col: FloatArray) -> FloatArray:
+        frac = col / scale if scale > 0 else np.zeros_like(col)
+        return np.asarray(r0 @ Rotation.from_rotvec(np.outer(frac, vg)).as_matrix(), dtype=float)
+
+    def valid(a: FloatArray, b: FloatArray) -> np.ndarray:
+        # every motion checked as pieces of at most piece_mm (the validator's interval
+        # test proves a motion near contact only in short pieces)
+        k = max(int(np.ceil(float(np.linalg.norm(b - a, axis=1).max()) / piece_mm)), 1)
+        f = np.linspace(0.0, 1.0, k + 1)
+        q = a[:, None, :] + f[None, :, None] * (b - a)[:, None, :]
+        q0, q1 = q[:, :-1].reshape(-1, 4), q[:, 1:].reshape(-1, 4)
+        ok = mv.check_motions(q0[:, :3], rot(q0[:, 3]), q1[:, :3], rot(q1[:, 3]))
+        return np.asarray(ok, dtype=bool).reshape(a.shape[0], k).all(axis=1)
+
+    for edge in edges_mm:
+        y = subdivided_nd(y, edge)
+        n = y.shape[0]
+        alpha = np.ones(n)
+        for _ in range(sweeps):
+            before = float(np.linalg.norm(np.diff(y, axis=0), axis=1).sum())
+            for first in (1, 2):
+                idx = np.arange(first, n - 1, 2)
+                if idx.size == 0:
+                    continue
+                cand = y[idx] + alpha[idx, None] * (0.5 * (y[idx - 1] + y[idx + 1]) - y[idx])
+                m = idx.size
+                ok = valid(np.concatenate([y[idx - 1], cand]), np.concatenate([cand, y[idx + 1]]))
+                good = ok[:m] & ok[m:]
+                y[idx[good]] = cand[good]
+                alpha[idx[good]] = np.minimum(1.0, 2.0 * alpha[idx[good]])
+                alpha[idx[~good]] *= 0.5
+            if before - float(np.linalg.norm(np.diff(y, axis=0), axis=1).sum()) < 1e-5:
+                break
+    lam_out = y[:, 3] / scale if scale > 0 else np.zeros(y.shape[0])
+    return y[:, :3], lam_out
+
+
+def subdivided_nd(points: FloatArray, step: float) -> FloatArray:
+    """The same polyline (any dimension), every segment cut into pieces <= ``step``."""
+    p = np.asarray(points, dtype=float)
+    out = []
+    for a, b in itertools.pairwise(p):
+        k = max(int(np.ceil(np.linalg.norm(b - a) / step)), 1)
+        out.append(a + np.linspace(0.0, 1.0, k + 1)[:-1, None] * (b - a))
+    out.append(p[-1:])
+    return np.vstack(out)

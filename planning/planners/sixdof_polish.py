@@ -37,7 +37,7 @@ from planning.units import FloatArray
 
 MIN_TAIL_MM = 0.05
 """Shortest docking tail the shrink step leaves (pure translation into contact)."""
-EDGE_SCHEDULE_MM = (1.0, 0.5, 0.25)
+EDGE_SCHEDULE_MM = (1.0, 0.25, 0.125)
 """Coarse to fine: the path is densified to these edge lengths in turn and relaxed."""
 SWEEPS = 40
 """Relaxation sweeps per round."""

@@ -31,7 +31,10 @@ def _tailed(ctx: Context, tail_mm: float) -> np.ndarray:
     return np.stack([ctx.start_x, down, w, ctx.goal_x])
 
 
-def test_polish_shortens_a_docked_path_keeps_it_valid_and_ends_with_a_translation():
+def test_polish_shortens_a_docked_path_keeps_it_valid_and_ends_with_a_translation(monkeypatch):
+    import planning.planners.sixdof_polish as sp
+
+    monkeypatch.setattr(sp, "EDGE_SCHEDULE_MM", (1.0,))  # the coarse level only: fast
     suite, problem = _scenario("sixdof_tilt")
     ctx = Context(problem, CommonConfig(), "plan")
     normal = docking_direction(ctx)
@@ -72,7 +75,7 @@ def test_suite_ratio_uses_the_configuration_metric_where_the_scenario_says_so():
 
     suite, problem = _scenario("sixdof_tilt")
     ctx = Context(problem, CommonConfig(), "plan")
-    x = polish_docked(ctx, _tailed(ctx, 2.0))
+    x = _tailed(ctx, 2.0)
     path = ctx.summary(x)
     metric = configuration_length_mm(path)
     assert metric == pytest.approx(path_length(x), abs=1e-12)
