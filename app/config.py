@@ -38,7 +38,13 @@ class Settings(BaseSettings):
 
     host: str = Field("127.0.0.1", description="address to bind")
     port: int = Field(8000, ge=0, le=65535)
-    viser_port: int = Field(8080, ge=0, le=65535, description="3D viewer port (browser issue)")
+    viser_enabled: bool = Field(True, description="run the viser 3D scene server")
+    viser_host: str = Field(
+        "127.0.0.1", description="address of the 3D scene server (it has no authentication)"
+    )
+    viser_port: int = Field(
+        8080, ge=0, le=65535, description="3D scene port; 0 = a free port, busy = the next one"
+    )
     sqlite_path: Path = Field(Path("hexaplan.db"), description="embedded database file")
     database_url: str | None = Field(
         None,
@@ -82,6 +88,11 @@ class Settings(BaseSettings):
             raise ValueError(
                 f"host {self.host!r} is not a loopback address and no API token is set: "
                 "set HEXAPLAN_API_TOKENS (or bind 127.0.0.1)"
+            )
+        if self.viser_enabled and not is_loopback(self.viser_host) and not self.api_tokens:
+            raise ValueError(
+                f"viser_host {self.viser_host!r} is not a loopback address and no API token "
+                "is set: set HEXAPLAN_API_TOKENS (or bind the 3D scene to 127.0.0.1)"
             )
         for token in self.api_tokens:
             if len(token.get_secret_value()) < 16:

@@ -129,10 +129,20 @@ def create_app(settings: Settings, dispatcher: Dispatcher | None = None) -> Fast
         if not settings.uses_queue:  # one embedded server owns every job
             for job_id in _recover(app, settings):
                 await d.submit(job_id)
+        app.state.scene = None
+        if settings.viser_enabled:  # the 3D scene (viser is imported only here)
+            from app.scene import start_scene_server
+
+            app.state.scene = start_scene_server(
+                app.state.sessions, settings.viser_host, settings.viser_port
+            )
         log.info("hexaplan API ready (database: %s)", engine.dialect.name)
         try:
             yield
         finally:
+            if app.state.scene is not None:
+                app.state.scene.stop()
+                app.state.scene = None
             if pool is not None:
                 pool.close()
                 _recover(app, settings)

@@ -147,6 +147,16 @@ def list_jobs(
     return int(count), list(rows)
 
 
+def latest_done_jobs(
+    session: Session, *, kinds: tuple[str, ...], case_id: str | None, limit: int
+) -> list[Job]:
+    """Finished (``done``) jobs, newest first (the 3D scene's plan lists)."""
+    q = select(Job).where(Job.kind.in_(kinds), Job.state == "done")
+    if case_id is not None:
+        q = q.where(Job.case_id == case_id)
+    return list(session.scalars(q.order_by(Job.finished_at.desc(), Job.id.desc()).limit(limit)))
+
+
 def count_pending(session: Session) -> int:
     """Jobs queued or running (the queue the 503 limit applies to)."""
     q = select(func.count()).where(Job.state.in_(("queued", "running")))

@@ -51,7 +51,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8000, help="API port (default 8000)")
     p.add_argument(
-        "--viser-port", type=int, default=None, help="3D viewer port (default 8080; browser UI)"
+        "--viser-port",
+        type=int,
+        default=None,
+        help="3D scene (viser) port (default 8080; 0 = a free port; HEXAPLAN_VISER_ENABLED=false "
+        "turns the scene off)",
     )
     p.add_argument("--db", default=None, help="SQLite file (default hexaplan.db)")
     p.set_defaults(func=run)
