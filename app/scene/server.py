@@ -20,14 +20,12 @@ import time
 
 import viser
 
-from app.scene.session import MeshLoader, SceneSession
+from app.scene.session import ROBOT_CAMERA_M, MeshLoader, SceneSession
 from app.scene.source import PlanSource
 
 log = logging.getLogger("hexaplan.scene")
 
 PLAYBACK_HZ = 30.0
-INITIAL_CAMERA_M = ((1.1, -1.1, 0.9), (0.0, 0.0, 0.35))
-"""Initial camera position and look-at point (viewer metres): the whole robot in view."""
 
 
 class SceneServer:
@@ -47,7 +45,7 @@ class SceneServer:
             self.server = viser.ViserServer(host=host, port=port, label="hexaplan", verbose=False)
         self.server.scene.set_up_direction("+z")
         cam = self.server.initial_camera
-        cam.position, cam.look_at = INITIAL_CAMERA_M
+        cam.position, cam.look_at = ROBOT_CAMERA_M
         self.sessions: dict[int, SceneSession] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()

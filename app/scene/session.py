@@ -44,6 +44,8 @@ from app.scene.views import (
 log = logging.getLogger("hexaplan.scene")
 
 ROOT = "/hexaplan"
+ROBOT_CAMERA_M = ((0.95, -0.95, 0.8), (0.0, 0.0, 0.3))
+"""Camera position and look-at point (viewer metres) with the whole robot in view."""
 NO_ENTRY = "(none)"
 PLOT_POINTS = 240
 """Samples per plot curve (the stored trajectory is decimated for the GUI)."""
@@ -181,6 +183,7 @@ class SceneSession:
             case = gui.add_dropdown("Case", (NO_ENTRY,))
             plan = gui.add_dropdown("Plan", (NO_ENTRY,))
             refresh = gui.add_button("Refresh lists", icon=viser.Icon.REFRESH)
+            view = gui.add_button_group("View", ("Robot", "Fragment"))
             summary = gui.add_markdown("No finished plan yet.")
         folder = gui.add_folder("Playback")
         containers.append(folder)
@@ -240,6 +243,7 @@ class SceneSession:
         case.on_update(lambda _: self._on_case())
         plan.on_update(lambda _: self._on_plan())
         refresh.on_click(lambda _: self.refresh(select_newest=False))
+        view.on_click(lambda event: self.look(str(event.target.value)))
         play.on_click(lambda _: self.play("trajectory"))
         pause.on_click(lambda _: self.pause())
         strut_play.on_click(lambda _: self.play("fixator"))
@@ -258,6 +262,21 @@ class SceneSession:
 
     def _on_move(self) -> None:
         self.show_move(float(self.gui.move.value))
+
+    def look(self, what: str) -> None:
+        """Point this tab's camera at the whole robot or at the fragment's workspace."""
+        camera = getattr(self.target, "camera", None)
+        if camera is None or self.content is None:
+            return
+        box = self.content.problem.scene.workspace
+        if what == "Fragment":
+            centre = m_from_mm((box.low_mm + box.high_mm) / 2.0)
+            size = float(m_from_mm(np.max(box.high_mm - box.low_mm)))
+            camera.position = tuple(centre + np.array([1.2, -1.6, 0.9]) * size)
+            camera.look_at = tuple(centre)
+        else:
+            camera.position, camera.look_at = ROBOT_CAMERA_M
+        camera.up_direction = (0.0, 0.0, 1.0)
 
     # --- choosing a plan ---------------------------------------------------------------------
 
@@ -500,11 +519,12 @@ class SceneSession:
             if self.content is None or self.hexapod is None:
                 return None
             state = self.content.motion.state_at(t)
-            self._render(state)
-            self.gui.readout.content = readout_markdown(t, self.content.motion.unit, state)
-            due = time.monotonic() - self._last_plot >= PLOT_INTERVAL_S
-            if force_plot or self.playing is None or due:
-                self._update_plots(t)
+            with self.target.atomic():  # slider, robot, readout and cursor in one frame
+                self._render(state)
+                due = time.monotonic() - self._last_plot >= PLOT_INTERVAL_S
+                if force_plot or self.playing is None or due:  # text and plots: ~4 Hz
+                    self.gui.readout.content = readout_markdown(t, self.content.motion.unit, state)
+                    self._update_plots(t)
             return state
 
     def _on_day(self) -> None:
@@ -523,8 +543,9 @@ class SceneSession:
             k, f = fx.step_at(x)
             state = fx.state_at(x)
             step = fx.steps[k]
-            self._render(state, highlight=step.strut)
-            self.gui.strut_text.content = strut_markdown(fx, k, f)
+            with self.target.atomic():
+                self._render(state, highlight=step.strut)
+                self.gui.strut_text.content = strut_markdown(fx, k, f)
             if not self._syncing and int(self.gui.day.value) != step.day:
                 self._syncing = True
                 try:
@@ -549,11 +570,11 @@ class SceneSession:
             was = self.playing
             self.playing = None
             if was == "trajectory":
-                self._update_plots(float(self.gui.time.value))
+                self.show_time(float(self.gui.time.value), force_plot=True)
 
     def tick(self, dt_s: float) -> None:
         """Advance playback by ``dt_s`` of wall time (the server's playback thread)."""
-        with self.lock:
+        with self.lock, self.target.atomic():
             if self.playing == "trajectory":
                 speed = float(self.gui.speed.value)
                 if self.content is not None and self.content.motion.unit == "mm":
@@ -561,9 +582,7 @@ class SceneSession:
                 t = min(float(self.gui.time.value) + dt_s * speed, float(self.gui.time.max))
                 if t >= self.gui.time.max:
                     self.playing = None
-                set_value(self.gui.time, t)
-                if self.playing is None:
-                    self._update_plots(t)
+                set_value(self.gui.time, t)  # drives show_time (final text and plots too)
             elif self.playing == "fixator":
                 rate = float(self.gui.speed.value) * 0.2  # moves per second
                 x = min(float(self.gui.move.value) + dt_s * rate, float(self.gui.move.max))

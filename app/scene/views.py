@@ -46,6 +46,8 @@ SPHERE_COLOUR: RGB = (200, 40, 40)
 SHELL_COLOUR: RGB = (255, 120, 120)
 SHELL_OPACITY = 0.25
 
+LABEL_AT = 0.3
+"""Where along a rod (from its base joint) its label sits: the rods cross higher up."""
 WARN_FRACTION = 0.05
 """Warning margin as a fraction of the rod's length range (5 %, 11.6 mm by default)."""
 WARN_MIN_MM = 5.0
@@ -235,16 +237,16 @@ class HexapodView(NodeGroup):
             self._update_labels(state)
 
     def label_texts(self, state: RobotState) -> list[str]:
-        """``rod i: L mm | base h deg, platform h deg`` for each rod."""
+        """``i: L mm · base hinge°/platform hinge°`` for each rod."""
         return [
-            f"rod {i + 1}: {state.rod_lengths_mm[i]:.1f} mm | hinges {state.hinge_deg[i]:.1f}°"
-            f" / {state.hinge_deg[6 + i]:.1f}°"
+            f"{i + 1}: {state.rod_lengths_mm[i]:.1f} mm · {state.hinge_deg[i]:.1f}°"
+            f"/{state.hinge_deg[6 + i]:.1f}°"
             for i in range(6)
         ]
 
     def _update_labels(self, state: RobotState) -> None:
         top = state.position_mm[None, :] + self.geometry.platform_joints_mm @ state.rotation.T
-        mid = (top + self.geometry.base_joints_mm) / 2.0
+        mid = self.geometry.base_joints_mm + LABEL_AT * (top - self.geometry.base_joints_mm)
         for label, text, p in zip(self.labels, self.label_texts(state), mid, strict=True):
             label.text = text
             label.position = tuple(m_from_mm(p))

@@ -59,7 +59,7 @@ def test_toggles_hide_and_show(headless: Any) -> None:
     assert not any(label.visible for label in s.hexapod.labels)
     set_value(s.gui.show["labels"], True)
     assert all(label.visible for label in s.hexapod.labels)
-    assert s.hexapod.labels[0].text.startswith("rod 1: 607.4 mm | hinges ")
+    assert s.hexapod.labels[0].text.startswith("1: 607.4 mm · ")
 
 
 def test_the_time_slider_puts_the_platform_where_the_trajectory_is(
