@@ -18,6 +18,7 @@ saves the first tab, mid-motion with the rod labels and the tree shown.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from pathlib import Path
@@ -125,10 +126,19 @@ def main() -> None:
                 set_value(s.gui.show["labels"], True)
                 set_value(s.gui.show["tree"], True)
                 set_value(s.gui.time, 12.0)
+                with contextlib.suppress(Exception):  # headless chromium's "software WebGL"
+                    notice = pages[0].get_by_text("Software WebGL rendering detected")
+                    notice.locator("xpath=../..").locator("button").first.click(timeout=2000)
                 pages[0].wait_for_timeout(1500)
                 Path(args.screenshot).parent.mkdir(parents=True, exist_ok=True)
                 pages[0].screenshot(path=args.screenshot)
-                print(f"screenshot: {args.screenshot}")
+                s.look("Fragment")
+                pages[0].wait_for_timeout(1500)
+                zoomed = Path(args.screenshot).with_name(
+                    Path(args.screenshot).stem + "_workspace.png"
+                )
+                pages[0].screenshot(path=str(zoomed))
+                print(f"screenshots: {args.screenshot}, {zoomed}")
             browser.close()
     finally:
         server.stop()

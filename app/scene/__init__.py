@@ -16,11 +16,19 @@ if TYPE_CHECKING:
     from sqlalchemy.orm import Session, sessionmaker
 
     from app.scene.server import SceneServer
+    from app.scene.session import MeshLoader
 
 
-def start_scene_server(sessions: sessionmaker[Session], host: str, port: int) -> SceneServer:
-    """The app's 3D scene on its database (imports viser only when called)."""
+def start_scene_server(
+    sessions: sessionmaker[Session], host: str, port: int, mesh_loader: MeshLoader | None = None
+) -> SceneServer:
+    """The app's 3D scene on its database (imports viser only when called).
+
+    ``mesh_loader``: a case part's JSON (``fragment`` / ``bone_cylinder``, e.g. with its
+    ``mesh_id``) -> its ``trimesh.Trimesh`` in mm in the part's frame, or ``None`` for the
+    cylinder.
+    """
     from app.scene.server import SceneServer
     from app.scene.source import DatabasePlanSource
 
-    return SceneServer(DatabasePlanSource(sessions), host=host, port=port)
+    return SceneServer(DatabasePlanSource(sessions), host=host, port=port, mesh_loader=mesh_loader)

@@ -7,7 +7,9 @@ stopped on shutdown. viser serves its client bundle itself, fully offline.
 
 Playback runs on one daemon thread that calls every playing session's
 :meth:`SceneSession.tick` at :data:`PLAYBACK_HZ`: a throttled loop reaches the
-client at about that rate (an unthrottled one delivers fewer frames).
+client at about that rate (an unthrottled one delivers fewer frames). Every
+:data:`FOLLOW_EVERY_S` the same thread looks up the newest finished plan (one
+query) and tabs with *Follow new plans* on switch to it when it is new.
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ from app.scene.source import PlanSource
 log = logging.getLogger("hexaplan.scene")
 
 PLAYBACK_HZ = 30.0
+FOLLOW_EVERY_S = 2.0
+"""How often the newest finished plan is looked up for the tabs that follow new plans."""
 
 
 class SceneServer:
@@ -82,11 +86,32 @@ class SceneServer:
         with self._lock:
             return self.sessions.get(client_id)
 
+    def _follow(self) -> None:
+        """Tell every session the newest finished plan (they switch if they follow)."""
+        with self._lock:
+            sessions = list(self.sessions.values())
+        if not sessions:
+            return
+        try:
+            newest = self.source.newest_plan()
+        except Exception:  # the database may be gone while stopping
+            log.exception("scene: could not read the newest plan")
+            return
+        for s in sessions:
+            try:
+                s.follow(newest.id if newest is not None else None)
+            except Exception:
+                log.exception("scene: a tab could not follow the newest plan")
+
     def _playback(self) -> None:
         period = 1.0 / PLAYBACK_HZ
         last = time.monotonic()
         next_tick = last + period
+        next_follow = last + FOLLOW_EVERY_S
         while not self._stop.is_set():
+            if time.monotonic() >= next_follow:
+                next_follow = time.monotonic() + FOLLOW_EVERY_S
+                self._follow()
             self._stop.wait(max(0.0, next_tick - time.monotonic()))
             now = time.monotonic()
             dt, last = now - last, now

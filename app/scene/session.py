@@ -51,6 +51,8 @@ PLOT_POINTS = 240
 """Samples per plot curve (the stored trajectory is decimated for the GUI)."""
 PLOT_INTERVAL_S = 0.25
 """The plots' cursor is resent at most this often while playing (always when paused)."""
+NO_ZOOM: viser.uplot.Cursor = {"drag": {"setScale": False, "x": False, "y": False}}
+"""The plots' time axis is the whole motion: no drag-to-zoom."""
 ROD_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 
 SHOW = {
@@ -80,6 +82,7 @@ class SceneGui:
     case: viser.GuiDropdownHandle[str]
     plan: viser.GuiDropdownHandle[str]
     refresh: viser.GuiButtonHandle
+    follow: viser.GuiCheckboxHandle
     summary: viser.GuiMarkdownHandle
     play: viser.GuiButtonHandle
     pause: viser.GuiButtonHandle
@@ -106,10 +109,15 @@ def _plot_series(label: str) -> tuple[viser.uplot.Series, ...]:
     return (
         viser.uplot.Series(label="t [s]"),
         *(
-            viser.uplot.Series(label=f"{label} {i + 1}", stroke=ROD_COLOURS[i], width=1.5)
+            viser.uplot.Series(
+                label=f"{label} {i + 1}",
+                stroke=ROD_COLOURS[i],
+                width=1.5,
+                points={"show": False},
+            )
             for i in range(6)
         ),
-        viser.uplot.Series(label="now", stroke="#000000", width=2),
+        viser.uplot.Series(label="now", stroke="#000000", width=2, points={"show": False}),
     )
 
 
@@ -167,6 +175,7 @@ class SceneSession:
         self._case_ids: dict[str, str] = {}
         self._plan_ids: dict[str, str] = {}
         self._syncing = False
+        self._newest_seen: str | None = None
         self._last_plot = 0.0
         self.frames_rendered = 0
         self.gui = self._build_gui()
@@ -183,6 +192,9 @@ class SceneSession:
             case = gui.add_dropdown("Case", (NO_ENTRY,))
             plan = gui.add_dropdown("Plan", (NO_ENTRY,))
             refresh = gui.add_button("Refresh lists", icon=viser.Icon.REFRESH)
+            follow = gui.add_checkbox(
+                "Follow new plans", True, hint="show each newly finished plan when it appears"
+            )
             view = gui.add_button_group("View", ("Robot", "Fragment"))
             summary = gui.add_markdown("No finished plan yet.")
         folder = gui.add_folder("Playback")
@@ -206,12 +218,14 @@ class SceneSession:
                 _plot_series("rod"),
                 title="Rod lengths [mm]",
                 aspect=1.6,
+                cursor=NO_ZOOM,
             )
             velocity_plot = gui.add_uplot(
                 (np.array([0.0, 1.0]), *(zero,) * 7),
                 _plot_series("rod"),
                 title="Rod velocities [mm/s]",
                 aspect=1.6,
+                cursor=NO_ZOOM,
             )
         fixator_folder = gui.add_folder("Fixator prescription", visible=False)
         containers.append(fixator_folder)
@@ -224,6 +238,7 @@ class SceneSession:
             case=case,
             plan=plan,
             refresh=refresh,
+            follow=follow,
             summary=summary,
             play=play,
             pause=pause,
@@ -280,12 +295,26 @@ class SceneSession:
 
     # --- choosing a plan ---------------------------------------------------------------------
 
+    def follow(self, newest_id: str | None) -> None:
+        """Show a newly finished plan (``newest_id``) if *Follow new plans* is on.
+
+        Called by the server's thread when the newest plan changes; a plan chosen by
+        hand stays until a newer one finishes.
+        """
+        if newest_id is None or newest_id == self._newest_seen:
+            return
+        self._newest_seen = newest_id
+        if self.gui.follow.value and newest_id != self.plan_id:
+            self.refresh(select_newest=True)
+
     def refresh(self, select_newest: bool) -> None:
         """Re-read the case list; with ``select_newest`` show the newest finished plan."""
         with self.lock:
             cases = self.source.cases()
             self._case_ids = {e.label: e.id for e in cases}
             newest = self.source.newest_plan() if select_newest else None
+            if newest is not None:
+                self._newest_seen = newest.id
             current = self.gui.case.value
             self._syncing = True
             try:
@@ -388,8 +417,9 @@ class SceneSession:
                 frames._own(
                     sc.add_frame(
                         f"{frames.root}/{name}",
-                        axes_length=0.03,
-                        axes_radius=0.0015,
+                        axes_length=0.015,
+                        axes_radius=0.0008,
+                        origin_radius=0.0015,
                         position=tuple(m_from_mm(pose.position_mm)),
                         wxyz=tuple(wxyz_from_matrix(pose.rotation)),
                     )
@@ -491,7 +521,10 @@ class SceneSession:
             (self.gui.lengths_plot, self.gui.velocity_plot), self._plot_ranges, strict=True
         ):
             p.visible = True
-            p.scales = {"x": viser.uplot.Scale(time=False), "y": viser.uplot.Scale(range=(lo, hi))}
+            p.scales = {
+                "x": viser.uplot.Scale(time=False, auto=False, range=(0.0, m.end)),
+                "y": viser.uplot.Scale(auto=False, range=(lo, hi)),
+            }
 
     def _update_plots(self, t_s: float) -> None:
         if self._plot_t is None:

@@ -205,3 +205,15 @@ def test_warning_margin_follows_the_rod_range() -> None:
         ROD_OK,
     ]
     assert HexapodView.rod_colours  # the view colours rods with the same function
+
+
+def test_a_tab_follows_newly_finished_plans_unless_told_not_to(
+    headless: Any, source: Any, robot_plan: dict
+) -> None:
+    _, a = headless()
+    _, b = headless()
+    set_value(b.gui.follow, False)
+    source.add(StoredPlan("newer", "paper0000", paper_case(), robot_plan))
+    wait_for(lambda: a.plan_id == "newer", timeout_s=10.0)
+    assert b.plan_id == "robotplan0000"
+    assert len(a.gui.plan.options) == 2
