@@ -587,6 +587,7 @@ _GATHER = (
     _PJ * 12 + 6 + _PI,
     _PJ * 12 + 6 + _PJ,
 )
+_GATHER_ALL = np.concatenate(_GATHER)
 
 
 def rod_capsule_gaps_from_rods_mm(
@@ -603,9 +604,11 @@ def rod_capsule_gaps_from_rods_mm(
     q = np.asarray(rods_mm, dtype=float)
     n = q.shape[0]
     # one (N, 6, 12) product gives q_k . q_l and q_k . B_l
-    prods = q @ np.concatenate([q.transpose(0, 2, 1), np.broadcast_to(base.T, (n, 3, 6))], axis=2)
-    flat = prods.reshape(n, 72)
-    a, e, bb, qbii, qbij, qbji, qbjj = (flat[:, k] for k in _GATHER)
+    right = np.empty((n, 3, 12))
+    right[:, :, :6] = q.transpose(0, 2, 1)
+    right[:, :, 6:] = base.T
+    gathered = (q @ right).reshape(n, 72)[:, _GATHER_ALL]
+    a, e, bb, qbii, qbij, qbji, qbjj = np.split(gathered, 7, axis=1)
     c = qbii - qbij  # d1 . r, r = B_i - B_j
     f = qbji - qbjj  # d2 . r
     rvec = base[_PI] - base[_PJ]

@@ -64,6 +64,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -221,6 +222,20 @@ def _as_batch(positions_mm: ArrayLike, rotations: ArrayLike) -> tuple[FloatArray
     return p, r
 
 
+def _rod_point_distance_mm(q: FloatArray, w: FloatArray) -> FloatArray:
+    """Distances of segments ``B -> B + q`` from points ``B + w`` (``(..., D)`` each,
+    broadcasting): ``t = clip(w.q / q.q, 0, 1)``, ``|w - t q|``."""
+    qq = np.einsum("...i,...i->...", q, q)
+    wq = np.einsum("...i,...i->...", w, q)
+    ww = np.einsum("...i,...i->...", w, w)
+    t = np.clip(wq / np.maximum(qq, 1e-300), 0.0, 1.0)
+    return np.asarray(np.sqrt(np.maximum(ww - t * (2.0 * wq - t * qq), 0.0)), dtype=float)
+
+
+GRID_SPLIT = 16
+"""Coarse-to-fine motion checks split an uncertified interval into at most this many
+pieces per level (:meth:`MotionValidator._grid_ok`)."""
+
 REFINE_BELOW_MM = 30.0
 """Rod and ring clearances from cylinders are refined to exact below this (a bound above)."""
 
@@ -271,6 +286,16 @@ class StateValidator:
         self._bone_sd = 0.0 if s.bone is None else float(s.bone.safety_distance_mm)
         self._frag_sd = 0.0 if s.fragment is None else float(s.fragment.safety_distance_mm)
         self._w = self._centers[None, :, :] - g.base_joints_mm[:, None, :]  # (6, K, 3)
+        # rod screens (:meth:`_clearances`): bone axis relative to the base joints in
+        # xy, and the radius of the fragment's bounding ball
+        self._bone_w_xy = np.zeros((6, 2))
+        if s.bone is not None:
+            self._bone_w_xy = (
+                np.asarray(s.bone.center_xy_mm, dtype=float)[None] - (g.base_joints_mm[:, :2])
+            )
+        self._frag_ball_mm = 0.0
+        if s.fragment is not None:
+            self._frag_ball_mm = float(np.hypot(0.5 * s.fragment.length_mm, s.fragment.radius_mm))
         self._ww = np.einsum("rki,rki->rk", self._w, self._w)
         # the base ring is fixed: its clearance from the spheres is one (K,) constant
         self._base_ring_sphere = np.full(self._k, np.inf)
@@ -325,18 +350,13 @@ class StateValidator:
             b = s.bone
             b0, b1 = self._bone_ends()
             bone_point = point_cylinder_clearance_mm(p, b0, b1, b.radius_mm) - taper
-            rod_bone = (
-                capsule_cylinder_clearance_mm(
-                    base.reshape(-1, 3),
-                    tips.reshape(-1, 3),
-                    self._rod_radius,
-                    b0,
-                    b1,
-                    b.radius_mm,
-                    REFINE_BELOW_MM,
-                ).reshape(n, 6)
-                - self._bone_sd
+            # screen: the bone lies in the infinite vertical cylinder, so the rods'
+            # distance from its axis in xy, minus the radii, is a lower bound
+            q_xy = tips[:, :, :2] - g.base_joints_mm[None, :, :2]
+            cheap = (
+                _rod_point_distance_mm(q_xy, self._bone_w_xy[None]) - b.radius_mm - self._rod_radius
             )
+            rod_bone = self._refine_rods(cheap, base, tips, b0, b1, b.radius_mm) - self._bone_sd
         if s.fragment is not None:
             f = s.fragment
             e0, e1 = self._fragment_ends(p, r)
@@ -354,16 +374,24 @@ class StateValidator:
                     e0, e1, f.radius_mm, b0, b1, s.bone.radius_mm, refine_below_mm=far_mm
                 )
                 frag_bone = lower - taper - self._frag_sd
+            # screen: the fragment lies in the ball around its centre through its rims
+            mid = 0.5 * (e0 + e1)
+            cheap = (
+                _rod_point_distance_mm(
+                    tips - g.base_joints_mm[None], mid[:, None, :] - g.base_joints_mm[None]
+                )
+                - self._frag_ball_mm
+                - self._rod_radius
+            )
             rod_frag = (
-                capsule_cylinder_clearance_mm(
-                    base.reshape(-1, 3),
-                    tips.reshape(-1, 3),
-                    self._rod_radius,
-                    np.repeat(e0, 6, axis=0),
-                    np.repeat(e1, 6, axis=0),
+                self._refine_rods(
+                    cheap,
+                    base,
+                    tips,
+                    np.repeat(e0[:, None], 6, 1),
+                    np.repeat(e1[:, None], 6, 1),
                     f.radius_mm,
-                    REFINE_BELOW_MM,
-                ).reshape(n, 6)
+                )
                 - self._frag_sd
             )
         if g.rings_modelled:
@@ -423,6 +451,30 @@ class StateValidator:
             ring_bone=np.asarray(ring_bone, dtype=float),
             ring_fragment=np.asarray(ring_frag, dtype=float),
         )
+
+    def _refine_rods(
+        self,
+        cheap: FloatArray,
+        base: FloatArray,
+        tips: FloatArray,
+        e0: FloatArray,
+        e1: FloatArray,
+        radius_mm: float,
+    ) -> FloatArray:
+        """``(N, 6)`` rod-capsule clearances from cylinders ``e0 -> e1`` (``(3,)`` or
+        ``(N, 6, 3)``): ``cheap`` (a lower bound) where it is ``>= REFINE_BELOW_MM``,
+        else :func:`~planning.collision.capsule_cylinder_clearance_mm` (exact below
+        ``REFINE_BELOW_MM``). Far rods keep a bound above ``REFINE_BELOW_MM`` either
+        way; the screen only skips the costlier one."""
+        out = np.array(cheap, dtype=float)
+        near = out < REFINE_BELOW_MM
+        if near.any():
+            c0 = e0 if e0.ndim == 1 else e0[near]
+            c1 = e1 if e1.ndim == 1 else e1[near]
+            out[near] = capsule_cylinder_clearance_mm(
+                base[near], tips[near], self._rod_radius, c0, c1, radius_mm, REFINE_BELOW_MM
+            )
+        return out
 
     def _rod_sphere(self, tips: FloatArray) -> FloatArray:
         """``(N, 6, K)`` exact rod-capsule to sphere clearances from the joints ``(N, 6, 3)``.
@@ -963,37 +1015,105 @@ class MotionValidator:
         dense = todo[ends_ok & ~cert]
         if dense.size == 0:
             return ok
-        # 2. the rest: states sampled at the resolution, every interval certified by
-        #    the same Lipschitz cone (intervals in fragment-bone contact: sampled only)
+        # 2. the rest: states on the grid of the resolution, every grid interval
+        #    certified by the same Lipschitz cone (intervals in fragment-bone contact:
+        #    sampled only), checked coarse to fine (:meth:`_grid_ok`)
         length = np.sqrt(((p1[dense] - p0[dense]) ** 2).sum(axis=1))
         counts = np.maximum(
             np.ceil(length / self.resolution.translation_mm),
             np.ceil(angles_rad[dense] / self.resolution.rotation_rad),
         )
         counts = np.maximum(counts, 1).astype(int)
-        per = counts + 1
-        owner = np.repeat(np.arange(dense.size), per)
-        starts = np.cumsum(per) - per
-        step = np.arange(owner.size) - starts[owner]
-        frac = step / counts[owner]
-        sel = dense[owner]
-        pos = p0[sel] + frac[:, None] * (p1[sel] - p0[sel])
-        rot = rotations_at(dense, owner, frac)
-        mar = self.states.margins(pos, rot)
-        good = margins_ok(mar)
-        k = np.flatnonzero(step[1:] > 0)  # interval k: samples k -> k + 1 of one motion
-        inv = 1.0 / counts[owner[k + 1]]
-        cone = self.certified(
-            mar[k],
-            mar[k + 1],
-            (p1[sel[k]] - p0[sel[k]]) * inv[:, None],
-            angles_rad[sel[k]] * inv,
-            contact=False,
+        keep = ends_ok & ~cert
+        good = self._grid_ok(
+            dense, p0, p1, angles_rad, counts, rotations_at, ends_m[:t][keep], ends_m[t:][keep]
         )
-        bad = np.concatenate([owner[~good], owner[k + 1][~cone]])
-        if bad.size:
-            ok[dense[np.unique(bad)]] = False
+        ok[dense[~good]] = False
         return ok
+
+    def _grid_ok(
+        self,
+        dense: np.ndarray,
+        p0: FloatArray,
+        p1: FloatArray,
+        angles_rad: FloatArray,
+        counts: np.ndarray,
+        rotations_at: Callable[[np.ndarray, np.ndarray, FloatArray], FloatArray],
+        m_start: FloatArray,
+        m_end: FloatArray,
+    ) -> np.ndarray:
+        """``(D,)`` bool: motions ``dense`` pass the sampled check on their grid.
+
+        The rule is the uniform one: motion ``j`` is cut into ``counts[j]`` equal
+        steps, every grid state must satisfy the conditions and every grid interval
+        must pass :meth:`certified` with ``contact=False``. It is evaluated coarse to
+        fine, with identical outcome: an interval of several grid steps whose ends
+        are valid and which passes the whole-interval cone (``contact=True``: no
+        contact or dock-zone exemption) has every margin ``>= 0`` throughout, and
+        every grid interval inside it passes its own cone (the margins at its ends are
+        bounded below by the Lipschitz bound from the coarse ends, the constants
+        scale with the step, and the hinge's rod-length bound only grows), so it
+        needs no samples inside. Uncertified intervals are split into at most
+        :data:`GRID_SPLIT` pieces at grid states, one batch of states per level,
+        until they are single grid steps; a motion stops at its first failure.
+        ``m_start``, ``m_end`` ``(D, 12)`` are the margins at the motions' ends.
+        """
+        d = dense.size
+        alive = np.ones(d, dtype=bool)
+        q0 = p0[dense]
+        dq = p1[dense] - q0
+        ang = angles_rad[dense]
+        own = np.arange(d)
+        lo = np.zeros(d, dtype=int)
+        hi = counts.copy()
+        m_lo, m_hi = m_start, m_end
+        while own.size:
+            # every interval here has ends valid and is uncertified (>= 2 steps wide,
+            # but for motions of a single step)
+            width = hi - lo
+            stride = -(-width // GRID_SPLIT)
+            pieces = -(-width // stride)
+            inner = pieces - 1
+            n_iv = own.size
+            rep = np.repeat(np.arange(n_iv), inner)
+            first = np.cumsum(inner) - inner
+            kk = np.arange(rep.size) - first[rep] + 1
+            motion = own[rep]
+            frac = (lo[rep] + stride[rep] * kk) / counts[motion]
+            pos = q0[motion] + frac[:, None] * dq[motion]
+            if rep.size:
+                mar = self.states.margins(pos, rotations_at(dense, motion, frac))
+                alive[motion[~margins_ok(mar)]] = False
+            else:  # single-step motions: only their one grid interval to test
+                mar = np.empty((0, m_lo.shape[1]))
+            # the pieces: interval i's boundaries lo, lo + s, ..., hi
+            piv = np.repeat(np.arange(n_iv), pieces)
+            pfirst = np.cumsum(pieces) - pieces
+            j = np.arange(piv.size) - pfirst[piv]
+            a = lo[piv] + stride[piv] * j
+            b = np.minimum(a + stride[piv], hi[piv])
+            table = np.concatenate([m_lo, m_hi, mar])
+            row = 2 * n_iv + first[piv] + j  # margins of inner point j of interval piv
+            ia = np.where(j == 0, piv, row - 1)
+            ib = np.where(j == pieces[piv] - 1, n_iv + piv, row)
+            sub_own = own[piv]
+            live = alive[sub_own]
+            ia, ib, a, b, sub_own = ia[live], ib[live], a[live], b[live], sub_own[live]
+            steps = b - a
+            fine = steps == 1
+            part = steps / counts[sub_own]
+            cone = self.certified(
+                table[ia],
+                table[ib],
+                dq[sub_own] * part[:, None],
+                ang[sub_own] * part,
+                contact=~fine,
+            )
+            alive[sub_own[fine & ~cone]] = False
+            nxt = ~fine & ~cone & alive[sub_own]
+            own, lo, hi = sub_own[nxt], a[nxt], b[nxt]
+            m_lo, m_hi = table[ia[nxt]], table[ib[nxt]]
+        return alive
 
     def certified(
         self,
@@ -1001,7 +1121,7 @@ class MotionValidator:
         m1: FloatArray,
         dp_mm: FloatArray,
         angle_rad: FloatArray,
-        contact: bool = True,
+        contact: bool | np.ndarray = True,
     ) -> np.ndarray:
         """``(M,)`` bool: the end margins prove conditions 2-4 along the whole motion.
 
@@ -1022,12 +1142,10 @@ class MotionValidator:
         Motions that fail the certificate are sampled instead, and every sampled
         interval must pass the same test (``contact=False``: a sampled interval that
         touches the bone within the contact tolerance, as docking does, is judged by
-        its samples alone; every other interval by the cone).
+        its samples alone; every other interval by the cone). ``contact`` may be an
+        ``(M,)`` bool array: ``False`` rows are grid steps, ``True`` rows whole intervals.
         """
-        g = self.scene.geometry
-        rho_p = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
-        if g.rings_modelled:
-            rho_p = max(rho_p, g.platform_ring_radius_mm + g.ring_tube_radius_mm)
+        rho_p, rho_f = self._radii_of_motion
         move = np.sqrt((dp_mm**2).sum(axis=1))
         delta = move + rho_p * angle_rad
         l_low = np.minimum(m0[:, 1], m1[:, 1]) - delta
@@ -1037,8 +1155,6 @@ class MotionValidator:
         cert &= m0[:, 2] + m1[:, 2] >= turn
         cert &= m0[:, 3] + m1[:, 3] >= turn + angle_rad
         cert &= m0[:, 4] + m1[:, 4] >= 2.0 * delta
-        frag = self.scene.fragment
-        rho_f = 0.0 if frag is None else float(np.hypot(frag.length_mm, frag.radius_mm))
         reach = move + rho_f * angle_rad
         cert &= m0[:, 5] + m1[:, 5] >= reach
         # bone: the body moves at most ``reach``; away from the dock points the bone's
@@ -1052,12 +1168,13 @@ class MotionValidator:
         if bone_sd > 0.0:
             in_dock_zone = np.minimum(m0[:, 11], m1[:, 11]) < bone_sd / DOCKING_TAPER + move
         bone_ok &= ~in_dock_zone
-        if not contact:
+        sampled = ~np.asarray(contact, dtype=bool)
+        if sampled.any():
             # docking: an interval that touches the bone (an end within the contact
             # tolerance) or lies in a dock zone is judged by its samples; every other
             # interval by the cone
             touching = np.minimum(m0[:, 6], m1[:, 6]) <= 2.0 * self.states.contact_tolerance_mm
-            bone_ok |= touching | in_dock_zone
+            bone_ok |= sampled & (touching | in_dock_zone)
         cert &= bone_ok
         # rods (and rings): every point moves at most ``delta``; against the moving
         # fragment the two motions add up
@@ -1066,6 +1183,18 @@ class MotionValidator:
         cert &= m0[:, 9] + m1[:, 9] >= delta
         cert &= m0[:, 10] + m1[:, 10] >= reach
         return np.asarray(cert)
+
+    @cached_property
+    def _radii_of_motion(self) -> tuple[float, float]:
+        """``(rho_p, rho_f)`` of :meth:`certified`: the largest distance from the platform
+        origin of a platform joint (or moving-ring point) and of a fragment point, mm."""
+        g = self.scene.geometry
+        rho_p = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
+        if g.rings_modelled:
+            rho_p = max(rho_p, g.platform_ring_radius_mm + g.ring_tube_radius_mm)
+        frag = self.scene.fragment
+        rho_f = 0.0 if frag is None else float(np.hypot(frag.length_mm, frag.radius_mm))
+        return rho_p, rho_f
 
     def check_motion(self, a: Pose, b: Pose) -> bool:
         """Whether the motion from ``a`` to ``b`` is valid."""
