@@ -8,6 +8,7 @@ import numpy as np
 
 from planning.pose import Pose
 from planning.robot import HexapodGeometry, PoseReport, pose_report
+from planning.schedule import prescription_csv
 from planning.units import EULER_CONVENTION
 
 HINGE_ORDER = [f"base {i}" for i in range(1, 7)] + [f"platform {i}" for i in range(1, 7)]
@@ -63,7 +64,8 @@ def schedule_csv_text(schedule: dict[str, Any] | None) -> str | None:
     (mm/s^2). Fixator: the prescription as the patient turns it, the columns of
     :meth:`planning.schedule.FixatorSchedule.to_csv` (a day-0 row of the readings as
     mounted, then per day and session the strut order, each strut's reading after the
-    session, worst clearance, travel, rotation, the pose reached and flags).
+    session, worst clearance, travel, rotation, the pose reached and flags, then
+    date, the pace limit of the day, strut swaps, strut sizes and colours).
     """
     if not schedule or not schedule.get("usable"):
         return None
@@ -91,40 +93,6 @@ def schedule_csv_text(schedule: dict[str, Any] | None) -> str | None:
 
 
 def _fixator_csv_text(schedule: dict[str, Any]) -> str:
-    """The fixator prescription JSON as the CSV of ``FixatorSchedule.to_csv`` (same text)."""
-
-    def f4(x: Any) -> str:
-        return "" if x is None else f"{float(x):.4f}"
-
-    header = (
-        ["day", "session", "order"]
-        + [f"strut{i}_mm" for i in range(1, 7)]
-        + ["worst_clearance_mm", "travel_mm", "rotation_deg"]
-        + ["x_mm", "y_mm", "z_mm", "euler_z_deg", "euler_y_deg", "euler_x_deg", "flag"]
-    )
-    flagged: dict[tuple[int, int], list[str]] = {}
-    for fl in schedule.get("flags") or []:
-        flagged.setdefault((fl["day"], fl["session"]), []).append(
-            f"strut{fl['strut']}:{fl['kind']}"
-        )
-    lines = [",".join(header)]
-    for r in schedule["rows"]:
-        key = (r["day"], r["session"])
-        if r["day"] == 0:
-            vals = ["0", "0", "", *[f4(x) for x in r["readings_mm"]], *[""] * 9]
-            vals.append(" ".join(["start", *flagged.get(key, [])]))
-        else:
-            vals = [
-                str(r["day"]),
-                str(r["session"]),
-                r["order"],
-                *[f4(x) for x in r["readings_mm"]],
-                f4(r["worst_clearance_mm"]),
-                f4(r["travel_mm"]),
-                f4(r["rotation_deg"]),
-                *[f4(x) for x in r["position_mm"]],
-                *[f4(x) for x in r["euler_deg"]],
-                " ".join((["hold"] if r["held"] else []) + flagged.get(key, [])),
-            ]
-        lines.append(",".join(vals))
-    return "\n".join(lines) + "\n"
+    """The fixator prescription JSON as the CSV of ``FixatorSchedule.to_csv`` (same text:
+    one writer, :func:`planning.schedule.prescription_csv`)."""
+    return prescription_csv(schedule)

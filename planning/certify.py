@@ -26,7 +26,9 @@ fragment; the fragment's own offset, rods and rings always keep the full offsets
 State conditions (functions of one pose, :func:`state_margins`)
 ---------------------------------------------------------------
 ``rod_length`` (mm)
-    ``min(l_i - l_min, l_max - l_i)`` over the six rods.
+    ``min(l_i - l_min, l_max - l_i)`` over the six rods; with strut sizes, ``l_min``
+    and ``l_max`` of each strut are its active size's
+    (:attr:`planning.robot.HexapodGeometry.rod_length_limits_mm`).
 ``hinge_angle`` (deg)
     ``hinge_max - angle`` over the twelve universal hinges.
 ``obstacle_clearance`` (mm)
@@ -244,7 +246,8 @@ def _state_components(
     out: dict[str, list[_Component]] = {name: [] for name in STATE_CONDITIONS}
     ik = inverse_kinematics(g, p, r)
     lengths = ik.rod_lengths_mm
-    rod = np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths).min(axis=1)
+    lo_mm, hi_mm = g.rod_length_limits_mm  # per strut: the active strut size's range
+    rod = np.minimum(lengths - lo_mm, hi_mm - lengths).min(axis=1)
     rho_joints = float(np.max(np.linalg.norm(g.platform_joints_mm, axis=1)))
     out["rod_length"].append(_Component("", rod, rho_joints))
     hinge_rad = np.maximum(ik.base_hinge_rad.max(axis=1), ik.platform_hinge_rad.max(axis=1))
@@ -743,7 +746,7 @@ def _judge_sequence(
     delta = dp + rho * dth
     max_step = float(np.nanmax(delta)) if n > 1 else 0.0
 
-    l_min = max(float(g.rod_length_min_mm) - max_step, 1e-9)
+    l_min = max(float(np.min(g.rod_length_limits_mm[0])) - max_step, 1e-9)
     t_mid = 0.5 * (t[:-1] + t[1:])
     unproven = np.zeros(max(n - 1, 0), dtype=bool)
     for name in STATE_CONDITIONS:

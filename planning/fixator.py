@@ -59,7 +59,7 @@ stays nearer the straight one, for the price of more turns.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -91,6 +91,66 @@ def is_clearance(name: str) -> bool:
 
 
 @dataclass(frozen=True)
+class TrackedPoints:
+    """Points whose travel is measured along every move (structures at risk).
+
+    Point ``s`` is fixed to the platform at ``points_mm[s]`` (platform frame, mm);
+    its travel along a move is ``weights[s]`` times the path length of that
+    platform point on the move's samples (``sum_k |x_{k+1} - x_k|``,
+    ``x_k = P_k + R_k p_s``), the same samples the fragment's travel is measured
+    on. A soft-tissue point that follows the fragment by the fraction ``w``
+    (:mod:`planning.treatment`) is the fragment point that coincides with it at
+    the start, weighted by ``w``.
+
+    Attributes
+    ----------
+    points_mm : (S, 3) float
+    weights : (S,) float in [0, 1]
+    """
+
+    points_mm: FloatArray
+    weights: FloatArray
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.points_mm, dtype=float).reshape(-1, 3)
+        w = np.asarray(self.weights, dtype=float).reshape(-1)
+        if w.shape[0] != p.shape[0] or not (np.all(np.isfinite(p)) and np.all(np.isfinite(w))):
+            raise InvalidInputError(
+                f"tracked points need (S, 3) finite points and (S,) weights, got {p.shape} "
+                f"and {w.shape}"
+            )
+        object.__setattr__(self, "points_mm", p)
+        object.__setattr__(self, "weights", w)
+
+    def __len__(self) -> int:
+        return int(self.points_mm.shape[0])
+
+    def travel_mm(self, positions_mm: FloatArray, rotations: FloatArray) -> FloatArray:
+        """``(S,)`` travel of each point along the sampled poses ``(N, 3)``, ``(N, 3, 3)``."""
+        if len(self) == 0 or positions_mm.shape[0] < 2:
+            return np.zeros(len(self))
+        x = positions_mm[:, None, :] + np.einsum("nij,sj->nsi", rotations, self.points_mm)
+        step = np.linalg.norm(np.diff(x, axis=0), axis=2)  # (N-1, S)
+        return np.asarray(self.weights * step.sum(axis=0), dtype=float)
+
+    def rates_mm(self, inverse_jacobian: FloatArray, rotation: FloatArray) -> FloatArray:
+        """First-order travel per mm of each strut's change, ``(S, 6)``.
+
+        ``inverse_jacobian`` ``(6, 6)``: columns are the platform twist ``[dp, w]``
+        per mm of strut ``i``; a point ``R p`` then moves ``|dp + w x R p|``.
+        """
+        if len(self) == 0:
+            return np.zeros((0, 6))
+        arm = (np.asarray(rotation, float) @ self.points_mm.T).T  # (S, 3)
+        dp, w = inverse_jacobian[:3].T, inverse_jacobian[3:].T  # (6, 3) each
+        v = dp[None, :, :] + np.cross(w[None, :, :], arm[:, None, :])  # (S, 6, 3)
+        return np.asarray(self.weights[:, None] * np.linalg.norm(v, axis=2), dtype=float)
+
+
+NO_POINTS = TrackedPoints(np.zeros((0, 3)), np.zeros(0))
+
+
+@dataclass(frozen=True)
 class MoveCheck:
     """One single-strut move checked as a continuous motion.
 
@@ -114,6 +174,9 @@ class MoveCheck:
     end_position_mm : (3,) float
     end_rotation : (3, 3) float
         Pose at the end of the move (the next state).
+    point_travel_mm : (S,) float
+        Travel of each tracked point (:class:`TrackedPoints`, e.g. structures at
+        risk) along the move, on the same samples; empty when none is tracked.
     """
 
     strut: int
@@ -126,6 +189,7 @@ class MoveCheck:
     rotation_rad: float
     end_position_mm: FloatArray
     end_rotation: FloatArray
+    point_travel_mm: FloatArray = field(default_factory=lambda: np.zeros(0))
 
 
 @dataclass(frozen=True)
@@ -148,6 +212,8 @@ class SessionPlan:
     passes : int
         Passes the session is split into (:func:`plan_passes`); a strut then appears
         once per pass in ``order``.
+    point_travel_mm : (S,) float
+        Travel of each tracked point summed over the moves (empty: none tracked).
     """
 
     order: tuple[int, ...]
@@ -158,6 +224,7 @@ class SessionPlan:
     rotation_rad: float
     n_moves_checked: int
     passes: int = 1
+    point_travel_mm: FloatArray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def end_position_mm(self) -> FloatArray:
@@ -185,6 +252,7 @@ def _move_result(
     converged: np.ndarray,
     condition_number_max: float,
     rho_mm: float,
+    points: TrackedPoints = NO_POINTS,
 ) -> tuple[MoveCheck, float]:
     """Check one sampled move; also return its largest body-point step (mm)."""
     seq = pose_sequence_conditions(
@@ -207,6 +275,7 @@ def _move_result(
         rotation_rad=float(np.sum(dth)),
         end_position_mm=positions_mm[-1].copy(),
         end_rotation=rotations[-1].copy(),
+        point_travel_mm=points.travel_mm(positions_mm, rotations),
     )
     return move, seq.max_point_step_mm if all_conv else 0.0
 
@@ -229,6 +298,7 @@ def _check_move(
     n: int,
     resolution_mm: float,
     rho_mm: float,
+    points: TrackedPoints = NO_POINTS,
 ) -> MoveCheck:
     """One move sampled with ``n`` samples, refined until the resolution holds."""
     change = float(target_mm - lengths_from_mm[strut])
@@ -248,6 +318,7 @@ def _check_move(
             fk.converged,
             condition_number_max,
             rho_mm,
+            points,
         )
         if step <= resolution_mm:
             break
@@ -315,6 +386,7 @@ def plan_session(
     condition_number_max: float = DEFAULT_CONDITION_NUMBER_MAX,
     strut_step_mm: float = DEFAULT_STRUT_STEP_MM,
     resolution_mm: float = DEFAULT_RESOLUTION_MM,
+    points: TrackedPoints = NO_POINTS,
 ) -> SessionPlan:
     """Safest order to turn the struts from ``lengths_from_mm`` to ``lengths_to_mm``.
 
@@ -331,6 +403,8 @@ def plan_session(
         Bound of the certificate's condition-number condition.
     strut_step_mm, resolution_mm : float
         Sampling of each move (module docstring).
+    points : TrackedPoints, optional
+        Points whose travel each move reports (structures at risk).
 
     Returns
     -------
@@ -403,6 +477,7 @@ def plan_session(
             fk_all.converged[sl],
             condition_number_max,
             rho,
+            points,
         )
         if step > resolution_mm or (not move.passed and "forward_kinematics" in move.failed):
             move = _check_move(  # refine (and re-solve along the move, warm-started)
@@ -416,6 +491,7 @@ def plan_session(
                 len(frac),
                 resolution_mm,
                 rho,
+                points,
             )
         if _near_miss(move, resolution_mm):  # the between-sample bound may be the cause
             finer = _check_move(
@@ -429,6 +505,7 @@ def plan_session(
                 _FINE_FACTOR * len(frac),
                 resolution_mm / _FINE_FACTOR,
                 rho,
+                points,
             )
             move = finer if finer.passed or finer.clearance_mm > move.clearance_mm else move
         moves[(mask, j)] = move
@@ -453,7 +530,16 @@ def plan_session(
         travel_mm=float(sum(m.travel_mm for m in seq)),
         rotation_rad=float(sum(m.rotation_rad for m in seq)),
         n_moves_checked=len(moves),
+        point_travel_mm=_summed_point_travel(seq, len(points)),
     )
+
+
+def _summed_point_travel(moves: tuple[MoveCheck, ...] | list[MoveCheck], n: int) -> FloatArray:
+    out = np.zeros(n)
+    for m in moves:
+        if m.point_travel_mm.shape[0] == n:
+            out += m.point_travel_mm
+    return out
 
 
 def plan_passes(
@@ -467,6 +553,7 @@ def plan_passes(
     condition_number_max: float = DEFAULT_CONDITION_NUMBER_MAX,
     strut_step_mm: float = DEFAULT_STRUT_STEP_MM,
     resolution_mm: float = DEFAULT_RESOLUTION_MM,
+    points: TrackedPoints = NO_POINTS,
 ) -> SessionPlan:
     """A session split into ``n_passes`` passes, each turning the struts part of the way.
 
@@ -495,7 +582,9 @@ def plan_passes(
         nxt = b.copy() if k == n_passes else a + step
         if np.allclose(nxt, cur, rtol=0.0, atol=1e-12):
             continue
-        sp = plan_session(scene, cur, nxt, p, r, condition_number_max, strut_step_mm, resolution_mm)
+        sp = plan_session(
+            scene, cur, nxt, p, r, condition_number_max, strut_step_mm, resolution_mm, points
+        )
         plans.append(sp)
         if not sp.passed:
             break
@@ -512,4 +601,5 @@ def plan_passes(
         rotation_rad=float(sum(m.rotation_rad for m in moves)),
         n_moves_checked=sum(sp.n_moves_checked for sp in plans),
         passes=len(plans),
+        point_travel_mm=_summed_point_travel(moves, len(points)),
     )

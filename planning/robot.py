@@ -26,7 +26,7 @@ same Newton step to first order; ours has no gimbal lock.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
 import numpy as np
@@ -68,6 +68,52 @@ def _unit_rows(vectors: ArrayLike, name: str) -> FloatArray:
 
 
 @dataclass(frozen=True)
+class StrutSize:
+    """One strut size of a frame (e.g. a Taylor-frame "short" strut).
+
+    Attributes
+    ----------
+    name : str
+        Label printed on the prescription (e.g. ``"short"``), 1-40 characters.
+    length_min_mm, length_max_mm : float
+        Length range of a strut of this size, joint centre to joint centre, mm
+        (``0 < min < max``).
+    graduation_mm : float or None
+        Step of its scale, mm (readings of a strut of this size are multiples of it);
+        ``None``: the prescription's ``graduation_mm``.
+    colour : str
+        Colour code of the size (may be empty), up to 40 characters.
+    """
+
+    name: str
+    length_min_mm: float
+    length_max_mm: float
+    graduation_mm: float | None = None
+    colour: str = ""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.name, str) and 1 <= len(self.name) <= 40):
+            raise InvalidInputError(f"strut size name must be 1-40 characters, got {self.name!r}")
+        lo, hi = float(self.length_min_mm), float(self.length_max_mm)
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo < hi):
+            raise InvalidInputError(
+                f"strut size '{self.name}' needs 0 < length_min_mm < length_max_mm, "
+                f"got {lo} and {hi} mm"
+            )
+        g = self.graduation_mm
+        if g is not None and not (np.isfinite(g) and 0.0 <= g <= 5.0):
+            raise InvalidInputError(
+                f"strut size '{self.name}' graduation_mm must be in [0, 5] mm, got {g}"
+            )
+        if len(self.colour) > 40:
+            raise InvalidInputError(f"strut size '{self.name}' colour is over 40 characters")
+
+    def contains(self, length_mm: float, tol_mm: float = 1e-9) -> bool:
+        """Whether a strut of this size can be set to ``length_mm`` (inclusive)."""
+        return self.length_min_mm - tol_mm <= length_mm <= self.length_max_mm + tol_mm
+
+
+@dataclass(frozen=True)
 class HexapodGeometry:
     """Joint layout and limits of a 6-UPU hexapod.
 
@@ -94,6 +140,15 @@ class HexapodGeometry:
         Half the ring's cross-section: each ring is modelled as a torus of this
         tube radius around its centre line. ``0`` (default) = rings not in the
         collision model.
+    strut_sizes : tuple of StrutSize
+        Strut sizes of a frame (empty: one size, the rod length range above). With
+        sizes, ``strut_active_sizes`` names each strut's mounted size.
+    strut_active_sizes : tuple of int
+        Index into ``strut_sizes`` of each of the six struts' size (empty without
+        sizes). Length limits of strut ``i`` are then its size's range intersected
+        with ``[rod_length_min_mm, rod_length_max_mm]``
+        (:attr:`rod_length_limits_mm`); the certificate and the fixator's per-move
+        checks use them, the planner the overall range.
     """
 
     base_joints_mm: FloatArray
@@ -109,6 +164,8 @@ class HexapodGeometry:
     base_ring_radius_mm: float = 0.0
     platform_ring_radius_mm: float = 0.0
     ring_tube_radius_mm: float = 0.0
+    strut_sizes: tuple[StrutSize, ...] = ()
+    strut_active_sizes: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("base_joints_mm", "platform_joints_mm"):
@@ -136,6 +193,54 @@ class HexapodGeometry:
             value = float(getattr(self, name))
             if not (np.isfinite(value) and value >= 0.0):
                 raise InvalidInputError(f"{name} must be finite and >= 0, got {value}")
+        object.__setattr__(self, "strut_sizes", tuple(self.strut_sizes))
+        object.__setattr__(self, "strut_active_sizes", tuple(self.strut_active_sizes))
+        names = [sz.name for sz in self.strut_sizes]
+        if len(set(names)) != len(names):
+            raise InvalidInputError(f"strut size names must be distinct, got {names}")
+        active = self.strut_active_sizes
+        if active and (
+            len(active) != 6
+            or not all(isinstance(k, int) and 0 <= k < len(self.strut_sizes) for k in active)
+        ):
+            raise InvalidInputError(
+                f"strut_active_sizes must be six indices into the {len(self.strut_sizes)} "
+                f"strut sizes, got {list(active)}"
+            )
+        if self.strut_sizes and not active:
+            raise InvalidInputError("strut sizes need strut_active_sizes (one per strut)")
+
+    @property
+    def rod_length_limits_mm(self) -> tuple[FloatArray, FloatArray]:
+        """Per-strut length limits ``(lo, hi)``, ``(6,)`` each, mm.
+
+        The active size's range within the overall rod range when the frame has
+        strut sizes, else the overall range for every strut.
+        """
+        lo = np.full(6, float(self.rod_length_min_mm))
+        hi = np.full(6, float(self.rod_length_max_mm))
+        for i, k in enumerate(self.strut_active_sizes):
+            sz = self.strut_sizes[k]
+            lo[i] = max(lo[i], sz.length_min_mm)
+            hi[i] = min(hi[i], sz.length_max_mm)
+        return lo, hi
+
+    def active_size(self, strut: int) -> StrutSize | None:
+        """The size strut ``strut`` (0-based) is mounted in (``None`` without sizes)."""
+        if not self.strut_active_sizes:
+            return None
+        return self.strut_sizes[self.strut_active_sizes[strut]]
+
+    def with_active_sizes(self, active: tuple[int, ...]) -> HexapodGeometry:
+        """The same frame with other struts mounted (indices into ``strut_sizes``)."""
+        return replace(self, strut_active_sizes=tuple(int(k) for k in active))
+
+    def any_size(self) -> HexapodGeometry:
+        """The frame with every strut free to take any length of the overall rod range
+        (sizes forgotten): what a prescription that may swap struts is planned in."""
+        if not self.strut_sizes:
+            return self
+        return replace(self, strut_sizes=(), strut_active_sizes=())
 
     @classmethod
     def from_rings(
@@ -692,3 +797,64 @@ def pose_report(geometry: HexapodGeometry, pose: Pose) -> PoseReport:
             geometry, ik.rod_lengths_mm[0], ik.base_hinge_rad[0], ik.platform_hinge_rad[0]
         ),
     )
+
+
+def choose_strut_sizes(
+    sizes: tuple[StrutSize, ...],
+    start_lengths_mm: ArrayLike,
+    goal_lengths_mm: ArrayLike | None = None,
+    declared: tuple[int | None, ...] | None = None,
+) -> tuple[int, ...]:
+    """The size each strut is mounted in: the declared one, else the smallest that fits.
+
+    "Smallest that fits" (to avoid a swap where one size does): among the sizes whose
+    range holds the strut's start length *and* its goal length, the one with the
+    smallest ``length_max_mm`` (then the narrowest range); when none holds both, the
+    smallest that holds the start length (the prescription will then flag a swap).
+
+    Parameters
+    ----------
+    sizes : tuple of StrutSize
+    start_lengths_mm, goal_lengths_mm : (6,) float
+        Strut lengths at the start (as mounted) and at the goal, mm.
+    declared : tuple of (int or None), optional
+        Six entries: an index into ``sizes`` for a declared size, ``None`` to choose.
+
+    Raises
+    ------
+    InvalidInputError
+        A declared size does not hold the strut's start length, or no size does;
+        the message names the strut, the length and the range.
+    """
+    start = np.asarray(start_lengths_mm, dtype=float).reshape(6)
+    goal = None if goal_lengths_mm is None else np.asarray(goal_lengths_mm, float).reshape(6)
+    if not sizes:
+        raise InvalidInputError("choose_strut_sizes needs at least one strut size")
+    out: list[int] = []
+    for i in range(6):
+        k = None if declared is None else declared[i]
+        if k is not None:
+            sz = sizes[k]
+            if not sz.contains(float(start[i])):
+                raise InvalidInputError(
+                    f"strut {i + 1} length {start[i]:.2f} mm at the start is outside its "
+                    f"declared size '{sz.name}' [{sz.length_min_mm:g}, {sz.length_max_mm:g}] mm"
+                )
+            out.append(k)
+            continue
+        fits = [j for j, sz in enumerate(sizes) if sz.contains(float(start[i]))]
+        if not fits:
+            ranges = ", ".join(
+                f"'{sz.name}' [{sz.length_min_mm:g}, {sz.length_max_mm:g}]" for sz in sizes
+            )
+            raise InvalidInputError(
+                f"strut {i + 1} length {start[i]:.2f} mm at the start fits no strut size "
+                f"({ranges} mm)"
+            )
+        both = [j for j in fits if goal is not None and sizes[j].contains(float(goal[i]))]
+
+        def key(j: int) -> tuple[float, float]:
+            return (sizes[j].length_max_mm, sizes[j].length_max_mm - sizes[j].length_min_mm)
+
+        out.append(min(both or fits, key=key))
+    return tuple(out)

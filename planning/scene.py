@@ -19,6 +19,7 @@ import numpy as np
 from planning.errors import InvalidInputError
 from planning.pose import Pose, as_points_mm
 from planning.robot import HexapodGeometry, default_geometry
+from planning.treatment import Treatment
 from planning.units import FloatArray
 
 
@@ -147,6 +148,9 @@ class Scene:
         starts and ends in contact: set to the problem's start and goal by
         :func:`docking_problem`). Near them the bone margins taper (see
         :func:`tapered_margin_mm`); with none, every margin holds everywhere.
+    treatment : Treatment
+        Structures at risk, start date, strut colours (:mod:`planning.treatment`):
+        read by the fixator prescription only, never by validity checks.
     """
 
     workspace: Box
@@ -156,6 +160,7 @@ class Scene:
     fragment: FragmentCylinder | None = None
     goal_tolerance_mm: float = 1.0
     dock_points_mm: tuple[FloatArray, ...] = ()
+    treatment: Treatment = field(default_factory=Treatment)
 
     def __post_init__(self) -> None:
         pts = tuple(_frozen(as_points_mm(d, "dock_points_mm")) for d in self.dock_points_mm)

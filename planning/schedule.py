@@ -53,8 +53,9 @@ from __future__ import annotations
 import dataclasses
 import io
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -63,17 +64,20 @@ from planning.errors import InvalidInputError
 from planning.fixator import (
     DEFAULT_RESOLUTION_MM,
     DEFAULT_STRUT_STEP_MM,
+    NO_POINTS,
     SessionPlan,
+    TrackedPoints,
     fragment_radius_mm,
     is_clearance,
     plan_passes,
     plan_session,
 )
 from planning.pose import euler_deg_from_matrix, rotation_angle_rad
-from planning.robot import HexapodGeometry, jacobian, rod_lengths_mm
+from planning.robot import HexapodGeometry, StrutSize, jacobian, rod_lengths_mm
 from planning.scene import Scene
 from planning.smoothing import SmoothPath
 from planning.trajectory import RodTrajectory
+from planning.treatment import Treatment
 from planning.units import FloatArray, deg_from_rad, rad_from_deg
 
 DEFAULT_SAMPLE_RATE_HZ = 10.0
@@ -292,7 +296,9 @@ class FixatorSession:
     ``readings_mm`` are the six readings after the session (strut 1..6);
     ``position_mm`` / ``euler_deg`` the actual pose they give (forward kinematics);
     ``clearance_mm`` the worst clearance over the session's moves; ``travel_mm`` /
-    ``rotation_deg`` summed over its moves.
+    ``rotation_deg`` summed over its moves; ``point_travel_mm`` ``(S,)`` the travel of
+    each structure at risk over them. ``strut_sizes``: the six struts' sizes after the
+    session (empty without sizes); ``swaps``: struts swapped before its turns.
     """
 
     day: int
@@ -306,6 +312,9 @@ class FixatorSession:
     position_mm: FloatArray
     euler_deg: FloatArray
     passes: int = 1
+    point_travel_mm: FloatArray = field(default_factory=lambda: np.zeros(0))
+    strut_sizes: tuple[str, ...] = ()
+    swaps: tuple[StrutSwap, ...] = ()
 
     @property
     def held(self) -> bool:
@@ -317,6 +326,7 @@ class FixatorSession:
         return "-".join(str(s) for s in self.order)
 
     def as_dict(self, decimals: int = 4) -> dict[str, object]:
+        """The row; ``treatment`` adds ``date``, ``limit`` is the day's binding limit."""
         return {
             "day": self.day,
             "session": self.session,
@@ -331,6 +341,40 @@ class FixatorSession:
             "passes": self.passes,
             "held": self.held,
             **_legacy_keys(self.session, self.readings_mm, self.position_mm, self.travel_mm),
+            "structure_travel_mm": np.round(self.point_travel_mm, decimals).tolist(),
+            "strut_sizes": list(self.strut_sizes) or None,
+            "swap": [w.as_dict() for w in self.swaps],
+        }
+
+
+@dataclass(frozen=True)
+class StrutSwap:
+    """Strut ``strut`` (1-based) is replaced, before the turns of ``day``/``session``, by
+    one of size ``to_size``, set to the length the old one had (``length_mm``)."""
+
+    strut: int
+    day: int
+    session: int
+    from_size: str
+    to_size: str
+    length_mm: float
+
+    @property
+    def message(self) -> str:
+        return (
+            f"day {self.day}, session {self.session}: swap strut {self.strut} from size "
+            f"'{self.from_size}' to '{self.to_size}' at {self.length_mm:.2f} mm before turning"
+        )
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "strut": self.strut,
+            "from": self.from_size,
+            "to": self.to_size,
+            "length_mm": round(self.length_mm, 4),
+            "day": self.day,
+            "session": self.session,
+            "message": self.message,
         }
 
 
@@ -384,6 +428,37 @@ class FixatorFailure:
 
 
 @dataclass(frozen=True)
+class DurationLimit:
+    """One limit of the day's pace and how much of it the prescription used.
+
+    ``label`` e.g. ``"fragment at 1 mm/day"``, ``"rotation at 1 deg/day"``,
+    ``"structure 'peroneal nerve' at 0.5 mm/day"``; ``day_use`` ``(days,)`` the
+    fraction of the day's allowance used each day; ``use`` the mean over the days
+    (the limit with the largest one set the duration).
+    """
+
+    label: str
+    kind: str
+    rate: float
+    unit: str
+    day_use: FloatArray
+
+    @property
+    def use(self) -> float:
+        return float(np.mean(self.day_use)) if len(self.day_use) else 0.0
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "limit": self.label,
+            "kind": self.kind,
+            "rate": self.rate,
+            "unit": self.unit,
+            "max_day_use": round(float(np.max(self.day_use)), 4) if len(self.day_use) else 0.0,
+            "mean_day_use": round(self.use, 4),
+        }
+
+
+@dataclass(frozen=True)
 class FixatorSchedule:
     """Day-by-day, session-by-session prescription; see the module docstring.
 
@@ -410,9 +485,20 @@ class FixatorSchedule:
         The final error exceeds the settings' tolerance.
     failure : FixatorFailure or None
     passed : bool
-        No failure, rate held every day, no strut flag, final error within tolerance.
+        No failure, every rate held every day (fragment, rotation, each structure at
+        risk), no strut flag, final error within tolerance.
     moves_checked : int
         Single-strut moves checked (all candidates, all orders).
+    treatment : Treatment
+        Structures at risk, start date, strut colours of the scene.
+    day_point_travel_mm : (total_days, S) float
+        Per day, the summed travel of each structure at risk.
+    swaps : tuple of StrutSwap
+        Strut swaps, in execution order (a swap is a planned step, not a failure).
+    strut_sizes : tuple of StrutSize
+        The frame's sizes (empty without sizes).
+    start_strut_sizes : tuple of str
+        The six struts' sizes as mounted (empty without sizes).
     """
 
     settings: FixatorSettings
@@ -432,6 +518,11 @@ class FixatorSchedule:
     passed: bool
     moves_checked: int = 0
     notes: tuple[str, ...] = field(default=())
+    treatment: Treatment = field(default_factory=Treatment)
+    day_point_travel_mm: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    swaps: tuple[StrutSwap, ...] = ()
+    strut_sizes: tuple[StrutSize, ...] = ()
+    start_strut_sizes: tuple[str, ...] = ()
 
     @property
     def max_day_travel_mm(self) -> float:
@@ -455,6 +546,53 @@ class FixatorSchedule:
         """Alias of :attr:`held_sessions` (name of the previous release)."""
         return self.held_sessions
 
+    @property
+    def limits(self) -> tuple[DurationLimit, ...]:
+        """Every pace limit with the share of each day's allowance it used: the
+        fragment's rate, the rotation rate, each structure at risk's rate."""
+        s = self.settings
+        out = [
+            DurationLimit(
+                f"fragment at {s.rate_mm_per_day:g} mm/day",
+                "fragment",
+                s.rate_mm_per_day,
+                "mm/day",
+                self.day_travel_mm / s.rate_mm_per_day,
+            ),
+            DurationLimit(
+                f"rotation at {s.rotation_rate_deg_per_day:g} deg/day",
+                "rotation",
+                s.rotation_rate_deg_per_day,
+                "deg/day",
+                self.day_rotation_deg / s.rotation_rate_deg_per_day,
+            ),
+        ]
+        pts = self.day_point_travel_mm
+        for k, st in enumerate(self.treatment.structures_at_risk):
+            use = pts[:, k] / st.rate_mm_per_day if pts.shape[0] else np.zeros(0)
+            out.append(DurationLimit(st.label, "structure", st.rate_mm_per_day, "mm/day", use))
+        return tuple(out)
+
+    @property
+    def duration_set_by(self) -> str:
+        """The limit that set the duration: the one whose daily allowance was used most
+        (mean over the days of the day's use / the limit); ``""`` with no day."""
+        if not self.total_days:
+            return ""
+        return max(self.limits, key=lambda lim: lim.use).label
+
+    def day_limits(self) -> list[str]:
+        """Per day (1-based index ``d - 1``): the limit most used that day."""
+        lims = self.limits
+        if not self.total_days:
+            return []
+        use = np.stack([lim.day_use for lim in lims])  # (L, days)
+        return [lims[int(k)].label for k in np.argmax(use, axis=0)]
+
+    def _date(self, day: int) -> str | None:
+        d = self.treatment.date_of_day(day)
+        return None if d is None else d.isoformat()
+
     def start_row(self) -> dict[str, object]:
         """The day-0 row: the starting readings."""
         return {
@@ -468,10 +606,43 @@ class FixatorSchedule:
             "rotation_deg": 0.0,
             "held": True,
             **_legacy_keys(0, self.start_strut_lengths_mm, self.start_position_mm, 0.0),
+            "structure_travel_mm": [0.0] * len(self.treatment.structures_at_risk),
+            "strut_sizes": list(self.start_strut_sizes) or None,
+            "swap": [],
+            "date": self._date(0),
+            "limit": "",
+            "flags": self._row_flags(0, 0, held=False, swaps=()),
         }
+
+    def _row_flags(
+        self, day: int, session: int, held: bool, swaps: tuple[StrutSwap, ...]
+    ) -> list[str]:
+        """Text flags of a row: ``start``, ``hold``, ``swap strut 3 short->long``,
+        range flags ``strut3:above_max``."""
+        out = ["start"] if day == 0 else (["hold"] if held else [])
+        out += [f"swap strut {w.strut} {w.from_size}->{w.to_size}" for w in swaps]
+        out += [
+            f"strut{f.strut}:{f.kind}"
+            for f in self.flags
+            if (f.day, f.adjustment) == (day, session)
+        ]
+        return out
+
+    def rows(self) -> list[dict[str, object]]:
+        """The day-0 row, then one per session (JSON ``rows``)."""
+        by_day = self.day_limits()
+        out = [self.start_row()]
+        for st in self.sessions:
+            row = st.as_dict()
+            row["date"] = self._date(st.day)
+            row["limit"] = by_day[st.day - 1] if st.day - 1 < len(by_day) else ""
+            row["flags"] = self._row_flags(st.day, st.session, st.held, st.swaps)
+            out.append(row)
+        return out
 
     def as_dict(self) -> dict[str, object]:
         s = self.settings
+        t = self.treatment
         return {
             "kind": "fixator",
             "rate_mm_per_day": s.rate_mm_per_day,
@@ -498,44 +669,118 @@ class FixatorSchedule:
             "moves_checked": self.moves_checked,
             "passed": self.passed,
             "notes": list(self.notes),
-            "rows": [self.start_row()] + [st.as_dict() for st in self.sessions],
+            "duration_set_by": self.duration_set_by,
+            "limits": [lim.as_dict() for lim in self.limits],
+            "structures_at_risk": [
+                {
+                    "name": st.name,
+                    "location": st.location,
+                    "point_mm": np.round(st.point_mm, 4).tolist(),
+                    "weight": st.weight,
+                    "rate_mm_per_day": st.rate_mm_per_day,
+                    "day_travel_mm": np.round(self.day_point_travel_mm[:, k], 4).tolist(),
+                    "max_day_travel_mm": (
+                        float(np.max(self.day_point_travel_mm[:, k]))
+                        if self.day_point_travel_mm.shape[0]
+                        else 0.0
+                    ),
+                    "total_travel_mm": round(float(np.sum(self.day_point_travel_mm[:, k])), 4),
+                }
+                for k, st in enumerate(t.structures_at_risk)
+            ],
+            "start_date": None if t.start_date is None else t.start_date.isoformat(),
+            "end_date": self._date(self.total_days),
+            "strut_colours": list(t.strut_colours) or None,
+            "strut_sizes": [
+                {
+                    "name": sz.name,
+                    "length_min_mm": sz.length_min_mm,
+                    "length_max_mm": sz.length_max_mm,
+                    "graduation_mm": _size_grad(sz.graduation_mm, s.graduation_mm),
+                    "colour": sz.colour,
+                }
+                for sz in self.strut_sizes
+            ],
+            "start_strut_sizes": list(self.start_strut_sizes) or None,
+            "swaps": [w.as_dict() for w in self.swaps],
+            "rows": self.rows(),
         }
 
     def to_csv(self) -> str:
-        """One row per session after a day-0 row of the starting readings.
+        """One row per session after a day-0 row of the starting readings
+        (:func:`prescription_csv` of :meth:`as_dict`)."""
+        return prescription_csv(self.as_dict())
 
-        ``order`` is e.g. ``3-1-2-6-4-5`` (empty, and ``hold`` in ``flag``, for a session
-        with nothing to turn); ``strut1_mm..strut6_mm`` the readings after the session.
-        """
-        header = (
-            ["day", "session", "order"]
-            + [f"strut{i}_mm" for i in range(1, 7)]
-            + ["worst_clearance_mm", "travel_mm", "rotation_deg"]
-            + ["x_mm", "y_mm", "z_mm", "euler_z_deg", "euler_y_deg", "euler_x_deg", "flag"]
+
+CSV_COLUMNS = (
+    ["day", "session", "order"]
+    + [f"strut{i}_mm" for i in range(1, 7)]
+    + ["worst_clearance_mm", "travel_mm", "rotation_deg"]
+    + ["x_mm", "y_mm", "z_mm", "euler_z_deg", "euler_y_deg", "euler_x_deg", "flag"]
+    + ["date", "limit", "swap", "strut_sizes", "strut_colours"]
+)
+"""Columns of the prescription CSV; later releases add columns at the end, never rename."""
+
+
+def prescription_csv(schedule: Mapping[str, Any]) -> str:
+    """The prescription (the JSON of :meth:`FixatorSchedule.as_dict`) as CSV text.
+
+    One row per session after a day-0 row of the readings as mounted. ``order`` is e.g.
+    ``3-1-2-6-4-5`` (empty, and ``hold`` in ``flag``, for a session with nothing to
+    turn); ``strut1_mm..strut6_mm`` the readings after the session; ``flag`` ``start``,
+    ``hold`` and range flags (``strut3:above_max``); ``date`` the calendar date (with a
+    start date); ``limit`` the pace limit most used that day; ``swap`` the struts
+    swapped before the session (``3:short>long``); ``strut_sizes`` the six sizes after
+    it (``1:short 2:long ...``); ``strut_colours`` on the day-0 row
+    (``1:red 2:orange ...``). Older readers of this CSV (and of the JSON) may lack
+    the last five keys: they default to empty.
+    """
+
+    def f4(x: Any) -> str:
+        return "" if x is None else f"{float(x):.4f}"
+
+    flagged: dict[tuple[int, int], list[str]] = {}
+    for fl in schedule.get("flags") or []:
+        flagged.setdefault((fl["day"], fl["session"]), []).append(
+            f"strut{fl['strut']}:{fl['kind']}"
         )
-        flagged: dict[tuple[int, int], list[str]] = {}
-        for f in self.flags:
-            flagged.setdefault((f.day, f.adjustment), []).append(f"strut{f.strut}:{f.kind}")
-        buf = io.StringIO()
-        buf.write(",".join(header) + "\n")
-        start = ["0", "0", "", *[f"{x:.4f}" for x in self.start_strut_lengths_mm]]
-        start += [""] * 9 + [" ".join(["start", *flagged.get((0, 0), [])])]
-        buf.write(",".join(start) + "\n")
-        for st in self.sessions:
+    colours = schedule.get("strut_colours") or []
+    lines = [",".join(CSV_COLUMNS)]
+    for r in schedule["rows"]:
+        key = (r["day"], r["session"])
+        if r["day"] == 0:
+            vals = ["0", "0", "", *[f4(x) for x in r["readings_mm"]], *[""] * 9]
+            vals.append(" ".join(["start", *flagged.get(key, [])]))
+        else:
             vals = [
-                str(st.day),
-                str(st.session),
-                st.order_text,
-                *[f"{x:.4f}" for x in st.readings_mm],
-                f"{st.clearance_mm:.4f}" if np.isfinite(st.clearance_mm) else "",
-                f"{st.travel_mm:.4f}",
-                f"{st.rotation_deg:.4f}",
-                *[f"{x:.4f}" for x in st.position_mm],
-                *[f"{x:.4f}" for x in st.euler_deg],
-                " ".join((["hold"] if st.held else []) + flagged.get((st.day, st.session), [])),
+                str(r["day"]),
+                str(r["session"]),
+                r["order"],
+                *[f4(x) for x in r["readings_mm"]],
+                f4(r["worst_clearance_mm"]),
+                f4(r["travel_mm"]),
+                f4(r["rotation_deg"]),
+                *[f4(x) for x in r["position_mm"]],
+                *[f4(x) for x in r["euler_deg"]],
+                " ".join((["hold"] if r["held"] else []) + flagged.get(key, [])),
             ]
-            buf.write(",".join(vals) + "\n")
-        return buf.getvalue()
+        sizes = r.get("strut_sizes") or []
+        vals += [
+            r.get("date") or "",
+            r.get("limit") or "",
+            " ".join(f"{w['strut']}:{w['from']}>{w['to']}" for w in r.get("swap") or []),
+            " ".join(f"{i}:{n}" for i, n in enumerate(sizes, start=1)),
+            " ".join(f"{i}:{c}" for i, c in enumerate(colours, start=1)) if r["day"] == 0 else "",
+        ]
+        lines.append(",".join(_csv_cell(v) for v in vals))
+    return "\n".join(lines) + "\n"
+
+
+def _csv_cell(text: str) -> str:
+    """A CSV field: quoted when it holds a comma, a quote or a line break."""
+    if any(c in text for c in ',"\n\r'):
+        return '"' + text.replace('"', '""') + '"'
+    return text
 
 
 def _legacy_keys(
@@ -567,49 +812,60 @@ def _round_to(x: FloatArray, g: float) -> FloatArray:
 def _range_flags(
     geometry: HexapodGeometry, readings_mm: FloatArray, day: int, session: int
 ) -> list[StrutFlag]:
+    """Readings outside each strut's limits (its active size's range, if sized)."""
+    lo, hi = geometry.rod_length_limits_mm
     out = []
     for s in range(6):
-        if readings_mm[s] > geometry.rod_length_max_mm + 1e-9:
-            out.append(
-                StrutFlag(
-                    s + 1,
-                    day,
-                    session,
-                    float(readings_mm[s]),
-                    geometry.rod_length_max_mm,
-                    "above_max",
-                )
-            )
-        elif readings_mm[s] < geometry.rod_length_min_mm - 1e-9:
-            out.append(
-                StrutFlag(
-                    s + 1,
-                    day,
-                    session,
-                    float(readings_mm[s]),
-                    geometry.rod_length_min_mm,
-                    "below_min",
-                )
-            )
+        if readings_mm[s] > hi[s] + 1e-9:
+            out.append(StrutFlag(s + 1, day, session, float(readings_mm[s]), hi[s], "above_max"))
+        elif readings_mm[s] < lo[s] - 1e-9:
+            out.append(StrutFlag(s + 1, day, session, float(readings_mm[s]), lo[s], "below_min"))
     return out
 
 
 @dataclass
 class _Day:
-    """Budget left in the current day."""
+    """Budget left in the current day (``points_mm``: one per structure at risk)."""
 
     travel_mm: float
     rotation_rad: float
+    points_mm: FloatArray = field(default_factory=lambda: np.zeros(0))
+
+
+@dataclass(frozen=True)
+class _Costs:
+    """First-order travel per mm of each strut's change: farthest fragment point (mm),
+    turning (rad) and every structure at risk ``(S, 6)`` (mm)."""
+
+    travel: FloatArray
+    turn: FloatArray
+    points: FloatArray
+
+    def fits(self, d_mm: FloatArray, day: _Day, fraction: float) -> np.ndarray:
+        """``(M,)``: which strut changes ``|dL|`` ``(M, 6)`` fit ``fraction`` of ``day``."""
+        d = np.atleast_2d(d_mm)
+        ok = (d @ self.travel <= fraction * day.travel_mm) & (
+            d @ self.turn <= fraction * day.rotation_rad
+        )
+        if self.points.shape[0]:
+            ok &= np.all(d @ self.points.T <= fraction * day.points_mm[None, :], axis=1)
+        return np.asarray(ok)
 
 
 def _strut_costs(
-    scene: Scene, position_mm: FloatArray, rotation: FloatArray, rho_mm: float
-) -> tuple[FloatArray, FloatArray]:
-    """First-order travel (mm) and turning (rad) per mm of each strut's change, (6,) each."""
+    scene: Scene,
+    position_mm: FloatArray,
+    rotation: FloatArray,
+    rho_mm: float,
+    points: TrackedPoints = NO_POINTS,
+) -> _Costs:
+    """First-order costs per mm of each strut's change at the given pose."""
     jac = jacobian(scene.geometry, position_mm, rotation)[0]
     inv = np.linalg.inv(jac)  # columns: twist [dp, w] per unit strut change
     turn = np.linalg.norm(inv[3:], axis=0)
-    return np.linalg.norm(inv[:3], axis=0) + rho_mm * turn, turn
+    return _Costs(
+        np.linalg.norm(inv[:3], axis=0) + rho_mm * turn, turn, points.rates_mm(inv, rotation)
+    )
 
 
 def _failure_message(day: int, session: int, plan: SessionPlan) -> FixatorFailure:
@@ -646,7 +902,8 @@ def fixator_schedule(
     ----------
     scene : Scene
         The **real** scene (not the planner's inflated one): every single-strut move
-        is checked in it. Strut range from its geometry.
+        is checked in it. Strut range (and strut sizes) from its geometry; structures
+        at risk, start date and strut colours from its ``treatment``.
     path : SmoothPath
         The smoothed path from the start to the goal pose.
     settings : FixatorSettings, optional
@@ -675,7 +932,7 @@ def fixator_schedule(
             )
         if condition_number_max is None:
             condition_number_max = getattr(settings, "condition_number_max", None)
-        real = bound if bound.geometry == scene else dataclasses.replace(bound, geometry=scene)
+        real = bound if bound.geometry is scene else dataclasses.replace(bound, geometry=scene)
         cfg = legacy_settings or FixatorSettings()
     else:
         real = scene
@@ -692,27 +949,23 @@ def _candidates(
     readings_mm: FloatArray,
     j_cur: int,
     cur_mm: FloatArray,
-    cost: FloatArray,
-    turn: FloatArray,
+    costs: _Costs,
     day: _Day,
     sessions_left: int,
     cfg: FixatorSettings,
+    grads_mm: FloatArray,
 ) -> list[tuple[int, FloatArray]]:
     """Settings to try this session, best first: ``(path index reached, readings)``."""
     n = len(readings_mm)
+    pf = cfg.pace_fraction
     idx = np.arange(min(j_cur + 1, n - 1), n)
     ahead = readings_mm[idx]
     d_mm = np.abs(ahead - cur_mm[None, :])
-    est_mm, est_rad = d_mm @ cost, d_mm @ turn
     moving = np.max(d_mm, axis=1) > 1e-12
     out: list[tuple[int, FloatArray]] = []
     seen: set[bytes] = set()
     for share in (1.0 / sessions_left, 1.0):
-        ok = (
-            moving
-            & (est_mm <= cfg.pace_fraction * share * day.travel_mm)
-            & (est_rad <= cfg.pace_fraction * share * day.rotation_rad)
-        )
+        ok = moving & costs.fits(d_mm, day, pf * share)
         picked = 0
         for j in idx[ok][::-1]:  # farthest first
             key = readings_mm[j].tobytes()
@@ -734,24 +987,20 @@ def _candidates(
             q = cur_mm.copy()
             q[list(sub)] = near[list(sub)]
             d = np.abs(q - cur_mm)
-            if d @ cost <= cfg.pace_fraction * day.travel_mm and d @ turn <= (
-                cfg.pace_fraction * day.rotation_rad
-            ):
-                subsets.append((-r, float(d @ cost), q))
+            if costs.fits(d, day, pf)[0]:
+                subsets.append((-r, float(d @ costs.travel), q))
     subsets.sort(key=lambda x: (x[0], x[1]))
     out.extend((j_cur, q) for _, _, q in subsets[: cfg.max_candidates])
-    if cfg.graduation_mm <= 0:
+    if not np.all(grads_mm > 0):
         return out
     # last resort: the other roundings (floor / ceil per strut) of the path a little ahead
-    g = cfg.graduation_mm
     others = []
     for j in idx[moving][:: max(1, int(np.sum(moving)) // 8)][:8]:
         t = targets_mm[j]
-        q_all = np.floor(t / g)[None, :] * g + g * _FLOOR_CEIL
+        q_all = np.floor(t / grads_mm)[None, :] * grads_mm + grads_mm * _FLOOR_CEIL
         d = np.abs(q_all - cur_mm[None, :])
-        ok = (np.max(d, axis=1) > 1e-12) & (d @ cost <= cfg.pace_fraction * day.travel_mm)
-        ok &= d @ turn <= cfg.pace_fraction * day.rotation_rad
-        off = np.abs(q_all - t[None, :]) @ cost  # first-order bound of the distance to the path
+        ok = (np.max(d, axis=1) > 1e-12) & costs.fits(d, day, pf)
+        off = np.abs(q_all - t[None, :]) @ costs.travel  # first-order distance to the path
         for i in np.flatnonzero(ok):
             others.append((float(off[i]), int(j), q_all[i]))
     others.sort(key=lambda x: x[0])
@@ -767,14 +1016,93 @@ def _candidates(
     return out
 
 
+@dataclass(frozen=True)
+class _Swaps:
+    """Strut swaps a candidate setting needs before its session (:func:`_needed_swaps`)."""
+
+    active: tuple[int, ...]
+    readings_mm: FloatArray
+    swaps: tuple[tuple[int, int, int], ...] = ()  # (strut 0-based, from size, to size)
+    impossible: str = ""
+
+
+def _needed_swaps(
+    geometry: HexapodGeometry,
+    cur_mm: FloatArray,
+    q_mm: FloatArray,
+    targets_mm: FloatArray,
+    j_new: int,
+    default_grad_mm: float,
+) -> _Swaps:
+    """Which struts of setting ``q_mm`` leave their size, and the size to swap each to.
+
+    A strut is swapped at its current reading, before the session, to a size that
+    holds both that reading and the new one; among those, the one that holds the
+    strut's planned lengths furthest along the path (then the shortest size). Its
+    new reading is rounded to the new size's graduation. ``impossible`` says why
+    when no size holds both readings.
+    """
+    active = list(geometry.strut_active_sizes)
+    q = np.array(q_mm, dtype=float)
+    if not active:
+        return _Swaps((), q)
+    sizes = geometry.strut_sizes
+    swaps: list[tuple[int, int, int]] = []
+    for i in range(6):
+        sz = sizes[active[i]]
+        if sz.contains(float(q[i])):
+            continue
+        ahead = targets_mm[j_new:, i]
+        best: tuple[int, float, int] | None = None
+        for k, cand in enumerate(sizes):
+            if k == active[i] or not (cand.contains(float(cur_mm[i])) and cand.contains(q[i])):
+                continue
+            inside = (ahead >= cand.length_min_mm - 1e-9) & (ahead <= cand.length_max_mm + 1e-9)
+            reach = int(np.argmin(inside)) if not np.all(inside) else len(ahead)
+            key = (reach, -cand.length_max_mm, k)
+            if best is None or key[:2] > best[:2]:
+                best = key
+        if best is None:
+            return _Swaps(
+                tuple(active),
+                q,
+                tuple(swaps),
+                f"strut {i + 1} must go from {cur_mm[i]:.2f} to {q[i]:.2f} mm, beyond its size "
+                f"'{sz.name}' [{sz.length_min_mm:g}, {sz.length_max_mm:g}] mm, and no declared "
+                "size holds both lengths",
+            )
+        k = best[2]
+        swaps.append((i, active[i], k))
+        active[i] = k
+        g = _size_grad(sizes[k].graduation_mm, default_grad_mm)
+        if g > 0:
+            q[i] = float(np.round(q[i] / g) * g)
+    return _Swaps(tuple(active), q, tuple(swaps))
+
+
+def _size_grad(size_grad_mm: float | None, default_mm: float) -> float:
+    return default_mm if size_grad_mm is None else float(size_grad_mm)
+
+
+def _graduations(geometry: HexapodGeometry, default_mm: float) -> FloatArray:
+    """``(6,)`` scale step of each strut: its active size's, else the prescription's."""
+    out = np.full(6, float(default_mm))
+    for i in range(6):
+        sz = geometry.active_size(i)
+        if sz is not None:
+            out[i] = _size_grad(sz.graduation_mm, default_mm)
+    return out
+
+
 @dataclass
 class _Attempt:
     """Outcome of one session's search (:func:`_attempt_session`)."""
 
-    chosen: tuple[int, FloatArray, SessionPlan] | None = None
+    chosen: tuple[int, FloatArray, SessionPlan, _Swaps] | None = None
     first_bad: SessionPlan | None = None
     over_budget: bool = False
     moves_checked: int = 0
+    no_size: str = ""
 
 
 def _attempt_session(
@@ -786,18 +1114,38 @@ def _attempt_session(
     budget: _Day,
     cfg: FixatorSettings,
     condition_number_max: float,
+    targets_mm: FloatArray,
+    points: TrackedPoints = NO_POINTS,
 ) -> _Attempt:
     """Check the candidates in turn (exact order search); split the first into passes
-    when no order of any is safe. ``chosen`` is the first safe one within the budget."""
+    when no order of any is safe. ``chosen`` is the first safe one within the budget.
+    A candidate that takes a strut out of its size is checked with that strut swapped
+    (:func:`_needed_swaps`): the per-move checks use the new size's limits."""
     out = _Attempt()
-    bad_target: tuple[int, FloatArray] | None = None
+    bad_target: tuple[int, FloatArray, _Swaps, Scene] | None = None
 
     def fits(plan: SessionPlan) -> bool:
-        return plan.travel_mm <= budget.travel_mm and plan.rotation_rad <= budget.rotation_rad
+        ok = plan.travel_mm <= budget.travel_mm and plan.rotation_rad <= budget.rotation_rad
+        if len(points):
+            ok = ok and bool(np.all(plan.point_travel_mm <= budget.points_mm + 1e-12))
+        return ok
 
-    for j_new, q in cands:
+    g = scene.geometry
+    for j_new, q0 in cands:
+        sw = _needed_swaps(g, cur_mm, q0, targets_mm, j_new, cfg.graduation_mm)
+        if sw.impossible:
+            out.no_size = out.no_size or sw.impossible
+            continue
+        q = sw.readings_mm
+        if np.allclose(q, cur_mm, rtol=0.0, atol=1e-12):
+            continue
+        sc = (
+            scene
+            if not sw.swaps
+            else dataclasses.replace(scene, geometry=g.with_active_sizes(sw.active))
+        )
         plan = plan_session(
-            scene,
+            sc,
             cur_mm,
             q,
             cur_p,
@@ -805,21 +1153,22 @@ def _attempt_session(
             condition_number_max,
             cfg.strut_step_mm,
             cfg.resolution_mm,
+            points,
         )
         out.moves_checked += plan.n_moves_checked
         if not plan.passed:
             if out.first_bad is None:
-                out.first_bad, bad_target = plan, (j_new, q)
+                out.first_bad, bad_target = plan, (j_new, q, sw, sc)
         elif not fits(plan):
             out.over_budget = True
         else:
-            out.chosen = (j_new, q, plan)
+            out.chosen = (j_new, q, plan, sw)
             return out
     if bad_target is None or out.over_budget:
         return out
     for n_pass in range(2, cfg.max_passes + 1):
         plan = plan_passes(
-            scene,
+            bad_target[3],
             cur_mm,
             bad_target[1],
             cur_p,
@@ -829,11 +1178,32 @@ def _attempt_session(
             condition_number_max,
             cfg.strut_step_mm,
             cfg.resolution_mm,
+            points,
         )
         out.moves_checked += plan.n_moves_checked
         if plan.passed and fits(plan):
-            out.chosen = (bad_target[0], bad_target[1], plan)
+            out.chosen = (bad_target[0], bad_target[1], plan, bad_target[2])
             return out
+    return out
+
+
+def _tracked_points(scene: Scene, path: SmoothPath) -> TrackedPoints:
+    """The structures at risk as platform points fixed at the start pose, weighted."""
+    st = scene.treatment.structures_at_risk
+    if not st:
+        return NO_POINTS
+    p0, r0 = path.start.position_mm, path.start.rotation
+    return TrackedPoints(
+        np.stack([s.platform_point_mm(p0, r0) for s in st]),
+        np.array([s.weight for s in st], dtype=float),
+    )
+
+
+def _round_columns(x: FloatArray, grads_mm: FloatArray) -> FloatArray:
+    """Each column of ``x`` ``(D, 6)`` rounded to its own graduation (0: not rounded)."""
+    out = np.array(x, dtype=float)
+    for i in range(out.shape[1]):
+        out[:, i] = _round_to(out[:, i], float(grads_mm[i]))
     return out
 
 
@@ -847,36 +1217,54 @@ def _prescribe(
     g = scene.geometry
     k_day = cfg.adjustments_per_day
     rho = fragment_radius_mm(scene)
+    points = _tracked_points(scene, path)
+    point_rates = np.array(
+        [s.rate_mm_per_day for s in scene.treatment.structures_at_risk], dtype=float
+    )
     dense = path.dense(_TARGET_RESOLUTION_MM)
     target_mm = rod_lengths_mm(g, dense.positions_mm, dense.rotations)  # (D, 6)
-    readings = _round_to(target_mm, cfg.graduation_mm)
-    final_mm = readings[-1]
+    grads = _graduations(g, cfg.graduation_mm)
+    readings = _round_columns(target_mm, grads)
+    final_mm = readings[-1].copy()
     start_mm = target_mm[0].copy()
+    start_sizes = g.strut_active_sizes
     cur_mm = start_mm.copy()
     cur_p, cur_r = path.start.position_mm.copy(), path.start.rotation.copy()
     rate_rad = float(rad_from_deg(cfg.rotation_rate_deg_per_day))
     j_cur = 0
     sessions: list[FixatorSession] = []
     flags = _range_flags(g, cur_mm, 0, 0)
+    swaps: list[StrutSwap] = []
     notes: list[str] = []
     worst: dict[str, float] = {}
     travel_by_day: list[float] = []
     rot_by_day: list[float] = []
+    points_by_day: list[FloatArray] = []
     moves_checked = 0
     failure: FixatorFailure | None = None
     day_no, sess_no = 1, 1
-    budget = _Day(cfg.rate_mm_per_day, rate_rad)
+
+    def new_day() -> _Day:
+        return _Day(cfg.rate_mm_per_day, rate_rad, point_rates.copy())
+
+    budget = new_day()
 
     def record(
-        order: tuple[int, ...], moves: tuple[StrutMove, ...], plan: SessionPlan | None
+        order: tuple[int, ...],
+        moves: tuple[StrutMove, ...],
+        plan: SessionPlan | None,
+        done: tuple[StrutSwap, ...] = (),
     ) -> None:
         while len(travel_by_day) < day_no:
             travel_by_day.append(0.0)
             rot_by_day.append(0.0)
+            points_by_day.append(np.zeros(len(points)))
         travel = plan.travel_mm if plan else 0.0
         rot = plan.rotation_rad if plan else 0.0
         travel_by_day[day_no - 1] += travel
         rot_by_day[day_no - 1] += rot
+        if plan is not None and len(points):
+            points_by_day[day_no - 1] = points_by_day[day_no - 1] + plan.point_travel_mm
         sessions.append(
             FixatorSession(
                 day=day_no,
@@ -890,6 +1278,11 @@ def _prescribe(
                 position_mm=cur_p.copy(),
                 euler_deg=euler_deg_from_matrix(cur_r),
                 passes=plan.passes if plan else 0,
+                point_travel_mm=(
+                    plan.point_travel_mm.copy() if plan is not None else np.zeros(len(points))
+                ),
+                strut_sizes=tuple(g.strut_sizes[k].name for k in g.strut_active_sizes),
+                swaps=done,
             )
         )
 
@@ -903,13 +1296,26 @@ def _prescribe(
                 "before the prescription reached the goal"
             )
             break
-        fresh = budget.travel_mm >= cfg.rate_mm_per_day and budget.rotation_rad >= rate_rad
-        cost, turn = _strut_costs(scene, cur_p, cur_r, rho)
+        fresh = (
+            budget.travel_mm >= cfg.rate_mm_per_day
+            and budget.rotation_rad >= rate_rad
+            and bool(np.all(budget.points_mm >= point_rates))
+        )
+        costs = _strut_costs(scene, cur_p, cur_r, rho, points)
         cands = _candidates(
-            target_mm, readings, j_cur, cur_mm, cost, turn, budget, k_day - sess_no + 1, cfg
+            target_mm, readings, j_cur, cur_mm, costs, budget, k_day - sess_no + 1, cfg, grads
         )
         att = _attempt_session(
-            scene, cur_mm, cur_p, cur_r, cands, budget, cfg, condition_number_max
+            scene,
+            cur_mm,
+            cur_p,
+            cur_r,
+            cands,
+            budget,
+            cfg,
+            condition_number_max,
+            target_mm,
+            points,
         )
         moves_checked += att.moves_checked
         chosen, first_bad, over_budget = att.chosen, att.first_bad, att.over_budget
@@ -917,20 +1323,55 @@ def _prescribe(
             if first_bad is not None and not over_budget:
                 failure = _failure_message(day_no, sess_no, first_bad)
                 break
+            if att.no_size and not over_budget:
+                failure = FixatorFailure(
+                    day=day_no,
+                    session=sess_no,
+                    strut=int(att.no_size.split()[1]),
+                    conditions=("strut_size",),
+                    margins={},
+                    message=f"day {day_no}, session {sess_no}: {att.no_size}",
+                )
+                break
             if fresh:
-                i = int(np.argmin(cost))
+                i = int(np.argmin(costs.travel))
+                extra = ""
+                if len(points):
+                    k = int(np.argmax(costs.points[:, i] / point_rates))
+                    st = scene.treatment.structures_at_risk[k]
+                    extra = f" and {st.label} {costs.points[k, i] * cfg.graduation_mm:.2f} mm"
                 notes.append(
                     f"day {day_no}: no setting change fits the day's rate "
-                    f"({cfg.rate_mm_per_day:g} mm, {cfg.rotation_rate_deg_per_day:g} deg): "
-                    f"the cheapest one-graduation move (strut {i + 1}, "
+                    f"({cfg.rate_mm_per_day:g} mm, {cfg.rotation_rate_deg_per_day:g} deg"
+                    + "".join(f", {s.label}" for s in scene.treatment.structures_at_risk)
+                    + f"): the cheapest one-graduation move (strut {i + 1}, "
                     f"{cfg.graduation_mm:g} mm) moves the fragment about "
-                    f"{cost[i] * cfg.graduation_mm:.2f} mm and turns it "
-                    f"{float(deg_from_rad(turn[i])) * cfg.graduation_mm:.2f} deg"
+                    f"{costs.travel[i] * cfg.graduation_mm:.2f} mm{extra} and turns it "
+                    f"{float(deg_from_rad(costs.turn[i])) * cfg.graduation_mm:.2f} deg"
                 )
                 break
             record((), (), None)  # hold: nothing fits what is left of today
         else:
-            j_new, q, plan = chosen
+            j_new, q, plan, sw = chosen
+            done = tuple(
+                StrutSwap(
+                    strut=i + 1,
+                    day=day_no,
+                    session=sess_no,
+                    from_size=g.strut_sizes[a].name,
+                    to_size=g.strut_sizes[b].name,
+                    length_mm=float(cur_mm[i]),
+                )
+                for i, a, b in sw.swaps
+            )
+            if sw.swaps:
+                g = g.with_active_sizes(sw.active)
+                scene = dataclasses.replace(scene, geometry=g)
+                grads = _graduations(g, cfg.graduation_mm)
+                for i, _, _ in sw.swaps:  # later readings of a swapped strut: its new scale
+                    readings[:, i] = _round_to(target_mm[:, i], float(grads[i]))
+                    final_mm[i] = readings[-1, i]
+                swaps.extend(done)
             moves = tuple(
                 StrutMove(m.strut + 1, m.reading_mm, m.clearance_mm, m.travel_mm)
                 for m in plan.moves
@@ -943,12 +1384,14 @@ def _prescribe(
             j_cur = max(j_cur, j_new)
             budget.travel_mm -= plan.travel_mm
             budget.rotation_rad -= plan.rotation_rad
-            record(tuple(s + 1 for s in plan.order), moves, plan)
+            if len(points):
+                budget.points_mm = budget.points_mm - plan.point_travel_mm
+            record(tuple(s + 1 for s in plan.order), moves, plan, done)
             flags.extend(_range_flags(g, cur_mm, day_no, sess_no))
         sess_no += 1
         if sess_no > k_day:
             day_no, sess_no = day_no + 1, 1
-            budget = _Day(cfg.rate_mm_per_day, rate_rad)
+            budget = new_day()
 
     fin_mm = float(np.linalg.norm(cur_p - path.goal.position_mm))
     fin_deg = float(deg_from_rad(rotation_angle_rad(cur_r, path.goal.rotation)))
@@ -964,6 +1407,9 @@ def _prescribe(
         )
     day_travel = np.asarray(travel_by_day, dtype=float)
     day_rot = np.asarray(rot_by_day, dtype=float)
+    day_points = (np.stack(points_by_day) if points_by_day else np.zeros((0, len(points)))).reshape(
+        len(travel_by_day), len(points)
+    )
     clear = [v for name, v in worst.items() if is_clearance(name)]
     passed = bool(
         failure is None
@@ -974,6 +1420,7 @@ def _prescribe(
         and all(v >= 0.0 for v in worst.values())
         and np.all(day_travel <= cfg.rate_mm_per_day + 1e-9)
         and np.all(deg_from_rad(day_rot) <= cfg.rotation_rate_deg_per_day + 1e-9)
+        and np.all(day_points <= point_rates[None, :] + 1e-9)
     )
     return FixatorSchedule(
         settings=cfg,
@@ -993,4 +1440,9 @@ def _prescribe(
         passed=passed,
         moves_checked=moves_checked,
         notes=tuple(notes),
+        treatment=scene.treatment,
+        day_point_travel_mm=day_points,
+        swaps=tuple(swaps),
+        strut_sizes=g.strut_sizes,
+        start_strut_sizes=tuple(g.strut_sizes[k].name for k in start_sizes),
     )
