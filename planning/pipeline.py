@@ -771,13 +771,21 @@ def run_motion(
     limits = RodLimits(opts.v_max_mm_s, opts.a_max_mm_s2)
     desired = path.dense(DESIRED_RESOLUTION_MM)
     cert_limits = opts.certificate_limits()
+    cert_problem = problem
+    if opts.schedule == "fixator" and problem.scene.geometry.strut_sizes:
+        # a prescription may swap struts: its own per-move checks use each strut's size
+        # at that moment; the timed trajectory is certified on the overall rod range
+        g_any = problem.scene.geometry.any_size()
+        cert_problem = dataclasses.replace(
+            problem, scene=dataclasses.replace(problem.scene, geometry=g_any)
+        )
 
     def fit_and_certify(kind: FitKind) -> tuple[RodTrajectory, Certificate]:
         traj = fit_trajectory(s, lengths, limits, kind)
         n = robot_sample_count(traj.duration_s, opts.sample_rate_hz)
         _refuse_samples(n, max_samples, f"{traj.duration_s:.6g} s of motion", opts)
         cert = certify_trajectory(
-            problem, traj, desired.positions_mm, desired.rotations, cert_limits
+            cert_problem, traj, desired.positions_mm, desired.rotations, cert_limits
         )
         return traj, cert
 

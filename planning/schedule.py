@@ -1229,6 +1229,7 @@ def _prescribe(
     start_mm = target_mm[0].copy()
     start_sizes = g.strut_active_sizes
     cur_mm = start_mm.copy()
+    visited = {cur_mm.tobytes()}  # settings already passed: a candidate never returns to one
     cur_p, cur_r = path.start.position_mm.copy(), path.start.rotation.copy()
     rate_rad = float(rad_from_deg(cfg.rotation_rate_deg_per_day))
     j_cur = 0
@@ -1305,6 +1306,7 @@ def _prescribe(
         cands = _candidates(
             target_mm, readings, j_cur, cur_mm, costs, budget, k_day - sess_no + 1, cfg, grads
         )
+        cands = [c for c in cands if c[1].tobytes() not in visited]  # never back to a setting
         att = _attempt_session(
             scene,
             cur_mm,
@@ -1318,6 +1320,29 @@ def _prescribe(
             points,
         )
         moves_checked += att.moves_checked
+        if att.chosen is None and att.first_bad is None and fresh and cfg.pace_fraction < 1.0:
+            # nothing passes the estimate's headroom on a fresh day: let the exact check
+            # decide on the full day (a one-graduation move just under a slow rate)
+            full = dataclasses.replace(cfg, pace_fraction=1.0)
+            cands = _candidates(
+                target_mm, readings, j_cur, cur_mm, costs, budget, k_day, full, grads
+            )
+            cands = [c for c in cands if c[1].tobytes() not in visited]
+            retry = _attempt_session(
+                scene,
+                cur_mm,
+                cur_p,
+                cur_r,
+                cands,
+                budget,
+                full,
+                condition_number_max,
+                target_mm,
+                points,
+            )
+            moves_checked += retry.moves_checked
+            if retry.chosen is not None or retry.first_bad is not None:
+                att = retry
         chosen, first_bad, over_budget = att.chosen, att.first_bad, att.over_budget
         if chosen is None:
             if first_bad is not None and not over_budget:
@@ -1380,6 +1405,7 @@ def _prescribe(
                 for name, v in m.worst_margins.items():
                     worst[name] = min(worst.get(name, float("inf")), v)
             cur_mm = q.copy()
+            visited.add(cur_mm.tobytes())
             cur_p, cur_r = plan.end_position_mm.copy(), plan.end_rotation.copy()
             j_cur = max(j_cur, j_new)
             budget.travel_mm -= plan.travel_mm

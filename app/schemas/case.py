@@ -33,6 +33,7 @@ the fragment's does not.
 
 from __future__ import annotations
 
+import datetime
 import json
 import math
 from pathlib import Path
@@ -61,8 +62,10 @@ from planning.robot import (
     ROD_LENGTH_MIN_MM,
     HexapodGeometry,
     PoseReport,
+    StrutSize,
     pose_report,
 )
+from planning.treatment import MAX_STRUCTURES, StructureAtRisk, Treatment
 from planning.validity import StateCheck, StateValidator
 
 MAX_OBSTACLES = 200
@@ -182,6 +185,72 @@ class FragmentSpec(_Strict):
     )
 
 
+Label = Annotated[str, Field(max_length=40)]
+
+
+class StrutSizeSpec(_Strict):
+    """One strut size of the frame (e.g. Taylor-frame "short"): length range, scale, colour."""
+
+    name: Annotated[str, Field(min_length=1, max_length=40)]
+    length_min_mm: PositiveMm = Field(description="shortest length, joint centre to centre, mm")
+    length_max_mm: PositiveMm = Field(description="longest length, joint centre to centre, mm")
+    graduation_mm: Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=5.0)] | None = Field(
+        default=None,
+        description="scale step of this size, mm (readings are multiples of it); "
+        "null: the plan's graduation_mm",
+    )
+    colour: Label = ""
+
+    @field_validator("length_max_mm")
+    @classmethod
+    def _range(cls, v: float, info: ValidationInfo) -> float:
+        lo = info.data.get("length_min_mm")
+        if lo is not None and not lo < v:
+            raise ValueError(f"length_max_mm {v} must be above length_min_mm {lo}")
+        return v
+
+    def to_size(self) -> StrutSize:
+        return StrutSize(
+            self.name, self.length_min_mm, self.length_max_mm, self.graduation_mm, self.colour
+        )
+
+
+class StructureAtRiskSpec(_Strict):
+    """A nerve or vessel whose travel per day is limited (``planning.treatment``).
+
+    ``location = "fragment"``: ``point_mm`` is fixed to the moving fragment, in the
+    fragment (platform) frame. ``"soft_tissue"``: ``point_mm`` is in the base frame at
+    the start pose and follows the fragment's motion by the fraction ``weight``
+    (0: stays with the reference fragment, 1: moves with the moving fragment).
+    """
+
+    name: Annotated[str, Field(min_length=1, max_length=80)]
+    location: Literal["fragment", "soft_tissue"] = "fragment"
+    point_mm: Vec3
+    weight: Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=1.0)] | None = Field(
+        default=None,
+        description="attachment to the moving fragment in [0, 1]: soft tissue only "
+        "(default 0.5); a fragment point moves with it (1)",
+    )
+    rate_mm_per_day: Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=10.0)] = Field(
+        description="largest travel of the point in a day, mm/day (measured like the "
+        "fragment's rate: over every checked single-strut state of the day)"
+    )
+
+    @field_validator("weight")
+    @classmethod
+    def _weight(cls, v: float | None, info: ValidationInfo) -> float | None:
+        if v is not None and info.data.get("location") == "fragment" and v != 1.0:
+            raise ValueError(f"a point on the fragment moves with it: weight is 1, got {v}")
+        return v
+
+    def to_structure(self) -> StructureAtRisk:
+        w = 1.0 if self.location == "fragment" else (0.5 if self.weight is None else self.weight)
+        return StructureAtRisk(
+            self.name, np.asarray(self.point_mm, float), self.rate_mm_per_day, self.location, w
+        )
+
+
 class RobotSpec(_Strict):
     """Hexapod geometry: joints on two rings, rod and hinge limits."""
 
@@ -206,6 +275,45 @@ class RobotSpec(_Strict):
         "platform_radius_mm); 0 (default) leaves the rings out of the collision model",
     )
 
+    strut_sizes: Annotated[list[StrutSizeSpec], Field(max_length=12)] = Field(
+        default_factory=list,
+        description="strut sizes of a frame (empty: one size, rod_length_min_mm..max_mm); "
+        "a fixator prescription that takes a strut out of its size flags a swap",
+    )
+    strut_start_sizes: (
+        Annotated[
+            list[Annotated[str, Field(max_length=40)] | None], Field(min_length=6, max_length=6)
+        ]
+        | None
+    ) = Field(
+        default=None,
+        description="size name each strut 1..6 is mounted in (null entries, or no list: the "
+        "smallest size holding the strut's start and goal lengths, else its start length)",
+    )
+
+    @field_validator("strut_sizes")
+    @classmethod
+    def _distinct_sizes(cls, v: list[StrutSizeSpec]) -> list[StrutSizeSpec]:
+        names = [sz.name for sz in v]
+        if len(set(names)) != len(names):
+            raise ValueError(f"strut size names must be distinct, got {names}")
+        return v
+
+    @field_validator("strut_start_sizes")
+    @classmethod
+    def _known_sizes(
+        cls, v: list[str | None] | None, info: ValidationInfo
+    ) -> list[str | None] | None:
+        if v is None:
+            return v
+        names = [sz.name for sz in info.data.get("strut_sizes") or []]
+        for i, name in enumerate(v):
+            if name is not None and name not in names:
+                raise ValueError(
+                    f"strut {i + 1} start size {name!r} is not one of the strut sizes {names}"
+                )
+        return v
+
     @field_validator("rod_length_max_mm")
     @classmethod
     def _lengths(cls, v: float, info: ValidationInfo) -> float:
@@ -227,6 +335,13 @@ class RobotSpec(_Strict):
             ring_tube_radius_mm=self.ring_tube_radius_mm,
         )
 
+    def declared_start_sizes(self) -> tuple[int | None, ...] | None:
+        """Indices into ``strut_sizes`` of the declared start sizes (``None``: choose)."""
+        if self.strut_start_sizes is None:
+            return None
+        names = [sz.name for sz in self.strut_sizes]
+        return tuple(None if n is None else names.index(n) for n in self.strut_start_sizes)
+
 
 class CaseSpec(_Strict):
     """A planning case: where the distal fragment is, where it must go, what to avoid."""
@@ -247,6 +362,48 @@ class CaseSpec(_Strict):
     goal_tolerance_mm: Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=50.0)] = 1.0
     fragment: FragmentSpec | None = None
     robot: RobotSpec = Field(default_factory=RobotSpec)
+    structures_at_risk: Annotated[list[StructureAtRiskSpec], Field(max_length=MAX_STRUCTURES)] = (
+        Field(
+            default_factory=list,
+            description="nerves or vessels whose travel per day the fixator prescription "
+            "keeps within their rate, alongside the fragment's rate",
+        )
+    )
+    start_date: datetime.date | None = Field(
+        default=None,
+        description="date of day 0 (the readings as mounted), ISO 8601 (YYYY-MM-DD): the "
+        "prescription then dates every day",
+    )
+    strut_colours: Annotated[list[Label], Field(min_length=6, max_length=6)] | None = Field(
+        default=None, description="colour labels of struts 1..6 for the prescription"
+    )
+
+    @field_validator("start_date", mode="before")
+    @classmethod
+    def _iso_date(cls, v: Any) -> Any:
+        # strict mode takes no string for a date: read ISO 8601 (YYYY-MM-DD) here
+        if isinstance(v, str):
+            try:
+                return datetime.date.fromisoformat(v)
+            except ValueError:
+                raise ValueError(f"start_date {v!r} is not an ISO date (YYYY-MM-DD)") from None
+        return v
+
+    @field_validator("structures_at_risk")
+    @classmethod
+    def _distinct_structures(cls, v: list[StructureAtRiskSpec]) -> list[StructureAtRiskSpec]:
+        names = [st.name for st in v]
+        if len(set(names)) != len(names):
+            raise ValueError(f"structures at risk need distinct names, got {names}")
+        return v
+
+    def treatment(self) -> Treatment:
+        """The clinical data of the case for the prescription (:mod:`planning.treatment`)."""
+        return Treatment(
+            structures_at_risk=tuple(st.to_structure() for st in self.structures_at_risk),
+            start_date=self.start_date,
+            strut_colours=tuple(self.strut_colours or ()),
+        )
 
 
 class FieldProblem(BaseModel):
@@ -413,8 +570,18 @@ def reachability_problems(case: CaseSpec) -> list[FieldProblem]:
     The planner's own :class:`~planning.validity.StateValidator` on the case's
     scene decides, so a case accepted here never plans to ``invalid_start``.
     """
-    from app.services.cases import problem_from_case
+    from app.services.cases import geometry_from_case, problem_from_case
 
+    try:
+        geometry_from_case(case)
+    except PlanningError as err:  # strut sizes: the start length of a strut fits none
+        return [
+            FieldProblem(
+                field="robot.strut_sizes",
+                message=str(err),
+                limit=[[sz.length_min_mm, sz.length_max_mm] for sz in case.robot.strut_sizes],
+            )
+        ]
     try:
         validator = StateValidator(problem_from_case(case).scene)
     except PlanningError as err:

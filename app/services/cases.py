@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from app.schemas.case import CaseSpec, FieldProblem
+from planning.robot import HexapodGeometry, choose_strut_sizes, rod_lengths_mm
 from planning.scene import (
     BoneCylinder,
     Box,
@@ -45,7 +48,7 @@ def scene_from_case(case: CaseSpec) -> Scene:
         workspace=Box(
             np.asarray(case.workspace.low_mm, float), np.asarray(case.workspace.high_mm, float)
         ),
-        geometry=case.robot.to_geometry(),
+        geometry=geometry_from_case(case),
         spheres=tuple(
             Sphere(np.asarray(o.center_mm, float), o.effective_radius_mm, o.name)
             for o in case.obstacles
@@ -53,7 +56,32 @@ def scene_from_case(case: CaseSpec) -> Scene:
         bone=bone,
         fragment=fragment,
         goal_tolerance_mm=case.goal_tolerance_mm,
+        treatment=case.treatment(),
     )
+
+
+def geometry_from_case(case: CaseSpec) -> HexapodGeometry:
+    """The robot of a case, with its strut sizes mounted.
+
+    Each strut is in its declared size (``robot.strut_start_sizes``), else in the
+    smallest size that holds its start and goal lengths, else the smallest that holds
+    its start length (:func:`planning.robot.choose_strut_sizes`).
+
+    Raises
+    ------
+    planning.errors.InvalidInputError
+        A strut's start length fits no size, or not its declared one.
+    """
+    g = case.robot.to_geometry()
+    if not case.robot.strut_sizes:
+        return g
+    sizes = tuple(sz.to_size() for sz in case.robot.strut_sizes)
+    ends = [case.start.to_pose(), case.goal.to_pose()]
+    lengths = rod_lengths_mm(
+        g, np.stack([p.position_mm for p in ends]), np.stack([p.rotation for p in ends])
+    )
+    active = choose_strut_sizes(sizes, lengths[0], lengths[1], case.robot.declared_start_sizes())
+    return dataclasses.replace(g, strut_sizes=sizes, strut_active_sizes=active)
 
 
 def problem_from_case(case: CaseSpec) -> PlanningProblem:
