@@ -1033,6 +1033,7 @@ def _needed_swaps(
     targets_mm: FloatArray,
     j_new: int,
     default_grad_mm: float,
+    end_mm: float = 0.0,
 ) -> _Swaps:
     """Which struts of setting ``q_mm`` leave their size, and the size to swap each to.
 
@@ -1040,7 +1041,9 @@ def _needed_swaps(
     holds both that reading and the new one; among those, the one that holds the
     strut's planned lengths furthest along the path (then the shortest size). Its
     new reading is rounded to the new size's graduation. ``impossible`` says why
-    when no size holds both readings.
+    when no size holds both readings. A reading within ``end_mm`` of its size's end
+    counts as leaving it (a move that ends exactly at a strut's limit cannot be
+    proven between samples): it is swapped like one beyond it.
     """
     active = list(geometry.strut_active_sizes)
     q = np.array(q_mm, dtype=float)
@@ -1050,34 +1053,40 @@ def _needed_swaps(
     swaps: list[tuple[int, int, int]] = []
     for i in range(6):
         sz = sizes[active[i]]
-        if sz.contains(float(q[i])):
+        if _inside(sz, float(q[i]), end_mm):
             continue
         ahead = targets_mm[j_new:, i]
-        best: tuple[int, float, int] | None = None
+        best: tuple[bool, int, float, int] | None = None
         for k, cand in enumerate(sizes):
             if k == active[i] or not (cand.contains(float(cur_mm[i])) and cand.contains(q[i])):
                 continue
             inside = (ahead >= cand.length_min_mm - 1e-9) & (ahead <= cand.length_max_mm + 1e-9)
             reach = int(np.argmin(inside)) if not np.all(inside) else len(ahead)
-            key = (reach, -cand.length_max_mm, k)
-            if best is None or key[:2] > best[:2]:
+            key = (_inside(cand, float(q[i]), end_mm), reach, -cand.length_max_mm, k)
+            if best is None or key[:3] > best[:3]:
                 best = key
         if best is None:
             return _Swaps(
                 tuple(active),
                 q,
                 tuple(swaps),
-                f"strut {i + 1} must go from {cur_mm[i]:.2f} to {q[i]:.2f} mm, beyond its size "
-                f"'{sz.name}' [{sz.length_min_mm:g}, {sz.length_max_mm:g}] mm, and no declared "
-                "size holds both lengths",
+                f"strut {i + 1} must go from {cur_mm[i]:.2f} to {q[i]:.2f} mm, to within "
+                f"{end_mm:g} mm of or beyond the end of its size '{sz.name}' "
+                f"[{sz.length_min_mm:g}, {sz.length_max_mm:g}] mm, and no declared size "
+                "holds both lengths",
             )
-        k = best[2]
+        k = best[3]
         swaps.append((i, active[i], k))
         active[i] = k
         g = _size_grad(sizes[k].graduation_mm, default_grad_mm)
         if g > 0:
             q[i] = float(np.round(q[i] / g) * g)
     return _Swaps(tuple(active), q, tuple(swaps))
+
+
+def _inside(size: StrutSize, length_mm: float, end_mm: float) -> bool:
+    """``length_mm`` in the size's range at least ``end_mm`` from both ends."""
+    return size.length_min_mm + end_mm <= length_mm <= size.length_max_mm - end_mm
 
 
 def _size_grad(size_grad_mm: float | None, default_mm: float) -> float:
@@ -1132,7 +1141,7 @@ def _attempt_session(
 
     g = scene.geometry
     for j_new, q0 in cands:
-        sw = _needed_swaps(g, cur_mm, q0, targets_mm, j_new, cfg.graduation_mm)
+        sw = _needed_swaps(g, cur_mm, q0, targets_mm, j_new, cfg.graduation_mm, cfg.resolution_mm)
         if sw.impossible:
             out.no_size = out.no_size or sw.impossible
             continue
