@@ -746,9 +746,19 @@ def run_motion(
     opts = motion or MotionSettings()
     stop = should_stop or (lambda: False)
     margins = scene_state_margins(problem.scene, opts.condition_number_max)
+    cert_problem = problem
+    if opts.schedule == "fixator" and problem.scene.geometry.strut_sizes:
+        # a prescription may swap struts: its own per-move checks use each strut's size
+        # at that moment; the path and the timed trajectory keep the overall rod range
+        g_any = problem.scene.geometry.any_size()
+        cert_problem = dataclasses.replace(
+            problem, scene=dataclasses.replace(problem.scene, geometry=g_any)
+        )
     smoothing_margins = (
-        scene_state_margins(inflated(problem.scene, opts.buffer_mm), opts.condition_number_max)
+        scene_state_margins(inflated(cert_problem.scene, opts.buffer_mm), opts.condition_number_max)
         if opts.buffer_mm > 0.0
+        else scene_state_margins(cert_problem.scene, opts.condition_number_max)
+        if cert_problem is not problem
         else margins
     )
     smoothing = smooth_path(
@@ -771,14 +781,6 @@ def run_motion(
     limits = RodLimits(opts.v_max_mm_s, opts.a_max_mm_s2)
     desired = path.dense(DESIRED_RESOLUTION_MM)
     cert_limits = opts.certificate_limits()
-    cert_problem = problem
-    if opts.schedule == "fixator" and problem.scene.geometry.strut_sizes:
-        # a prescription may swap struts: its own per-move checks use each strut's size
-        # at that moment; the timed trajectory is certified on the overall rod range
-        g_any = problem.scene.geometry.any_size()
-        cert_problem = dataclasses.replace(
-            problem, scene=dataclasses.replace(problem.scene, geometry=g_any)
-        )
 
     def fit_and_certify(kind: FitKind) -> tuple[RodTrajectory, Certificate]:
         traj = fit_trajectory(s, lengths, limits, kind)

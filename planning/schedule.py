@@ -1368,20 +1368,21 @@ def _prescribe(
                 )
                 break
             if fresh:
-                i = int(np.argmin(costs.travel))
+                i = int(np.argmin(costs.travel * grads))
+                step = float(grads[i])
                 extra = ""
                 if len(points):
                     k = int(np.argmax(costs.points[:, i] / point_rates))
                     st = scene.treatment.structures_at_risk[k]
-                    extra = f" and {st.label} {costs.points[k, i] * cfg.graduation_mm:.2f} mm"
+                    extra = f" and {st.label} {costs.points[k, i] * step:.2f} mm"
                 notes.append(
                     f"day {day_no}: no setting change fits the day's rate "
                     f"({cfg.rate_mm_per_day:g} mm, {cfg.rotation_rate_deg_per_day:g} deg"
                     + "".join(f", {s.label}" for s in scene.treatment.structures_at_risk)
                     + f"): the cheapest one-graduation move (strut {i + 1}, "
-                    f"{cfg.graduation_mm:g} mm) moves the fragment about "
-                    f"{costs.travel[i] * cfg.graduation_mm:.2f} mm{extra} and turns it "
-                    f"{float(deg_from_rad(costs.turn[i])) * cfg.graduation_mm:.2f} deg"
+                    f"{step:g} mm) moves the fragment about "
+                    f"{costs.travel[i] * step:.2f} mm{extra} and turns it "
+                    f"{float(deg_from_rad(costs.turn[i])) * step:.2f} deg"
                 )
                 break
             record((), (), None)  # hold: nothing fits what is left of today
