@@ -96,3 +96,48 @@ def _fixator_csv_text(schedule: dict[str, Any]) -> str:
     """The fixator prescription JSON as the CSV of ``FixatorSchedule.to_csv`` (same text:
     one writer, :func:`planning.schedule.prescription_csv`)."""
     return prescription_csv(schedule)
+
+
+def prescription_text(schedule: dict[str, Any]) -> str | None:
+    """The print view of a usable fixator prescription: one line per session, as a
+    clinician reads it on paper (day, date, strut 1-6 readings under their numbers and
+    colours, order of turning, flags such as a strut swap); ``None`` if not usable.
+
+    Columns: ``Day``, ``Date`` (empty without a start date), six readings (mm, as set on
+    the strut's scale), ``Order``, ``Flags``. Day 0 is the readings at mounting.
+    """
+    if not schedule or not schedule.get("usable") or schedule.get("kind") != "fixator":
+        return None
+    colours = schedule.get("strut_colours") or [""] * 6
+    heads = [f"{i} {c}".strip() for i, c in enumerate(colours, start=1)]
+    table = [["Day", "Date", *heads, "Order", "Flags"]]
+    for r in schedule["rows"]:
+        day = (
+            str(r["day"])
+            if schedule.get("adjustments_per_day", 1) == 1
+            else (f"{r['day']}.{r['session']}" if r["day"] else "0")
+        )
+        table.append(
+            [
+                day,
+                r.get("date") or "",
+                *[
+                    f"{float(x):.1f}"
+                    if float(x) * 10 == round(float(x) * 10)
+                    else f"{float(x):.2f}"
+                    for x in r["readings_mm"]
+                ],
+                r["order"],
+                ", ".join(r.get("flags") or []),
+            ]
+        )
+    widths = [max(len(row[k]) for row in table) for k in range(len(table[0]))]
+    lines = [
+        "  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
+        for row in table
+    ]
+    foot = []
+    if schedule.get("duration_set_by"):
+        foot.append(f"Duration set by {schedule['duration_set_by']}.")
+    foot += [w["message"] for w in schedule.get("swaps") or []]
+    return "\n".join(lines + (["", *foot] if foot else [])) + "\n"

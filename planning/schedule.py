@@ -46,6 +46,43 @@ a multiple of ``graduation_mm``).
   pose error this leaves is reported and flagged when above
   ``final_position_tolerance_mm`` / ``final_rotation_tolerance_deg``.
 * Every reading outside the strut range is flagged with its day and session.
+
+Structures at risk (:mod:`planning.treatment`, from ``scene.treatment``)
+    Each structure's travel is measured on the same samples as the fragment's
+    (:class:`planning.fixator.TrackedPoints`: a fragment point, or a soft-tissue
+    point as ``weight`` times the fragment point coinciding with it at the start)
+    and summed over the day; its rate is one more budget of the day beside the
+    fragment's and the rotation's (first-order estimate to pick candidates, exact
+    figure to accept them). Every limit's mean daily use is reported
+    (``limits``); the most used one set the duration (``duration_set_by``, e.g.
+    ``"structure 'peroneal nerve' at 0.5 mm/day"``), and each row names the limit
+    most used that day (``limit``). On a fresh day where only the estimate's
+    headroom (``pace_fraction``) blocks every move, the full day's allowance is
+    tried (the exact check decides). A candidate never returns to a setting
+    already passed (no back-and-forth between two roundings).
+
+Strut sizes (``geometry.strut_sizes`` / ``strut_active_sizes``)
+    Each strut starts in its mounted size; readings are on its size's scale
+    (``graduation_mm`` of the size, else the prescription's). A setting that would
+    take a strut beyond its size, or to within ``resolution_mm`` of its end (a move
+    ending exactly at a limit cannot be proven between samples), swaps it before
+    that session's turns, at its current reading, to a size holding both readings
+    (the one holding the planned lengths furthest ahead, then the shortest): a
+    :class:`StrutSwap` (row key ``swap``: strut, from, to; row key
+    ``strut_sizes``). Every move is then checked against the active sizes' ranges.
+    Swaps are only flagged and scheduled, not avoided: the order of a session does
+    not change which readings a strut passes (each strut moves monotonically from
+    its old to its new reading), so only another path could avoid one; the size
+    each strut is mounted in is chosen to hold its start and goal lengths where
+    one size does (:func:`planning.robot.choose_strut_sizes`). No size to swap to
+    fails the prescription naming the strut, the day and ``strut_size``.
+
+Rows in clinical terms
+    ``date`` (with ``treatment.start_date``: day 0 = mounting = that date),
+    ``strut_sizes``, ``swap``, ``limit``, ``flags`` (``start``, ``hold``, swaps,
+    range flags) and ``structure_travel_mm`` are added to every row; the existing
+    keys are unchanged. The CSV adds the columns ``date, limit, swap, strut_sizes,
+    strut_colours`` at the end (:data:`CSV_COLUMNS`, :func:`prescription_csv`).
 """
 
 from __future__ import annotations
@@ -499,6 +536,9 @@ class FixatorSchedule:
         The frame's sizes (empty without sizes).
     start_strut_sizes : tuple of str
         The six struts' sizes as mounted (empty without sizes).
+    position_tolerance_mm : float or None
+        The final position tolerance applied (``None``: the settings'); with strut sizes
+        and no explicit tolerance, one graduation of the coarsest active scale.
     """
 
     settings: FixatorSettings
@@ -523,6 +563,7 @@ class FixatorSchedule:
     swaps: tuple[StrutSwap, ...] = ()
     strut_sizes: tuple[StrutSize, ...] = ()
     start_strut_sizes: tuple[str, ...] = ()
+    position_tolerance_mm: float | None = None
 
     @property
     def max_day_travel_mm(self) -> float:
@@ -660,7 +701,11 @@ class FixatorSchedule:
             "worst_clearance_mm": _num(self.worst_clearance_mm, 6),
             "final_position_error_mm": self.final_position_error_mm,
             "final_rotation_error_deg": self.final_rotation_error_deg,
-            "final_position_tolerance_mm": s.position_tolerance_mm,
+            "final_position_tolerance_mm": (
+                s.position_tolerance_mm
+                if self.position_tolerance_mm is None
+                else self.position_tolerance_mm
+            ),
             "final_rotation_tolerance_deg": s.final_rotation_tolerance_deg,
             "final_error_flagged": self.final_error_flagged,
             "flags": [f.as_dict() for f in self.flags],
@@ -1434,11 +1479,14 @@ def _prescribe(
     reached = np.allclose(cur_mm, final_mm, rtol=0.0, atol=1e-9)
     if not reached and failure is None and not notes:
         notes.append("the goal readings were not reached")
-    flagged = fin_mm > cfg.position_tolerance_mm or fin_deg > cfg.final_rotation_tolerance_deg
+    pos_tol = cfg.position_tolerance_mm
+    if cfg.final_position_tolerance_mm is None and g.strut_sizes:
+        pos_tol = max(pos_tol, float(np.max(grads)))  # one graduation of the coarsest scale
+    flagged = fin_mm > pos_tol or fin_deg > cfg.final_rotation_tolerance_deg
     if flagged and reached:
         notes.append(
             f"final pose error after rounding {fin_mm:.3f} mm / {fin_deg:.3f} deg exceeds "
-            f"the tolerance {cfg.position_tolerance_mm:g} mm / "
+            f"the tolerance {pos_tol:g} mm / "
             f"{cfg.final_rotation_tolerance_deg:g} deg"
         )
     day_travel = np.asarray(travel_by_day, dtype=float)
@@ -1481,4 +1529,5 @@ def _prescribe(
         swaps=tuple(swaps),
         strut_sizes=g.strut_sizes,
         start_strut_sizes=tuple(g.strut_sizes[k].name for k in start_sizes),
+        position_tolerance_mm=pos_tol,
     )

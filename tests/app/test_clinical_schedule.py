@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from app.reports import schedule_csv_text
+from app.reports import prescription_text, schedule_csv_text
 from app.schemas.case import CaseValidationError, validate_case
 from app.services.cases import problem_from_case
 from app.services.motion import MotionOptions, motion_result_json, run_motion
@@ -126,6 +126,14 @@ def test_prescription_in_clinical_terms_json_and_csv() -> None:
     ]
     assert table[-1]["date"] == sch["end_date"] and table[-1]["strut_sizes"].endswith("6:long")
     assert {r["limit"] for r in table[1:]} <= {lim["limit"] for lim in sch["limits"]}
+    # the print view: day, date, strut numbers with colours, readings, order, flags
+    view = (prescription_text(sch) or "").splitlines()
+    assert view[0].split()[:4] == ["Day", "Date", "1", "red"] and "6 purple" in view[0]
+    assert view[1].split()[:3] == ["0", "2027-03-01", "682.67"] and view[1].endswith("start")
+    swap_day = next(r for r in rows if r["swap"])
+    line = next(v for v in view[1:] if v.split()[:2] == [str(swap_day["day"]), swap_day["date"]])
+    assert swap_day["order"] in line and "swap strut" in line
+    assert f"Duration set by {sch['duration_set_by']}." in view
     # the old columns come first, unchanged
     assert list(table[0])[:19] == (
         ["day", "session", "order"]
