@@ -746,9 +746,19 @@ def run_motion(
     opts = motion or MotionSettings()
     stop = should_stop or (lambda: False)
     margins = scene_state_margins(problem.scene, opts.condition_number_max)
+    cert_problem = problem
+    if opts.schedule == "fixator" and problem.scene.geometry.strut_sizes:
+        # a prescription may swap struts: its own per-move checks use each strut's size
+        # at that moment; the path and the timed trajectory keep the overall rod range
+        g_any = problem.scene.geometry.any_size()
+        cert_problem = dataclasses.replace(
+            problem, scene=dataclasses.replace(problem.scene, geometry=g_any)
+        )
     smoothing_margins = (
-        scene_state_margins(inflated(problem.scene, opts.buffer_mm), opts.condition_number_max)
+        scene_state_margins(inflated(cert_problem.scene, opts.buffer_mm), opts.condition_number_max)
         if opts.buffer_mm > 0.0
+        else scene_state_margins(cert_problem.scene, opts.condition_number_max)
+        if cert_problem is not problem
         else margins
     )
     smoothing = smooth_path(
@@ -777,7 +787,7 @@ def run_motion(
         n = robot_sample_count(traj.duration_s, opts.sample_rate_hz)
         _refuse_samples(n, max_samples, f"{traj.duration_s:.6g} s of motion", opts)
         cert = certify_trajectory(
-            problem, traj, desired.positions_mm, desired.rotations, cert_limits
+            cert_problem, traj, desired.positions_mm, desired.rotations, cert_limits
         )
         return traj, cert
 
