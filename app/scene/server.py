@@ -48,6 +48,8 @@ class SceneServer:
         with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner
             self.server = viser.ViserServer(host=host, port=port, label="hexaplan", verbose=False)
         self.server.scene.set_up_direction("+z")
+        # no shadow maps: a software-rendered (headless) client draws several times faster
+        self.server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         cam = self.server.initial_camera
         cam.position, cam.look_at = ROBOT_CAMERA_M
         self.sessions: dict[int, SceneSession] = {}

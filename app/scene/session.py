@@ -656,7 +656,7 @@ def summary_markdown(c: PlanContent) -> str:
             )
         if cert.get("fk_max_deviation_mm") is not None:
             lines.append(f"FK deviation {cert['fk_max_deviation_mm']:.2g} mm")
-    if isinstance(c.motion, object) and c.motion.unit == "s":
+    if c.motion.unit == "s":
         lines.append(f"duration {c.motion.end:.1f} s")
     else:
         lines.append("no timed trajectory: played along the path (untimed)")

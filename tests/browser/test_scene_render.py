@@ -78,22 +78,30 @@ def _bluish(img: np.ndarray) -> int:
     return int(np.count_nonzero((b > r + 50) & (b > g + 20) & (b > 90)))
 
 
+def _render_until(client: Any, ok: Any, timeout_s: float = 30.0) -> np.ndarray:
+    """Renders of the tab's canvas until ``ok(image)`` (the client draws asynchronously)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        img = np.asarray(client.get_render(height=240, width=360))[..., :3].astype(int)
+        if ok(img) or time.monotonic() > deadline:
+            return img
+        time.sleep(0.2)
+
+
 def test_the_client_draws_the_robot(scene_browser: tuple[Any, SceneServer]) -> None:
     page, server = scene_browser
     (session,) = server.sessions.values()
     client = session.target
     set_value(session.gui.time, 15.0)
-    time.sleep(0.5)
-    shown = np.asarray(client.get_render(height=400, width=640))
-    assert shown.shape[:2] == (400, 640)
-    assert len(np.unique(shown.reshape(-1, shown.shape[-1])[:, :3], axis=0)) > 50  # not blank
-    assert _bluish(shown) > 500  # the rods are drawn
+    shown = _render_until(client, lambda im: _bluish(im) > 200)
+    assert shown.shape[:2] == (240, 360)
+    assert len(np.unique(shown.reshape(-1, 3), axis=0)) > 50  # not a blank canvas
+    assert _bluish(shown) > 200  # the rods are drawn in their colour
     set_value(session.gui.show["robot"], False)
-    time.sleep(0.5)
-    hidden = np.asarray(client.get_render(height=400, width=640))
+    hidden = _render_until(client, lambda im: _bluish(im) < _bluish(shown) / 10)
     set_value(session.gui.show["robot"], True)
     assert _bluish(hidden) < _bluish(shown) / 10
-    changed = np.any(np.abs(shown[..., :3].astype(int) - hidden[..., :3]) > 30, axis=-1)
+    changed = np.any(np.abs(shown - hidden) > 30, axis=-1)
     assert changed.mean() > 0.01  # the robot covers more than 1 % of the view
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "scene.png"))
@@ -104,12 +112,16 @@ def test_playback_moves_the_drawn_platform(scene_browser: tuple[Any, SceneServer
     (session,) = server.sessions.values()
     client = session.target
     set_value(session.gui.time, 0.0)
-    time.sleep(0.5)
-    before = np.asarray(client.get_render(height=300, width=480))[..., :3].astype(int)
+    before = _render_until(client, lambda im: _bluish(im) > 200)
+    set_value(session.gui.speed, 50.0)
     session.play("trajectory")
     wait_for(lambda: session.gui.time.value > 20.0, timeout_s=20.0)
     session.pause()
-    time.sleep(0.5)
-    after = np.asarray(client.get_render(height=300, width=480))[..., :3].astype(int)
-    assert np.any(np.abs(before - after) > 30, axis=-1).mean() > 0.001
+    set_value(session.gui.speed, 5.0)
+
+    def moved(im: np.ndarray) -> bool:
+        return bool(np.any(np.abs(before - im) > 30, axis=-1).mean() > 0.001)
+
+    after = _render_until(client, moved)
+    assert moved(after)
     page.screenshot(path=str(ARTIFACTS / "scene_played.png"))
