@@ -287,7 +287,7 @@ class SceneSession:
         if what == "Fragment":
             centre = m_from_mm((box.low_mm + box.high_mm) / 2.0)
             size = float(m_from_mm(np.max(box.high_mm - box.low_mm)))
-            camera.position = tuple(centre + np.array([1.2, -1.6, 0.9]) * size)
+            camera.position = tuple(centre + np.array([2.0, -2.6, 1.5]) * size)
             camera.look_at = tuple(centre)
         else:
             camera.position, camera.look_at = ROBOT_CAMERA_M
