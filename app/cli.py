@@ -26,11 +26,12 @@ COMMANDS: dict[str, str] = {
     "bench": "repeat every planner and print the paper's Tables 1-2",
     "serve": "run the REST API (embedded SQLite by default)",
     "worker": "run plan jobs from the PostgreSQL queue",
+    "follow-up": "residual correction: readings + measured fragment -> continued prescription",
 }
-"""Subcommand -> one-line help; each is the module ``app.commands.<name>`` with
+"""Subcommand -> one-line help; each is the module ``app.commands.<name>`` (without hyphens) with
 ``register(subparsers)`` and a ``run(args)`` set as ``func``."""
 
-JSON_STDOUT_COMMANDS = ("kinematics", "plan")
+JSON_STDOUT_COMMANDS = ("kinematics", "plan", "follow-up")
 """Commands whose ``--json`` switch prints JSON on stdout (argument errors too)."""
 
 
@@ -52,7 +53,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     chosen = None if argv is None else _chosen(argv)
     for name, help_ in COMMANDS.items():
         if argv is None or name == chosen:
-            importlib.import_module(f"app.commands.{name}").register(sub)
+            importlib.import_module(f"app.commands.{name.replace('-', '')}").register(sub)
         else:
             sub.add_parser(name, help=help_)
     return parser

@@ -22,7 +22,7 @@ from app import repositories as repo
 from app.config import Settings
 from app.db import make_engine, run_migrations, session_factory
 from app.jobs import Dispatcher, LocalPool, QueueDispatcher, apply_queue_schema, software_version
-from app.routes import api_router
+from app.routes import api_router, followups
 from app.routes import health as health_routes
 from app.schemas.case import CaseSpec
 from app.schemas.kinematics_api import ForwardRequest, InverseRequest
@@ -153,6 +153,7 @@ def create_app(settings: Settings, dispatcher: Dispatcher | None = None) -> Fast
     app.state.sessions = session_factory(engine)
     errors.install(app)
     app.include_router(api_router())
+    followups.include(app)  # residual correction: /api/v1/plans/{id}/follow-ups
     # unversioned aliases for probes (Docker HEALTHCHECK, load balancers)
     app.add_api_route("/health", health_routes.health, include_in_schema=False)
     app.add_api_route("/ready", health_routes.ready, include_in_schema=False)

@@ -228,6 +228,40 @@ class RobotSpec(_Strict):
         )
 
 
+class FollowUpRecord(_Strict):
+    """A follow-up this case version was made from (residual correction, ``planning.residual``).
+
+    The clinician's inputs (``day``, ``strut_readings_mm``, ``measured_pose`` = the case's
+    ``start``) and what was derived from them: the mounting ``M = P^-1 A`` (the fragment
+    in the moving ring's frame), the ring's actual pose ``P = FK(readings)`` and its
+    corrected goal ``P_goal = A_goal M^-1``. With a follow-up the case's poses stay the
+    fragment's and the robot's platform joints are taken in the fragment frame
+    (``planning.residual.geometry_with_mounting``), so the struts move the ring from ``P``
+    to ``P_goal``.
+    """
+
+    previous_plan_id: str = Field(min_length=1, max_length=64)
+    previous_case_version: Annotated[int, Field(ge=1, le=10**9)]
+    day: Annotated[int, Field(ge=0, le=36500)] = Field(
+        description="day of the previous prescription the follow-up is on (after that day's "
+        "sessions; 0 = as mounted)"
+    )
+    strut_readings_mm: Annotated[list[PositiveMm], Field(min_length=6, max_length=6)]
+    expected_readings_mm: Annotated[list[PositiveMm], Field(min_length=6, max_length=6)] = Field(
+        description="the readings the previous prescription set by that day"
+    )
+    measured_pose: PoseSpec = Field(description="the fragment on the follow-up radiographs")
+    predicted_pose: PoseSpec = Field(
+        description="where the previous mounting put the fragment with these readings"
+    )
+    mounting: PoseSpec = Field(
+        description="the fragment's pose in the moving ring's frame (M = P^-1 A)"
+    )
+    previous_mounting: PoseSpec = Field(description="the mounting the previous plan assumed")
+    platform_pose: PoseSpec = Field(description="the moving ring now, P = FK(readings)")
+    platform_goal: PoseSpec = Field(description="the moving ring's corrected goal A_goal M^-1")
+
+
 class CaseSpec(_Strict):
     """A planning case: where the distal fragment is, where it must go, what to avoid."""
 
@@ -247,6 +281,11 @@ class CaseSpec(_Strict):
     goal_tolerance_mm: Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=50.0)] = 1.0
     fragment: FragmentSpec | None = None
     robot: RobotSpec = Field(default_factory=RobotSpec)
+    follow_up: FollowUpRecord | None = Field(
+        default=None,
+        description="set on a case version made by a follow-up (POST /plans/{id}/follow-ups): "
+        "its inputs and the mounting correction the robot geometry then carries",
+    )
 
 
 class FieldProblem(BaseModel):

@@ -41,11 +41,16 @@ def scene_from_case(case: CaseSpec) -> Scene:
             length_mm=case.fragment.length_mm,
             safety_distance_mm=case.fragment.safety_distance_mm,
         )
+    geometry = case.robot.to_geometry()
+    if case.follow_up is not None:  # a follow-up: platform joints in the fragment frame
+        from planning.residual import geometry_with_mounting
+
+        geometry = geometry_with_mounting(geometry, case.follow_up.mounting.to_pose())
     return Scene(
         workspace=Box(
             np.asarray(case.workspace.low_mm, float), np.asarray(case.workspace.high_mm, float)
         ),
-        geometry=case.robot.to_geometry(),
+        geometry=geometry,
         spheres=tuple(
             Sphere(np.asarray(o.center_mm, float), o.effective_radius_mm, o.name)
             for o in case.obstacles
