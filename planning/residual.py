@@ -409,18 +409,24 @@ def prescription_days(schedule: Mapping[str, Any]) -> int:
 def readings_on_day(schedule: Mapping[str, Any], day: int) -> FloatArray:
     """The readings a prescription sets by the end of ``day`` (day 0: as mounted), mm.
 
+    ``schedule`` is a fixator prescription's JSON or a continued one
+    (:func:`continue_prescription`, days counted from the first mounting): a follow-up of
+    a continued prescription is on or after its own follow-up day.
+
     Raises
     ------
     FollowUpInputError
-        ``day`` below 0 or beyond the prescription's last day (field ``day``).
+        ``day`` before the prescription's first day or beyond its last (field ``day``).
     """
     last = prescription_days(schedule)
-    if not isinstance(day, int) or day < 0 or day > last:
+    first = int(schedule.get("follow_up_day") or 0)
+    if not isinstance(day, int) or day < first or day > last:
         raise FollowUpInputError(
             "day",
-            f"follow-up day {day} is outside the prescription, which runs from day 0 to day {last}",
+            f"follow-up day {day} is outside the prescription, which runs from day {first} to "
+            f"day {last}",
             day,
-            last,
+            last if isinstance(day, int) and day > last else first,
         )
     rows = [r for r in schedule.get("rows") or [] if int(r["day"]) <= day]
     if not rows:
@@ -439,7 +445,9 @@ def continue_prescription(
     Parameters
     ----------
     previous : mapping
-        The previous plan's fixator schedule JSON (``rows`` with ``day``, ...).
+        The previous plan's fixator schedule JSON (``rows`` with ``day``, ...), or the
+        continued prescription of a previous follow-up (all its rows up to the day become
+        history).
     new : mapping
         The re-plan's fixator schedule JSON (its days start at 1 after its day-0 row).
     follow_up_day : int
@@ -459,7 +467,7 @@ def continue_prescription(
     """
     d = int(follow_up_day)
     history = [
-        {**r, "phase": "history", "prescription_day": r["day"]}
+        {**r, "phase": "history", "prescription_day": r.get("prescription_day", r["day"])}
         for r in previous.get("rows") or []
         if int(r["day"]) <= d
     ]

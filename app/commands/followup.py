@@ -3,7 +3,9 @@
 
 Residual correction at a follow-up (the CLI twin of ``POST /plans/{id}/follow-ups``):
 CASE is the case the previous plan was made from, PLAN_JSON that plan's JSON
-(``hexaplan plan --schedule fixator --json`` output, or ``GET /plans/{id}``). From the
+(``hexaplan plan --schedule fixator --json`` output, or ``GET /plans/{id}``); for a
+second follow-up, CASE is the first one's ``--out-case`` and PLAN_JSON its ``--json``
+output (days then count on from the first mounting). From the
 day, the six strut readings and the fragment pose measured on the new radiographs it
 computes the frame's pose (forward kinematics), the mounting error and the corrected
 goal, re-plans with the same checks and prints the continued prescription (the old
@@ -102,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
         continued_prescription,
         correction_json,
         draft_follow_up,
+        previous_prescription,
     )
     from app.services.planning import plan_with_options
 
@@ -149,9 +152,16 @@ def run(args: argparse.Namespace) -> int:
         ]
         return report_problems(problems, args.json, "invalid follow-up")
     try:
+        if plan.get("kind") == "follow-up":  # the output of an earlier `follow-up --json`
+            schedule = plan.get("prescription")
+            if not isinstance(schedule, dict):
+                raise FollowUpRefused(409, "the earlier follow-up has no usable prescription")
+            plan = plan["plan"]
+        else:
+            schedule = previous_prescription(plan, str(args.plan_json))
         draft = draft_follow_up(
             case,
-            plan,
+            schedule,
             _previous_options(plan),
             str(plan.get("id") or Path(args.plan_json).name),
             int(plan.get("case_version") or 1),
@@ -165,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
     if out_path is not None:
         write_atomic(out_path, dumps(draft.case.model_dump(mode="json")) + "\n", force=args.force)
     outcome = plan_with_options(problem_from_case(draft.case), draft.options)
-    prescription, why = continued_prescription(plan["schedule"], outcome.data, draft.record)
+    prescription, why = continued_prescription(schedule, outcome.data, draft.record)
     data = {
         "kind": "follow-up",
         "day": request.day,

@@ -34,6 +34,7 @@ from app.services.followup import (
     continued_prescription,
     correction_json,
     draft_follow_up,
+    previous_prescription,
 )
 from app.services.records import API, job_state, job_url
 
@@ -57,6 +58,36 @@ def _record(session: SessionDep, job: Job) -> tuple[int, FollowUpRecord] | None:
     return version.version, FollowUpRecord.model_validate(version.data["follow_up"])
 
 
+MAX_CHAIN = 1000
+"""Most follow-ups of follow-ups a continued prescription is rebuilt through."""
+
+
+def prescription_of(session: SessionDep, job: Job, depth: int = 0) -> dict[str, Any]:
+    """A plan's prescription in treatment days: its own, or for a follow-up's plan the
+    continued one (the previous prescription up to the follow-up day, then its own).
+
+    Raises
+    ------
+    FollowUpRefused
+        409: not finished, or no usable fixator prescription (here or up the chain).
+    """
+    found = _record(session, job)
+    if found is None or depth >= MAX_CHAIN:
+        return previous_prescription(job.result if job.state == "done" else None, job.id)
+    _version, record = found
+    previous = repo.get_job(session, job_id=record.previous_plan_id, kinds=("plan", "smoothing"))
+    if previous is None:
+        raise FollowUpRefused(409, f"plan {record.previous_plan_id} is gone")
+    rx, why = continued_prescription(
+        prescription_of(session, previous, depth + 1),
+        job.result if job.state == "done" else None,
+        record,
+    )
+    if rx is None:
+        raise FollowUpRefused(409, f"plan {job.id}: {why}")
+    return rx
+
+
 def follow_up_public(session: SessionDep, job: Job) -> dict[str, Any]:
     found = _record(session, job)
     if found is None:
@@ -65,8 +96,13 @@ def follow_up_public(session: SessionDep, job: Job) -> dict[str, Any]:
     previous = repo.get_job(session, job_id=record.previous_plan_id, kinds=("plan", "smoothing"))
     result = job.result if job.state == "done" else None
     prescription, why = None, f"the re-plan is {job.state}"
-    if previous is not None and previous.result is not None and result is not None:
-        prescription, why = continued_prescription(previous.result["schedule"], result, record)
+    if previous is not None and result is not None:
+        try:
+            before = prescription_of(session, previous)
+        except FollowUpRefused as err:
+            why = err.error
+        else:
+            prescription, why = continued_prescription(before, result, record)
     return {
         "id": job.id,
         "url": _url(job),
@@ -123,11 +159,10 @@ def _new_follow_up(
     case = live_case(session, previous.case_id)
     old = repo.get_version_by_pk(session, version_id=previous.case_version_id)
     assert old is not None
-    result = previous.result if previous.state == "done" else None
     try:
         draft = draft_follow_up(
             CaseSpec.model_validate(old.data),
-            result,
+            prescription_of(session, previous),
             dict(previous.options),
             previous.id,
             old.version,
@@ -142,7 +177,14 @@ def _new_follow_up(
         session.rollback()
         raise ApiError(409, f"case {case.id} was edited concurrently; retry") from None
     options = draft.options
-    job = _store_job(session, settings, "plan", version, options, options.seed, previous.id)
+    try:
+        job = _store_job(session, settings, "plan", version, options, options.seed, previous.id)
+    except ApiError as err:  # the plan's own checks, named as this body names the options
+        if err.status == 422:
+            err.problems = [
+                p.model_copy(update={"field": f"options.{p.field}"}) for p in err.problems
+            ]
+        raise
     return job, version.version
 
 

@@ -142,7 +142,7 @@ def _renamed(problem: FieldProblem) -> FieldProblem:
 
 def draft_follow_up(
     case: CaseSpec,
-    previous_result: dict[str, Any] | None,
+    schedule: dict[str, Any],
     previous_options: dict[str, Any],
     previous_plan_id: str,
     previous_case_version: int,
@@ -154,21 +154,22 @@ def draft_follow_up(
     ----------
     case : CaseSpec
         The case version the previous plan was made from.
-    previous_result : dict or None
-        The previous plan's JSON (the keys of ``hexaplan plan --json``).
+    schedule : dict
+        The previous plan's prescription (:func:`previous_prescription`), or, when the
+        previous plan was itself a follow-up, its continued prescription
+        (:func:`continued_prescription`): ``day`` counts from the first mounting.
     previous_options : dict
         Its options (PlanOptions names); the request's ``options`` replace them.
 
     Raises
     ------
     FollowUpRefused
-        409: the previous plan has no usable fixator prescription. 422, naming the
+        422, naming the
         field, the value and the limit: a day beyond the prescription, readings out of
         range or without a forward-kinematics solution, a measured pose the planner
         refuses (``measured_pose...``), a corrected goal out of reach (``case.goal...``),
         bad options.
     """
-    schedule = previous_prescription(previous_result, previous_plan_id)
     options = _options(previous_options, request.options)
     measured = measured_fragment_pose(request)
     m0 = case.follow_up.mounting.to_pose() if case.follow_up is not None else None

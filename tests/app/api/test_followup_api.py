@@ -142,3 +142,33 @@ def test_follow_up_continues_the_prescription_and_keeps_the_old_plan(setup: Setu
     assert c.get(f"{API}/cases/{setup.case_id}", params={"version": 1}).json() == before_case
     listed = c.get(f"{API}/plans/{setup.plan_id}/follow-ups").json()
     assert listed["count"] == 1 and listed["items"][0]["id"] == accepted["id"]
+
+    # a second follow-up, of the follow-up's plan: days count on from the first mounting
+    second_day = DAY + 80  # away from the keep-out sphere (a start inside the buffer is 422)
+    url2 = f"{API}/plans/{accepted['id']}/follow-ups"
+    p = _problem(c.post(url2, json=setup.body(day=DAY - 1)))
+    assert (p["field"], p["value"], p["limit"]) == ("day", DAY - 1, DAY)
+    q2 = readings_on_day(rx, second_day)
+    ring2 = forward_kinematics(default_geometry(), q2, setup.measured.position_mm).pose(0)
+    a2 = compose(ring2, M_TRUE)
+    body2 = {
+        "day": second_day,
+        "strut_readings_mm": [float(x) for x in q2],
+        "measured_pose": {
+            "position_mm": [float(x) for x in a2.position_mm],
+            "euler_deg": [float(x) for x in a2.euler_deg],
+        },
+    }
+    r = c.post(url2, json=body2)
+    assert r.status_code == 202, r.text
+    assert setup.recorder.run() == ["done"]
+    fu2 = c.get(r.json()["url"]).json()
+    assert fu2["ok"], fu2["verdict_reason"]
+    # the mounting was already corrected: the frame now predicts the fragment
+    assert fu2["correction"]["residual_mm"] < 1e-6
+    rows2 = fu2["prescription"]["rows"]
+    hist2 = [r for r in rows2 if r["phase"] == "history"]
+    assert [h["day"] for h in hist2] == [r["day"] for r in rows if r["day"] <= second_day]
+    corr2 = [r for r in rows2 if r["phase"] == "correction"]
+    assert corr2[0]["day"] == second_day + 1
+    assert fu2["prescription"]["last_day"] == corr2[-1]["day"]
