@@ -8,11 +8,11 @@ answers the correction and, once the plan is done, the continued prescription.
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Depends, FastAPI, Query
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, PlainTextResponse, Response
 from sqlalchemy.exc import IntegrityError
 
 from app import repositories as repo
@@ -34,6 +34,7 @@ from app.services.followup import (
     continued_prescription,
     correction_json,
     draft_follow_up,
+    prescription_csv,
     previous_prescription,
 )
 from app.services.records import API, job_state, job_url
@@ -199,6 +200,40 @@ def read_follow_up(follow_up_id: str, session: SessionDep) -> Any:
     if job is None:
         raise ApiError(404, f"follow-up {follow_up_id} not found")
     return follow_up_public(session, job)
+
+
+@router.get(
+    "/follow-ups/{follow_up_id}/prescription",
+    summary="The continued prescription, JSON or CSV (history, follow-up day, correction)",
+    responses={
+        200: {
+            "description": "the continued prescription",
+            "content": {"application/json": {}, "text/csv": {"schema": {"type": "string"}}},
+        },
+        **error_responses(401, 404, 409, 422),
+    },
+)
+def read_prescription(
+    follow_up_id: str,
+    session: SessionDep,
+    format: Annotated[Literal["json", "csv"], Query()] = "json",
+) -> Response:
+    job = repo.get_job(session, job_id=follow_up_id, kinds=("plan",))
+    if job is None:
+        raise ApiError(404, f"follow-up {follow_up_id} not found")
+    body = follow_up_public(session, job)
+    rx = body["prescription"]
+    if rx is None:
+        raise ApiError(
+            409, f"follow-up {follow_up_id} has no prescription: {body['prescription_reason']}"
+        )
+    if format == "json":
+        return JSONResponse(rx)
+    return PlainTextResponse(
+        prescription_csv(rx),
+        media_type="text/csv",
+        headers={"Content-Disposition": f'attachment; filename="prescription-{job.id}.csv"'},
+    )
 
 
 @router.get(

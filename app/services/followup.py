@@ -273,3 +273,24 @@ def continued_prescription(
         out[key] = sched.get(key)
     out["usable"] = True
     return out, "usable"
+
+
+def prescription_csv(prescription: dict[str, Any]) -> str:
+    """The continued prescription as CSV: one row per session, day 0 and history included.
+
+    Columns ``day, session, order, phase, prescription_day, strut1_mm .. strut6_mm``.
+    """
+    header = ["day", "session", "order", "phase", "prescription_day"]
+    header += [f"strut{i}_mm" for i in range(1, 7)]
+    lines = [",".join(header)]
+    for row in prescription["rows"]:
+        cells = [
+            str(row["day"]),
+            str(row.get("session", 0)),
+            str(row.get("order", "")),
+            str(row["phase"]),
+            str(row.get("prescription_day", "")),
+            *[f"{float(x):.4f}" for x in row["readings_mm"]],
+        ]
+        lines.append(",".join(cells))
+    return "\n".join(lines) + "\n"

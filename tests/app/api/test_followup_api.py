@@ -105,6 +105,7 @@ def test_follow_up_continues_the_prescription_and_keeps_the_old_plan(setup: Setu
     assert r.headers["Location"] == accepted["url"] == f"{API}/follow-ups/{accepted['id']}"
     queued = c.get(accepted["url"]).json()
     assert queued["job"]["state"] == "queued" and queued["prescription"] is None
+    assert c.get(f"{accepted['url']}/prescription").status_code == 409
     assert setup.recorder.run() == ["done"]
 
     fu = c.get(accepted["url"]).json()
@@ -140,6 +141,12 @@ def test_follow_up_continues_the_prescription_and_keeps_the_old_plan(setup: Setu
     # the old plan and its version are unchanged
     assert c.get(f"{API}/plans/{setup.plan_id}").json() == before_plan
     assert c.get(f"{API}/cases/{setup.case_id}", params={"version": 1}).json() == before_case
+    csv = c.get(f"{accepted['url']}/prescription", params={"format": "csv"})
+    assert csv.headers["content-type"].startswith("text/csv")
+    lines = csv.text.splitlines()
+    assert lines[0].startswith("day,session,order,phase,prescription_day,strut1_mm")
+    assert len(lines) == 1 + len(rows) and lines[-1].startswith(f"{rx['last_day']},")
+    assert c.get(f"{accepted['url']}/prescription").json() == rx
     listed = c.get(f"{API}/plans/{setup.plan_id}/follow-ups").json()
     assert listed["count"] == 1 and listed["items"][0]["id"] == accepted["id"]
 
