@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from api_support import Recorder, make_client, paper_case
+from api_support import TOKEN, Recorder, make_client, paper_case
 from fastapi.testclient import TestClient
 
 from planning.pose import Pose
@@ -179,3 +179,13 @@ def test_follow_up_continues_the_prescription_and_keeps_the_old_plan(setup: Setu
     corr2 = [r for r in rows2 if r["phase"] == "correction"]
     assert corr2[0]["day"] == second_day + 1
     assert fu2["prescription"]["last_day"] == corr2[-1]["day"]
+
+
+def test_follow_up_routes_need_the_token(tmp_path: Path) -> None:
+    client, _ = make_client(tmp_path, api_tokens=TOKEN)
+    good = {"Authorization": f"Bearer {TOKEN}"}
+    with client:
+        for path in ("/follow-ups/x", "/follow-ups/x/prescription", "/plans/x/follow-ups"):
+            assert client.get(API + path).status_code == 401
+            assert client.get(API + path, headers=good).status_code == 404
+        assert client.post(f"{API}/plans/x/follow-ups", json={}).status_code == 401
