@@ -59,8 +59,11 @@ class FollowUpDraft:
 def measured_fragment_pose(request: FollowUpRequest) -> Pose:
     """The fragment's measured pose from the follow-up entry (the one conversion seam).
 
-    Today the entry is a pose in the case's terms. Deformity parameters
-    (``planning.deformity.poses_from_deformity``) will be converted here, and only here.
+    Today the entry is a pose in the case's terms. The residual deformity in clinical
+    parameters (the deformity remaining on the follow-up radiographs) is to be converted
+    here, and only here, once ``planning.deformity`` is merged: ``A =
+    poses_from_deformity(residual, mounting, side=..., reference=..., goal=A_goal)[0]``
+    with the mounting, side and reference of the case's clinical entry.
     """
     return request.measured_pose.to_pose()
 
