@@ -243,8 +243,8 @@ class FollowUpRecord(_Strict):
     previous_plan_id: str = Field(min_length=1, max_length=64)
     previous_case_version: Annotated[int, Field(ge=1, le=10**9)]
     day: Annotated[int, Field(ge=0, le=36500)] = Field(
-        description="day of the previous prescription the follow-up is on (after that day's "
-        "sessions; 0 = as mounted)"
+        description="treatment day of the follow-up, counted from the first mounting (after "
+        "that day's sessions; 0 = as mounted)"
     )
     strut_readings_mm: Annotated[list[PositiveMm], Field(min_length=6, max_length=6)]
     expected_readings_mm: Annotated[list[PositiveMm], Field(min_length=6, max_length=6)] = Field(

@@ -32,8 +32,9 @@ class FollowUpRequest(BaseModel):
     day: StrictInt = Field(
         ge=0,
         le=36500,
-        description="day of the previous prescription the follow-up is on, after that day's "
-        "sessions (0 = as mounted); at most the prescription's last day",
+        description="treatment day of the follow-up, counted from the first mounting, after "
+        "that day's sessions (0 = as mounted); within the previous prescription (for a "
+        "follow-up of a follow-up: from that follow-up's day to the continued last day)",
     )
     strut_readings_mm: Annotated[list[Reading], Field(min_length=6, max_length=6)] = Field(
         description="the six strut readings as read on the struts, strut 1 to 6, mm"
