@@ -62,6 +62,9 @@ class Settings(BaseSettings):
     queue_max: int = Field(16, ge=1, le=100_000, description="queued jobs before 503")
     max_repetitions: int = Field(100, ge=1, le=10_000, description="benchmark repetitions")
     page_max: int = Field(100, ge=1, le=1000)
+    static_dir: Path | None = Field(
+        None, description="the clinician page's files (default: static/ beside the app package)"
+    )
     stalled_after_s: float = Field(
         60.0, gt=0.0, le=86_400.0, description="queue: a worker silent this long is dead"
     )

@@ -22,7 +22,7 @@ from app import repositories as repo
 from app.config import Settings
 from app.db import make_engine, run_migrations, session_factory
 from app.jobs import Dispatcher, LocalPool, QueueDispatcher, apply_queue_schema, software_version
-from app.routes import api_router
+from app.routes import api_router, pages
 from app.routes import health as health_routes
 from app.schemas.case import CaseSpec
 from app.schemas.kinematics_api import ForwardRequest, InverseRequest
@@ -156,6 +156,7 @@ def create_app(settings: Settings, dispatcher: Dispatcher | None = None) -> Fast
     # unversioned aliases for probes (Docker HEALTHCHECK, load balancers)
     app.add_api_route("/health", health_routes.health, include_in_schema=False)
     app.add_api_route("/ready", health_routes.ready, include_in_schema=False)
+    pages.install(app, settings)  # the clinician page at / (static/)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

@@ -1,0 +1,118 @@
+"""Helpers of the browser tests: the live server's handle, what a page did, screenshots,
+the paper case, field paths."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import socket
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
+
+import httpx
+
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = ROOT / "tests" / "artifacts"
+DOC_SHOTS = ROOT / "docs" / "screenshots"
+CHROMIUM = os.environ.get("HEXAPLAN_CHROMIUM", "/usr/bin/chromium")
+
+# headless flags verified on this kind of machine (shared/notes/viser.md); no network but ours
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",
+]
+LOCAL_HOSTS = {"127.0.0.1"}
+FAILED_LOAD = re.compile(r"Failed to load resource: the server responded with a status of (\d+)")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+@dataclass
+class Server:
+    url: str
+    openapi: dict[str, Any]
+
+    def api(self) -> httpx.Client:
+        return httpx.Client(base_url=f"{self.url}/api/v1", timeout=30)
+
+    def offers(self, path: str) -> bool:
+        """The server's own OpenAPI document lists ``path`` (e.g. ``/api/v1/scene``)."""
+        return path in self.openapi.get("paths", {})
+
+
+@dataclass
+class Watch:
+    """What a page did: requests, responses with their statuses, console and page errors."""
+
+    requests: list[str] = field(default_factory=list)
+    statuses: list[tuple[int, str]] = field(default_factory=list)
+    console_errors: list[str] = field(default_factory=list)
+    page_errors: list[str] = field(default_factory=list)
+    expected: set[int] = field(default_factory=set)
+
+    def expect_status(self, *codes: int) -> None:
+        """The test provokes these statuses; Chromium logs each as a console error."""
+        self.expected.update(codes)
+
+    def problems(self) -> list[str]:
+        out = []
+        for url in self.requests:
+            parts = urlsplit(url)
+            if parts.scheme in ("data", "blob"):
+                continue
+            if parts.hostname not in LOCAL_HOSTS:
+                out.append(f"request left 127.0.0.1: {url}")
+        seen = {code for code, _ in self.statuses}
+        for text in self.console_errors:
+            m = FAILED_LOAD.match(text)
+            if m and int(m.group(1)) in self.expected and int(m.group(1)) in seen:
+                continue
+            out.append(f"console error: {text}")
+        out += [f"page error: {e}" for e in self.page_errors]
+        return out
+
+
+def save_shot(png: bytes, name: str) -> Path:
+    """Write a screenshot to tests/artifacts (and docs/screenshots when asked)."""
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    path = ARTIFACTS / name
+    path.write_bytes(png)
+    if os.environ.get("HEXAPLAN_UPDATE_SCREENSHOTS") == "1":
+        DOC_SHOTS.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(path, DOC_SHOTS / name)
+    return path
+
+
+def paper_case() -> dict[str, Any]:
+    data: dict[str, Any] = json.loads((ROOT / "examples" / "paper_case.json").read_text())
+    return data
+
+
+def flatten(value: Any, prefix: str = "") -> dict[str, Any]:
+    """``{"start": {"position_mm": [1, 2, 3]}}`` -> ``{"start.position_mm[0]": 1, ...}``."""
+    out: dict[str, Any] = {}
+    if isinstance(value, dict):
+        for k, v in value.items():
+            out.update(flatten(v, f"{prefix}.{k}" if prefix else k))
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            out.update(flatten(v, f"{prefix}[{i}]"))
+    else:
+        out[prefix] = value
+    return out
