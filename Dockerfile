@@ -6,7 +6,8 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
-    HEXAPLAN_SQLITE_PATH=/data/hexaplan.db
+    HEXAPLAN_SQLITE_PATH=/data/hexaplan.db \
+    HEXAPLAN_STATIC_DIR=/app/static
 
 RUN groupadd --system --gid 10001 hexaplan \
     && useradd --system --uid 10001 --gid hexaplan --home-dir /app --shell /usr/sbin/nologin hexaplan \
@@ -18,8 +19,11 @@ COPY --chown=hexaplan:hexaplan pyproject.toml README.md ./
 COPY --chown=hexaplan:hexaplan planning ./planning
 COPY --chown=hexaplan:hexaplan app ./app
 COPY --chown=hexaplan:hexaplan examples ./examples
+# the clinician page (served at /; installed packages find it through HEXAPLAN_STATIC_DIR)
+COPY --chown=hexaplan:hexaplan static ./static
 RUN pip install --no-cache-dir . \
-    && python -c "import app.main, planning"
+    && python -c "import app.main, planning" \
+    && test -f /app/static/index.html
 
 USER 10001:10001
 VOLUME ["/data"]

@@ -14,11 +14,10 @@ from fastapi import FastAPI
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-import app as app_package
 from app.config import Settings
 from app.schemas.api_common import paper_case
 
-DEFAULT_STATIC_DIR = Path(app_package.__file__).resolve().parents[1] / "static"
+DEFAULT_STATIC_DIR = Path(__file__).resolve().parents[2] / "static"  # beside the app package
 
 # the page's own content only: no script, style, font or frame from anywhere but this
 # server and the 3D viewer (a loopback viser port, so any 127.0.0.1 origin for frames)

@@ -116,3 +116,18 @@ def flatten(value: Any, prefix: str = "") -> dict[str, Any]:
     else:
         out[prefix] = value
     return out
+
+
+def type_case(page: Any, case: dict[str, Any]) -> None:
+    """Type every value of ``case`` into its form field, as a clinician would: obstacle rows
+    added with their button, the bone and fragment switched on with their checkboxes."""
+    for _ in case.get("obstacles", []):
+        page.click("#add-obstacle")
+    page.locator("#bone-on").set_checked(bool(case.get("bone_cylinder")))
+    page.locator("#fragment-on").set_checked(bool(case.get("fragment")))
+    for name, value in flatten(case).items():
+        if name == "euler_convention" or value is None:  # ZYX is stated, not entered
+            continue
+        box = page.locator(f'[data-field="{name}"]')
+        box.fill("")
+        box.press_sequentially(str(value))

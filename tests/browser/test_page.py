@@ -10,22 +10,10 @@ import re
 import unicodedata
 from typing import Any
 
-from page_support import Server, flatten, paper_case, save_shot
+from page_support import Server, flatten, paper_case, save_shot, type_case
 from playwright.sync_api import expect
 
 PLAN_TIMEOUT_MS = 120_000
-
-
-def type_case(page: Any, case: dict[str, Any]) -> None:
-    """Type every value of ``case`` into its form field (obstacle rows added by the button)."""
-    for _ in case["obstacles"]:
-        page.click("#add-obstacle")
-    for field, value in flatten(case).items():
-        if field == "euler_convention" or value is None:  # ZYX is stated, not entered
-            continue
-        box = page.locator(f'[data-field="{field}"]')
-        box.fill("")
-        box.press_sequentially(str(value))
 
 
 def test_paper_case_typed_planned_certified_csv_and_print(open_page: Any, server: Server) -> None:
