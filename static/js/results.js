@@ -38,7 +38,7 @@ export function renderSummary(plan) {
   const traj = plan.trajectory || {};
   const rows = [
     ["status", `${plan.status}${plan.reason ? ` — ${plan.reason}` : ""}`],
-    ["planner, seed", `${plan.planner} , seed ${plan.seed}${plan.requested_seed !== undefined && plan.requested_seed !== plan.seed ? ` (asked ${plan.requested_seed})` : ""}`],
+    ["planner, seed", `${plan.planner}, seed ${plan.seed}${plan.requested_seed !== undefined && plan.requested_seed !== plan.seed ? ` (asked ${plan.requested_seed})` : ""}`],
     ["path length", `${num(plan.path_length_mm, 3)} mm (translation), rotation ${num(plan.rotation_deg, 2)}°`],
     ["nodes (path / total)", `${plan.path_nodes} / ${plan.total_nodes}`],
     ["node utilization", `${num(plan.node_utilization_pct, 2)} %`],

@@ -113,7 +113,8 @@ def open_page(browser: Any, server: Server, request: pytest.FixtureRequest) -> I
         for page in context.pages:
             # a page that fails still gets its problems reported below
             with contextlib.suppress(Exception):
-                save_shot(page.screenshot(full_page=True), f"{request.node.name}-{k}.png")
+                shot = page.screenshot(full_page=True)
+                save_shot(shot, f"{request.node.name}-{k}.png", doc=False)
         context.close()
     problems = [p for w in watches for p in w.problems()]
     assert not problems, "\n".join(problems)

@@ -88,12 +88,13 @@ class Watch:
         return out
 
 
-def save_shot(png: bytes, name: str) -> Path:
-    """Write a screenshot to tests/artifacts (and docs/screenshots when asked)."""
+def save_shot(png: bytes, name: str, doc: bool = True) -> Path:
+    """Write a screenshot to tests/artifacts (and, for a ``doc`` shot, to docs/screenshots
+    when HEXAPLAN_UPDATE_SCREENSHOTS=1)."""
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     path = ARTIFACTS / name
     path.write_bytes(png)
-    if os.environ.get("HEXAPLAN_UPDATE_SCREENSHOTS") == "1":
+    if doc and os.environ.get("HEXAPLAN_UPDATE_SCREENSHOTS") == "1":
         DOC_SHOTS.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(path, DOC_SHOTS / name)
     return path
@@ -129,5 +130,8 @@ def type_case(page: Any, case: dict[str, Any]) -> None:
         if name == "euler_convention" or value is None:  # ZYX is stated, not entered
             continue
         box = page.locator(f'[data-field="{name}"]')
-        box.fill("")
-        box.press_sequentially(str(value))
+        if name.startswith(("start.", "goal.")):  # key by key, as typed
+            box.fill("")
+            box.press_sequentially(str(value))
+        else:
+            box.fill(str(value))

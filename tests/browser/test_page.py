@@ -57,6 +57,7 @@ def test_paper_case_typed_planned_certified_csv_and_print(open_page: Any, server
     assert "as mounted" in body.nth(0).inner_text()
     assert sched["rows"][1]["order"] in body.nth(1).inner_text()
     assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
+    page.evaluate("window.scrollTo(0, 0)")
     save_shot(page.screenshot(), "page.png")
     save_shot(page.locator("#result").screenshot(), "page-result.png")
 
@@ -74,6 +75,7 @@ def test_paper_case_typed_planned_certified_csv_and_print(open_page: Any, server
 
     # the print view reads as a prescription
     page.emulate_media(media="print")
+    page.evaluate("window.scrollTo(0, 0)")
     save_shot(page.screenshot(), "page-print.png")
     pdf = page.pdf(format="A4")
     from pypdf import PdfReader
@@ -186,7 +188,25 @@ def test_keyboard_and_zoom(open_page: Any, server: Server) -> None:
             .map(e => e.dataset.field || e.id || e.textContent)"""
     )
     assert clipped == []
+    page.evaluate("window.scrollTo(0, 0)")
     save_shot(page.screenshot(), "page-zoom200.png")
+
+    # a robot plan from the keyboard: its trajectory summary and table, still no sideways scroll
+    page.focus("#plan-button")
+    page.keyboard.press("Enter")
+    page.wait_for_selector("#verdict.ok", timeout=PLAN_TIMEOUT_MS)
+    assert page.evaluate("document.activeElement.id") == "verdict"  # focus moves to the answer
+    assert "robot: timed rod lengths" in page.inner_text("#schedule-summary")
+    plan_id = page.locator("#result").get_attribute("data-plan-id")
+    with server.api() as api:
+        sched = api.get(f"/plans/{plan_id}/schedule").json()
+    rows = page.locator("#schedule-table tbody tr")
+    # one row a second (every sample_rate_hz-th sample) and the last sample
+    n = sched["n_samples"]
+    assert rows.count() == len(range(0, n, 10)) + (1 if (n - 1) % 10 else 0)
+    last = rows.nth(rows.count() - 1).inner_text()
+    assert f"{sched['rod_lengths_mm'][-1][0]:.3f}" in last
+    assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
 
     # the 3D view: the viewer's frame when the server offers one, else a plain notice
     status = page.locator("#view3d-status")
