@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import json
+import time
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +22,24 @@ def need(server: Server, path: str) -> None:
         pytest.skip(f"this server has no {path} yet (its branch is merged separately)")
 
 
-def test_3d_view_draws_the_scene(open_page: Any, server: Server) -> None:
+def drawn_pixels(png: bytes) -> np.ndarray:
+    """Mask of coloured (saturated) pixels in the scene's drawing area, (H, W) bool.
+
+    The area leaves out viser's GUI panel (right), the WebGL notice (top left) and the
+    axes gizmo (bottom left); the grey grid and the white background are not saturated,
+    the robot's rods and rings are.
+    """
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    h, w, _ = rgb.shape
+    area = rgb[170 : h - 80, 0 : max(w - 380, w // 2)]
+    saturation = area.max(axis=2) - area.min(axis=2)
+    mask: np.ndarray = saturation > 60
+    return mask
+
+
+def test_3d_view_draws_and_plays_the_robot(open_page: Any, server: Server) -> None:
     need(server, "/api/v1/scene")
     page, _watch = open_page()
     page.click("#load-paper")
@@ -34,17 +52,26 @@ def test_3d_view_draws_the_scene(open_page: Any, server: Server) -> None:
     frame.wait_for()
     assert frame.get_attribute("src") == scene["url"]
     page.bring_to_front()  # a background tab renders faded
-    page.frame_locator("#scene-frame").locator("canvas").first.wait_for(timeout=30_000)
-    page.wait_for_timeout(3000)  # the client connects and the scene arrives (about 1.5 s)
-    png = frame.screenshot()
+    frame.scroll_into_view_if_needed()
+    viewer = page.frame_locator("#scene-frame")
+    viewer.locator("canvas").first.wait_for(timeout=30_000)
+    # the scene arrives after the client connects (seconds on a loaded machine)
+    deadline = time.monotonic() + 40
+    while True:
+        png = frame.screenshot()
+        drawn = drawn_pixels(png)
+        if drawn.sum() > 800 or time.monotonic() > deadline:
+            break
+        page.wait_for_timeout(500)
     save_shot(png, "page-3d.png")
-    from PIL import Image
-
-    pixels = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).reshape(-1, 3)
-    colours, counts = np.unique(pixels, axis=0, return_counts=True)
-    # not a blank canvas: many colours, and much of the view differs from the background
-    assert len(colours) > 200, len(colours)
-    assert 1.0 - counts.max() / len(pixels) > 0.05
+    assert drawn.sum() > 800, f"only {drawn.sum()} coloured pixels: the robot is not drawn"
+    # play: the robot moves (the drawing changes) while the animation runs
+    viewer.get_by_role("button", name="Play").first.click()
+    page.wait_for_timeout(1500)
+    before = drawn_pixels(frame.screenshot())
+    page.wait_for_timeout(1500)
+    after = drawn_pixels(frame.screenshot())
+    assert (before != after).sum() > 50, "the drawing did not change while playing"
 
 
 def test_stl_fragment_uploads_and_plans(open_page: Any, server: Server, tmp_path: Path) -> None:
