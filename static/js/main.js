@@ -170,10 +170,23 @@ async function downloadCsv() {
   }
 }
 
+async function loadRobotDefaults() {
+  try {
+    const robot = await api.get("robot/default");
+    fillRobotDefaults(robot.robot);
+  } catch (err) {
+    status(`Could not read the default robot: ${err.message}` +
+      (err.status === 401 ? " (give the server's token under Server access)" : ""));
+  }
+}
+
 async function init() {
   const token = $("api-token");
   token.value = api.getToken();
-  token.addEventListener("change", () => api.setToken(token.value.trim()));
+  token.addEventListener("change", () => {
+    api.setToken(token.value.trim());
+    loadRobotDefaults(); // what a missing token may have refused at load
+  });
   $("load-paper").addEventListener("click", () => loadPaperCase().catch((e) => status(`Error: ${e.message}`)));
   $("clear-errors").addEventListener("click", () => clearErrors());
   $("add-obstacle").addEventListener("click", () => {
@@ -201,12 +214,7 @@ async function init() {
   state.hasMeshes = !state.openapi || "/api/v1/meshes" in paths;
   document.querySelectorAll("[data-mesh-target]").forEach((box) => { box.hidden = !state.hasMeshes; });
   loadScene(false, state.hasScene);
-  try {
-    const robot = await api.get("robot/default");
-    fillRobotDefaults(robot.robot);
-  } catch (err) {
-    status(`Could not read the default robot: ${err.message}`);
-  }
+  await loadRobotDefaults();
   applyRanges();
   document.body.dataset.ready = "true";
 }
