@@ -243,9 +243,11 @@ export function clearErrors(root = document) {
   });
   root.querySelectorAll(".has-error").forEach((e) => e.classList.remove("has-error"));
   if (root === document) {
-    const summary = document.getElementById("error-summary");
-    summary.hidden = true;
-    summary.replaceChildren();
+    for (const id of ["error-summary", "plan-error-summary"]) {
+      const summary = document.getElementById(id);
+      summary.hidden = true;
+      summary.replaceChildren();
+    }
   }
 }
 
@@ -270,8 +272,8 @@ export function elementFor(root, field, aliases = {}) {
 }
 
 /** Show each problem next to the field it names; the rest (and a summary) at the top. */
-export function showProblems(problems, { root = form(), title = "The server refused the case", aliases = {} } = {}) {
-  const summary = document.getElementById("error-summary");
+export function showProblems(problems, { root = form(), title = "The server refused the case", aliases = {}, summaryId = "error-summary" } = {}) {
+  const summary = document.getElementById(summaryId);
   const list = document.createElement("ul");
   let first = null;
   for (const p of problems) {

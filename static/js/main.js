@@ -91,14 +91,14 @@ async function plan(event) {
   try {
     accepted = await api.post(`cases/${record.id}/plans`, readOptions());
   } catch (err) {
-    return refused(err, $("plan-form"), "The server refused the plan options");
+    return refused(err, $("plan-form"), "The server refused the plan options", "plan-error-summary");
   }
   await follow(accepted.id);
 }
 
-function refused(err, root, title) {
+function refused(err, root, title, summaryId = "error-summary") {
   if (err instanceof api.ApiError && err.problems.length) {
-    const first = showProblems(err.problems, { root, title });
+    const first = showProblems(err.problems, { root, title, summaryId });
     status(`${title}: see the messages at the fields.`);
     if (first) first.focus();
   } else {

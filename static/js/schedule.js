@@ -16,19 +16,19 @@ export function strutColours(schedule) {
   return Array.isArray(c) && c.length === 6 ? c : null;
 }
 
-/** A session's flags: hold, per-strut flags of the schedule for that day and session, its own. */
+/** A session's flags: the row's own ``flags`` when it carries them (start, hold, swaps,
+ * range flags), else derived as the CSV does (start, hold, the schedule's strut flags). */
 export function rowFlags(schedule, row) {
+  if (Array.isArray(row.flags)) {
+    return row.flags.map((f) => (typeof f === "string" ? f : f.message || JSON.stringify(f)));
+  }
   const out = [];
   if (row.day === 0) out.push("start");
-  if (row.held && row.day !== 0) out.push("hold");
+  else if (row.held) out.push("hold");
   for (const f of schedule.flags || []) {
     const session = f.adjustment ?? f.session;
-    if (f.day === row.day && session === row.session) {
-      out.push(f.message || `strut ${f.strut}: ${f.kind}${f.size ? ` (swap to ${f.size})` : ""}`);
-    }
+    if (f.day === row.day && session === row.session) out.push(`strut${f.strut}:${f.kind}`);
   }
-  for (const f of row.flags || []) out.push(typeof f === "string" ? f : f.message || JSON.stringify(f));
-  if (row.strut_size) out.push(`strut sizes ${Array.isArray(row.strut_size) ? row.strut_size.join("/") : row.strut_size}`);
   return out;
 }
 
@@ -36,10 +36,10 @@ function strutHeader(i, colours) {
   const th = el("th", { scope: "col" });
   if (colours) {
     const sw = el("span", { class: "swatch", "aria-hidden": "true" });
-    sw.style.background = colours[i];
+    if (CSS.supports("color", colours[i])) sw.style.background = colours[i];
     th.appendChild(sw);
   }
-  th.appendChild(document.createTextNode(`strut ${i + 1}, mm`));
+  th.appendChild(document.createTextNode(`strut ${i + 1}${colours ? ` (${colours[i]})` : ""}, mm`));
   return th;
 }
 
@@ -59,14 +59,19 @@ export function fixatorTable(schedule, table) {
   if (hasDate) head.appendChild(el("th", { scope: "col" }, "date"));
   head.append(el("th", { scope: "col" }, "session"), el("th", { scope: "col" }, "strut order"));
   for (let i = 0; i < 6; i++) head.appendChild(strutHeader(i, colours));
-  head.append(el("th", { scope: "col" }, "worst clearance, mm"), el("th", { scope: "col" }, "travel, mm"), el("th", { scope: "col" }, "flags"));
+  const hasSizes = rows.some((r) => Array.isArray(r.strut_sizes) && r.strut_sizes.length);
+  const hasLimit = rows.some((r) => r.limit);
+  if (hasSizes) head.appendChild(el("th", { scope: "col" }, "strut sizes"));
+  head.append(el("th", { scope: "col" }, "worst clearance, mm"), el("th", { scope: "col" }, "travel, mm"));
+  if (hasLimit) head.appendChild(el("th", { scope: "col" }, "pace set by"));
+  head.appendChild(el("th", { scope: "col" }, "flags"));
   const thead = el("thead");
   thead.appendChild(head);
   const tbody = el("tbody");
   for (const r of rows) {
     const tr = el("tr");
     const flags = rowFlags(schedule, r);
-    if (flags.some((f) => f !== "start" && f !== "hold")) tr.className = "flagged";
+    if (flags.some((f) => f !== "start" && f !== "hold" && !f.startsWith("swap"))) tr.className = "flagged";
     tr.appendChild(el("th", { scope: "row" }, String(r.day)));
     if (hasDate) tr.appendChild(el("td", {}, r.date || ""));
     tr.append(el("td", { class: "num" }, String(r.session)), el("td", { class: "order" }, r.order || (r.day === 0 ? "as mounted" : "—")));
@@ -75,11 +80,13 @@ export function fixatorTable(schedule, table) {
       const cls = `num${moved.has(i + 1) ? " moved" : ""}`;
       tr.appendChild(el("td", { class: cls }, v.toFixed(r.day === 0 ? Math.max(2, decimals) : decimals)));
     });
+    if (hasSizes) tr.appendChild(el("td", {}, (r.strut_sizes || []).join(" / ")));
     tr.append(
       el("td", { class: "num" }, r.worst_clearance_mm === null || r.worst_clearance_mm === undefined ? "" : num(r.worst_clearance_mm, 3)),
       el("td", { class: "num" }, num(r.travel_mm, 3)),
-      el("td", {}, flags.join("; ")),
     );
+    if (hasLimit) tr.appendChild(el("td", {}, r.limit || ""));
+    tr.appendChild(el("td", {}, flags.join("; ")));
     tbody.appendChild(tr);
   }
   table.append(thead, tbody);
@@ -131,7 +138,8 @@ export function scheduleSummary(plan) {
     add("strut graduation", `${num(s.graduation_mm, 3)} mm`);
     add("worst clearance", `${num(s.worst_clearance_mm, 3)} mm over every single-strut move`);
     add("final error", `${num(s.final_position_error_mm, 3)} mm, ${num(s.final_rotation_error_deg, 3)}°${s.final_error_flagged ? " (FLAGGED)" : ""}`);
-    if (s.limit) add("duration set by", String(s.limit));
+    if (s.duration_set_by) add("duration set by", String(s.duration_set_by));
+    if (s.start_date) add("dates", `${s.start_date} (mounting, day 0) to ${s.end_date || "—"}`);
   }
   box.appendChild(dl);
 }
@@ -174,6 +182,8 @@ export function renderPrintView(plan, caseRecord) {
   if (fixator) {
     add("Schedule", `${s.total_days} days, ${s.adjustments_per_day} session(s) a day, ` +
       `${num(s.rate_mm_per_day, 3)} mm/day, strut graduation ${num(s.graduation_mm, 3)} mm`);
+    if (s.start_date) add("Dates", `day 0 (readings as mounted) ${s.start_date}, last day ${s.end_date || "—"}`);
+    if (s.duration_set_by) add("Pace set by", String(s.duration_set_by));
     add("Instructions", "Each session, turn the struts one at a time in the order given, each to its reading. " +
       "Day 0 gives the readings as mounted.");
   } else if (s) {

@@ -139,6 +139,8 @@ def test_refused_entries_shown_at_their_fields(open_page: Any, server: Server) -
     seed_error = page.locator('#plan-form .field-error[data-for-field="seed"]')
     seed_error.wait_for()
     assert "greater than or equal to 0" in seed_error.inner_text()
+    assert "plan options: 1 problem" in page.inner_text("#plan-error-summary")
+    assert page.locator("#error-summary").is_hidden()  # the case itself was accepted
     save_shot(page.screenshot(full_page=True), "page-error.png")
     with server.api() as api:  # only the corrected case was stored (once), no plan made
         assert api.get("/cases").json()["count"] == cases_before + 1
