@@ -131,6 +131,9 @@ export function readCase() {
       continue;
     }
     const value = TEXT_FIELDS.has(field) || input.dataset.rel === "name" ? input.value : readNumber(input);
+    // an empty field with a name of its own is left out (the API's default applies, or it
+    // says the field is required); an empty vector entry is sent as null (named by index)
+    if (value === null && typeof parts[parts.length - 1] !== "number") continue;
     setIn(data, parts, value);
   }
   if (!boneOn) data.bone_cylinder = null;
@@ -219,6 +222,9 @@ export function showRanges(doc, root, container, visible = false) {
     if (input.type === "hidden" || input.tagName === "SELECT") continue;
     const s = schemaAt(doc, root, parsePath(input.dataset.field));
     if (!s || (s.type !== "number" && s.type !== "integer")) continue;
+    if (s.default !== undefined && s.default !== null && !input.placeholder) {
+      input.placeholder = String(s.default); // left empty, the default applies
+    }
     const text = rangeText(s);
     if (!text) continue;
     input.title = `allowed: ${text}`;

@@ -100,7 +100,10 @@ def test_stl_fragment_uploads_and_plans(open_page: Any, server: Server, tmp_path
 
     page.select_option("#opt-schedule", "robot")
     page.click("#plan-button")
-    page.wait_for_selector("#verdict.ok, #verdict.bad", timeout=PLAN_TIMEOUT_MS)
+    page.wait_for_selector(
+        "#verdict.ok, #verdict.bad, #error-summary:not([hidden])", timeout=PLAN_TIMEOUT_MS
+    )
+    assert page.locator("#error-summary").is_hidden(), page.inner_text("#error-summary")
     result = page.locator("#result")
     with server.api() as api:
         stored = api.get(f"/cases/{result.get_attribute('data-case-id')}").json()["case"]
