@@ -19,11 +19,11 @@ from app.schemas.api_common import paper_case
 
 DEFAULT_STATIC_DIR = Path(__file__).resolve().parents[2] / "static"  # beside the app package
 
-# the page's own content only: no script, style, font or frame from anywhere but this
-# server and the 3D viewer (a loopback viser port, so any 127.0.0.1 origin for frames)
+# the page's own content only: no script, style, font or connection but this server's;
+# frames: the 3D viewer at the address the API names (its own port, possibly its own host)
 CSP = (
     "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data: blob:; "
-    "font-src 'self'; connect-src 'self'; frame-src http://127.0.0.1:* http://localhost:*; "
+    "font-src 'self'; connect-src 'self'; frame-src 'self' http: https:; "
     "object-src 'none'; base-uri 'self'; form-action 'self'"
 )
 

@@ -25,6 +25,10 @@ export async function loadScene(reload, offered = true) {
     statusEl.dataset.state = "unavailable";
     return;
   }
+  // a scene bound to every interface (0.0.0.0, ::) is reached at the page's own host
+  const url = new URL(info.url);
+  if (["0.0.0.0", "[::]", "::"].includes(url.hostname)) url.hostname = window.location.hostname;
+  info.url = url.href;
   let frame = wrap.querySelector("iframe");
   if (!frame) {
     frame = document.createElement("iframe");
