@@ -1,13 +1,14 @@
 """Browser tests: one live ``hexaplan serve`` (temporary SQLite file, free ports) and one
-headless Debian chromium (Playwright from PyPI; never ``playwright install``) per session.
+headless Debian chromium (Playwright from PyPI; never ``playwright install``).
 
 Every page a test opens is watched: every request must go to 127.0.0.1, the console must
 carry no error and the page must raise nothing. The only console errors let through are
 Chromium's "Failed to load resource: ... status of N" lines for statuses the test declares
 it provokes (``watch.expect_status(422)``), and only when such a response was seen.
 
-Screenshots go to ``tests/artifacts/`` (gitignored); with ``HEXAPLAN_UPDATE_SCREENSHOTS=1``
-the documentation's ``docs/screenshots/`` are rewritten too.
+Chromium runs once per test module (Playwright's sync API allows one instance at a time and
+other modules here start their own). Screenshots go to ``tests/artifacts/`` (gitignored);
+with ``HEXAPLAN_UPDATE_SCREENSHOTS=1`` the documentation's ``docs/screenshots/`` too.
 """
 
 from __future__ import annotations
@@ -65,8 +66,11 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
         log.close()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
+    """Chromium for one test module: Playwright's sync API allows one running instance per
+    thread, so it is stopped before another module (e.g. the scene's render test, which
+    starts its own) begins."""
     if not os.path.exists(CHROMIUM):
         pytest.fail(
             f"chromium not found at {CHROMIUM} (install Debian's chromium, as .ci/run does, "
