@@ -75,19 +75,32 @@ def _with_hooks(fn: Callable[..., Any], should_stop: ShouldStop, progress: Progr
     return lambda *a: fn(*a, **kwargs)
 
 
+def _problem(case_data: dict[str, Any], meshes: MeshBlobs | None) -> Any:
+    """The planning problem of a stored case, its meshes (bytes from the database) loaded."""
+    from app.schemas.case import validate_case
+    from app.services.cases import problem_from_case
+    from app.services.meshes import blobs_source
+
+    source = None if meshes is None else blobs_source(meshes)
+    return problem_from_case(validate_case(case_data, reachability=False, meshes=source))
+
+
+MeshBlobs = dict[str, tuple[bytes, str, str]]
+"""``{mesh_id: (bytes, format, name)}`` of the meshes a case refers to."""
+
+
 def compute_plan(
     case_data: dict[str, Any],
     options: dict[str, Any],
     should_stop: ShouldStop,
     progress: Progress,
+    meshes: MeshBlobs | None = None,
 ) -> tuple[dict[str, Any], bool]:
     """The plan JSON (keys of ``hexaplan plan --json``) and whether it is usable."""
-    from app.schemas.case import validate_case
     from app.schemas.options import PlanOptions
-    from app.services.cases import problem_from_case
     from app.services.planning import plan_with_options
 
-    problem = problem_from_case(validate_case(case_data, reachability=False))
+    problem = _problem(case_data, meshes)
     run = _with_hooks(plan_with_options, should_stop, progress)
     outcome = run(problem, PlanOptions.model_validate(options))
     return outcome.data, bool(outcome.ok)
@@ -97,17 +110,18 @@ MOTION_KEYS = ("smoothed", "trajectory", "certificate", "schedule", "clearance_b
 
 
 def compute_smoothing(
-    case_data: dict[str, Any], parent: dict[str, Any], options: dict[str, Any]
+    case_data: dict[str, Any],
+    parent: dict[str, Any],
+    options: dict[str, Any],
+    meshes: MeshBlobs | None = None,
 ) -> tuple[dict[str, Any], bool]:
     """Re-smooth and re-time a finished plan's waypoints (no re-planning)."""
-    from app.schemas.case import validate_case
     from app.schemas.options import PlanOptions
-    from app.services.cases import problem_from_case
     from app.services.motion import motion_json, motion_ok
     from app.services.planning import failed_motion_json
     from planning.pose import matrix_from_euler_deg
 
-    problem = problem_from_case(validate_case(case_data, reachability=False))
+    problem = _problem(case_data, meshes)
     motion = PlanOptions.model_validate({**options, "smooth": True}).motion_options()
     assert motion is not None
     data = {k: v for k, v in parent.items() if k not in MOTION_KEYS}
@@ -123,16 +137,17 @@ def compute_smoothing(
 
 
 def compute_benchmark(
-    case_data: dict[str, Any], options: dict[str, Any], progress: Progress
+    case_data: dict[str, Any],
+    options: dict[str, Any],
+    progress: Progress,
+    meshes: MeshBlobs | None = None,
 ) -> tuple[dict[str, Any], bool]:
     from dataclasses import asdict
 
-    from app.schemas.case import validate_case
-    from app.services.cases import problem_from_case
     from planning.benchmark import rows_csv, run_benchmark
     from planning.planners import PostprocessConfig
 
-    problem = problem_from_case(validate_case(case_data, reachability=False))
+    problem = _problem(case_data, meshes)
     report = run_benchmark(
         problem,
         options["planners"],
@@ -189,6 +204,9 @@ def run_plan(
         version = repo.get_version_by_pk(s, version_id=job.case_version_id)
         assert version is not None
         kind, options, case_data = job.kind, dict(job.options), dict(version.data)
+        from app.services.meshes import load_blobs
+
+        meshes = load_blobs(s, case_data)
         parent = None
         if job.parent_id is not None:
             p = repo.get_job(s, job_id=job.parent_id, kinds=("plan", "smoothing"))
@@ -197,13 +215,13 @@ def run_plan(
     try:
         with time_limit(time_budget_s):
             if kind == "plan":
-                result, ok = compute_plan(case_data, options, should_stop, progress)
+                result, ok = compute_plan(case_data, options, should_stop, progress, meshes)
             elif kind == "smoothing":
                 if parent is None:
                     raise RuntimeError("the plan this smoothing derives from has no result")
-                result, ok = compute_smoothing(case_data, parent, options)
+                result, ok = compute_smoothing(case_data, parent, options, meshes)
             else:
-                result, ok = compute_benchmark(case_data, options, progress)
+                result, ok = compute_benchmark(case_data, options, progress, meshes)
     except JobTimeout as err:
         with sessions.begin() as s:
             repo.fail_job(s, job_id=plan_id, error=str(err))

@@ -26,6 +26,7 @@ from app.routes import api_router
 from app.routes import health as health_routes
 from app.schemas.case import CaseSpec
 from app.schemas.kinematics_api import ForwardRequest, InverseRequest
+from planning.mesh import MAX_MESH_BYTES
 
 log = logging.getLogger("hexaplan.api")
 
@@ -41,16 +42,18 @@ token when the server has tokens configured.
 class BodyLimit:
     """Refuse request bodies over ``max_bytes`` with 413 (declared or streamed)."""
 
-    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+    def __init__(self, app: ASGIApp, max_bytes: int, larger: dict[str, int] | None = None) -> None:
         self.app, self.max_bytes = app, max_bytes
+        self.larger = larger or {}  # path -> its own limit (mesh uploads)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        limit = self.larger.get(scope.get("path", ""), self.max_bytes)
         declared = dict(scope.get("headers") or []).get(b"content-length")
-        if declared is not None and (not declared.isdigit() or int(declared) > self.max_bytes):
-            await self._refuse(send)
+        if declared is not None and (not declared.isdigit() or int(declared) > limit):
+            await self._refuse(send, limit)
             return
         seen = 0
         started = False
@@ -60,7 +63,7 @@ class BodyLimit:
             message = await receive()
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
-                if seen > self.max_bytes:
+                if seen > limit:
                     raise _TooLarge
             return message
 
@@ -74,12 +77,10 @@ class BodyLimit:
             await self.app(scope, limited, tracking_send)
         except _TooLarge:
             if not started:
-                await self._refuse(send)
+                await self._refuse(send, limit)
 
-    async def _refuse(self, send: Send) -> None:
-        body = (
-            b'{"error": "request body too large: limit %d bytes", "problems": []}' % self.max_bytes
-        )
+    async def _refuse(self, send: Send, limit: int) -> None:
+        body = b'{"error": "request body too large: limit %d bytes", "problems": []}' % limit
         await send(
             {
                 "type": "http.response.start",
@@ -163,7 +164,9 @@ def create_app(settings: Settings, dispatcher: Dispatcher | None = None) -> Fast
             allow_methods=["GET", "POST", "PUT", "DELETE"],
             allow_headers=["Authorization", "Content-Type"],
         )
-    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    # a mesh upload may be MAX_MESH_BYTES plus the multipart envelope
+    uploads = {"/api/v1/meshes": max(settings.max_body_bytes, MAX_MESH_BYTES + 65536)}
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes, larger=uploads)
 
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:

@@ -5,6 +5,8 @@
 - ``jobs``: plans, derived smoothing records and benchmarks. A job's inputs (case
   version, every option, seed, software version) are fixed at creation; its result
   is written once, in the same transaction that marks it done.
+- ``meshes``: uploaded STL/PLY/OBJ meshes (bytes, sha256, triangles, bounds and the
+  checked metadata); written whole in one transaction after every check passed.
 """
 
 from __future__ import annotations
@@ -12,7 +14,16 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import JSON, BigInteger, ForeignKey, Integer, String, Text, UniqueConstraint
+from sqlalchemy import (
+    JSON,
+    BigInteger,
+    ForeignKey,
+    Integer,
+    LargeBinary,
+    String,
+    Text,
+    UniqueConstraint,
+)
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
 JOB_STATES = ("queued", "running", "done", "failed")
@@ -66,3 +77,19 @@ class Job(Base):
     created_at: Mapped[datetime]
     started_at: Mapped[datetime | None] = mapped_column(default=None)
     finished_at: Mapped[datetime | None] = mapped_column(default=None)
+
+
+class Mesh(Base):
+    """An uploaded triangle mesh (STL/PLY/OBJ, mm), immutable; cases refer to it by id."""
+
+    __tablename__ = "meshes"
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    name: Mapped[str] = mapped_column(String(255))
+    format: Mapped[str] = mapped_column(String(8))
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+    sha256: Mapped[str] = mapped_column(String(64), index=True)
+    triangles: Mapped[int] = mapped_column(Integer)
+    bounds: Mapped[dict[str, Any]]  # {"low_mm": [x, y, z], "high_mm": [x, y, z]}
+    volume_mm3: Mapped[float]
+    created_at: Mapped[datetime]

@@ -17,7 +17,7 @@ from typing import Any
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
-from app.models import Case, CaseVersion, Job
+from app.models import Case, CaseVersion, Job, Mesh
 
 INTERRUPTED = (
     "the server or worker stopped while this job was {state}; nothing was stored. "
@@ -237,3 +237,45 @@ def queued_ids(session: Session) -> list[str]:
 
 def _route(kind: str) -> str:
     return "benchmark" if kind == "benchmark" else "plan"
+
+
+# --- meshes --------------------------------------------------------------------------------
+
+
+def create_mesh(
+    session: Session,
+    *,
+    name: str,
+    format: str,
+    data: bytes,
+    sha256: str,
+    triangles: int,
+    bounds: dict[str, Any],
+    volume_mm3: float,
+) -> Mesh:
+    """Store a checked mesh (the caller validated it; one transaction, nothing half-written)."""
+    mesh = Mesh(
+        id=new_id(),
+        name=name,
+        format=format,
+        data=data,
+        sha256=sha256,
+        triangles=triangles,
+        bounds=bounds,
+        volume_mm3=volume_mm3,
+        created_at=now(),
+    )
+    session.add(mesh)
+    session.flush()
+    return mesh
+
+
+def get_mesh(session: Session, *, mesh_id: str) -> Mesh | None:
+    return session.get(Mesh, mesh_id)
+
+
+def get_meshes(session: Session, *, mesh_ids: list[str]) -> list[Mesh]:
+    """The stored meshes among ``mesh_ids`` (unknown ids are left out)."""
+    if not mesh_ids:
+        return []
+    return list(session.scalars(select(Mesh).where(Mesh.id.in_(mesh_ids))))

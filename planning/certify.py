@@ -81,6 +81,9 @@ never above, within 0.011 mm for a 450 mm ring (0.0036 mm for 150 mm) unless the
 distance is flat along a long stretch of the ring
 (:func:`planning._certify_geometry.circle_bound_slack_mm`).
 Sphere, point and rod-rod figures are exact closed forms.
+A mesh fragment or bone is checked through the certificate's own convex hull of
+its vertices (:mod:`planning._certify_mesh`, never above the mesh's clearance):
+GJK within 1e-4 mm when apart, a conservative depth when overlapping.
 
 Trajectory conditions (:func:`certify_trajectory`)
 --------------------------------------------------
@@ -145,6 +148,12 @@ from planning._certify_geometry import (
     point_segment_distance_mm,
     point_torus_distance_mm,
     segment_distance_mm,
+)
+from planning._certify_mesh import (
+    CertHull,
+    hull_cylinder_clearance_mm,
+    hull_hull_clearance_mm,
+    hull_segment_clearance_mm,
 )
 from planning.errors import InvalidInputError
 from planning.pose import rotation_angle_rad
@@ -260,12 +269,23 @@ def _state_components(
     f0 = p
     f1 = None if frag is None else p - frag.length_mm * r[:, :, 2]
     local_spheres = np.einsum("nji,nkj->nki", r, centers[None, :, :] - p[:, None, :])
+    # meshes: the certificate's own hulls (planning._certify_mesh), never above the truth
+    fhull = None if frag is None or frag.mesh is None else CertHull.of(frag.mesh.vertices_mm)
+    bhull = None if bone is None or bone.mesh is None else CertHull.of(bone.mesh.vertices_mm)
+    if g.rings_modelled and (fhull is not None or bhull is not None):
+        raise InvalidInputError("the rings cannot be certified with a mesh fragment or bone yet")
     for j in range(len(scene.spheres)):
         lab = _sphere_label(scene, j)
         d = np.linalg.norm(p - centers[j], axis=1) - radii[j]
         out["obstacle_clearance"].append(_Component(f"reference point vs {lab}", d))
         if frag is not None:
-            sdf = capped_cylinder_sdf_mm(local_spheres[:, j], frag.radius_mm, -frag.length_mm, 0.0)
+            if fhull is not None:
+                cj = np.broadcast_to(centers[j], (n, 3))
+                sdf = hull_segment_clearance_mm(fhull, cj, cj, p, r, EXACT_BELOW_MM)
+            else:
+                sdf = capped_cylinder_sdf_mm(
+                    local_spheres[:, j], frag.radius_mm, -frag.length_mm, 0.0
+                )
             m = sdf - radii[j] - frag.safety_distance_mm
             out["obstacle_clearance"].append(_Component(f"fragment vs {lab}", m, rho_frag))
 
@@ -275,17 +295,31 @@ def _state_components(
         cx, cy = float(bone.center_xy_mm[0]), float(bone.center_xy_mm[1])
         bone0 = np.array([cx, cy, bone.z_min_mm])
         bone1 = np.array([cx, cy, bone.z_max_mm])
-        sdf = capped_cylinder_sdf_mm(
-            p - np.array([cx, cy, 0.0]), bone.radius_mm, bone.z_min_mm, bone.z_max_mm
-        )
+        if bhull is not None:
+            sdf = hull_segment_clearance_mm(bhull, p, p)
+        else:
+            sdf = capped_cylinder_sdf_mm(
+                p - np.array([cx, cy, 0.0]), bone.radius_mm, bone.z_min_mm, bone.z_max_mm
+            )
         need = tapered_margin_mm(scene, p, bone.safety_distance_mm)
         out["bone_clearance"].append(
             _Component("reference point vs bone", sdf - need + CONTACT_TOLERANCE_MM, taper=taper)
         )
         if frag is not None and f1 is not None:
-            solid = convex_clearance_mm(
-                f0, f1, frag.radius_mm, bone0, bone1, bone.radius_mm, EXACT_BELOW_MM
-            )
+            if fhull is not None and bhull is not None:
+                solid = hull_hull_clearance_mm(fhull, p, r, bhull, exact_below_mm=EXACT_BELOW_MM)
+            elif fhull is not None:
+                solid = hull_cylinder_clearance_mm(
+                    fhull, bone0, bone1, bone.radius_mm, p, r, EXACT_BELOW_MM
+                )
+            elif bhull is not None:
+                solid = hull_cylinder_clearance_mm(
+                    bhull, f0, f1, frag.radius_mm, exact_below_mm=EXACT_BELOW_MM
+                )
+            else:
+                solid = convex_clearance_mm(
+                    f0, f1, frag.radius_mm, bone0, bone1, bone.radius_mm, EXACT_BELOW_MM
+                )
             # the bone's offset tapers near the dock points, the fragment's does not
             need = tapered_margin_mm(scene, p, bone.safety_distance_mm) + frag.safety_distance_mm
             out["bone_clearance"].append(
@@ -316,11 +350,17 @@ def _state_components(
                 _Component(f"rod {k + 1} vs {_sphere_label(scene, j)}", d, rho_joints)
             )
         if bone is not None and bone0 is not None and bone1 is not None:
-            d = convex_clearance_mm(b_k, t_k, 0.0, bone0, bone1, bone.radius_mm, EXACT_BELOW_MM)
+            if bhull is not None:
+                d = hull_segment_clearance_mm(bhull, b_k, t_k, exact_below_mm=EXACT_BELOW_MM)
+            else:
+                d = convex_clearance_mm(b_k, t_k, 0.0, bone0, bone1, bone.radius_mm, EXACT_BELOW_MM)
             m = d - rod_r - bone.safety_distance_mm
             out["rod_obstacle_clearance"].append(_Component(f"rod {k + 1} vs bone", m, rho_joints))
         if frag is not None and f1 is not None:
-            d = convex_clearance_mm(b_k, t_k, 0.0, f0, f1, frag.radius_mm, EXACT_BELOW_MM)
+            if fhull is not None:
+                d = hull_segment_clearance_mm(fhull, b_k, t_k, p, r, EXACT_BELOW_MM)
+            else:
+                d = convex_clearance_mm(b_k, t_k, 0.0, f0, f1, frag.radius_mm, EXACT_BELOW_MM)
             m = d - rod_r - frag.safety_distance_mm
             out["rod_obstacle_clearance"].append(
                 _Component(f"rod {k + 1} vs fragment", m, max(rho_joints, rho_frag), lip=2.0)

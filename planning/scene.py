@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from planning.errors import InvalidInputError
+from planning.mesh import TriangleMesh
 from planning.pose import Pose, as_points_mm
 from planning.robot import HexapodGeometry, default_geometry
 from planning.units import FloatArray
@@ -54,6 +55,10 @@ class BoneCylinder:
     that solid (its Minkowski sum with a ball: rounded edges, end faces grown as
     much as the side): the keep-out clearance of anything is its signed distance
     to the solid minus ``safety_distance_mm``.
+
+    ``mesh`` (base frame, mm), when given, *is* the bone in every collision check
+    (its convex hull: :mod:`planning.mesh`); the cylinder then only declares where
+    the bone is expected (a mesh far from it is flagged by the case checks).
     """
 
     center_xy_mm: FloatArray
@@ -61,6 +66,7 @@ class BoneCylinder:
     z_min_mm: float
     z_max_mm: float
     safety_distance_mm: float = 0.0
+    mesh: TriangleMesh | None = None
 
     def __post_init__(self) -> None:
         c = np.asarray(self.center_xy_mm, dtype=float)
@@ -109,11 +115,18 @@ class FragmentCylinder:
 
     ``safety_distance_mm`` is a uniform offset of the solid (rounded edges): every
     clearance of the fragment is its signed distance minus this margin.
+
+    ``mesh`` (platform frame, mm), when given, *is* the fragment in every collision
+    check (its convex hull: :mod:`planning.mesh`). ``radius_mm`` and ``length_mm``
+    are then replaced by the mesh's bounding figures -- the largest distance of a
+    vertex from the platform z axis and the largest ``|z|`` -- so that every rate
+    bound built on ``hypot(radius_mm, length_mm)`` covers every mesh point.
     """
 
     radius_mm: float
     length_mm: float
     safety_distance_mm: float = 0.0
+    mesh: TriangleMesh | None = None
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.radius_mm) and self.radius_mm > 0):
@@ -124,6 +137,12 @@ class FragmentCylinder:
             raise InvalidInputError(
                 f"fragment safety_distance_mm must be >= 0, got {self.safety_distance_mm}"
             )
+        if self.mesh is not None:
+            v = self.mesh.vertices_mm
+            radial = float(np.max(np.hypot(v[:, 0], v[:, 1])))
+            axial = float(np.max(np.abs(v[:, 2])))
+            object.__setattr__(self, "radius_mm", max(radial, 1e-9))
+            object.__setattr__(self, "length_mm", max(axial, 1e-9))
 
 
 @dataclass(frozen=True)

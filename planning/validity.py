@@ -82,6 +82,12 @@ from planning.collision import (
     torus_cylinder_clearance_mm,
 )
 from planning.errors import InvalidInputError
+from planning.mesh import (
+    mesh_cylinder_clearance_mm,
+    mesh_mesh_clearance_mm,
+    mesh_point_clearance_mm,
+    mesh_segment_clearance_mm,
+)
 from planning.pose import Pose
 from planning.robot import LimitViolation, inverse_kinematics, limit_violations, rod_vectors_mm
 from planning.scene import DOCKING_TAPER, Scene, tapered_margin_mm
@@ -270,6 +276,13 @@ class StateValidator:
         self._rod_radius = 0.5 * g.rod_diameter_mm
         self._bone_sd = 0.0 if s.bone is None else float(s.bone.safety_distance_mm)
         self._frag_sd = 0.0 if s.fragment is None else float(s.fragment.safety_distance_mm)
+        self._frag_mesh = None if s.fragment is None else s.fragment.mesh
+        self._bone_mesh = None if s.bone is None else s.bone.mesh
+        if g.rings_modelled and (self._frag_mesh is not None or self._bone_mesh is not None):
+            raise InvalidInputError(
+                f"ring_tube_radius_mm = {g.ring_tube_radius_mm:g} mm: the rings cannot be "
+                "modelled with a mesh fragment or bone yet (limit: 0 with a mesh)"
+            )
         self._w = self._centers[None, :, :] - g.base_joints_mm[:, None, :]  # (6, K, 3)
         self._ww = np.einsum("rki,rki->rk", self._w, self._w)
         # the base ring is fixed: its clearance from the spheres is one (K,) constant
@@ -324,20 +337,35 @@ class StateValidator:
             assert taper is not None
             b = s.bone
             b0, b1 = self._bone_ends()
-            bone_point = point_cylinder_clearance_mm(p, b0, b1, b.radius_mm) - taper
-            rod_bone = (
-                capsule_cylinder_clearance_mm(
-                    base.reshape(-1, 3),
-                    tips.reshape(-1, 3),
-                    self._rod_radius,
-                    b0,
-                    b1,
-                    b.radius_mm,
-                    REFINE_BELOW_MM,
-                ).reshape(n, 6)
-                - self._bone_sd
-            )
-        if s.fragment is not None:
+            if self._bone_mesh is not None:
+                bone_point = mesh_point_clearance_mm(self._bone_mesh, p) - taper
+                rod_bone = (
+                    mesh_segment_clearance_mm(
+                        self._bone_mesh,
+                        base.reshape(-1, 3),
+                        tips.reshape(-1, 3),
+                        refine_below_mm=REFINE_BELOW_MM,
+                    ).reshape(n, 6)
+                    - self._rod_radius
+                    - self._bone_sd
+                )
+            else:
+                bone_point = point_cylinder_clearance_mm(p, b0, b1, b.radius_mm) - taper
+                rod_bone = (
+                    capsule_cylinder_clearance_mm(
+                        base.reshape(-1, 3),
+                        tips.reshape(-1, 3),
+                        self._rod_radius,
+                        b0,
+                        b1,
+                        b.radius_mm,
+                        REFINE_BELOW_MM,
+                    ).reshape(n, 6)
+                    - self._bone_sd
+                )
+        if s.fragment is not None and (self._frag_mesh is not None or self._bone_mesh is not None):
+            frag_sph, frag_bone, rod_frag = self._mesh_fragment(p, r, tips, taper)
+        elif s.fragment is not None:
             f = s.fragment
             e0, e1 = self._fragment_ends(p, r)
             if k:
@@ -423,6 +451,78 @@ class StateValidator:
             ring_bone=np.asarray(ring_bone, dtype=float),
             ring_fragment=np.asarray(ring_frag, dtype=float),
         )
+
+    def _mesh_fragment(
+        self, p: FloatArray, r: FloatArray, tips: FloatArray, taper: FloatArray | None
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Fragment vs spheres, bone and rods when the fragment or the bone is a mesh.
+
+        Hull clearances (:mod:`planning.mesh`): never above the mesh's true clearance.
+        Returns ``(N, K)``, ``(N,)`` and ``(N, 6)`` clearances, offsets taken off.
+        """
+        s = self.scene
+        f = s.fragment
+        assert f is not None
+        n, k = p.shape[0], self._k
+        fm, bm = self._frag_mesh, self._bone_mesh
+        e0, e1 = self._fragment_ends(p, r)
+        frag_sph = np.full((n, k), np.inf)
+        frag_bone = np.full(n, np.inf)
+        base = np.broadcast_to(s.geometry.base_joints_mm, (n, 6, 3)).reshape(-1, 3)
+        if fm is not None:
+            if k:
+                frag_sph = (
+                    mesh_point_clearance_mm(
+                        fm, np.tile(self._centers, (n, 1)), np.repeat(p, k, 0), np.repeat(r, k, 0)
+                    ).reshape(n, k)
+                    - self._radii[None, :]
+                    - self._frag_sd
+                )
+            rod_frag = (
+                mesh_segment_clearance_mm(
+                    fm,
+                    base,
+                    tips.reshape(-1, 3),
+                    np.repeat(p, 6, 0),
+                    np.repeat(r, 6, 0),
+                    refine_below_mm=REFINE_BELOW_MM,
+                ).reshape(n, 6)
+                - self._rod_radius
+                - self._frag_sd
+            )
+        else:
+            if k:
+                frag_sph = (
+                    cylinder_sphere_clearance_mm(e0, e1, f.radius_mm, self._centers, self._radii)
+                    - self._frag_sd
+                )
+            rod_frag = (
+                capsule_cylinder_clearance_mm(
+                    base,
+                    tips.reshape(-1, 3),
+                    self._rod_radius,
+                    np.repeat(e0, 6, axis=0),
+                    np.repeat(e1, 6, axis=0),
+                    f.radius_mm,
+                    REFINE_BELOW_MM,
+                ).reshape(n, 6)
+                - self._frag_sd
+            )
+        if s.bone is not None:
+            assert taper is not None
+            far_mm = REFINE_BELOW_MM + self._frag_sd + float(np.max(taper, initial=0.0))
+            if fm is not None and bm is not None:
+                solid = mesh_mesh_clearance_mm(fm, p, r, bm, n=n, refine_below_mm=far_mm)
+            elif fm is not None:
+                b0, b1 = self._bone_ends()
+                solid = mesh_cylinder_clearance_mm(
+                    fm, b0, b1, s.bone.radius_mm, p, r, refine_below_mm=far_mm
+                )
+            else:
+                assert bm is not None
+                solid = mesh_cylinder_clearance_mm(bm, e0, e1, f.radius_mm, refine_below_mm=far_mm)
+            frag_bone = solid - taper - self._frag_sd
+        return frag_sph, frag_bone, rod_frag
 
     def _rod_sphere(self, tips: FloatArray) -> FloatArray:
         """``(N, 6, K)`` exact rod-capsule to sphere clearances from the joints ``(N, 6, 3)``.
@@ -886,7 +986,14 @@ class MotionValidator:
             np.clip(t, 0.0, 1.0, out=t)
             diff = ac - t[..., None] * ab
             ok = ok & ((diff * diff).sum(axis=2) >= self.states._radii2).all(axis=1)
-        if s.bone is not None:
+        if s.bone is not None and s.bone.mesh is not None:
+            # the bone's hull: a lower bound of the distance (touching, as docking does, is clear)
+            ok = np.array(ok, dtype=bool)
+            todo = np.flatnonzero(ok)
+            if todo.size:
+                d = mesh_segment_clearance_mm(s.bone.mesh, p0[todo], p1[todo])
+                ok[todo] = d >= -self.states.contact_tolerance_mm
+        elif s.bone is not None:
             b = s.bone
             ok = ok & ~segment_hits_zcylinder(
                 p0, p1, b.center_xy_mm, b.radius_mm, b.z_min_mm, b.z_max_mm

@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends
 
 from app.deps import require_token
-from app.routes import benchmarks, cases, health, kinematics, plans
+from app.routes import benchmarks, cases, health, kinematics, meshes, plans
 from app.schemas.api_common import error_responses
 
 
@@ -13,6 +13,6 @@ def api_router() -> APIRouter:
     router = APIRouter(prefix="/api/v1")
     router.include_router(health.router)
     secured = [Depends(require_token)]
-    for module in (cases, plans, benchmarks, kinematics):
+    for module in (cases, plans, benchmarks, kinematics, meshes):
         router.include_router(module.router, dependencies=secured, responses=error_responses(401))
     return router

@@ -14,6 +14,7 @@ from app.errors import ApiError
 from app.models import Case
 from app.schemas.api_common import error_responses, json_body, paper_case
 from app.schemas.cases_api import CaseList, CasePublic
+from app.services.meshes import db_mesh_source
 from app.services.records import case_public, parse_case
 
 router = APIRouter(tags=["cases"])
@@ -22,8 +23,10 @@ CASE_BODY = json_body("CaseSpec", paper_case())
 CaseId = Annotated[str, Query(max_length=64)]
 
 
-async def _case_data(request: Request, settings: SettingsDep) -> dict[str, Any]:
-    case = parse_case(await request.body(), settings.max_obstacles)
+async def _case_data(
+    request: Request, settings: SettingsDep, session: SessionDep
+) -> dict[str, Any]:
+    case = parse_case(await request.body(), settings.max_obstacles, db_mesh_source(session))
     return case.model_dump(mode="json")
 
 
@@ -46,7 +49,8 @@ async def create_case(request: Request, session: SessionDep, settings: SettingsD
     body = await request.body()
 
     def work() -> dict[str, Any]:  # validation (kinematics) and the write, off the event loop
-        data = parse_case(body, settings.max_obstacles).model_dump(mode="json")
+        case = parse_case(body, settings.max_obstacles, db_mesh_source(session))
+        data = case.model_dump(mode="json")
         _case, version = repo.create_case(session, data=data)
         session.commit()
         return case_public(version)
@@ -96,7 +100,7 @@ async def update_case(
     case_id: str, request: Request, session: SessionDep, settings: SettingsDep
 ) -> Any:
     case = live_case(session, case_id)
-    data = await _case_data(request, settings)
+    data = await _case_data(request, settings, session)
     try:
         version = repo.add_version(session, case=case, data=data)
         session.commit()

@@ -20,6 +20,7 @@ from app.schemas.api_common import error_responses
 from app.schemas.case import CaseSpec
 from app.schemas.options import PlanOptions
 from app.schemas.plans_api import JobAccepted, PlanList, PlanPublic, SmoothingRequest
+from app.services.meshes import with_meshes
 from app.services.records import job_state, job_url, plan_public, sample_problems
 
 router = APIRouter(tags=["plans"])
@@ -112,7 +113,8 @@ def _store_job(
     parent_id: str | None = None,
 ) -> Job:
     """Size-check a plan or smoothing request, check the queue, store its job (committed)."""
-    problems = sample_problems(CaseSpec.model_validate(version.data), options, settings.max_samples)
+    case = with_meshes(session, CaseSpec.model_validate(version.data))
+    problems = sample_problems(case, options, settings.max_samples)
     if problems:
         raise ApiError(422, "invalid request", problems)
     check_queue(session, settings)

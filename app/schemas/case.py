@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -43,6 +44,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    PrivateAttr,
     ValidationError,
     ValidationInfo,
     field_validator,
@@ -50,6 +52,7 @@ from pydantic import (
 
 from app.schemas.limits import UntrustedInputError, load_json_bytes, read_bounded
 from planning.errors import PlanningError
+from planning.mesh import MESH_FORMATS, MeshError, TriangleMesh, pose_flag
 from planning.pose import Pose
 from planning.robot import (
     DEFAULT_BASE_JOINT_ANGLES_DEG,
@@ -79,6 +82,12 @@ NonNegMm = Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=COORD_LIMIT_MM
 Vec3 = Annotated[list[Coord], Field(min_length=3, max_length=3)]
 Angle = Annotated[float, Field(allow_inf_nan=False, ge=-360.0, le=360.0)]
 Euler3 = Annotated[list[Angle], Field(min_length=3, max_length=3)]
+MeshId = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-]+$")]
+MeshFile = Annotated[str, Field(min_length=1, max_length=255)]
+POSE_FLAG_MM = 100.0
+MeshSource = Callable[[str, str, str], TriangleMesh]
+"""``source(field, kind, ref) -> mesh``: ``kind`` is ``"mesh_id"`` or ``"mesh_file"``;
+raises :class:`planning.mesh.MeshError` (or ``LookupError`` for an unknown id)."""
 
 
 class _Strict(BaseModel):
@@ -140,6 +149,19 @@ class BoneCylinder(_Strict):
         "much as the side); it tapers to 0 near the start and goal, where a reduction "
         "touches the bone, and holds in full everywhere else",
     )
+    mesh_id: MeshId | None = Field(
+        default=None,
+        description="an uploaded mesh (POST /api/v1/meshes) that IS the bone in every "
+        "collision check: coordinates in mm, base frame; the cylinder then only declares "
+        f"where the bone is (a mesh centroid over {POSE_FLAG_MM:g} mm from its centre is "
+        "flagged)",
+    )
+    mesh_file: MeshFile | None = Field(
+        default=None,
+        description="CLI: an STL/PLY/OBJ file (mm, base frame), relative to the case file; "
+        "same meaning as mesh_id",
+    )
+    _mesh: TriangleMesh | None = PrivateAttr(default=None)
 
     @field_validator("z_max_mm")
     @classmethod
@@ -180,6 +202,19 @@ class FragmentSpec(_Strict):
         "every obstacle: spheres, rods, rings and the bone (not tapered at the start and "
         "goal, so a docking case needs 0 here and its margin on the bone)",
     )
+    mesh_id: MeshId | None = Field(
+        default=None,
+        description="an uploaded mesh (POST /api/v1/meshes) that IS the fragment in every "
+        "collision check: coordinates in mm, platform frame (the reference point, the "
+        "fracture end, at the origin); radius_mm and length_mm are then ignored (a mesh "
+        f"centroid over {POSE_FLAG_MM:g} mm from the reference point is flagged)",
+    )
+    mesh_file: MeshFile | None = Field(
+        default=None,
+        description="CLI: an STL/PLY/OBJ file (mm, platform frame), relative to the case "
+        "file; same meaning as mesh_id",
+    )
+    _mesh: TriangleMesh | None = PrivateAttr(default=None)
 
 
 class RobotSpec(_Strict):
@@ -425,16 +460,124 @@ def reachability_problems(case: CaseSpec) -> list[FieldProblem]:
     return problems
 
 
-def validate_case(data: Any, reachability: bool = True) -> CaseSpec:
+def _mesh_parts(case: CaseSpec) -> list[tuple[str, BoneCylinder | FragmentSpec]]:
+    parts: list[tuple[str, BoneCylinder | FragmentSpec]] = []
+    if case.bone_cylinder is not None:
+        parts.append(("bone_cylinder", case.bone_cylinder))
+    if case.fragment is not None:
+        parts.append(("fragment", case.fragment))
+    return parts
+
+
+def attach_meshes(case: CaseSpec, source: MeshSource | None) -> list[FieldProblem]:
+    """Load the meshes a case refers to (``mesh_id`` / ``mesh_file``) into it.
+
+    Returns the problems (empty: every referenced mesh is loaded); a case with no
+    mesh reference needs no source.
+    """
+    problems: list[FieldProblem] = []
+    for name, part in _mesh_parts(case):
+        refs = [(k, getattr(part, k)) for k in ("mesh_id", "mesh_file") if getattr(part, k)]
+        if len(refs) > 1:
+            problems.append(
+                FieldProblem(
+                    field=f"{name}.mesh_id",
+                    message=f"{name} gives both mesh_id and mesh_file: give one",
+                    value=[r for _, r in refs],
+                    limit="one of mesh_id, mesh_file",
+                )
+            )
+            continue
+        if not refs:
+            continue
+        kind, ref = refs[0]
+        field = f"{name}.{kind}"
+        if source is None:
+            where = "the REST API (POST /api/v1/meshes)" if kind == "mesh_id" else "a case file"
+            problems.append(
+                FieldProblem(
+                    field=field,
+                    message=f"{field} {ref!r} cannot be resolved here: it is only read from "
+                    f"{where}",
+                    value=ref,
+                )
+            )
+            continue
+        try:
+            part._mesh = source(field, kind, ref)
+        except MeshError as err:
+            problems.append(
+                FieldProblem(field=field, message=err.message, value=err.value, limit=err.limit)
+            )
+        except LookupError:
+            problems.append(
+                FieldProblem(field=field, message=f"{field}: no mesh {ref!r} is stored", value=ref)
+            )
+    return problems
+
+
+def mesh_warnings(case: CaseSpec) -> list[str]:
+    """A sentence per loaded mesh whose centroid lies far from its declared position."""
+    out: list[str] = []
+    bone = case.bone_cylinder
+    if bone is not None and bone._mesh is not None:
+        centre = [*bone.center_xy_mm, 0.5 * (bone.z_min_mm + bone.z_max_mm)]
+        flag = pose_flag(bone._mesh, centre, "bone_cylinder")
+        if flag:
+            out.append(flag)
+    frag = case.fragment
+    if frag is not None and frag._mesh is not None:
+        flag = pose_flag(frag._mesh, [0.0, 0.0, 0.0], "fragment (platform frame)")
+        if flag:
+            out.append(flag)
+    return out
+
+
+def file_mesh_source(case_path: str | Path) -> MeshSource:
+    """Mesh files named relative to a case file (format from the file's suffix)."""
+    from planning.mesh import MAX_MESH_BYTES, load_mesh
+
+    root = Path(case_path).resolve().parent
+
+    def source(field: str, kind: str, ref: str) -> TriangleMesh:
+        if kind != "mesh_file":
+            raise MeshError(field, f"{field} {ref!r}: a case file names meshes by mesh_file", ref)
+        path = root / ref
+        suffix = path.suffix.lower().lstrip(".")
+        if suffix not in MESH_FORMATS:
+            raise MeshError(
+                field,
+                f"{field} {ref!r}: unsupported mesh format {suffix!r}",
+                ref,
+                list(MESH_FORMATS),
+            )
+        try:
+            raw = read_bounded(path, MAX_MESH_BYTES, field)
+        except FileNotFoundError:
+            raise MeshError(field, f"{field}: no such file {str(path)!r}", ref) from None
+        except UntrustedInputError as err:
+            raise MeshError(field, err.as_dict()["message"], ref, MAX_MESH_BYTES) from None
+        return load_mesh(raw, suffix, name=Path(ref).name, field_name=field)
+
+    return source
+
+
+def validate_case(
+    data: Any, reachability: bool = True, meshes: MeshSource | None = None
+) -> CaseSpec:
     """Parse and validate a case; raise :class:`CaseValidationError` listing every problem.
 
     ``reachability=False`` checks shapes and ranges only (a planner then reports an
-    unreachable start or goal as its status, with the reason).
+    unreachable start or goal as its status, with the reason). ``meshes`` resolves
+    the case's ``mesh_id`` / ``mesh_file`` references (:func:`attach_meshes`).
     """
     try:
         case = CaseSpec.model_validate(data)
     except ValidationError as err:
         raise CaseValidationError(_problems_from_pydantic(err)) from None
+    mesh_problems = attach_meshes(case, meshes)
+    if mesh_problems:
+        raise CaseValidationError(mesh_problems)
     if not reachability:
         return case
     problems = reachability_problems(case)
@@ -443,13 +586,15 @@ def validate_case(data: Any, reachability: bool = True) -> CaseSpec:
     return case
 
 
-def load_case_bytes(raw: bytes, reachability: bool = True) -> CaseSpec:
+def load_case_bytes(
+    raw: bytes, reachability: bool = True, meshes: MeshSource | None = None
+) -> CaseSpec:
     """Validate an untrusted case document (limits, then :func:`validate_case`)."""
     try:
         data = load_json_bytes(raw)
     except UntrustedInputError as err:
         raise CaseValidationError([FieldProblem(**err.as_dict())]) from None
-    return validate_case(data, reachability)
+    return validate_case(data, reachability, meshes)
 
 
 def load_case(path: str | Path, reachability: bool = True) -> CaseSpec:
@@ -467,4 +612,4 @@ def load_case(path: str | Path, reachability: bool = True) -> CaseSpec:
         raw = read_bounded(path)
     except UntrustedInputError as err:
         raise CaseValidationError([FieldProblem(**err.as_dict())]) from None
-    return load_case_bytes(raw, reachability)
+    return load_case_bytes(raw, reachability, file_mesh_source(path))

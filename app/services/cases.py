@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.schemas.case import CaseSpec, FieldProblem
+from app.schemas.case import BoneCylinder as BoneSpec
+from app.schemas.case import CaseSpec, FieldProblem, FragmentSpec
+from planning.errors import InvalidInputError
+from planning.mesh import TriangleMesh
 from planning.scene import (
     BoneCylinder,
     Box,
@@ -17,12 +20,24 @@ from planning.scene import (
 from planning.validity import StateValidator
 
 
+def _loaded_mesh(name: str, part: BoneSpec | FragmentSpec) -> TriangleMesh | None:
+    """The mesh a case part refers to, as loaded by :func:`app.schemas.case.attach_meshes`."""
+    ref = part.mesh_id or part.mesh_file
+    if ref is None:
+        return None
+    if part._mesh is None:
+        kind = "mesh_id" if part.mesh_id else "mesh_file"
+        raise InvalidInputError(f"{name}.{kind} {ref!r}: the mesh is not loaded")
+    return part._mesh
+
+
 def scene_from_case(case: CaseSpec) -> Scene:
     """Build the core's scene (no dock points; see :func:`problem_from_case`).
 
     A sphere's safety margin is folded into its effective radius (a ball offset by a
     ball is a ball); the bone keeps its true radius and carries its safety distance
-    as a uniform offset, and so does the fragment.
+    as a uniform offset, and so does the fragment. A part with a mesh reference
+    carries the mesh loaded into the case (:func:`app.schemas.case.attach_meshes`).
     """
     bone = None
     if case.bone_cylinder is not None:
@@ -33,6 +48,7 @@ def scene_from_case(case: CaseSpec) -> Scene:
             z_min_mm=b.z_min_mm,
             z_max_mm=b.z_max_mm,
             safety_distance_mm=b.safety_distance_mm,
+            mesh=_loaded_mesh("bone_cylinder", b),
         )
     fragment = None
     if case.fragment is not None:
@@ -40,6 +56,7 @@ def scene_from_case(case: CaseSpec) -> Scene:
             radius_mm=case.fragment.radius_mm,
             length_mm=case.fragment.length_mm,
             safety_distance_mm=case.fragment.safety_distance_mm,
+            mesh=_loaded_mesh("fragment", case.fragment),
         )
     return Scene(
         workspace=Box(

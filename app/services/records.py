@@ -13,6 +13,8 @@ from app.schemas.case import (
     CaseSpec,
     CaseValidationError,
     FieldProblem,
+    MeshSource,
+    attach_meshes,
     reachability_problems,
 )
 from app.schemas.options import PlanOptions
@@ -43,9 +45,15 @@ def parse_json_body(model: type[M], body: bytes) -> M:
         raise ApiError(422, "invalid request", problems) from None
 
 
-def parse_case(body: bytes, max_obstacles: int) -> CaseSpec:
-    """Strictly parse and validate a case body (JSON types as the schema says, reachable)."""
+def parse_case(body: bytes, max_obstacles: int, meshes: MeshSource | None = None) -> CaseSpec:
+    """Strictly parse and validate a case body (JSON types as the schema says, reachable).
+
+    ``meshes`` resolves the case's ``mesh_id`` references (loaded into the case).
+    """
     case = parse_json_body(CaseSpec, body)
+    mesh_problems = attach_meshes(case, meshes)
+    if mesh_problems:
+        raise CaseValidationError(mesh_problems)
     if len(case.obstacles) > max_obstacles:
         raise CaseValidationError(
             [
