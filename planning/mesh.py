@@ -58,10 +58,10 @@ POSE_FLAG_DISTANCE_MM = 100.0
 """A mesh whose centroid lies farther than this from its declared pose is flagged."""
 MAX_DEPTH_NORMALS = 200
 """Hull face normals (largest faces first) tried as directions for a penetration depth."""
-GJK_TOL_MM = 1e-5
+GJK_TOL_MM = 1e-4
 """GJK stops when its primal and dual values differ by less (mm)."""
-GJK_REL_TOL = 1e-3
-"""...or by less than this fraction of the clearance (0.01 mm at 10 mm: a lower bound)."""
+GJK_REL_TOL = 0.02
+"""...or by less than this fraction of the clearance (0.2 mm at 10 mm; still a lower bound)."""
 GJK_MAX_ITER = 64
 """Iteration cap; an open lane keeps its best dual value (still a lower bound)."""
 
@@ -397,6 +397,79 @@ def _min_norm_step(
     return np.asarray(x, dtype=float), np.asarray(simplex, dtype=float), inside
 
 
+Vec = tuple[float, float, float]
+
+
+def _sub(a: Vec, b: Vec) -> Vec:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _dotp(a: Vec, b: Vec) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _crossp(a: Vec, b: Vec) -> Vec:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _step_one(face: list[Vec], w: Vec) -> tuple[Vec, list[Vec], bool]:
+    """:func:`_min_norm_step` for one lane in plain floats (small batches: no numpy overhead).
+
+    Same candidates, same rules, same result.
+    """
+    best_d = _dotp(w, w)
+    best_x, best_s = w, [w, w, w]
+    for f in face:
+        e = _sub(f, w)
+        ee = _dotp(e, e)
+        if ee > 1e-24:
+            t = -_dotp(w, e) / ee
+            if 0.0 < t < 1.0:
+                x = (w[0] + t * e[0], w[1] + t * e[1], w[2] + t * e[2])
+                d = _dotp(x, x)
+                if d < best_d:
+                    best_d, best_x, best_s = d, x, [w, f, f]
+    for ib, ic in ((0, 1), (0, 2), (1, 2)):
+        fb, fc = face[ib], face[ic]
+        e1, e2 = _sub(fb, w), _sub(fc, w)
+        g11, g12, g22 = _dotp(e1, e1), _dotp(e1, e2), _dotp(e2, e2)
+        det = g11 * g22 - g12 * g12
+        if not det > 1e-14 * max(g11 * g22, 1e-300):
+            continue
+        r1, r2 = -_dotp(e1, w), -_dotp(e2, w)
+        u = (g22 * r1 - g12 * r2) / det
+        v = (g11 * r2 - g12 * r1) / det
+        if u > 0.0 and v > 0.0 and u + v < 1.0:
+            x = (
+                w[0] + u * e1[0] + v * e2[0],
+                w[1] + u * e1[1] + v * e2[1],
+                w[2] + u * e1[2] + v * e2[2],
+            )
+            d = _dotp(x, x)
+            if d < best_d:
+                best_d, best_x, best_s = d, x, [w, fb, fc]
+    a, b, c = face
+    scale = max(_dotp(_sub(f, w), _sub(f, w)) for f in face) ** 1.5
+    inside = True
+    for k, (p0, p1, p2, opp) in enumerate(((a, b, c, w), (w, b, c, a), (w, c, a, b), (w, a, b, c))):
+        n = _crossp(_sub(p1, p0), _sub(p2, p0))
+        side_v = _dotp(n, _sub(opp, p0))
+        side_o = -_dotp(n, p0)
+        if k == 0 and not abs(side_v) > 1e-12 * max(scale, 1e-300):
+            inside = False
+            break
+        if not side_v * side_o > 0.0:
+            inside = False
+            break
+    if inside:
+        return (0.0, 0.0, 0.0), best_s, True
+    return best_x, best_s, False
+
+
+SCALAR_LANES = 12
+"""GJK batches of at most this many lanes take the plain-float simplex step."""
+
+
 def _fibonacci_directions(n: int) -> FloatArray:
     k = np.arange(n) + 0.5
     polar = np.arccos(1.0 - 2.0 * k / n)
@@ -439,6 +512,11 @@ def gjk_lower_bound_mm(
     """
     m = x0.shape[0]
     x = np.array(x0, dtype=float)
+    # start on the boundary: the support point of A - B against the given direction
+    ok0 = _d3(x, x) > 1e-24
+    if np.any(ok0):
+        lanes0 = np.flatnonzero(ok0)
+        x[lanes0] = support_a(lanes0, -x[lanes0]) - support_b(lanes0, x[lanes0])
     simplex = np.repeat(x[:, None, :], 3, axis=1)
     lower = np.full(m, -np.inf)
     upper = np.sqrt(_d3(x, x))
@@ -459,7 +537,16 @@ def gjk_lower_bound_mm(
         # clearance far above it
         done = touch | (xn - low <= tol_mm + rel_tol * np.maximum(low, 0.0))
         contact[active[touch]] = True
-        x_new, s_new, inside = _min_norm_step(simplex[active], w)
+        if active.size <= SCALAR_LANES:
+            x_new = np.empty_like(w)
+            s_new = np.empty((active.size, 3, 3))
+            inside = np.zeros(active.size, dtype=bool)
+            faces = simplex[active].tolist()
+            for i, wi in enumerate(w.tolist()):
+                xi, si, ins = _step_one([tuple(f) for f in faces[i]], tuple(wi))
+                x_new[i], s_new[i], inside[i] = xi, si, ins
+        else:
+            x_new, s_new, inside = _min_norm_step(simplex[active], w)
         stalled = _d3(x_new, x_new) >= xn**2 * (1.0 - 1e-12)
         contact[active[inside & ~done]] = True
         upper[active[inside & ~done]] = 0.0
@@ -495,12 +582,13 @@ def gjk_lower_bound_mm(
 def hull_support(mesh: TriangleMesh, positions_mm: FloatArray, rotations: FloatArray) -> Support:
     """Support map of the mesh's hull placed at per-lane poses ``x = p + R v``."""
     hv = mesh.hull_vertices_mm
+    # the hull's vertices at every lane's pose, (M, H, 3): a support is then one product
+    world = positions_mm[:, None, :] + hv[None, :, :] @ np.swapaxes(rotations, 1, 2)
 
     def support(lanes: NDArray[np.intp], d: FloatArray) -> FloatArray:
-        r = rotations[lanes]
-        local = np.einsum("nji,nj->ni", r, d)  # R^T d
-        k = np.argmax(local @ hv.T, axis=1)
-        return np.asarray(positions_mm[lanes] + np.einsum("nij,nj->ni", r, hv[k]), dtype=float)
+        wl = world[lanes]
+        k = np.argmax((wl @ d[:, :, None])[:, :, 0], axis=1)
+        return np.asarray(wl[np.arange(lanes.size), k], dtype=float)
 
     return support
 
@@ -517,15 +605,15 @@ def segment_support(a_mm: FloatArray, b_mm: FloatArray) -> Support:
 
 def cylinder_support(e0_mm: FloatArray, e1_mm: FloatArray, radius_mm: float) -> Support:
     """Support map of capped solid cylinders (end-disc centres ``e0``, ``e1``)."""
+    axis_all = e1_mm - e0_mm
+    u_all = axis_all / np.sqrt(_d3(axis_all, axis_all))[:, None]
 
     def support(lanes: NDArray[np.intp], d: FloatArray) -> FloatArray:
-        e0, e1 = e0_mm[lanes], e1_mm[lanes]
-        axis = e1 - e0
-        u = axis / np.linalg.norm(axis, axis=1, keepdims=True)
-        end = np.where((_dot(d, e1) > _dot(d, e0))[:, None], e1, e0)
-        perp = d - _dot(d, u)[:, None] * u
-        pn = np.linalg.norm(perp, axis=1)
-        scale = np.where(pn > 1e-14, radius_mm / np.where(pn > 1e-14, pn, 1.0), 0.0)
+        u = u_all[lanes]
+        end = np.where((_d3(d, axis_all[lanes]) > 0.0)[:, None], e1_mm[lanes], e0_mm[lanes])
+        perp = d - _d3(d, u)[:, None] * u
+        pn = np.sqrt(_d3(perp, perp))
+        scale = radius_mm / np.where(pn > 1e-14, pn, np.inf)
         return np.asarray(end + scale[:, None] * perp, dtype=float)
 
     return support
