@@ -566,9 +566,13 @@ def gjk_lower_bound_mm(
         lanes = np.repeat(hit, nd)
         flat = dirs.reshape(-1, 3)
         # separation along u: min_B u.x - max_A u.x <= signed distance (A - B side)
-        ha = _dot(support_a(lanes, flat), flat)
-        hb = _dot(support_b(lanes, -flat), flat)
-        sep = (hb - ha).reshape(hit.size, nd)
+        sep_flat = np.empty(lanes.size)
+        for lo in range(0, lanes.size, 8192):  # bounded memory
+            sl = slice(lo, lo + 8192)
+            ha = _d3(support_a(lanes[sl], flat[sl]), flat[sl])
+            hb = _d3(support_b(lanes[sl], -flat[sl]), flat[sl])
+            sep_flat[sl] = hb - ha
+        sep = sep_flat.reshape(hit.size, nd)
         # x = a - b: the separation with u pointing from A to B is min_B - max_A
         best = np.max(np.where(nrm[..., 0] > 1e-12, sep, -np.inf), axis=1)
         lower[hit] = np.maximum(np.minimum(lower[hit], 0.0), np.minimum(best, 0.0))
@@ -586,9 +590,14 @@ def hull_support(mesh: TriangleMesh, positions_mm: FloatArray, rotations: FloatA
     world = positions_mm[:, None, :] + hv[None, :, :] @ np.swapaxes(rotations, 1, 2)
 
     def support(lanes: NDArray[np.intp], d: FloatArray) -> FloatArray:
-        wl = world[lanes]
-        k = np.argmax((wl @ d[:, :, None])[:, :, 0], axis=1)
-        return np.asarray(wl[np.arange(lanes.size), k], dtype=float)
+        if lanes.size <= 64:  # small batches: one product with the posed vertices
+            wl = world[lanes]
+            k = np.argmax((wl @ d[:, :, None])[:, :, 0], axis=1)
+            return np.asarray(wl[np.arange(lanes.size), k], dtype=float)
+        r = rotations[lanes]
+        local = (np.swapaxes(r, 1, 2) @ d[:, :, None])[:, :, 0]  # R^T d
+        k = np.argmax(local @ hv.T, axis=1)
+        return np.asarray(positions_mm[lanes] + (r @ hv[k][:, :, None])[:, :, 0], dtype=float)
 
     return support
 

@@ -59,3 +59,29 @@ def signed_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray)
     d = point_triangle_distance(points, tri).min(axis=1)
     inside = winding_number(points, tri) > 0.5
     return np.where(inside, -d, d)
+
+
+def segment_segment_distance(p0, p1, q0, q1) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Exact distances between segment batches (Ericson 5.1.9), broadcasting ``(..., 3)``."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a, e = (d1 * d1).sum(-1), (d2 * d2).sum(-1)
+    f, c, b = (d2 * r).sum(-1), (d1 * r).sum(-1), (d1 * d2).sum(-1)
+    denom = a * e - b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(denom > 1e-12, np.clip((b * f - c * e) / denom, 0, 1), 0.0)
+        t = (b * s + f) / e
+        s = np.where(t < 0, np.clip(-c / a, 0, 1), np.where(t > 1, np.clip((b - c) / a, 0, 1), s))
+    t = np.clip(t, 0, 1)
+    return np.linalg.norm(p0 + s[..., None] * d1 - q0 - t[..., None] * d2, axis=-1)
+
+
+def polytope_distance(va: np.ndarray, fa: np.ndarray, vb: np.ndarray, fb: np.ndarray) -> float:
+    """Exact distance of two disjoint closed triangle meshes' surfaces (brute force):
+    vertex-triangle both ways and edge-edge."""
+    ta, tb = va[fa], vb[fb]
+    d = min(point_triangle_distance(va, tb).min(), point_triangle_distance(vb, ta).min())
+    ea = np.concatenate([fa[:, [0, 1]], fa[:, [1, 2]], fa[:, [2, 0]]])
+    eb = np.concatenate([fb[:, [0, 1]], fb[:, [1, 2]], fb[:, [2, 0]]])
+    p0, p1 = va[ea[:, 0]][:, None], va[ea[:, 1]][:, None]
+    q0, q1 = vb[eb[:, 0]][None], vb[eb[:, 1]][None]
+    return float(min(d, segment_segment_distance(p0, p1, q0, q1).min()))
