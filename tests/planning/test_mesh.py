@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import trimesh
@@ -231,5 +233,5 @@ def test_certificate_hull_hull_within_0p01_mm_of_brute_force() -> None:
 def test_certificate_and_planner_hulls_are_separate_code() -> None:
     import planning._certify_mesh as cm
 
-    src = open(cm.__file__, encoding="utf-8").read()
+    src = Path(cm.__file__).read_text(encoding="utf-8")
     assert "planning.mesh" not in src and "planning.collision" not in src
