@@ -146,7 +146,7 @@ def load_case_or_report(path: str, as_json: bool, reachability: bool = True) -> 
     from app.schemas.case import CaseValidationError, load_case
 
     try:
-        return load_case(path, reachability)
+        case = load_case(path, reachability)
     except FileNotFoundError:
         report_problems(
             [{"field": "case", "message": f"case file {path} not found", "value": path}],
@@ -155,4 +155,9 @@ def load_case_or_report(path: str, as_json: bool, reachability: bool = True) -> 
         )
     except CaseValidationError as err:
         print_problems(err, as_json)
-    return None
+        return None
+    from app.schemas.case import mesh_warnings
+
+    for warning in mesh_warnings(case):  # a misplaced mesh is flagged, not refused
+        print(f"hexaplan: warning: {warning}", file=sys.stderr)
+    return case

@@ -13,6 +13,7 @@ from app.deps import SessionDep, SettingsDep
 from app.errors import ApiError
 from app.models import Case
 from app.schemas.api_common import error_responses, json_body, paper_case
+from app.schemas.case import mesh_warnings
 from app.schemas.cases_api import CaseList, CasePublic
 from app.services.meshes import db_mesh_source
 from app.services.records import case_public, parse_case
@@ -53,7 +54,7 @@ async def create_case(request: Request, session: SessionDep, settings: SettingsD
         data = case.model_dump(mode="json")
         _case, version = repo.create_case(session, data=data)
         session.commit()
-        return case_public(version)
+        return case_public(version, mesh_warnings(case))
 
     return await run_in_threadpool(work)
 

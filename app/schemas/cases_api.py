@@ -15,6 +15,11 @@ class CasePublic(BaseModel):
     url: str
     created_at: str
     case: dict[str, Any] = Field(description="the case, as validated (CaseSpec)")
+    warnings: list[str] = Field(
+        default_factory=list,
+        description="accepted but worth a look, e.g. a mesh whose centroid lies over 100 mm "
+        "from its declared position",
+    )
 
 
 class CaseList(BaseModel):

@@ -72,13 +72,14 @@ def parse_case(body: bytes, max_obstacles: int, meshes: MeshSource | None = None
     return case
 
 
-def case_public(version: CaseVersion) -> dict[str, Any]:
+def case_public(version: CaseVersion, warnings: list[str] | None = None) -> dict[str, Any]:
     return {
         "id": version.case_id,
         "version": version.version,
         "url": f"{API}/cases/{version.case_id}",
         "created_at": iso(version.created_at),
         "case": version.data,
+        "warnings": warnings or [],
     }
 
 
