@@ -30,6 +30,11 @@ clear, as in the certificate. A state is **valid** when every one of these holds
    The moving ring carries the fragment and the base ring is mounted on the
    bone: those two pairs are constant and not checked.
 
+A fragment or bone given as a triangle mesh (``FragmentCylinder.mesh``,
+``BoneCylinder.mesh``) replaces its cylinder in every one of these checks by its
+convex hull (:mod:`planning.mesh`: GJK lower bounds, never above the mesh's true
+clearance; the rings cannot be modelled with a mesh yet).
+
 ``clearance_mm`` of a state is the smallest signed obstacle clearance over all
 of these bodies (mm; > 0 free, < 0 minus the penetration depth, see
 :mod:`planning.collision`); it is ``+inf`` in an empty scene. Kinematic margins
