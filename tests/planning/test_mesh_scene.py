@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from planning.certify import state_margins
 from planning.collision import cylinder_cylinder_clearance_mm
 from planning.mesh import GJK_REL_TOL, GJK_TOL_MM
 from planning.scene import tapered_margin_mm
-from planning.validity import StateValidator
+from planning.validity import StateValidator, make_validators
 
 ROOT = Path(__file__).resolve().parents[2]
 SAGITTA_MM = 11.0 * (1.0 - np.cos(np.pi / 64))  # the 64-gon inscribed in the 11 mm cylinder
@@ -64,3 +65,44 @@ def test_certificate_solid_clearance_matches_the_cylinder_within_0p01_mm(scenes)
     assert near.sum() > 30
     assert np.all(b[near] >= a[near] - 0.01)
     assert np.all(b[near] <= a[near] + SAGITTA_MM + 0.01)
+
+
+def _bone_mesh_scene(scene):  # type: ignore[no-untyped-def]
+    import trimesh
+
+    from planning.mesh import TriangleMesh
+
+    bone = scene.bone
+    tm = trimesh.creation.cylinder(radius=bone.radius_mm, height=100.0, sections=64)
+    tm.apply_translation([0.0, 0.0, 650.0])
+    return replace(scene, bone=replace(bone, mesh=TriangleMesh(tm.vertices, tm.faces)))
+
+
+@pytest.mark.parametrize("fragment", ["cylinder", "mesh"])
+def test_bone_as_stl_matches_the_bone_cylinder(scenes, fragment: str) -> None:  # type: ignore[no-untyped-def]
+    cyl, mesh = scenes
+    base = cyl.scene if fragment == "cylinder" else mesh.scene
+    with_mesh = _bone_mesh_scene(base)
+    p, r = _poses(120)
+    a = StateValidator(cyl.scene).check(p, r)
+    b = StateValidator(with_mesh).check(p, r)
+    band = 2.0 * SAGITTA_MM + 1e-3
+    for name in ("bone_clearance_mm", "fragment_bone_clearance_mm"):
+        x, y = getattr(a, name), getattr(b, name)
+        near = (x > 0.0) & (x < 15.0)
+        assert near.sum() > 20
+        assert np.all(y[near] >= x[near] - GJK_TOL_MM - GJK_REL_TOL * y[near] - 0.7)
+        assert np.all(y[near] <= x[near] + band + 0.7)
+    rod_a, rod_b = a.rod_bone_clearance_mm, b.rod_bone_clearance_mm
+    assert np.all(rod_b <= rod_a + band)
+    # the certificate: its own hull, within 0.01 mm plus the tessellation
+    ca = state_margins(cyl.scene, p, r)
+    cb = state_margins(with_mesh, p, r)
+    x, y = ca["bone_clearance"], cb["bone_clearance"]
+    near = (x > 0.0) & (x < 15.0)
+    assert np.all(y[near] >= x[near] - 0.01) and np.all(y[near] <= x[near] + band + 0.01)
+    # the point model along segments agrees with the cylinder's exact test off the band
+    mv_a, mv_b = make_validators(cyl.scene), make_validators(with_mesh)
+    p1 = p + np.random.default_rng(2).normal(0.0, 8.0, p.shape)
+    ok_a, ok_b = mv_a.point_model_ok(p, p1), mv_b.point_model_ok(p, p1)
+    assert np.all(ok_b <= ok_a + (a.bone_clearance_mm < band))
