@@ -749,6 +749,10 @@ class StateValidator:
         """
         s = self.scene
         out: list[str] = []
+        frag_word = (
+            "fragment mesh (its hull)" if self._frag_mesh is not None else "fragment cylinder"
+        )
+        bone_word = "bone mesh (its hull)" if self._bone_mesh is not None else "bone cylinder"
         for k, sphere in enumerate(s.spheres):
             label = f" ({sphere.name})" if sphere.name else ""
             quoted = f" '{sphere.name}'" if sphere.name else ""
@@ -761,7 +765,7 @@ class StateValidator:
             fcl = float(c.fragment_sphere_clearance_mm[0, k])
             if fcl < 0.0:
                 out.append(
-                    f"the fragment cylinder penetrates keep-out sphere {k}{label} by "
+                    f"the {frag_word} penetrates keep-out sphere {k}{label} by "
                     f"{-fcl:.3f} mm (fragment safety distance {self._frag_sd:g} mm){suffix}"
                 )
             for i in range(6):
@@ -783,12 +787,12 @@ class StateValidator:
         if c.in_bone[0]:
             out.append(
                 f"the fragment reference point is {-float(c.bone_clearance_mm[0]):.3f} mm inside "
-                f"the proximal bone cylinder offset by its safety distance "
+                f"the proximal {bone_word} offset by its safety distance "
                 f"{self._bone_sd:g} mm (tapered to 0 at the dock points){suffix}"
             )
         if c.fragment_bone_clearance_mm[0] < -self.contact_tolerance_mm:
             out.append(
-                "the fragment cylinder penetrates the proximal bone cylinder (offset by the "
+                f"the {frag_word} penetrates the proximal {bone_word} (offset by the "
                 f"bone's safety distance {self._bone_sd:g} mm, tapered to 0 at the dock points, "
                 f"plus the fragment's {self._frag_sd:g} mm) by at least "
                 f"{-float(c.fragment_bone_clearance_mm[0]):.3f} mm{suffix}"
@@ -797,13 +801,13 @@ class StateValidator:
             bcl = float(c.rod_bone_clearance_mm[0, i])
             if bcl < 0.0:
                 out.append(
-                    f"rod {i + 1} passes {-bcl:.3f} mm inside the proximal bone cylinder "
+                    f"rod {i + 1} passes {-bcl:.3f} mm inside the proximal {bone_word} "
                     f"(offset by its safety distance {self._bone_sd:g} mm){suffix}"
                 )
             fcl = float(c.rod_fragment_clearance_mm[0, i])
             if fcl < 0.0:
                 out.append(
-                    f"rod {i + 1} passes {-fcl:.3f} mm inside the fragment cylinder "
+                    f"rod {i + 1} passes {-fcl:.3f} mm inside the {frag_word} "
                     f"(offset by its safety distance {self._frag_sd:g} mm){suffix}"
                 )
         if c.ring_bone_clearance_mm[0] < 0.0:
