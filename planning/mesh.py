@@ -23,9 +23,12 @@ never reported clearer than it is (for a convex mesh, e.g. a tessellated
 cylinder, the two agree). The distance of two convex bodies (hull, capped
 cylinder, segment, point) is found by GJK on their support functions; its
 *dual* value ``min_{k in A - B} u . k`` (``u`` the unit GJK direction) is a lower
-bound of the signed distance for any iterate and is what is returned: exact
-within ``GJK_TOL_MM`` when the bodies are apart. When they touch or overlap the
-figure is minus a penetration depth estimate: the largest separation
+bound of the signed distance for any iterate and is what is returned, within
+``GJK_TOL_MM`` (1e-4 mm) or ``GJK_REL_TOL`` (2 %) of the clearance, whichever is
+larger, when the bodies are apart (tight near contact, looser far away, where it
+only feeds the motion checks' rate bounds). Small batches (the planner's single
+states) take a plain-float simplex step, large ones a vectorised one (same rules).
+When they touch or overlap the figure is minus a penetration depth estimate: the largest separation
 ``-(h_A(u) + h_B(-u))`` over the GJK direction, the frame axes of both bodies and
 96 fixed directions -- for convex bodies the signed distance is the maximum of
 that over all unit ``u``, so the estimate is at least the true depth (never
