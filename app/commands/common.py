@@ -153,6 +153,7 @@ def load_case_or_report(path: str, as_json: bool, reachability: bool = True) -> 
             as_json,
             "invalid case",
         )
+        return None
     except CaseValidationError as err:
         print_problems(err, as_json)
         return None
