@@ -30,6 +30,11 @@ clear, as in the certificate. A state is **valid** when every one of these holds
    The moving ring carries the fragment and the base ring is mounted on the
    bone: those two pairs are constant and not checked.
 
+A fragment or bone given as a triangle mesh (``FragmentCylinder.mesh``,
+``BoneCylinder.mesh``) replaces its cylinder in every one of these checks by its
+convex hull (:mod:`planning.mesh`: GJK lower bounds, never above the mesh's true
+clearance; the rings cannot be modelled with a mesh yet).
+
 ``clearance_mm`` of a state is the smallest signed obstacle clearance over all
 of these bodies (mm; > 0 free, < 0 minus the penetration depth, see
 :mod:`planning.collision`); it is ``+inf`` in an empty scene. Kinematic margins
@@ -83,6 +88,12 @@ from planning.collision import (
     torus_cylinder_clearance_mm,
 )
 from planning.errors import InvalidInputError
+from planning.mesh import (
+    mesh_cylinder_clearance_mm,
+    mesh_mesh_clearance_mm,
+    mesh_point_clearance_mm,
+    mesh_segment_clearance_mm,
+)
 from planning.pose import Pose
 from planning.robot import LimitViolation, inverse_kinematics, limit_violations, rod_vectors_mm
 from planning.scene import DOCKING_TAPER, Scene, tapered_margin_mm
@@ -285,6 +296,13 @@ class StateValidator:
         self._rod_radius = 0.5 * g.rod_diameter_mm
         self._bone_sd = 0.0 if s.bone is None else float(s.bone.safety_distance_mm)
         self._frag_sd = 0.0 if s.fragment is None else float(s.fragment.safety_distance_mm)
+        self._frag_mesh = None if s.fragment is None else s.fragment.mesh
+        self._bone_mesh = None if s.bone is None else s.bone.mesh
+        if g.rings_modelled and (self._frag_mesh is not None or self._bone_mesh is not None):
+            raise InvalidInputError(
+                f"ring_tube_radius_mm = {g.ring_tube_radius_mm:g} mm: the rings cannot be "
+                "modelled with a mesh fragment or bone yet (limit: 0 with a mesh)"
+            )
         self._w = self._centers[None, :, :] - g.base_joints_mm[:, None, :]  # (6, K, 3)
         # rod screens (:meth:`_clearances`): bone axis relative to the base joints in
         # xy, and the radius of the fragment's bounding ball
@@ -349,15 +367,32 @@ class StateValidator:
             assert taper is not None
             b = s.bone
             b0, b1 = self._bone_ends()
-            bone_point = point_cylinder_clearance_mm(p, b0, b1, b.radius_mm) - taper
-            # screen: the bone lies in the infinite vertical cylinder, so the rods'
-            # distance from its axis in xy, minus the radii, is a lower bound
-            q_xy = tips[:, :, :2] - g.base_joints_mm[None, :, :2]
-            cheap = (
-                _rod_point_distance_mm(q_xy, self._bone_w_xy[None]) - b.radius_mm - self._rod_radius
-            )
-            rod_bone = self._refine_rods(cheap, base, tips, b0, b1, b.radius_mm) - self._bone_sd
-        if s.fragment is not None:
+            if self._bone_mesh is not None:
+                bone_point = mesh_point_clearance_mm(self._bone_mesh, p) - taper
+                rod_bone = (
+                    mesh_segment_clearance_mm(
+                        self._bone_mesh,
+                        base.reshape(-1, 3),
+                        tips.reshape(-1, 3),
+                        refine_below_mm=REFINE_BELOW_MM,
+                    ).reshape(n, 6)
+                    - self._rod_radius
+                    - self._bone_sd
+                )
+            else:
+                bone_point = point_cylinder_clearance_mm(p, b0, b1, b.radius_mm) - taper
+                # screen: the bone lies in the infinite vertical cylinder, so the rods'
+                # distance from its axis in xy, minus the radii, is a lower bound
+                q_xy = tips[:, :, :2] - g.base_joints_mm[None, :, :2]
+                cheap = (
+                    _rod_point_distance_mm(q_xy, self._bone_w_xy[None])
+                    - b.radius_mm
+                    - self._rod_radius
+                )
+                rod_bone = self._refine_rods(cheap, base, tips, b0, b1, b.radius_mm) - self._bone_sd
+        if s.fragment is not None and (self._frag_mesh is not None or self._bone_mesh is not None):
+            frag_sph, frag_bone, rod_frag = self._mesh_fragment(p, r, tips, taper)
+        elif s.fragment is not None:
             f = s.fragment
             e0, e1 = self._fragment_ends(p, r)
             if k:
@@ -475,6 +510,78 @@ class StateValidator:
                 base[near], tips[near], self._rod_radius, c0, c1, radius_mm, REFINE_BELOW_MM
             )
         return out
+
+    def _mesh_fragment(
+        self, p: FloatArray, r: FloatArray, tips: FloatArray, taper: FloatArray | None
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Fragment vs spheres, bone and rods when the fragment or the bone is a mesh.
+
+        Hull clearances (:mod:`planning.mesh`): never above the mesh's true clearance.
+        Returns ``(N, K)``, ``(N,)`` and ``(N, 6)`` clearances, offsets taken off.
+        """
+        s = self.scene
+        f = s.fragment
+        assert f is not None
+        n, k = p.shape[0], self._k
+        fm, bm = self._frag_mesh, self._bone_mesh
+        e0, e1 = self._fragment_ends(p, r)
+        frag_sph = np.full((n, k), np.inf)
+        frag_bone = np.full(n, np.inf)
+        base = np.broadcast_to(s.geometry.base_joints_mm, (n, 6, 3)).reshape(-1, 3)
+        if fm is not None:
+            if k:
+                frag_sph = (
+                    mesh_point_clearance_mm(
+                        fm, np.tile(self._centers, (n, 1)), np.repeat(p, k, 0), np.repeat(r, k, 0)
+                    ).reshape(n, k)
+                    - self._radii[None, :]
+                    - self._frag_sd
+                )
+            rod_frag = (
+                mesh_segment_clearance_mm(
+                    fm,
+                    base,
+                    tips.reshape(-1, 3),
+                    np.repeat(p, 6, 0),
+                    np.repeat(r, 6, 0),
+                    refine_below_mm=REFINE_BELOW_MM,
+                ).reshape(n, 6)
+                - self._rod_radius
+                - self._frag_sd
+            )
+        else:
+            if k:
+                frag_sph = (
+                    cylinder_sphere_clearance_mm(e0, e1, f.radius_mm, self._centers, self._radii)
+                    - self._frag_sd
+                )
+            rod_frag = (
+                capsule_cylinder_clearance_mm(
+                    base,
+                    tips.reshape(-1, 3),
+                    self._rod_radius,
+                    np.repeat(e0, 6, axis=0),
+                    np.repeat(e1, 6, axis=0),
+                    f.radius_mm,
+                    REFINE_BELOW_MM,
+                ).reshape(n, 6)
+                - self._frag_sd
+            )
+        if s.bone is not None:
+            assert taper is not None
+            far_mm = REFINE_BELOW_MM + self._frag_sd + float(np.max(taper, initial=0.0))
+            if fm is not None and bm is not None:
+                solid = mesh_mesh_clearance_mm(fm, p, r, bm, n=n, refine_below_mm=far_mm)
+            elif fm is not None:
+                b0, b1 = self._bone_ends()
+                solid = mesh_cylinder_clearance_mm(
+                    fm, b0, b1, s.bone.radius_mm, p, r, refine_below_mm=far_mm
+                )
+            else:
+                assert bm is not None
+                solid = mesh_cylinder_clearance_mm(bm, e0, e1, f.radius_mm, refine_below_mm=far_mm)
+            frag_bone = solid - taper - self._frag_sd
+        return frag_sph, frag_bone, rod_frag
 
     def _rod_sphere(self, tips: FloatArray) -> FloatArray:
         """``(N, 6, K)`` exact rod-capsule to sphere clearances from the joints ``(N, 6, 3)``.
@@ -696,6 +803,10 @@ class StateValidator:
         """
         s = self.scene
         out: list[str] = []
+        frag_word = (
+            "fragment mesh (its hull)" if self._frag_mesh is not None else "fragment cylinder"
+        )
+        bone_word = "bone mesh (its hull)" if self._bone_mesh is not None else "bone cylinder"
         for k, sphere in enumerate(s.spheres):
             label = f" ({sphere.name})" if sphere.name else ""
             quoted = f" '{sphere.name}'" if sphere.name else ""
@@ -708,7 +819,7 @@ class StateValidator:
             fcl = float(c.fragment_sphere_clearance_mm[0, k])
             if fcl < 0.0:
                 out.append(
-                    f"the fragment cylinder penetrates keep-out sphere {k}{label} by "
+                    f"the {frag_word} penetrates keep-out sphere {k}{label} by "
                     f"{-fcl:.3f} mm (fragment safety distance {self._frag_sd:g} mm){suffix}"
                 )
             for i in range(6):
@@ -730,12 +841,12 @@ class StateValidator:
         if c.in_bone[0]:
             out.append(
                 f"the fragment reference point is {-float(c.bone_clearance_mm[0]):.3f} mm inside "
-                f"the proximal bone cylinder offset by its safety distance "
+                f"the proximal {bone_word} offset by its safety distance "
                 f"{self._bone_sd:g} mm (tapered to 0 at the dock points){suffix}"
             )
         if c.fragment_bone_clearance_mm[0] < -self.contact_tolerance_mm:
             out.append(
-                "the fragment cylinder penetrates the proximal bone cylinder (offset by the "
+                f"the {frag_word} penetrates the proximal {bone_word} (offset by the "
                 f"bone's safety distance {self._bone_sd:g} mm, tapered to 0 at the dock points, "
                 f"plus the fragment's {self._frag_sd:g} mm) by at least "
                 f"{-float(c.fragment_bone_clearance_mm[0]):.3f} mm{suffix}"
@@ -744,13 +855,13 @@ class StateValidator:
             bcl = float(c.rod_bone_clearance_mm[0, i])
             if bcl < 0.0:
                 out.append(
-                    f"rod {i + 1} passes {-bcl:.3f} mm inside the proximal bone cylinder "
+                    f"rod {i + 1} passes {-bcl:.3f} mm inside the proximal {bone_word} "
                     f"(offset by its safety distance {self._bone_sd:g} mm){suffix}"
                 )
             fcl = float(c.rod_fragment_clearance_mm[0, i])
             if fcl < 0.0:
                 out.append(
-                    f"rod {i + 1} passes {-fcl:.3f} mm inside the fragment cylinder "
+                    f"rod {i + 1} passes {-fcl:.3f} mm inside the {frag_word} "
                     f"(offset by its safety distance {self._frag_sd:g} mm){suffix}"
                 )
         if c.ring_bone_clearance_mm[0] < 0.0:
@@ -938,7 +1049,14 @@ class MotionValidator:
             np.clip(t, 0.0, 1.0, out=t)
             diff = ac - t[..., None] * ab
             ok = ok & ((diff * diff).sum(axis=2) >= self.states._radii2).all(axis=1)
-        if s.bone is not None:
+        if s.bone is not None and s.bone.mesh is not None:
+            # the bone's hull: a lower bound of the distance (touching, as docking does, is clear)
+            ok = np.array(ok, dtype=bool)
+            todo = np.flatnonzero(ok)
+            if todo.size:
+                d = mesh_segment_clearance_mm(s.bone.mesh, p0[todo], p1[todo])
+                ok[todo] = d >= -self.states.contact_tolerance_mm
+        elif s.bone is not None:
             b = s.bone
             ok = ok & ~segment_hits_zcylinder(
                 p0, p1, b.center_xy_mm, b.radius_mm, b.z_min_mm, b.z_max_mm

@@ -146,13 +146,19 @@ def load_case_or_report(path: str, as_json: bool, reachability: bool = True) -> 
     from app.schemas.case import CaseValidationError, load_case
 
     try:
-        return load_case(path, reachability)
+        case = load_case(path, reachability)
     except FileNotFoundError:
         report_problems(
             [{"field": "case", "message": f"case file {path} not found", "value": path}],
             as_json,
             "invalid case",
         )
+        return None
     except CaseValidationError as err:
         print_problems(err, as_json)
-    return None
+        return None
+    from app.schemas.case import mesh_warnings
+
+    for warning in mesh_warnings(case):  # a misplaced mesh is flagged, not refused
+        print(f"hexaplan: warning: {warning}", file=sys.stderr)
+    return case
