@@ -133,9 +133,13 @@ def create_app(settings: Settings, dispatcher: Dispatcher | None = None) -> Fast
         app.state.scene = None
         if settings.viser_enabled:  # the 3D scene (viser is imported only here)
             from app.scene import start_scene_server
+            from app.services.meshes import scene_mesh_loader
 
             app.state.scene = start_scene_server(
-                app.state.sessions, settings.viser_host, settings.viser_port
+                app.state.sessions,
+                settings.viser_host,
+                settings.viser_port,
+                mesh_loader=scene_mesh_loader(app.state.sessions),
             )
         log.info("hexaplan API ready (database: %s)", engine.dialect.name)
         try:

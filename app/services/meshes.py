@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from pathlib import PurePath
 from typing import Any
 
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, sessionmaker
 
 from app import repositories as repo
 from app.errors import ApiError
@@ -142,3 +143,25 @@ def with_meshes(session: Session, case: CaseSpec) -> CaseSpec:
 
         raise CaseValidationError(problems)
     return case
+
+
+def scene_mesh_loader(sessions: sessionmaker[Session]) -> Callable[[dict[str, Any]], Any]:
+    """The 3D scene's mesh loader: a case part's JSON -> its uploaded mesh as a trimesh.
+
+    ``None`` for a part without ``mesh_id`` (drawn as its cylinder) or whose mesh is gone.
+    The mesh is in mm, in the part's own frame (fragment: platform, bone: base).
+    """
+    import trimesh
+
+    def load(part: dict[str, Any]) -> Any:
+        ref = part.get("mesh_id")
+        if not isinstance(ref, str):
+            return None
+        with sessions() as session:
+            row = repo.get_mesh(session, mesh_id=ref)
+            if row is None:
+                return None
+            mesh = load_mesh(bytes(row.data), row.format, name=row.name, field_name="mesh_id")
+        return trimesh.Trimesh(vertices=mesh.vertices_mm, faces=mesh.faces, process=False)
+
+    return load

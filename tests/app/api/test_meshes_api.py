@@ -125,3 +125,19 @@ def test_a_far_mesh_is_flagged_in_the_response(api: tuple[TestClient, Recorder])
     assert r.status_code == 201, r.text
     (warning,) = r.json()["warnings"]
     assert "155.0 mm" in warning and "100 mm" in warning
+
+
+def test_the_3d_scene_draws_an_uploaded_mesh_from_the_database(
+    api: tuple[TestClient, Recorder],
+) -> None:
+    from app.services.meshes import scene_mesh_loader
+
+    client, _ = api
+    r = _upload(client, CYL.export(file_type="stl"), "frag.stl")
+    assert r.status_code == 201, r.text
+    load = scene_mesh_loader(client.app.state.sessions)  # type: ignore[attr-defined]
+    mesh = load({"radius_mm": 5.0, "mesh_id": r.json()["id"]})
+    assert mesh is not None and len(mesh.faces) == len(CYL.faces)
+    assert abs(float(mesh.bounds[0][2]) + 10.0) < 1e-4  # mm, the part's own frame, unmoved
+    assert load({"radius_mm": 5.0}) is None  # no mesh: the cylinder is drawn
+    assert load({"mesh_id": "gone"}) is None
