@@ -277,9 +277,10 @@ def tilt_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, An
     A curve reaching ``t = pi / 2`` is longer than ``r (pi - t_start)``, more than the
     optimum below (checked). Otherwise it lies in ``D = {0 <= u <= pi r / 2, z <= f(u)}``,
     where ``f`` is convex: with ``C`` the convex hull of ``A`` (the start) and the
-    epigraph ``K`` of ``f``, after its last point in ``C \\ int K`` (on the tangent
-    segment ``A T``) the curve lies outside ``C``, and its nearest-point projection
-    onto ``C`` (1-Lipschitz) runs along ``dC`` to ``B``: the length is at least
+    epigraph ``K`` of ``f``, after its last point ``Q`` in ``C`` outside ``int K`` (on one
+    of the two tangent segments from ``A``) the curve lies outside ``C``, and its
+    nearest-point projection onto ``C`` (1-Lipschitz) runs along ``dC`` from ``Q`` to
+    ``B``; with ``|A - Q|`` before ``Q`` and the triangle inequality the length is at least
     ``|A - T| + arc(T -> B)`` (:func:`optima.tilt_dock_optimum`). A path with the
     reference point on the axis turning about one horizontal axis realises the curve,
     so the bound is the optimum (an infimum: that path slides in contact); the witness

@@ -37,9 +37,9 @@ from planning.units import FloatArray
 
 MIN_TAIL_MM = 0.05
 """Shortest docking tail the shrink step leaves (pure translation into contact)."""
-EDGE_SCHEDULE_MM = (1.0, 0.25, 0.125)
+EDGE_SCHEDULE_MM = (1.0, 0.25)
 """Coarse to fine: the path is densified to these edge lengths in turn and relaxed."""
-SWEEPS = 40
+SWEEPS = 20
 """Relaxation sweeps per round."""
 TOLERANCE_MM = 1e-4
 """A round must shorten the path by more than this for another to follow."""
