@@ -29,7 +29,7 @@ import io
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -38,6 +38,7 @@ from planning.planners.base import PathSummary, PlanResult, Status
 from planning.planners.postprocess import PostprocessConfig
 from planning.planners.registry import PLANNER_NAMES, PLANNERS, plan
 from planning.scene import PlanningProblem
+from planning.units import FloatArray
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,23 @@ class RunRecord:
                 configuration_length_mm(r.path) if r.postprocessed else float("nan")
             ),
         )
+
+
+def chart_length_mm(
+    path: PathSummary | None, start_rotation: FloatArray, weight_mm_per_rad: float
+) -> float:
+    """Length of a pose path in the chart ``x = [p, r rotvec(R_start^T R)]`` (the OMPL
+    peers' 6-D space, whose motions are straight lines in it), from its poses; NaN
+    without a path. The same figure as :func:`configuration_length_mm` for a path of
+    the hexaplan planners in orientation "plan" with ``r`` their weight."""
+    if path is None or path.nodes < 1:
+        return float("nan")
+    from scipy.spatial.transform import Rotation
+
+    rel = np.einsum("ji,njk->nik", np.asarray(start_rotation, float), path.rotations)
+    v = Rotation.from_matrix(rel).as_rotvec()
+    x = np.concatenate([path.positions_mm, weight_mm_per_rad * v], axis=1)
+    return float(np.linalg.norm(np.diff(x, axis=0), axis=1).sum()) if len(x) > 1 else 0.0
 
 
 def configuration_length_mm(path: PathSummary | None) -> float:
@@ -199,6 +217,17 @@ def _one(
             orientation=mode.orientation or "interpolate",
             rotation_weight_mm_per_rad=mode.rotation_weight_mm_per_rad,
         )
+        if mode.orientation == "plan":
+            from planning.ompl_peers import default_rotation_weight_mm_per_rad
+
+            w = mode.rotation_weight_mm_per_rad or default_rotation_weight_mm_per_rad(problem)
+            rec = RunRecord.of(r, seed)
+            post = chart_length_mm(r.path, problem.start.rotation, w)
+            return replace(
+                rec,
+                metric_length_mm=chart_length_mm(r.raw, problem.start.rotation, w),
+                postprocessed_metric_length_mm=post if r.postprocessed else float("nan"),
+            )
     elif mode.orientation is None:
         r = plan(problem, planner, seed, postprocessing=postprocessing)
     else:

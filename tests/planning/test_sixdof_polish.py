@@ -81,6 +81,10 @@ def test_suite_ratio_uses_the_configuration_metric_where_the_scenario_says_so():
     assert metric == pytest.approx(path_length(x), abs=1e-12)
     assert metric > path.path_length_mm  # the rotation counts
     assert np.isnan(configuration_length_mm(None))
+    # the OMPL peers' figure, from the poses in the same chart, agrees
+    from planning.benchmark import chart_length_mm
+
+    assert chart_length_mm(path, problem.start.rotation, 10.0) == pytest.approx(metric, abs=1e-9)
     sc = Scenario(
         "sixdof_tilt",
         problem,
