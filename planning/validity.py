@@ -238,6 +238,9 @@ pieces per level (:meth:`MotionValidator._grid_ok`)."""
 
 REFINE_BELOW_MM = 30.0
 """Rod and ring clearances from cylinders are refined to exact below this (a bound above)."""
+SOLID_FAR_SLACK_MM = 1.0
+"""In :meth:`StateValidator.margins` the fragment-bone clearance is bracketed exactly
+only below one grid step's fragment travel plus this (a bound above, see ``__post_init__``)."""
 
 
 @dataclass(frozen=True)
@@ -296,6 +299,16 @@ class StateValidator:
         self._frag_ball_mm = 0.0
         if s.fragment is not None:
             self._frag_ball_mm = float(np.hypot(0.5 * s.fragment.length_mm, s.fragment.radius_mm))
+        # margins (motion checks): a fragment-bone clearance this large needs no more
+        # than the axes' bound, as every grid step of a motion check (resolution at most
+        # MAX_RESOLUTION_MM and _RAD) moves the fragment less: its cone passes with any
+        # value this large at both ends (MotionValidator.certified)
+        self._margins_solid_far_mm = REFINE_BELOW_MM
+        if s.fragment is not None:
+            reach = MAX_RESOLUTION_MM + np.hypot(s.fragment.length_mm, s.fragment.radius_mm) * (
+                MAX_RESOLUTION_RAD
+            )
+            self._margins_solid_far_mm = float(min(REFINE_BELOW_MM, reach + SOLID_FAR_SLACK_MM))
         self._ww = np.einsum("rki,rki->rk", self._w, self._w)
         # the base ring is fixed: its clearance from the spheres is one (K,) constant
         self._base_ring_sphere = np.full(self._k, np.inf)
@@ -326,10 +339,14 @@ class StateValidator:
             np.array([c[0], c[1], bone.z_max_mm]),
         )
 
-    def _clearances(self, p: FloatArray, r: FloatArray, tips: FloatArray) -> _Clearances:
+    def _clearances(
+        self, p: FloatArray, r: FloatArray, tips: FloatArray, solid_far_mm: float = REFINE_BELOW_MM
+    ) -> _Clearances:
         """Every obstacle clearance but the point-sphere one (vectorised over states).
 
-        ``tips`` are the platform joints in the base frame ``(N, 6, 3)``.
+        ``tips`` are the platform joints in the base frame ``(N, 6, 3)``. Fragment-bone
+        pairs whose offset clearance is certainly ``>= solid_far_mm`` keep the axes'
+        bound (at least that much) instead of the projections' bracket.
         """
         s = self.scene
         g = s.geometry
@@ -368,8 +385,8 @@ class StateValidator:
             if s.bone is not None:
                 assert taper is not None
                 b0, b1 = self._bone_ends()
-                # far pairs keep the axes' bound: still >= REFINE_BELOW_MM after the offsets
-                far_mm = REFINE_BELOW_MM + self._frag_sd + float(np.max(taper, initial=0.0))
+                # far pairs keep the axes' bound: still >= solid_far_mm after the offsets
+                far_mm = solid_far_mm + self._frag_sd + float(np.max(taper, initial=0.0))
                 lower, _ = cylinder_cylinder_clearance_mm(
                     e0, e1, f.radius_mm, b0, b1, s.bone.radius_mm, refine_below_mm=far_mm
                 )
@@ -626,7 +643,7 @@ class StateValidator:
             if self._k:
                 out[:, 7] = self._rod_sphere(tips).reshape(n, -1).min(axis=1)
             return out
-        c = self._clearances(p, r, tips)
+        c = self._clearances(p, r, tips, self._margins_solid_far_mm)
         if self._k:
             out[:, 5] = c.fragment_sphere.min(axis=1)
         bone = c.fragment_bone

@@ -1,0 +1,165 @@
+"""The fast motion check decides exactly as the uniform grid rule it replaces.
+
+:meth:`planning.validity.MotionValidator.check_sampled` checks a motion's grid coarse to
+fine and :meth:`planning.validity.StateValidator.margins` keeps cheap bounds for bodies
+far apart (rods far from the bone and fragment, a fragment far from the bone). These
+tests hold both against a reference written out here: every grid state of the motion
+evaluated, every grid step certified, with the exact clearances of the old code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.commands.bench_suite import load_scenario
+from planning.collision import capsule_cylinder_clearance_mm
+from planning.planners.base import CommonConfig, Context
+from planning.scene import PlanningProblem, docking_problem
+from planning.validity import REFINE_BELOW_MM, MotionValidator, StateValidator, margins_ok
+
+SUITE = Path(__file__).resolve().parents[2] / "benchmarks" / "suite"
+
+
+def exact_margins(sv: StateValidator) -> StateValidator:
+    """A validator of the same scene whose fragment-bone pairs are bracketed below
+    ``REFINE_BELOW_MM`` (the old threshold of the motion check)."""
+    ref = StateValidator(sv.scene, sv.contact_tolerance_mm)
+    ref._margins_solid_far_mm = REFINE_BELOW_MM
+    return ref
+
+
+def uniform_rule(
+    mv: MotionValidator, sv: StateValidator, p0, p1, angles, rotations_at
+) -> np.ndarray:
+    """The motion check as it was: point model, then every grid state and step."""
+    ok = mv.point_model_ok(p0, p1)
+    todo = np.flatnonzero(ok)
+    if todo.size == 0:
+        return ok
+    length = np.sqrt(((p1[todo] - p0[todo]) ** 2).sum(axis=1))
+    counts = np.maximum(
+        np.ceil(length / mv.resolution.translation_mm),
+        np.ceil(angles[todo] / mv.resolution.rotation_rad),
+    )
+    counts = np.maximum(counts, 1).astype(int)
+    per = counts + 1
+    owner = np.repeat(np.arange(todo.size), per)
+    starts = np.cumsum(per) - per
+    step = np.arange(owner.size) - starts[owner]
+    frac = step / counts[owner]
+    sel = todo[owner]
+    pos = p0[sel] + frac[:, None] * (p1[sel] - p0[sel])
+    mar = sv.margins(pos, rotations_at(todo, owner, frac))
+    good = margins_ok(mar)
+    k = np.flatnonzero(step[1:] > 0)
+    inv = 1.0 / counts[owner[k + 1]]
+    cone = mv.certified(
+        mar[k],
+        mar[k + 1],
+        (p1[sel[k]] - p0[sel[k]]) * inv[:, None],
+        angles[sel[k]] * inv,
+        contact=False,
+    )
+    bad = np.concatenate([owner[~good], owner[k + 1][~cone]])
+    ok[todo[np.unique(bad)]] = False
+    return ok
+
+
+def docked_with_margin(problem: PlanningProblem) -> PlanningProblem:
+    """The problem with a 0.5 mm bone safety distance tapered at its dock points."""
+    scene = problem.scene
+    assert scene.bone is not None
+    scene = replace(scene, bone=replace(scene.bone, safety_distance_mm=0.5))
+    return docking_problem(scene, problem.start, problem.goal)
+
+
+CASES = [
+    ("bone_across", "interpolate", False),
+    ("solid_fragment", "interpolate", False),
+    ("solid_fragment", "plan", False),
+    ("sixdof_dock", "plan", False),
+    ("sixdof_dock", "plan", True),
+    ("paper", "interpolate", False),
+]
+
+
+@pytest.mark.parametrize(("name", "orientation", "margin"), CASES)
+def test_fast_motion_check_matches_the_uniform_grid_rule(name, orientation, margin):
+    problem = load_scenario(SUITE / f"{name}.json").problem
+    if margin:
+        problem = docked_with_margin(problem)
+    ctx = Context(problem, CommonConfig(), orientation)
+    mv = ctx.validator
+    ref = exact_margins(mv.states)
+    seen: dict[str, tuple] = {}
+    kernel = mv.check_sampled
+
+    def spy(p0, p1, angles, rotations_at):
+        seen["args"] = (p0, p1, angles, rotations_at)
+        return kernel(p0, p1, angles, rotations_at)
+
+    mv.check_sampled = spy  # type: ignore[method-assign]
+    rng = np.random.default_rng(7)
+    valid = invalid = 0
+    for it in range(12):
+        m = 24
+        a = ctx.sample_uniform(rng, m)
+        if it % 3 == 0:  # from the goal (docked in sixdof_dock: contact, dock zone)
+            a[:] = ctx.goal_x
+        b = a + (0.5, 2.0, 8.0, 30.0)[it % 4] * rng.normal(size=a.shape)
+        b[:, :3] = np.clip(b[:, :3], ctx.low, ctx.high)
+        if it % 3 == 1:
+            b[:] = ctx.start_x
+        got = ctx.motions_valid(a, b)
+        want = uniform_rule(mv, ref, *seen["args"])
+        np.testing.assert_array_equal(got, want, err_msg=f"{name} {orientation} batch {it}")
+        valid += int(want.sum())
+        invalid += int((~want).sum())
+    # the batches exercise both outcomes
+    assert valid > 10 and invalid > 5
+
+
+@pytest.mark.parametrize("name", ["bone_across", "solid_fragment", "sixdof_dock"])
+def test_rod_screens_are_lower_bounds_and_exact_where_near(name):
+    problem = load_scenario(SUITE / f"{name}.json").problem
+    ctx = Context(problem, CommonConfig(), "plan")
+    sv = ctx.validator.states
+    scene = problem.scene
+    g = scene.geometry
+    rng = np.random.default_rng(3)
+    x = ctx.sample_uniform(rng, 64)
+    p, r = ctx.poses(x)
+    c = sv.check(p, r)
+    tips = p[:, None, :] + np.einsum("nij,kj->nki", r, g.platform_joints_mm)
+    base = np.broadcast_to(g.base_joints_mm, (64, 6, 3)).reshape(-1, 3)
+    bodies = []
+    if scene.bone is not None:
+        b0, b1 = sv._bone_ends()
+        bodies.append((c.rod_bone_clearance_mm, b0, b1, scene.bone.radius_mm, sv._bone_sd))
+    if scene.fragment is not None:
+        e0, e1 = sv._fragment_ends(p, r)
+        bodies.append(
+            (
+                c.rod_fragment_clearance_mm,
+                np.repeat(e0, 6, axis=0),
+                np.repeat(e1, 6, axis=0),
+                scene.fragment.radius_mm,
+                sv._frag_sd,
+            )
+        )
+    assert bodies
+    for got, e0, e1, radius, sd in bodies:
+        exact = (
+            capsule_cylinder_clearance_mm(
+                base, tips.reshape(-1, 3), sv._rod_radius, e0, e1, radius
+            ).reshape(64, 6)
+            - sd
+        )
+        near = exact < REFINE_BELOW_MM
+        np.testing.assert_allclose(got[near], exact[near], atol=1e-9)
+        assert np.all(got <= exact + 1e-6)  # exact: golden section, 1e-7 slack
+        assert np.all(got[~near] >= REFINE_BELOW_MM - sd - 1e-9)
