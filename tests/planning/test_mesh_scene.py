@@ -15,7 +15,7 @@ from planning.certify import state_margins
 from planning.collision import cylinder_cylinder_clearance_mm
 from planning.mesh import GJK_REL_TOL, GJK_TOL_MM
 from planning.scene import tapered_margin_mm
-from planning.validity import StateValidator, make_validators
+from planning.validity import REFINE_BELOW_MM, StateValidator, make_validators
 
 ROOT = Path(__file__).resolve().parents[2]
 SAGITTA_MM = 11.0 * (1.0 - np.cos(np.pi / 64))  # the 64-gon inscribed in the 11 mm cylinder
@@ -94,7 +94,11 @@ def test_bone_as_stl_matches_the_bone_cylinder(scenes, fragment: str) -> None:  
         assert np.all(y[near] >= x[near] - GJK_TOL_MM - GJK_REL_TOL * y[near] - 0.7)
         assert np.all(y[near] <= x[near] + band + 0.7)
     rod_a, rod_b = a.rod_bone_clearance_mm, b.rod_bone_clearance_mm
-    assert np.all(rod_b <= rod_a + band)
+    # rod clearances are exact below REFINE_BELOW_MM; farther, both are lower bounds that
+    # stay above it (the cylinder's from a cheap xy screen), so only that is compared
+    exact = rod_a < REFINE_BELOW_MM
+    assert np.all(rod_b[exact] <= rod_a[exact] + band)
+    assert np.all(rod_b[~exact] >= REFINE_BELOW_MM - band)
     # the certificate: its own hull, within 0.01 mm plus the tessellation
     ca = state_margins(cyl.scene, p, r)
     cb = state_margins(with_mesh, p, r)
