@@ -22,6 +22,9 @@ services:
     environment:
       HEXAPLAN_DATABASE_URL: postgresql://hexaplan:hexaplan@db:5432/hexaplan
       HEXAPLAN_API_TOKENS: ${HEXAPLAN_API_TOKENS:?set HEXAPLAN_API_TOKENS}
+      # the 3D scene listens on every interface in the container (it has no login of its own:
+      # publish 8080 only where the API's token holders are)
+      HEXAPLAN_VISER_HOST: 0.0.0.0
     ports:
       - "8000:8000"
       - "8080:8080"
