@@ -28,25 +28,15 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "app" / "scene"))
+sys.path.insert(0, str(ROOT / "tests" / "browser"))
 
+from page_support import CHROMIUM  # noqa: E402
+from page_support import CHROMIUM_ARGS as ARGS  # noqa: E402
 from scene_support import make_plan, paper_case, wait_for  # noqa: E402
 
 from app.scene.server import PLAYBACK_HZ, SceneServer  # noqa: E402
 from app.scene.session import set_value  # noqa: E402
 from app.scene.source import MemoryPlanSource, StoredPlan  # noqa: E402
-
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--enable-unsafe-swiftshader",
-]
 
 
 def main() -> None:

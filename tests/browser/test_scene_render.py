@@ -17,25 +17,15 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "app" / "scene"))
+from page_support import ARTIFACTS, CHROMIUM_ARGS
+from page_support import CHROMIUM as CHROMIUM_PATH
 from scene_support import make_plan, paper_case, wait_for
 
 from app.scene.server import SceneServer
 from app.scene.session import set_value
 from app.scene.source import MemoryPlanSource, StoredPlan
 
-CHROMIUM = Path("/usr/bin/chromium")
-ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts"
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--enable-unsafe-swiftshader",
-]
+CHROMIUM = Path(CHROMIUM_PATH)
 
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="no /usr/bin/chromium")
 
