@@ -96,7 +96,11 @@ from typing import Any
 
 import numpy as np
 
-from planning.certify import DEFAULT_CONDITION_NUMBER_MAX, StateMargins
+from planning.certify import (
+    DEFAULT_CONDITION_NUMBER_MAX,
+    StateMargins,
+    pose_sequence_conditions,
+)
 from planning.errors import InvalidInputError
 from planning.fixator import (
     DEFAULT_RESOLUTION_MM,
@@ -110,7 +114,13 @@ from planning.fixator import (
     plan_session,
 )
 from planning.pose import euler_deg_from_matrix, rotation_angle_rad
-from planning.robot import HexapodGeometry, StrutSize, jacobian, rod_lengths_mm
+from planning.robot import (
+    HexapodGeometry,
+    StrutSize,
+    forward_kinematics,
+    jacobian,
+    rod_lengths_mm,
+)
 from planning.scene import Scene
 from planning.smoothing import SmoothPath
 from planning.trajectory import RodTrajectory
@@ -1261,6 +1271,170 @@ def _round_columns(x: FloatArray, grads_mm: FloatArray) -> FloatArray:
     return out
 
 
+_FINAL_OFFSETS = np.array(list(itertools.product((-1.0, 0.0, 1.0, 2.0), repeat=6)))  # (4096, 6)
+_FINAL_EXACT = 48  # lattice points ranked by first-order error that get exact FK
+
+
+@dataclass(frozen=True)
+class FinalReadings:
+    """The chosen last setting and the pose it leaves (:func:`final_readings`).
+
+    Attributes
+    ----------
+    readings_mm : (6,) float
+        The last readings, each a multiple of its strut's graduation.
+    position_mm : (3,) float
+        Reference point of the forward-kinematics pose of the readings, base frame.
+    rotation : (3, 3) float
+        Its rotation, base frame.
+    position_error_mm : float
+        Reference point's distance from the goal's.
+    rotation_error_deg : float
+        Rotation angle between the pose and the goal.
+    farthest_error_mm : float
+        Bound on any fragment point's distance from its goal place:
+        ``position_error_mm + rho * rotation_error`` (``rho``: the fragment's radius).
+    candidates : int
+        Lattice points examined (first order), before the limit and state checks.
+    rounded : bool
+        ``True`` when no lattice point passed the checks and the per-strut rounding
+        of the goal lengths was kept.
+    """
+
+    readings_mm: FloatArray
+    position_mm: FloatArray
+    rotation: FloatArray
+    position_error_mm: float
+    rotation_error_deg: float
+    farthest_error_mm: float
+    candidates: int
+    rounded: bool = False
+
+
+def final_readings(
+    scene: Scene,
+    goal_position_mm: FloatArray,
+    goal_rotation: FloatArray,
+    graduations_mm: FloatArray,
+    position_scale_mm: float,
+    rotation_scale_deg: float,
+    condition_number_max: float = DEFAULT_CONDITION_NUMBER_MAX,
+    end_mm: float = 0.0,
+) -> FinalReadings:
+    """The last readings: the graduation lattice point nearest the goal in pose.
+
+    The goal's strut lengths ``t`` are not rounded strut by strut: among the lattice
+    points ``(floor(t / g) + k) * g``, ``k`` in ``{-1, 0, 1, 2}`` per strut (the
+    ``2**6`` floor/ceil roundings and their neighbours one graduation out), the
+    :data:`_FINAL_EXACT` best by the first-order pose error (``J^-1 dL``) are solved
+    exactly (Newton forward kinematics from the goal) and the one with the smallest
+    score ``max(e_p / s_p, e_r / s_r, e_f / (s_p + rho s_r))`` is chosen (``e_p``
+    reference point error, ``e_r`` rotation error, ``e_f`` the farthest fragment point's
+    bound; ``s_p``, ``s_r`` the scales given, the final-error tolerances), ties by the sum
+    of the three. A candidate is admitted only if every reading is inside its strut's
+    range (its active size's, at least ``end_mm`` from the size's ends) -- a strut whose
+    plain rounding is itself outside keeps that rounding (the prescription's swap logic
+    handles it) -- and its pose passes every state condition of the certificate
+    (clearance, hinge and strut limits, condition number) in ``scene``.
+
+    Parameters
+    ----------
+    scene : Scene
+        The real scene, with the active strut sizes in its geometry.
+    goal_position_mm : (3,) float
+        Goal reference point, base frame.
+    goal_rotation : (3, 3) float
+        Goal rotation, base frame.
+    graduations_mm : (6,) float
+        Each strut's scale step (0: that strut is not rounded).
+    position_scale_mm, rotation_scale_deg : float
+        Error scales of the score (> 0), mm and deg.
+    condition_number_max : float
+        Bound of the condition-number condition.
+    end_mm : float
+        Least distance of a reading from the end of its size (only with strut sizes).
+
+    Returns
+    -------
+    FinalReadings
+        With ``rounded`` set when no candidate passed (the per-strut rounding is returned).
+    """
+    g = scene.geometry
+    p_goal = np.asarray(goal_position_mm, dtype=float)
+    r_goal = np.asarray(goal_rotation, dtype=float)
+    grads = np.asarray(graduations_mm, dtype=float)
+    t = rod_lengths_mm(g, p_goal, r_goal)[0]
+    step = np.where(grads > 0, grads, 0.0)
+    safe = np.where(grads > 0, grads, 1.0)
+    plain = np.where(grads > 0, np.round(t / safe) * safe, t)
+    base = np.where(grads > 0, np.floor(t / safe) * safe, t)
+    offsets = np.where(grads[None, :] > 0, _FINAL_OFFSETS, 0.0)
+    lattice = np.unique(base[None, :] + offsets * step[None, :], axis=0)
+    rho = fragment_radius_mm(scene)
+    s_p = max(float(position_scale_mm), 1e-9)
+    s_r = max(float(rad_from_deg(rotation_scale_deg)), 1e-12)
+    s_f = s_p + rho * s_r
+
+    def score(e_p: FloatArray, e_r: FloatArray) -> FloatArray:
+        e_f = e_p + rho * e_r
+        worst = np.maximum(np.maximum(e_p / s_p, e_r / s_r), e_f / s_f)
+        return np.asarray(worst + 1e-6 * (e_p / s_p + e_r / s_r + e_f / s_f), dtype=float)
+
+    # limits: every reading in its strut's range; away from its size's ends when sized
+    lo, hi = (np.asarray(x, dtype=float) for x in g.rod_length_limits_mm)
+    margin = end_mm if g.strut_sizes else 0.0
+    inside = (lattice >= lo[None, :] + margin - 1e-9) & (lattice <= hi[None, :] - margin + 1e-9)
+    inside |= np.abs(lattice - plain[None, :]) <= 1e-9
+    lattice = lattice[np.all(inside, axis=1)]
+    n_lattice = int(lattice.shape[0])
+    chosen: FinalReadings | None = None
+    if n_lattice:
+        inv = np.linalg.inv(jacobian(g, p_goal, r_goal)[0])  # twist per unit strut change
+        tw = (lattice - t[None, :]) @ inv.T
+        first = score(np.linalg.norm(tw[:, :3], axis=1), np.linalg.norm(tw[:, 3:], axis=1))
+        best = lattice[np.argsort(first, kind="stable")[:_FINAL_EXACT]]
+        fk = forward_kinematics(g, best, p_goal, r_goal)
+        e_p = np.linalg.norm(fk.position_mm - p_goal[None, :], axis=1)
+        e_r = np.asarray(rotation_angle_rad(fk.rotation, r_goal), dtype=float)
+        exact = np.where(fk.converged, score(e_p, e_r), np.inf)
+        for k in np.argsort(exact, kind="stable"):
+            if not np.isfinite(exact[k]):
+                break
+            seq = pose_sequence_conditions(
+                scene,
+                fk.position_mm[k : k + 1],
+                fk.rotation[k : k + 1],
+                [0.0],
+                condition_number_max,
+            )
+            if all(c.passed for c in seq.conditions):
+                chosen = FinalReadings(
+                    readings_mm=best[k].copy(),
+                    position_mm=fk.position_mm[k].copy(),
+                    rotation=fk.rotation[k].copy(),
+                    position_error_mm=float(e_p[k]),
+                    rotation_error_deg=float(deg_from_rad(e_r[k])),
+                    farthest_error_mm=float(e_p[k] + rho * e_r[k]),
+                    candidates=n_lattice,
+                )
+                break
+    if chosen is None:  # nothing passed: the plain rounding, checked by the sessions
+        fk = forward_kinematics(g, plain, p_goal, r_goal)
+        e_p1 = float(np.linalg.norm(fk.position_mm[0] - p_goal))
+        e_r1 = float(rotation_angle_rad(fk.rotation[0], r_goal))
+        chosen = FinalReadings(
+            readings_mm=plain,
+            position_mm=fk.position_mm[0].copy(),
+            rotation=fk.rotation[0].copy(),
+            position_error_mm=e_p1,
+            rotation_error_deg=float(deg_from_rad(e_r1)),
+            farthest_error_mm=e_p1 + rho * e_r1,
+            candidates=n_lattice,
+            rounded=True,
+        )
+    return chosen
+
+
 def _prescribe(
     scene: Scene,
     path: SmoothPath,
@@ -1279,6 +1453,22 @@ def _prescribe(
     target_mm = rod_lengths_mm(g, dense.positions_mm, dense.rotations)  # (D, 6)
     grads = _graduations(g, cfg.graduation_mm)
     readings = _round_columns(target_mm, grads)
+    pos_scale = cfg.position_tolerance_mm
+
+    def choose_final() -> FinalReadings:
+        return final_readings(
+            scene,
+            path.goal.position_mm,
+            path.goal.rotation,
+            grads,
+            pos_scale,
+            cfg.final_rotation_tolerance_deg,
+            condition_number_max,
+            cfg.resolution_mm,
+        )
+
+    final = choose_final()
+    readings[-1] = final.readings_mm
     final_mm = readings[-1].copy()
     start_mm = target_mm[0].copy()
     start_sizes = g.strut_active_sizes
@@ -1450,7 +1640,9 @@ def _prescribe(
                 grads = _graduations(g, cfg.graduation_mm)
                 for i, _, _ in sw.swaps:  # later readings of a swapped strut: its new scale
                     readings[:, i] = _round_to(target_mm[:, i], float(grads[i]))
-                    final_mm[i] = readings[-1, i]
+                final = choose_final()  # the last setting on the new scales
+                readings[-1] = final.readings_mm
+                final_mm = readings[-1].copy()
                 swaps.extend(done)
             moves = tuple(
                 StrutMove(m.strut + 1, m.reading_mm, m.clearance_mm, m.travel_mm)
