@@ -1279,6 +1279,21 @@ def _round_columns(x: FloatArray, grads_mm: FloatArray) -> FloatArray:
 
 _FINAL_OFFSETS = np.array(list(itertools.product((-1.0, 0.0, 1.0, 2.0), repeat=6)))  # (4096, 6)
 _FINAL_EXACT = 48  # lattice points ranked by first-order error that get exact FK
+_FINAL_TRIES = 8  # best last settings tried for the finishing session
+
+
+def _final_worst(
+    e_mm: float, e_rad: float, rho_mm: float, pos_scale_mm: float, rot_scale_deg: float
+) -> float:
+    """Score of a final pose error (as :func:`final_readings`): the worst of the reference
+    point's, the farthest fragment point's (bound) and the rotation error over its scale."""
+    s_p = max(float(pos_scale_mm), 1e-9)
+    s_r = max(float(rad_from_deg(rot_scale_deg)), 1e-12)
+    s_f = s_p + rho_mm * s_r
+    e_f = e_mm + rho_mm * e_rad
+    return float(
+        max(e_mm / s_p, e_rad / s_r, e_f / s_f) + 1e-6 * (e_mm / s_p + e_rad / s_r + e_f / s_f)
+    )
 
 
 @dataclass(frozen=True)
@@ -1326,6 +1341,7 @@ def final_readings(
     rotation_scale_deg: float,
     condition_number_max: float = DEFAULT_CONDITION_NUMBER_MAX,
     end_mm: float = 0.0,
+    n_best: int = 1,
 ) -> FinalReadings:
     """The last readings: the graduation lattice point nearest the goal in pose.
 
@@ -1360,11 +1376,40 @@ def final_readings(
     end_mm : float
         Least distance of a reading from the end of its size (only with strut sizes).
 
+    n_best : int
+        Keep this many admitted candidates, best first (:func:`ranked_final_readings`).
+
     Returns
     -------
     FinalReadings
         With ``rounded`` set when no candidate passed (the per-strut rounding is returned).
     """
+    return ranked_final_readings(
+        scene,
+        goal_position_mm,
+        goal_rotation,
+        graduations_mm,
+        position_scale_mm,
+        rotation_scale_deg,
+        condition_number_max,
+        end_mm,
+        n_best,
+    )[0]
+
+
+def ranked_final_readings(
+    scene: Scene,
+    goal_position_mm: FloatArray,
+    goal_rotation: FloatArray,
+    graduations_mm: FloatArray,
+    position_scale_mm: float,
+    rotation_scale_deg: float,
+    condition_number_max: float = DEFAULT_CONDITION_NUMBER_MAX,
+    end_mm: float = 0.0,
+    n_best: int = 1,
+) -> list[FinalReadings]:
+    """:func:`final_readings`' admitted candidates, best first (at most ``n_best``; the
+    plain rounding alone, ``rounded`` set, when none is admitted)."""
     g = scene.geometry
     p_goal = np.asarray(goal_position_mm, dtype=float)
     r_goal = np.asarray(goal_rotation, dtype=float)
@@ -1393,12 +1438,15 @@ def final_readings(
     inside |= np.abs(lattice - plain[None, :]) <= 1e-9
     lattice = lattice[np.all(inside, axis=1)]
     n_lattice = int(lattice.shape[0])
-    chosen: FinalReadings | None = None
+    chosen: list[FinalReadings] = []
     if n_lattice:
         inv = np.linalg.inv(jacobian(g, p_goal, r_goal)[0])  # twist per unit strut change
         tw = (lattice - t[None, :]) @ inv.T
         first = score(np.linalg.norm(tw[:, :3], axis=1), np.linalg.norm(tw[:, 3:], axis=1))
         best = lattice[np.argsort(first, kind="stable")[:_FINAL_EXACT]]
+        has_plain = bool(np.any(np.all(np.abs(lattice - plain[None, :]) <= 1e-9, axis=1)))
+        if has_plain and not np.any(np.all(np.abs(best - plain[None, :]) <= 1e-9, axis=1)):
+            best = np.vstack([best, plain[None, :]])  # the rounding is always compared
         fk = forward_kinematics(g, best, p_goal, r_goal)
         e_p = np.linalg.norm(fk.position_mm - p_goal[None, :], axis=1)
         e_r = np.asarray(rotation_angle_rad(fk.rotation, r_goal), dtype=float)
@@ -1414,30 +1462,35 @@ def final_readings(
                 condition_number_max,
             )
             if all(c.passed for c in seq.conditions):
-                chosen = FinalReadings(
-                    readings_mm=best[k].copy(),
-                    position_mm=fk.position_mm[k].copy(),
-                    rotation=fk.rotation[k].copy(),
-                    position_error_mm=float(e_p[k]),
-                    rotation_error_deg=float(deg_from_rad(e_r[k])),
-                    farthest_error_mm=float(e_p[k] + rho * e_r[k]),
-                    candidates=n_lattice,
+                chosen.append(
+                    FinalReadings(
+                        readings_mm=best[k].copy(),
+                        position_mm=fk.position_mm[k].copy(),
+                        rotation=fk.rotation[k].copy(),
+                        position_error_mm=float(e_p[k]),
+                        rotation_error_deg=float(deg_from_rad(e_r[k])),
+                        farthest_error_mm=float(e_p[k] + rho * e_r[k]),
+                        candidates=n_lattice,
+                    )
                 )
-                break
-    if chosen is None:  # nothing passed: the plain rounding, checked by the sessions
+                if len(chosen) >= n_best:
+                    break
+    if not chosen:  # nothing passed: the plain rounding, checked by the sessions
         fk = forward_kinematics(g, plain, p_goal, r_goal)
         e_p1 = float(np.linalg.norm(fk.position_mm[0] - p_goal))
         e_r1 = float(rotation_angle_rad(fk.rotation[0], r_goal))
-        chosen = FinalReadings(
-            readings_mm=plain,
-            position_mm=fk.position_mm[0].copy(),
-            rotation=fk.rotation[0].copy(),
-            position_error_mm=e_p1,
-            rotation_error_deg=float(deg_from_rad(e_r1)),
-            farthest_error_mm=e_p1 + rho * e_r1,
-            candidates=n_lattice,
-            rounded=True,
-        )
+        chosen = [
+            FinalReadings(
+                readings_mm=plain,
+                position_mm=fk.position_mm[0].copy(),
+                rotation=fk.rotation[0].copy(),
+                position_error_mm=e_p1,
+                rotation_error_deg=float(deg_from_rad(e_r1)),
+                farthest_error_mm=e_p1 + rho * e_r1,
+                candidates=n_lattice,
+                rounded=True,
+            )
+        ]
     return chosen
 
 
@@ -1461,20 +1514,6 @@ def _prescribe(
     readings = _round_columns(target_mm, grads)
     pos_scale = cfg.position_tolerance_mm
 
-    def choose_final() -> FinalReadings:
-        return final_readings(
-            scene,
-            path.goal.position_mm,
-            path.goal.rotation,
-            grads,
-            pos_scale,
-            cfg.final_rotation_tolerance_deg,
-            condition_number_max,
-            cfg.resolution_mm,
-        )
-
-    final = choose_final()
-    readings[-1] = final.readings_mm
     final_mm = readings[-1].copy()
     start_mm = target_mm[0].copy()
     start_sizes = g.strut_active_sizes
@@ -1646,9 +1685,7 @@ def _prescribe(
                 grads = _graduations(g, cfg.graduation_mm)
                 for i, _, _ in sw.swaps:  # later readings of a swapped strut: its new scale
                     readings[:, i] = _round_to(target_mm[:, i], float(grads[i]))
-                final = choose_final()  # the last setting on the new scales
-                readings[-1] = final.readings_mm
-                final_mm = readings[-1].copy()
+                    final_mm[i] = readings[-1, i]
                 swaps.extend(done)
             moves = tuple(
                 StrutMove(m.strut + 1, m.reading_mm, m.clearance_mm, m.travel_mm)
@@ -1671,6 +1708,83 @@ def _prescribe(
         if sess_no > k_day:
             day_no, sess_no = day_no + 1, 1
             budget = new_day()
+
+    if failure is None and not notes and np.allclose(cur_mm, final_mm, rtol=0.0, atol=1e-9):
+        # finishing session: from the goal's lengths rounded strut by strut to the lattice
+        # point nearest the goal in pose, when that is better and one session does it
+        # within a day's allowance with every check passed (else the rounding stays)
+        e_now = float(np.linalg.norm(cur_p - path.goal.position_mm))
+        r_now = float(rotation_angle_rad(cur_r, path.goal.rotation))
+        now = _final_worst(e_now, r_now, rho, pos_scale, cfg.final_rotation_tolerance_deg)
+        ranked = ranked_final_readings(
+            scene,
+            path.goal.position_mm,
+            path.goal.rotation,
+            grads,
+            pos_scale,
+            cfg.final_rotation_tolerance_deg,
+            condition_number_max,
+            cfg.resolution_mm,
+            _FINAL_TRIES,
+        )
+        full = dataclasses.replace(cfg, pace_fraction=1.0)
+        n_last = len(readings) - 1
+        for cand in ranked:
+            better = _final_worst(
+                cand.position_error_mm,
+                float(rad_from_deg(cand.rotation_error_deg)),
+                rho,
+                pos_scale,
+                cfg.final_rotation_tolerance_deg,
+            )
+            if cand.rounded or better >= now - 1e-9:
+                continue
+            fresh = (
+                budget.travel_mm >= cfg.rate_mm_per_day
+                and budget.rotation_rad >= rate_rad
+                and bool(np.all(budget.points_mm >= point_rates))
+            )
+            tries = [(budget, False)] + ([] if fresh else [(new_day(), True)])
+            done_finish = False
+            for day_budget, next_day in tries:
+                att = _attempt_session(
+                    scene,
+                    cur_mm,
+                    cur_p,
+                    cur_r,
+                    [(n_last, cand.readings_mm)],
+                    day_budget,
+                    full,
+                    condition_number_max,
+                    target_mm,
+                    points,
+                )
+                moves_checked += att.moves_checked
+                if att.chosen is None or att.chosen[3].swaps:
+                    continue
+                if next_day:
+                    day_no, sess_no, budget = day_no + 1, 1, day_budget
+                _, q, plan, _ = att.chosen
+                for m in plan.moves:
+                    for name, v in m.worst_margins.items():
+                        worst[name] = min(worst.get(name, float("inf")), v)
+                cur_mm = q.copy()
+                cur_p, cur_r = plan.end_position_mm.copy(), plan.end_rotation.copy()
+                budget.travel_mm -= plan.travel_mm
+                budget.rotation_rad -= plan.rotation_rad
+                if len(points):
+                    budget.points_mm = budget.points_mm - plan.point_travel_mm
+                moves = tuple(
+                    StrutMove(m.strut + 1, m.reading_mm, m.clearance_mm, m.travel_mm)
+                    for m in plan.moves
+                )
+                record(tuple(s + 1 for s in plan.order), moves, plan)
+                flags.extend(_range_flags(g, cur_mm, day_no, sess_no))
+                final_mm = cur_mm.copy()
+                done_finish = True
+                break
+            if done_finish:
+                break
 
     fin_mm = float(np.linalg.norm(cur_p - path.goal.position_mm))
     fin_deg = float(deg_from_rad(rotation_angle_rad(cur_r, path.goal.rotation)))

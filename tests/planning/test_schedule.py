@@ -117,9 +117,10 @@ def test_fixator_never_exceeds_the_rate(path: SmoothPath, k: int, graduation: fl
 def test_fixator_paper_case_golden(path: SmoothPath) -> None:
     sch = fixator_schedule(PROBLEM.scene, path)
     assert sch.passed and not sch.flags and sch.failure is None
-    assert sch.total_days == 236 and len(sch.sessions) == 236  # 237 with per-strut rounding
-    # the last readings are the 0.5 mm lattice point nearest the goal in pose (worst of
-    # mm / deg: 0.163), no longer the per-strut rounding (0.2045 mm / 0.000 deg)
+    assert sch.total_days == 238 and len(sch.sessions) == 238  # 237 + the finishing session
+    # a finishing session takes the rounded goal readings to the 0.5 mm lattice point nearest
+    # the goal in pose (worst of mm / deg: 0.163), from the per-strut rounding's 0.2045 mm /
+    # 0.000 deg
     assert sch.final_position_error_mm == pytest.approx(0.1455, abs=1e-3)
     assert sch.final_rotation_error_deg == pytest.approx(0.1635, abs=1e-3)
     assert not sch.final_error_flagged
@@ -135,9 +136,9 @@ def test_fixator_paper_case_golden(path: SmoothPath) -> None:
     assert first[0] == "1" and first[2] == sch.sessions[0].order_text
     assert sorted(int(x) for x in first[2].split("-")) == sorted(sch.sessions[0].order)
     js = sch.as_dict()
-    assert js["total_days"] == 236 and len(js["rows"]) == 237  # type: ignore[arg-type]
+    assert js["total_days"] == 238 and len(js["rows"]) == 239  # type: ignore[arg-type]
     assert js["rows"][0]["day"] == 0  # type: ignore[index]
-    assert len(js["day_travel_mm"]) == 236  # type: ignore[arg-type]
+    assert len(js["day_travel_mm"]) == 238  # type: ignore[arg-type]
     assert js["max_day_travel_mm"] == pytest.approx(max(js["day_travel_mm"]), abs=1e-4)  # type: ignore[arg-type]
     json.dumps(js, allow_nan=False)
 
