@@ -42,15 +42,18 @@ a multiple of ``graduation_mm``).
   ``resolution_mm`` (default 0.05 mm; strut steps sized from the Jacobian,
   refined if the bound is missed), so the certificate's between-sample bound
   costs at most half of that in margin.
-* The last setting is the graduation lattice point nearest the goal *in pose*
-  (:func:`final_readings`: among the ``2**6`` floor/ceil roundings of the goal's
-  lengths and their neighbours one graduation out, the one whose forward-kinematics
-  pose has the smallest worst of the reference point's, the farthest fragment point's
-  and the rotation error, each over its tolerance; in range of the active sizes and
-  passing every state condition), not each length rounded on its own; the final
-  pose error it leaves is reported and flagged when above
-  ``final_position_tolerance_mm`` / ``final_rotation_tolerance_deg``. After a swap
-  the last setting is chosen again on the new scales.
+* The pacing ends on the goal's lengths rounded to the graduation strut by strut.
+  A **finishing session** then takes them to the graduation lattice point nearest
+  the goal *in pose* (:func:`final_readings`: among the ``2**6`` floor/ceil
+  roundings of the goal's lengths and their neighbours one graduation out, the one
+  whose forward-kinematics pose has the smallest worst of the reference point's, the
+  farthest fragment point's and the rotation error, each over its tolerance; in range
+  of the active sizes and passing every state condition), when that is better: the
+  best of the ``_FINAL_TRIES`` best whose session passes every check of a session
+  (order search, clearance, limits, no swap) within what is left of the day, else of
+  a fresh day. None passing: the rounding stays. The final pose error left is
+  reported and flagged when above ``final_position_tolerance_mm`` /
+  ``final_rotation_tolerance_deg``.
 * Every reading outside the strut range is flagged with its day and session.
 
 Structures at risk (:mod:`planning.treatment`, from ``scene.treatment``)
