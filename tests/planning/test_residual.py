@@ -278,3 +278,37 @@ def test_follow_up_round_trip_reaches_the_true_goal(first_plan: dict[str, Any]) 
     rows = continue_prescription(first_plan, rx.as_dict(), k, read)["rows"]
     assert next(r["day"] for r in rows if r["phase"] == "correction") == k + 1
     assert max(r["day"] for r in rows) == k + rx.total_days
+
+
+FINE = PipelineSettings(motion=MotionSettings(schedule="fixator", graduation_mm=0.1), recovery=())
+
+
+@pytest.mark.slow
+def test_follow_up_prescription_on_a_fine_scale_ends_on_the_true_goal() -> None:
+    """The issue's round trip with the PRESCRIPTION's last readings as the final pose: on a
+    0.1 mm strut scale (a fine-adjustment strut) the fragment, mounted off by M_TRUE, ends
+    within 0.1 mm / 0.1 deg of the true goal once the follow-up's readings are turned (on the
+    default 0.5 mm scale the lattice itself is ~0.2 mm coarse: see the test above)."""
+    first = run_pipeline(_paper_problem(G0, PAPER_START), FINE, 0)
+    assert first.ok, first.reason
+    assert first.motion is not None and first.motion.fixator is not None
+    plan = first.motion.fixator.as_dict()
+    g = plan["graduation_mm"]
+    assert g == pytest.approx(0.1)
+    k = 60
+    ring_now = pose_from_readings(G0, readings_on_day(plan, k), [PAPER_START])
+    true_fragment = compose(ring_now, M_TRUE)
+    read = np.round(readings_on_day(plan, k) / g) * g
+    c = residual_correction(G0, read, true_fragment, PAPER_GOAL, guesses=[PAPER_START])
+    assert c.uncorrected_goal_error_mm > 1.5
+    problem = dataclasses.replace(
+        _paper_problem(c.geometry, c.measured_fragment), start=c.measured_fragment
+    )
+    again = run_pipeline(problem, FINE, 0)
+    assert again.ok, again.reason
+    assert again.motion is not None and again.motion.fixator is not None
+    last = again.motion.fixator.sessions[-1].readings_mm
+    np.testing.assert_allclose(last / g, np.round(last / g), atol=1e-6)  # on the scale
+    ring_rx = pose_from_readings(G0, last, [c.platform_goal])
+    r_mm, r_deg = pose_error(compose(ring_rx, M_TRUE), PAPER_GOAL)
+    assert r_mm <= 0.1 and r_deg <= 0.1
