@@ -1,8 +1,13 @@
 // The case form: case JSON <-> inputs, keep-out spheres added and removed, the API's field
 // problems shown inline at the field they name.
 
+import { entryMode, fillLists, labelledEntry, pruneLabelled, setEntryMode, skippedInMode } from "./clinical.js";
+
 const form = () => document.getElementById("case-form");
 let obstacleSerial = 0;
+// the case JSON last put into the form (stored or example): keys the form does not show are
+// kept from it when the form is read back
+let loaded = {};
 
 /** Split "a.b[2].c" into ["a", "b", 2, "c"]. */
 export function parsePath(path) {
@@ -116,36 +121,94 @@ function renumberObstacles() {
 
 const TEXT_FIELDS = new Set(["name", "description"]);
 
-/** The case JSON the form describes (numbers as typed; the API validates). */
+/** Delete ``parts`` from ``obj`` (no-op when absent). */
+function deleteIn(obj, parts) {
+  const parent = getIn(obj, parts.slice(0, -1));
+  if (parent && typeof parent === "object") delete parent[parts[parts.length - 1]];
+}
+
+/** ``base`` overlaid with ``top``: objects merged key by key, anything else (numbers, text,
+ * arrays) taken from ``top``. */
+function overlay(base, top) {
+  if (!base || typeof base !== "object" || Array.isArray(base) || !top || typeof top !== "object" || Array.isArray(top)) {
+    return top;
+  }
+  const out = { ...base };
+  for (const [k, v] of Object.entries(top)) out[k] = k in base ? overlay(base[k], v) : v;
+  return out;
+}
+
+/** The case JSON the form describes (numbers as typed; the API validates), over the case
+ * last loaded into the form: keys the form does not show are kept, the form's own fields
+ * replace theirs, and a field left empty drops the stored value (the API's default applies). */
 export function readCase() {
-  const data = { euler_convention: "ZYX", obstacles: [] };
+  const data = { euler_convention: "ZYX", obstacles: [], structures_at_risk: [] };
+  const omitted = [];
   const boneOn = document.getElementById("bone-on").checked;
   const fragmentOn = document.getElementById("fragment-on").checked;
   for (const input of inputs(form())) {
     const field = input.dataset.field;
+    if (!field) continue;
     const parts = parsePath(field);
     if (parts[0] === "bone_cylinder" && !boneOn) continue;
     if (parts[0] === "fragment" && !fragmentOn) continue;
+    if (skippedInMode(field)) continue;
     if (input.type === "hidden") {
       if (input.value) setIn(data, parts, input.value);
       continue;
     }
-    const value = TEXT_FIELDS.has(field) || input.dataset.rel === "name" ? input.value : readNumber(input);
+    const text = TEXT_FIELDS.has(field) || input.dataset.rel === "name" || input.tagName === "SELECT";
+    let value;
+    if (input.dataset.text !== undefined) value = input.value.trim() === "" ? null : input.value.trim();
+    else value = text ? input.value : readNumber(input);
     // an empty field with a name of its own is left out (the API's default applies, or it
     // says the field is required); an empty vector entry is sent as null (named by index)
-    if (value === null && typeof parts[parts.length - 1] !== "number") continue;
+    if (value === null && typeof parts[parts.length - 1] !== "number") {
+      omitted.push(parts);
+      continue;
+    }
     setIn(data, parts, value);
   }
-  if (!boneOn) data.bone_cylinder = null;
-  if (!fragmentOn) delete data.fragment;
-  return data;
+  if (Array.isArray(data.strut_colours) && data.strut_colours.every((c) => c === null)) {
+    delete data.strut_colours; // no colours given: none (all six, or none)
+    omitted.push(["strut_colours"]);
+  }
+  data.robot = data.robot || {};
+  data.robot.strut_sizes = data.robot.strut_sizes || [];
+  const clinical = entryMode() === "clinical";
+  const base = structuredClone(loaded);
+  if (clinical) {
+    pruneLabelled(data.clinical);
+    for (const key of ["start", "goal", "workspace"]) delete base[key]; // derived again
+    if (base.robot) {
+      delete base.robot.base_radius_mm; // the ring diameters set them
+      delete base.robot.platform_radius_mm;
+    }
+    if (base.clinical) {
+      delete base.clinical.deformity; // the form holds every deformity and mounting value
+      delete base.clinical.mounting;
+    }
+  } else {
+    delete base.clinical;
+  }
+  const out = overlay(base, data);
+  for (const parts of omitted) deleteIn(out, parts);
+  if (!boneOn) out.bone_cylinder = null;
+  if (!fragmentOn) delete out.fragment;
+  return out;
 }
 
-/** Put a case JSON into the form (every field the form has; others are dropped). */
-export function fillCase(data) {
+/** Put a case JSON into the form (every field the form has; the others are kept for
+ * :func:`readCase`). A clinical entry's signed values are shown with their labels. */
+export function fillCase(input) {
   clearErrors();
+  loaded = structuredClone(input);
+  const data = structuredClone(input);
+  if (data.clinical) data.clinical = labelledEntry(data.clinical);
+  setEntryMode(data.clinical ? "clinical" : "poses");
   document.getElementById("obstacle-list").replaceChildren();
   for (const ob of data.obstacles || []) addObstacle(ob);
+  fillLists(data);
   const bone = document.getElementById("bone-on");
   bone.checked = Boolean(data.bone_cylinder);
   const fragment = document.getElementById("fragment-on");
@@ -155,7 +218,9 @@ export function fillCase(data) {
     if (input.dataset.rel) continue;
     const v = getIn(data, parsePath(input.dataset.field));
     if (v === undefined || v === null) {
-      if (input.type === "hidden") input.value = "";
+      if (input.type === "hidden" || input.dataset.text !== undefined || /^clinical[.]/.test(input.dataset.field)) {
+        if (input.tagName !== "SELECT") input.value = "";
+      }
       continue;
     }
     input.value = String(v);
@@ -249,7 +314,7 @@ export function clearErrors(root = document) {
   });
   root.querySelectorAll(".has-error").forEach((e) => e.classList.remove("has-error"));
   if (root === document) {
-    for (const id of ["error-summary", "plan-error-summary"]) {
+    for (const id of ["error-summary", "plan-error-summary", "fu-error-summary"]) {
       const summary = document.getElementById(id);
       summary.hidden = true;
       summary.replaceChildren();

@@ -4,10 +4,11 @@ import * as api from "./api.js";
 import {
   addObstacle, clearErrors, fillCase, fillRobotDefaults, readCase, showProblems, showRanges, syncToggles,
 } from "./form.js";
-import { renderCertificate, renderRodPlot, renderSummary } from "./results.js";
+import { num, renderCertificate, renderRodPlot, renderSummary } from "./results.js";
 import { download, fixatorTable, renderPrintView, robotTable, scheduleSummary } from "./schedule.js";
 import { setupMeshes } from "./meshes.js";
 import { loadScene } from "./scene.js";
+import { renderMountingCheck, renderTrack, setupClinical, showDerived } from "./clinical.js";
 
 const $ = (id) => document.getElementById(id);
 const POLL_MS = 400;
@@ -49,6 +50,7 @@ async function saveCase() {
     : await api.post("cases", body);
   state.caseRecord = record;
   state.savedJson = text;
+  showDerived(record);
   return record;
 }
 
@@ -139,6 +141,8 @@ function showPlan(plan) {
   renderSummary(plan);
   renderCertificate(plan);
   renderRodPlot(plan, state.caseRecord.case.robot);
+  renderMountingCheck(plan);
+  renderTrack(plan);
   $("result").hidden = false;
   $("result").dataset.caseId = state.caseRecord.id;
   $("result").dataset.planId = plan.id;
@@ -154,6 +158,9 @@ function showPlan(plan) {
     $("schedule-table").replaceChildren();
     $("schedule").hidden = false;
   }
+  $("followup").hidden = !(s && s.usable && s.kind === "fixator");
+  $("fu-result").hidden = true;
+  state.prescriptionRows = s && s.rows ? s.rows : [];
   $("download-csv").disabled = !(s && s.usable);
   $("print-button").disabled = !(s && s.usable);
   $("verdict").focus();
@@ -198,7 +205,17 @@ async function init() {
   $("fragment-on").addEventListener("change", syncToggles);
   $("plan-form").addEventListener("submit", plan);
   $("download-csv").addEventListener("click", downloadCsv);
-  $("print-button").addEventListener("click", () => window.print());
+  $("print-button").addEventListener("click", () => {
+    renderPrintView(state.plan, state.caseRecord);
+    window.print();
+  });
+  setupClinical(applyRanges);
+  $("followup-form").addEventListener("submit", followUp);
+  $("fu-fill").addEventListener("click", fillFollowUp);
+  $("fu-print").addEventListener("click", () => {
+    renderPrintView(state.followUp.printPlan, state.followUp.caseRecord);
+    window.print();
+  });
   const syncFixator = () => { $("fixator-options").hidden = $("opt-schedule").value !== "fixator"; };
   $("opt-schedule").addEventListener("change", syncFixator);
   syncFixator();
@@ -217,6 +234,129 @@ async function init() {
   await loadRobotDefaults();
   applyRanges();
   document.body.dataset.ready = "true";
+}
+
+// --- follow-up: residual correction ----------------------------------------------------------
+
+/** The follow-up form's readings and pose from the shown prescription's row of that day. */
+function fillFollowUp() {
+  const day = Number($("fu-day").value);
+  const rows = (state.prescriptionRows || []).filter((r) => r.day <= day);
+  const row = rows[rows.length - 1];
+  if (!row) return;
+  row.readings_mm.forEach((v, i) => { $("followup-form").querySelector(`[data-field="strut_readings_mm[${i}]"]`).value = String(v); });
+  for (const key of ["position_mm", "euler_deg"]) {
+    if (!Array.isArray(row[key])) continue;
+    row[key].forEach((v, i) => {
+      $("followup-form").querySelector(`[data-field="measured_pose.${key}[${i}]"]`).value = String(Math.round(v * 1000) / 1000);
+    });
+  }
+}
+
+function readFollowUp() {
+  const body = { strut_readings_mm: [], measured_pose: { position_mm: [], euler_deg: [] } };
+  for (const input of $("followup-form").querySelectorAll("input[data-field]")) {
+    const t = input.value.trim().replace(",", ".");
+    const n = Number(t);
+    const value = t === "" ? null : Number.isFinite(n) ? n : input.value;
+    const m = input.dataset.field.match(/^(.*)\[(\d+)\]$/);
+    if (!m) { body[input.dataset.field] = value; continue; }
+    const parts = m[1].split(".");
+    let target = body;
+    for (const p of parts) target = target[p];
+    target[Number(m[2])] = value;
+  }
+  return body;
+}
+
+function fuStatus(text, busy = false) {
+  $("fu-status").textContent = text;
+  $("fu-button").disabled = busy;
+  $("fu-button").setAttribute("aria-busy", busy ? "true" : "false");
+}
+
+async function followUp(event) {
+  event.preventDefault();
+  clearErrors($("followup"));
+  $("fu-error-summary").hidden = true;
+  $("fu-result").hidden = true;
+  fuStatus("Checking the follow-up…", true);
+  let accepted;
+  try {
+    accepted = await api.post(`plans/${state.plan.id}/follow-ups`, readFollowUp());
+  } catch (err) {
+    fuStatus("");
+    if (err instanceof api.ApiError && err.problems.length) {
+      const first = showProblems(err.problems, {
+        root: $("followup-form"), title: "The server refused the follow-up", summaryId: "fu-error-summary",
+      });
+      fuStatus("The server refused the follow-up: see the messages at the fields.");
+      if (first) first.focus();
+    } else {
+      fuStatus(`Error: ${err.message}`);
+    }
+    return;
+  }
+  let fu;
+  for (;;) {
+    try {
+      fu = await api.get(`follow-ups/${accepted.id}`);
+    } catch (err) {
+      return fuStatus(`Error while following follow-up ${accepted.id}: ${err.message}`);
+    }
+    if (fu.job.state === "done") break;
+    if (fu.job.state === "failed") return fuStatus(`Follow-up ${accepted.id} failed: ${fu.job.error}`);
+    fuStatus(`Follow-up ${accepted.id}: re-planning, ${fu.job.state}, ${Math.round(fu.job.progress * 100)} %`, true);
+    await api.sleep(POLL_MS);
+  }
+  fuStatus(`Follow-up ${accepted.id} done (case ${fu.case_id} v${fu.case_version}).`);
+  await showFollowUp(fu);
+}
+
+async function showFollowUp(fu) {
+  const replan = await api.get(fu.plan_url);
+  const stored = await api.get(`cases/${fu.case_id}`);
+  const caseRecord = { id: fu.case_id, version: fu.case_version, case: stored.case };
+  const verdict = $("fu-verdict");
+  const ok = fu.verdict === "certified" || fu.ok === true;
+  verdict.textContent = ok ? "CERTIFIED: the re-planned motion passed every condition of the independent check"
+    : `NOT CERTIFIED: ${fu.verdict_reason || fu.verdict || "no usable prescription"}`;
+  verdict.className = `verdict ${ok ? "ok" : "bad"}`;
+  const dl = $("fu-summary");
+  dl.replaceChildren();
+  const add = (k, v) => {
+    const w = document.createElement("div");
+    const dt = document.createElement("dt");
+    const dd = document.createElement("dd");
+    dt.textContent = k;
+    dd.textContent = v;
+    w.append(dt, dd);
+    dl.appendChild(w);
+  };
+  const c = fu.correction || {};
+  const rx = fu.prescription;
+  add("follow-up", `day ${fu.day} of plan ${fu.previous_plan.id}; re-plan ${replan.id}`);
+  if (c.residual_mm !== undefined) add("residual (measured vs expected)", `${num(c.residual_mm, 3)} mm, ${num(c.residual_deg, 3)}°`);
+  table: {
+    const table = $("fu-table");
+    table.replaceChildren();
+    if (!rx) {
+      add("prescription", "none usable");
+      break table;
+    }
+    add("continued prescription", `days ${rx.first_day}–${rx.last_day} (${rx.correction_days} correction days after day ${fu.day})`);
+    const schedule = { ...(replan.schedule || {}), rows: rx.rows, total_days: rx.last_day, total_sessions: rx.rows.length };
+    fixatorTable(schedule, table);
+    state.followUp = { printPlan: { ...replan, schedule }, caseRecord };
+  }
+  $("fu-print").disabled = !rx;
+  // the next follow-up continues from this one
+  state.plan = replan;
+  state.caseRecord = caseRecord;
+  state.savedJson = null;
+  state.prescriptionRows = rx ? rx.rows : [];
+  $("fu-result").hidden = false;
+  verdict.focus();
 }
 
 init();

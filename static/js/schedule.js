@@ -1,6 +1,7 @@
 // Schedules: the robot trajectory summary, the fixator prescription table, CSV, print view.
 
-import { STRUT_COLOURS, num, verdictText } from "./results.js";
+import { num, verdictText } from "./results.js";
+import { trackTable } from "./clinical.js";
 
 function el(tag, attrs = {}, text) {
   const e = document.createElement(tag);
@@ -57,6 +58,8 @@ export function fixatorTable(schedule, table) {
   const head = el("tr");
   head.appendChild(el("th", { scope: "col" }, "day"));
   if (hasDate) head.appendChild(el("th", { scope: "col" }, "date"));
+  const hasPhase = rows.some((r) => r.phase);
+  if (hasPhase) head.appendChild(el("th", { scope: "col" }, "phase"));
   head.append(el("th", { scope: "col" }, "session"), el("th", { scope: "col" }, "strut order"));
   for (let i = 0; i < 6; i++) head.appendChild(strutHeader(i, colours));
   const hasSizes = rows.some((r) => Array.isArray(r.strut_sizes) && r.strut_sizes.length);
@@ -74,6 +77,7 @@ export function fixatorTable(schedule, table) {
     if (flags.some((f) => f !== "start" && f !== "hold" && !f.startsWith("swap"))) tr.className = "flagged";
     tr.appendChild(el("th", { scope: "row" }, String(r.day)));
     if (hasDate) tr.appendChild(el("td", {}, r.date || ""));
+    if (hasPhase) tr.appendChild(el("td", {}, r.phase ? `${r.phase}${r.prescription_day !== undefined && r.prescription_day !== null ? ` (day ${r.prescription_day})` : ""}` : ""));
     tr.append(el("td", { class: "num" }, String(r.session)), el("td", { class: "order" }, r.order || (r.day === 0 ? "as mounted" : "—")));
     const moved = new Set((r.moves || []).map((m) => m.strut));
     (r.readings_mm || []).forEach((v, i) => {
@@ -83,7 +87,7 @@ export function fixatorTable(schedule, table) {
     if (hasSizes) tr.appendChild(el("td", {}, (r.strut_sizes || []).join(" / ")));
     tr.append(
       el("td", { class: "num" }, r.worst_clearance_mm === null || r.worst_clearance_mm === undefined ? "" : num(r.worst_clearance_mm, 3)),
-      el("td", { class: "num" }, num(r.travel_mm, 3)),
+      el("td", { class: "num" }, r.travel_mm === undefined ? "" : num(r.travel_mm, 3)),
     );
     if (hasLimit) tr.appendChild(el("td", {}, r.limit || ""));
     tr.appendChild(el("td", {}, flags.join("; ")));
@@ -194,5 +198,10 @@ export function renderPrintView(plan, caseRecord) {
   if (fixator) fixatorTable(s, table);
   else if (s) robotTable(s, table);
   view.appendChild(table);
+  if (plan.deformity_track && plan.deformity_track.kind) {
+    const track = el("table", { class: "data print-table print-track" });
+    trackTable(plan.deformity_track, track);
+    view.appendChild(track);
+  }
   view.appendChild(el("p", { class: "signature" }, "Checked and approved by: ______________________   Date: ____________"));
 }
