@@ -335,6 +335,8 @@ export function elementFor(root, field, aliases = {}) {
   while (parts.length) {
     const path = joinPath(parts);
     const el = root.querySelector(`[data-field="${CSS.escape(path)}"]`);
+    // a field the entry mode hides (a derived start) is named in the summary only
+    if (el && el.closest("[hidden]")) return null;
     if (el) return el;
     // start.rod_lengths[4] -> start.rod_lengths -> start (a pose problem names the pose)
     parts = parts.slice(0, -1);
@@ -347,6 +349,7 @@ export function showProblems(problems, { root = form(), title = "The server refu
   const summary = document.getElementById(summaryId);
   const list = document.createElement("ul");
   let first = null;
+  let firstControl = null;
   for (const p of problems) {
     const el = elementFor(root, p.field, aliases);
     const li = document.createElement("li");
@@ -374,7 +377,9 @@ export function showProblems(problems, { root = form(), title = "The server refu
         if (anchor) anchor.insertAdjacentElement("afterend", msg);
         else el.appendChild(msg);
       }
-      first = first || control || el.querySelector("input, select, textarea") || el;
+      // focus: the first problem at a control of its own, else the first one shown
+      if (control) firstControl = firstControl || control;
+      first = first || [...el.querySelectorAll("input, select, textarea")].find((c) => !c.closest("[hidden]")) || el;
       const a = document.createElement("a");
       a.href = `#${id}`;
       a.textContent = text;
@@ -394,5 +399,5 @@ export function showProblems(problems, { root = form(), title = "The server refu
   summary.replaceChildren(h, list);
   summary.hidden = false;
   summary.focus();
-  return first;
+  return firstControl || first;
 }

@@ -8,7 +8,7 @@ import { num, renderCertificate, renderRodPlot, renderSummary } from "./results.
 import { download, fixatorTable, renderPrintView, robotTable, scheduleSummary } from "./schedule.js";
 import { setupMeshes } from "./meshes.js";
 import { loadScene } from "./scene.js";
-import { renderMountingCheck, renderTrack, setupClinical, showDerived } from "./clinical.js";
+import { entryMode, renderMountingCheck, renderTrack, setupClinical, showDerived } from "./clinical.js";
 
 const $ = (id) => document.getElementById(id);
 const POLL_MS = 400;
@@ -100,7 +100,9 @@ async function plan(event) {
 
 function refused(err, root, title, summaryId = "error-summary") {
   if (err instanceof api.ApiError && err.problems.length) {
-    const first = showProblems(err.problems, { root, title, summaryId });
+    // a clinical entry's derived start, goal and workspace are named at the entry
+    const aliases = entryMode() === "clinical" ? { start: "clinical", goal: "clinical", workspace: "clinical" } : {};
+    const first = showProblems(err.problems, { root, title, summaryId, aliases });
     status(`${title}: see the messages at the fields.`);
     if (first) first.focus();
   } else {

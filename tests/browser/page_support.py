@@ -135,3 +135,36 @@ def type_case(page: Any, case: dict[str, Any]) -> None:
             box.press_sequentially(str(value))
         else:
             box.fill(str(value))
+
+
+def clinical_case() -> dict[str, Any]:
+    data: dict[str, Any] = json.loads((ROOT / "examples" / "clinical_case.json").read_text())
+    return data
+
+
+def type_clinical(page: Any, case: dict[str, Any]) -> None:
+    """Type a case with a ``clinical`` entry through the form's clinical mode: name,
+    side and reference, each labelled value as magnitude and label, the frame, obstacles."""
+    page.check("#mode-clinical")
+    page.fill('[data-field="name"]', case["name"])
+    entry = case["clinical"]
+    page.select_option('[data-field="clinical.side"]', entry["side"])
+    page.select_option('[data-field="clinical.reference"]', entry.get("reference", "proximal"))
+    for block in ("deformity", "mounting"):
+        for key, value in entry.get(block, {}).items():
+            path = f"clinical.{block}.{key}"
+            if isinstance(value, dict):
+                unit = "deg" if "deg" in value else "mm"
+                page.fill(f'[data-field="{path}.{unit}"]', str(value[unit]))
+                page.select_option(f'[data-field="{path}.label"]', value["label"])
+            elif key.endswith(("_mm", "_deg")) and key != "rotary_offset_deg":
+                if value:
+                    raise ValueError(f"{path}: give signed values with their label here")
+            else:
+                page.fill(f'[data-field="{path}"]', str(value))
+    for name, value in flatten(entry["frame"], "clinical.frame").items():
+        page.fill(f'[data-field="{name}"]', str(value))
+    for _ in case.get("obstacles", []):
+        page.click("#add-obstacle")
+    for name, value in flatten(case.get("obstacles", []), "obstacles").items():
+        page.fill(f'[data-field="{name}"]', str(value))
