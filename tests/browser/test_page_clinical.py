@@ -19,6 +19,20 @@ def test_clinical_entry_planned_with_track_and_dates(open_page: Any, server: Ser
     case = clinical_case()
     type_clinical(page, case)
     expect(page.locator("#fs-start")).to_be_hidden()  # derived, not typed
+    # a nerve on the fragment at 0.8 mm/day and one strut size, through their list buttons
+    page.click("#add-structure")
+    row = '[data-field="structures_at_risk[0].{}"]'
+    page.fill(row.format("name"), "peroneal nerve")
+    page.select_option(row.format("location"), "fragment")
+    for i, v in enumerate([40, 0, -30]):
+        page.fill(row.format(f"point_mm[{i}]"), str(v))
+    page.fill(row.format("rate_mm_per_day"), "0.8")
+    page.click("#add-size")
+    size = '[data-field="robot.strut_sizes[0].{}"]'
+    for key, value in [("name", "standard"), ("colour", "blue")]:
+        page.fill(size.format(key), value)
+    for key, value in [("length_min_mm", 560), ("length_max_mm", 760), ("graduation_mm", 0.5)]:
+        page.fill(size.format(key), str(value))
     page.fill('[data-field="start_date"]', "2027-03-01")
     for i, colour in enumerate(COLOURS):
         page.fill(f'[data-field="strut_colours[{i}]"]', colour)
@@ -33,12 +47,17 @@ def test_clinical_entry_planned_with_track_and_dates(open_page: Any, server: Ser
         stored = api.get(f"/cases/{case_id}").json()["case"]
         plan = api.get(f"/plans/{plan_id}").json()
         direct = api.post("/cases", json=case).json()["case"]  # the example as a file gives
-    assert plan["verdict"] == "certified"
+    assert plan["verdict"] == "certified", plan.get("verdict_reason")
     # the form's clinical entry derives the same poses as the example file
     for key in ("start", "goal"):
         for part in ("position_mm", "euler_deg"):
             assert stored[key][part] == direct[key][part], (key, part)
     assert stored["start_date"] == "2027-03-01" and stored["strut_colours"] == COLOURS
+    assert stored["structures_at_risk"][0]["point_mm"] == [40, 0, -30]
+    assert stored["robot"]["strut_sizes"][0]["name"] == "standard"
+    assert plan["schedule"]["duration_set_by"].startswith("structure 'peroneal nerve'")
+    expect(page.locator("#schedule-summary")).to_contain_text("structure 'peroneal nerve'")
+    expect(page.locator("#schedule-table thead")).to_contain_text("strut sizes")
     derived = page.locator("#derived")
     expect(derived).to_contain_text("derived from the clinical entry")
     expect(derived).to_contain_text(f"{stored['start']['position_mm'][2]:.3f}"[:6])
@@ -126,3 +145,30 @@ def test_follow_up_through_the_form_continues_the_days(open_page: Any, server: S
     assert max(days) >= day + 1
     expect(page.locator("#fu-summary")).to_contain_text(f"day {day} of plan {plan_id}")
     save_shot(page.screenshot(full_page=True), "page-clinical-followup.png")
+
+
+def test_loaded_case_keeps_the_keys_the_form_does_not_show(open_page: Any, server: Server) -> None:
+    # the clinical example with a key the form has no field for, put into the form as a
+    # stored case is: the signed mounting offsets shown with labels, the rest kept
+    page, _watch = open_page()
+    case = clinical_case()
+    case["clinical"]["deformity"]["ap_translation_mm"] = -3  # = 3 mm lateral, signed
+    del case["clinical"]["deformity"]["ap_translation"]
+    case["robot"] = {"strut_sizes": [{"name": "std", "length_min_mm": 560, "length_max_mm": 760}]}
+    case["robot"]["strut_start_sizes"] = ["std"] * 6
+    page.evaluate("c => import('/static/js/form.js').then((m) => m.fillCase(c))", case)
+    expect(page.locator("#fs-clinical")).to_be_visible()
+    label = page.locator('[data-field="clinical.deformity.ap_translation.label"]')
+    assert label.input_value() == "lateral"
+    magnitude = page.locator('[data-field="clinical.deformity.ap_translation.mm"]')
+    assert magnitude.input_value() == "3"
+    page.select_option("#opt-schedule", "")
+    page.click("#plan-button")
+    page.wait_for_selector("#verdict.neutral, #verdict.ok", timeout=PLAN_TIMEOUT_MS)
+    case_id = page.locator("#result").get_attribute("data-case-id")
+    with server.api() as api:
+        stored = api.get(f"/cases/{case_id}").json()["case"]
+        direct = api.post("/cases", json=case).json()["case"]
+    assert stored["robot"]["strut_start_sizes"] == ["std"] * 6  # kept, not shown
+    assert stored["clinical"]["deformity"]["ap_translation"] == {"mm": 3, "label": "lateral"}
+    assert stored["start"] == direct["start"] and stored["goal"] == direct["goal"]
