@@ -215,7 +215,7 @@ async function init() {
   $("followup-form").addEventListener("submit", followUp);
   $("fu-fill").addEventListener("click", fillFollowUp);
   $("fu-print").addEventListener("click", () => {
-    renderPrintView(state.followUp.printPlan, state.followUp.caseRecord);
+    renderPrintView(state.followUp.printPlan, state.followUp.caseRecord, state.followUp.extra);
     window.print();
   });
   const syncFixator = () => { $("fixator-options").hidden = $("opt-schedule").value !== "fixator"; };
@@ -349,7 +349,10 @@ async function showFollowUp(fu) {
     add("continued prescription", `days ${rx.first_day}–${rx.last_day} (${rx.correction_days} correction days after day ${fu.day})`);
     const schedule = { ...(replan.schedule || {}), rows: rx.rows, total_days: rx.last_day, total_sessions: rx.rows.length };
     fixatorTable(schedule, table);
-    state.followUp = { printPlan: { ...replan, schedule }, caseRecord };
+    const extra = [["Follow-up", `day ${fu.day} of plan ${fu.previous_plan.id}: rows to day ${fu.day} as prescribed (history), ` +
+      `the readings entered at the follow-up, then the re-planned correction (days ${fu.day + 1}–${rx.last_day})`]];
+    state.followUp = { printPlan: { ...replan, schedule }, caseRecord, extra };
+    renderPrintView(state.followUp.printPlan, caseRecord, extra);
   }
   $("fu-print").disabled = !rx;
   // the next follow-up continues from this one

@@ -159,7 +159,7 @@ export function download(text, filename, type = "text/csv") {
 }
 
 /** The print view: reads as a prescription (case, date, robot, rows, certificate verdict). */
-export function renderPrintView(plan, caseRecord) {
+export function renderPrintView(plan, caseRecord, extra = []) {
   const view = document.getElementById("print-view");
   view.replaceChildren();
   const s = plan.schedule;
@@ -188,6 +188,7 @@ export function renderPrintView(plan, caseRecord) {
       `${num(s.rate_mm_per_day, 3)} mm/day, strut graduation ${num(s.graduation_mm, 3)} mm`);
     if (s.start_date) add("Dates", `day 0 (readings as mounted) ${s.start_date}, last day ${s.end_date || "—"}`);
     if (s.duration_set_by) add("Pace set by", String(s.duration_set_by));
+    for (const [k, val] of extra) add(k, val);
     add("Instructions", "Each session, turn the struts one at a time in the order given, each to its reading. " +
       "Day 0 gives the readings as mounted.");
   } else if (s) {

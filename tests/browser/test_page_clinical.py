@@ -5,6 +5,7 @@ entered through the form continues the day numbering."""
 
 from __future__ import annotations
 
+import io
 from typing import Any
 
 from page_support import Server, clinical_case, save_shot, type_case, type_clinical
@@ -145,6 +146,15 @@ def test_follow_up_through_the_form_continues_the_days(open_page: Any, server: S
     assert max(days) >= day + 1
     expect(page.locator("#fu-summary")).to_contain_text(f"day {day} of plan {plan_id}")
     save_shot(page.screenshot(full_page=True), "page-clinical-followup.png")
+    # its print view: the continued prescription, history and correction rows
+    page.emulate_media(media="print")
+    save_shot(page.screenshot(), "page-clinical-followup-print.png")
+    from pypdf import PdfReader
+
+    reader = PdfReader(io.BytesIO(page.pdf(format="A4")))
+    text = " ".join(pg.extract_text() for pg in reader.pages)
+    assert "Strut adjustment prescription" in text and f"Follow-up day {day} of plan" in text
+    assert "history" in text and "correction" in text and "CERTIFIED" in text
 
 
 def test_loaded_case_keeps_the_keys_the_form_does_not_show(open_page: Any, server: Server) -> None:
