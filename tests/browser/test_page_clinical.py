@@ -82,7 +82,7 @@ def test_clinical_entry_planned_with_track_and_dates(open_page: Any, server: Ser
 
 
 def test_bad_clinical_entry_shown_at_its_field(open_page: Any, server: Server) -> None:
-    page, watch = open_page()
+    page, watch = open_page(width=640, height=400, scale=2)  # 200 % zoom of 1280x800
     watch.expect_status(422)
     case = clinical_case()
     case["clinical"]["deformity"]["ap_angulation"] = {"deg": 95, "label": "varus"}
@@ -98,6 +98,12 @@ def test_bad_clinical_entry_shown_at_its_field(open_page: Any, server: Server) -
     expect(summary).to_contain_text("clinical.deformity.ap_angulation.deg")
     focused = page.evaluate("document.activeElement.dataset.field")
     assert focused == "clinical.deformity.ap_angulation.deg"
+    # the clinical form at 200 %: no sideways scrolling; the mode switch from the keyboard
+    assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
+    page.focus("#mode-clinical")
+    page.keyboard.press("ArrowUp")  # radio group: the arrow keys choose
+    expect(page.locator("#fs-clinical")).to_be_hidden()
+    expect(page.locator("#fs-start")).to_be_visible()
     with server.api() as api:
         assert api.get("/cases").json()["count"] == before  # nothing stored
 
