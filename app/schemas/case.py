@@ -532,7 +532,12 @@ class CaseSpec(_Strict):
             derived = derive(v, robot.to_geometry())
         except DerivationError as err:
             raise ValueError(str(err)) from None
-        for name, given, pose in (("start", start, derived.start), ("goal", goal, derived.goal)):
+        checked = [("start", start, derived.start), ("goal", goal, derived.goal)]
+        if info.data.get("follow_up") is not None:
+            # a follow-up version starts where the radiographs measured the fragment, not
+            # where the entry (the deformity at mounting) put it; its goal is the entry's
+            checked = checked[1:]
+        for name, given, pose in checked:
             entered = given.to_pose()
             dp = float(np.linalg.norm(entered.position_mm - pose.position_mm))
             da = math.degrees(float(rotation_angle_rad(entered.rotation, pose.rotation)))

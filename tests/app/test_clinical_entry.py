@@ -277,3 +277,35 @@ def test_distal_reference_labels_map_through_the_reference() -> None:
     )
     np.testing.assert_allclose(signed.start.position_mm, want.position_mm, atol=1e-12)
     assert case({"axial_offset": {"mm": 250, "label": "distal"}}).start != signed.start
+
+
+def test_a_follow_up_version_of_a_clinical_case_starts_at_the_measured_pose() -> None:
+    """The entry fixes the start at mounting; a follow-up version (with its record) starts
+    where the radiographs measured the fragment, and its goal must still be the entry's."""
+    stored = validate_case(json.loads(EXAMPLE.read_text())).model_dump(mode="json")
+    start = stored["start"]
+    moved = {
+        "position_mm": [x + d for x, d in zip(start["position_mm"], (2.0, -1.0, 3.0), strict=True)],
+        "euler_deg": [x + 1.0 for x in start["euler_deg"]],
+    }
+    ident = {"position_mm": [0.0, 0.0, 0.0], "euler_deg": [0.0, 0.0, 0.0]}
+    record = {
+        "previous_plan_id": "p1",
+        "previous_case_version": 1,
+        "day": 30,
+        "strut_readings_mm": [650.0] * 6,
+        "expected_readings_mm": [650.0] * 6,
+        "measured_pose": moved,
+        "predicted_pose": moved,
+        "mounting": ident,
+        "previous_mounting": ident,
+        "platform_pose": moved,
+        "platform_goal": stored["goal"],
+    }
+    without = {**stored, "start": moved}
+    assert any(p["field"] == "clinical" for p in problems(without))
+    case = validate_case({**without, "follow_up": record})
+    np.testing.assert_allclose(case.start.position_mm, moved["position_mm"])
+    assert case.clinical is not None  # the entry is kept: the track stays in clinical terms
+    off_goal = {**without, "follow_up": record, "goal": moved}
+    assert any(p["field"] == "clinical" for p in problems(off_goal))
