@@ -426,13 +426,7 @@ def tilt_witness_uz(
 
 def subdivided_2d(points: FloatArray, step: float) -> FloatArray:
     """The same 2-D polyline, every segment cut into pieces at most ``step`` long."""
-    p = np.asarray(points, dtype=float)
-    out = []
-    for a, b in itertools.pairwise(p):
-        k = max(int(np.ceil(np.linalg.norm(b - a) / step)), 1)
-        out.append(a + np.linspace(0.0, 1.0, k + 1)[:-1, None] * (b - a))
-    out.append(p[-1:])
-    return np.vstack(out)
+    return subdivided(points, step)  # dimension-agnostic
 
 
 def relax_axis_witness(
