@@ -42,18 +42,9 @@ a multiple of ``graduation_mm``).
   ``resolution_mm`` (default 0.05 mm; strut steps sized from the Jacobian,
   refined if the bound is missed), so the certificate's between-sample bound
   costs at most half of that in margin.
-* The pacing ends on the goal's lengths rounded to the graduation strut by strut.
-  A **finishing session** then takes them to the graduation lattice point nearest
-  the goal *in pose* (:func:`final_readings`: among the ``2**6`` floor/ceil
-  roundings of the goal's lengths and their neighbours one graduation out, the one
-  whose forward-kinematics pose has the smallest worst of the reference point's, the
-  farthest fragment point's and the rotation error, each over its tolerance; in range
-  of the active sizes and passing every state condition), when that is better: the
-  best of the ``_FINAL_TRIES`` best whose session passes every check of a session
-  (order search, clearance, limits, no swap) within what is left of the day, else of
-  a fresh day. None passing: the rounding stays. The final pose error left is
-  reported and flagged when above ``final_position_tolerance_mm`` /
-  ``final_rotation_tolerance_deg``.
+* The last setting is the goal's lengths rounded to the graduation; the final
+  pose error this leaves is reported and flagged when above
+  ``final_position_tolerance_mm`` / ``final_rotation_tolerance_deg``.
 * Every reading outside the strut range is flagged with its day and session.
 
 Structures at risk (:mod:`planning.treatment`, from ``scene.treatment``)
@@ -105,11 +96,7 @@ from typing import Any
 
 import numpy as np
 
-from planning.certify import (
-    DEFAULT_CONDITION_NUMBER_MAX,
-    StateMargins,
-    pose_sequence_conditions,
-)
+from planning.certify import DEFAULT_CONDITION_NUMBER_MAX, StateMargins
 from planning.errors import InvalidInputError
 from planning.fixator import (
     DEFAULT_RESOLUTION_MM,
@@ -123,13 +110,7 @@ from planning.fixator import (
     plan_session,
 )
 from planning.pose import euler_deg_from_matrix, rotation_angle_rad
-from planning.robot import (
-    HexapodGeometry,
-    StrutSize,
-    forward_kinematics,
-    jacobian,
-    rod_lengths_mm,
-)
+from planning.robot import HexapodGeometry, StrutSize, jacobian, rod_lengths_mm
 from planning.scene import Scene
 from planning.smoothing import SmoothPath
 from planning.trajectory import RodTrajectory
@@ -1280,223 +1261,6 @@ def _round_columns(x: FloatArray, grads_mm: FloatArray) -> FloatArray:
     return out
 
 
-_FINAL_OFFSETS = np.array(list(itertools.product((-1.0, 0.0, 1.0, 2.0), repeat=6)))  # (4096, 6)
-_FINAL_EXACT = 48  # lattice points ranked by first-order error that get exact FK
-_FINAL_TRIES = 8  # best last settings tried for the finishing session
-
-
-def _final_worst(
-    e_mm: float, e_rad: float, rho_mm: float, pos_scale_mm: float, rot_scale_deg: float
-) -> float:
-    """Score of a final pose error (as :func:`final_readings`): the worst of the reference
-    point's, the farthest fragment point's (bound) and the rotation error over its scale."""
-    s_p = max(float(pos_scale_mm), 1e-9)
-    s_r = max(float(rad_from_deg(rot_scale_deg)), 1e-12)
-    s_f = s_p + rho_mm * s_r
-    e_f = e_mm + rho_mm * e_rad
-    return float(
-        max(e_mm / s_p, e_rad / s_r, e_f / s_f) + 1e-6 * (e_mm / s_p + e_rad / s_r + e_f / s_f)
-    )
-
-
-@dataclass(frozen=True)
-class FinalReadings:
-    """The chosen last setting and the pose it leaves (:func:`final_readings`).
-
-    Attributes
-    ----------
-    readings_mm : (6,) float
-        The last readings, each a multiple of its strut's graduation.
-    position_mm : (3,) float
-        Reference point of the forward-kinematics pose of the readings, base frame.
-    rotation : (3, 3) float
-        Its rotation, base frame.
-    position_error_mm : float
-        Reference point's distance from the goal's.
-    rotation_error_deg : float
-        Rotation angle between the pose and the goal.
-    farthest_error_mm : float
-        Bound on any fragment point's distance from its goal place:
-        ``position_error_mm + rho * rotation_error`` (``rho``: the fragment's radius).
-    candidates : int
-        Lattice points examined (first order), before the limit and state checks.
-    rounded : bool
-        ``True`` when no lattice point passed the checks and the per-strut rounding
-        of the goal lengths was kept.
-    """
-
-    readings_mm: FloatArray
-    position_mm: FloatArray
-    rotation: FloatArray
-    position_error_mm: float
-    rotation_error_deg: float
-    farthest_error_mm: float
-    candidates: int
-    rounded: bool = False
-
-
-def final_readings(
-    scene: Scene,
-    goal_position_mm: FloatArray,
-    goal_rotation: FloatArray,
-    graduations_mm: FloatArray,
-    position_scale_mm: float,
-    rotation_scale_deg: float,
-    condition_number_max: float = DEFAULT_CONDITION_NUMBER_MAX,
-    end_mm: float = 0.0,
-    n_best: int = 1,
-) -> FinalReadings:
-    """The last readings: the graduation lattice point nearest the goal in pose.
-
-    The goal's strut lengths ``t`` are not rounded strut by strut: among the lattice
-    points ``(floor(t / g) + k) * g``, ``k`` in ``{-1, 0, 1, 2}`` per strut (the
-    ``2**6`` floor/ceil roundings and their neighbours one graduation out), the
-    :data:`_FINAL_EXACT` best by the first-order pose error (``J^-1 dL``) are solved
-    exactly (Newton forward kinematics from the goal) and the one with the smallest
-    score ``max(e_p / s_p, e_r / s_r, e_f / (s_p + rho s_r))`` is chosen (``e_p``
-    reference point error, ``e_r`` rotation error, ``e_f`` the farthest fragment point's
-    bound; ``s_p``, ``s_r`` the scales given, the final-error tolerances), ties by the sum
-    of the three. A candidate is admitted only if every reading is inside its strut's
-    range (its active size's, at least ``end_mm`` from the size's ends) -- a strut whose
-    plain rounding is itself outside keeps that rounding (the prescription's swap logic
-    handles it) -- and its pose passes every state condition of the certificate
-    (clearance, hinge and strut limits, condition number) in ``scene``.
-
-    Parameters
-    ----------
-    scene : Scene
-        The real scene, with the active strut sizes in its geometry.
-    goal_position_mm : (3,) float
-        Goal reference point, base frame.
-    goal_rotation : (3, 3) float
-        Goal rotation, base frame.
-    graduations_mm : (6,) float
-        Each strut's scale step (0: that strut is not rounded).
-    position_scale_mm, rotation_scale_deg : float
-        Error scales of the score (> 0), mm and deg.
-    condition_number_max : float
-        Bound of the condition-number condition.
-    end_mm : float
-        Least distance of a reading from the end of its size (only with strut sizes).
-
-    n_best : int
-        Keep this many admitted candidates, best first (:func:`ranked_final_readings`).
-
-    Returns
-    -------
-    FinalReadings
-        With ``rounded`` set when no candidate passed (the per-strut rounding is returned).
-    """
-    return ranked_final_readings(
-        scene,
-        goal_position_mm,
-        goal_rotation,
-        graduations_mm,
-        position_scale_mm,
-        rotation_scale_deg,
-        condition_number_max,
-        end_mm,
-        n_best,
-    )[0]
-
-
-def ranked_final_readings(
-    scene: Scene,
-    goal_position_mm: FloatArray,
-    goal_rotation: FloatArray,
-    graduations_mm: FloatArray,
-    position_scale_mm: float,
-    rotation_scale_deg: float,
-    condition_number_max: float = DEFAULT_CONDITION_NUMBER_MAX,
-    end_mm: float = 0.0,
-    n_best: int = 1,
-) -> list[FinalReadings]:
-    """:func:`final_readings`' admitted candidates, best first (at most ``n_best``; the
-    plain rounding alone, ``rounded`` set, when none is admitted)."""
-    g = scene.geometry
-    p_goal = np.asarray(goal_position_mm, dtype=float)
-    r_goal = np.asarray(goal_rotation, dtype=float)
-    grads = np.asarray(graduations_mm, dtype=float)
-    t = rod_lengths_mm(g, p_goal, r_goal)[0]
-    step = np.where(grads > 0, grads, 0.0)
-    safe = np.where(grads > 0, grads, 1.0)
-    plain = np.where(grads > 0, np.round(t / safe) * safe, t)
-    base = np.where(grads > 0, np.floor(t / safe) * safe, t)
-    offsets = np.where(grads[None, :] > 0, _FINAL_OFFSETS, 0.0)
-    lattice = np.unique(base[None, :] + offsets * step[None, :], axis=0)
-    rho = fragment_radius_mm(scene)
-    s_p = max(float(position_scale_mm), 1e-9)
-    s_r = max(float(rad_from_deg(rotation_scale_deg)), 1e-12)
-    s_f = s_p + rho * s_r
-
-    def score(e_p: FloatArray, e_r: FloatArray) -> FloatArray:
-        e_f = e_p + rho * e_r
-        worst = np.maximum(np.maximum(e_p / s_p, e_r / s_r), e_f / s_f)
-        return np.asarray(worst + 1e-6 * (e_p / s_p + e_r / s_r + e_f / s_f), dtype=float)
-
-    # limits: every reading in its strut's range; away from its size's ends when sized
-    lo, hi = (np.asarray(x, dtype=float) for x in g.rod_length_limits_mm)
-    margin = end_mm if g.strut_sizes else 0.0
-    inside = (lattice >= lo[None, :] + margin - 1e-9) & (lattice <= hi[None, :] - margin + 1e-9)
-    inside |= np.abs(lattice - plain[None, :]) <= 1e-9
-    lattice = lattice[np.all(inside, axis=1)]
-    n_lattice = int(lattice.shape[0])
-    chosen: list[FinalReadings] = []
-    if n_lattice:
-        inv = np.linalg.inv(jacobian(g, p_goal, r_goal)[0])  # twist per unit strut change
-        tw = (lattice - t[None, :]) @ inv.T
-        first = score(np.linalg.norm(tw[:, :3], axis=1), np.linalg.norm(tw[:, 3:], axis=1))
-        best = lattice[np.argsort(first, kind="stable")[:_FINAL_EXACT]]
-        has_plain = bool(np.any(np.all(np.abs(lattice - plain[None, :]) <= 1e-9, axis=1)))
-        if has_plain and not np.any(np.all(np.abs(best - plain[None, :]) <= 1e-9, axis=1)):
-            best = np.vstack([best, plain[None, :]])  # the rounding is always compared
-        fk = forward_kinematics(g, best, p_goal, r_goal)
-        e_p = np.linalg.norm(fk.position_mm - p_goal[None, :], axis=1)
-        e_r = np.asarray(rotation_angle_rad(fk.rotation, r_goal), dtype=float)
-        exact = np.where(fk.converged, score(e_p, e_r), np.inf)
-        for k in np.argsort(exact, kind="stable"):
-            if not np.isfinite(exact[k]):
-                break
-            seq = pose_sequence_conditions(
-                scene,
-                fk.position_mm[k : k + 1],
-                fk.rotation[k : k + 1],
-                [0.0],
-                condition_number_max,
-            )
-            if all(c.passed for c in seq.conditions):
-                chosen.append(
-                    FinalReadings(
-                        readings_mm=best[k].copy(),
-                        position_mm=fk.position_mm[k].copy(),
-                        rotation=fk.rotation[k].copy(),
-                        position_error_mm=float(e_p[k]),
-                        rotation_error_deg=float(deg_from_rad(e_r[k])),
-                        farthest_error_mm=float(e_p[k] + rho * e_r[k]),
-                        candidates=n_lattice,
-                    )
-                )
-                if len(chosen) >= n_best:
-                    break
-    if not chosen:  # nothing passed: the plain rounding, checked by the sessions
-        fk = forward_kinematics(g, plain, p_goal, r_goal)
-        e_p1 = float(np.linalg.norm(fk.position_mm[0] - p_goal))
-        e_r1 = float(rotation_angle_rad(fk.rotation[0], r_goal))
-        chosen = [
-            FinalReadings(
-                readings_mm=plain,
-                position_mm=fk.position_mm[0].copy(),
-                rotation=fk.rotation[0].copy(),
-                position_error_mm=e_p1,
-                rotation_error_deg=float(deg_from_rad(e_r1)),
-                farthest_error_mm=e_p1 + rho * e_r1,
-                candidates=n_lattice,
-                rounded=True,
-            )
-        ]
-    return chosen
-
-
 def _prescribe(
     scene: Scene,
     path: SmoothPath,
@@ -1515,8 +1279,6 @@ def _prescribe(
     target_mm = rod_lengths_mm(g, dense.positions_mm, dense.rotations)  # (D, 6)
     grads = _graduations(g, cfg.graduation_mm)
     readings = _round_columns(target_mm, grads)
-    pos_scale = cfg.position_tolerance_mm
-
     final_mm = readings[-1].copy()
     start_mm = target_mm[0].copy()
     start_sizes = g.strut_active_sizes
@@ -1711,83 +1473,6 @@ def _prescribe(
         if sess_no > k_day:
             day_no, sess_no = day_no + 1, 1
             budget = new_day()
-
-    if failure is None and not notes and np.allclose(cur_mm, final_mm, rtol=0.0, atol=1e-9):
-        # finishing session: from the goal's lengths rounded strut by strut to the lattice
-        # point nearest the goal in pose, when that is better and one session does it
-        # within a day's allowance with every check passed (else the rounding stays)
-        e_now = float(np.linalg.norm(cur_p - path.goal.position_mm))
-        r_now = float(rotation_angle_rad(cur_r, path.goal.rotation))
-        now = _final_worst(e_now, r_now, rho, pos_scale, cfg.final_rotation_tolerance_deg)
-        ranked = ranked_final_readings(
-            scene,
-            path.goal.position_mm,
-            path.goal.rotation,
-            grads,
-            pos_scale,
-            cfg.final_rotation_tolerance_deg,
-            condition_number_max,
-            cfg.resolution_mm,
-            _FINAL_TRIES,
-        )
-        full = dataclasses.replace(cfg, pace_fraction=1.0)
-        n_last = len(readings) - 1
-        for cand in ranked:
-            better = _final_worst(
-                cand.position_error_mm,
-                float(rad_from_deg(cand.rotation_error_deg)),
-                rho,
-                pos_scale,
-                cfg.final_rotation_tolerance_deg,
-            )
-            if cand.rounded or better >= now - 1e-9:
-                continue
-            fresh = (
-                budget.travel_mm >= cfg.rate_mm_per_day
-                and budget.rotation_rad >= rate_rad
-                and bool(np.all(budget.points_mm >= point_rates))
-            )
-            tries = [(budget, False)] + ([] if fresh else [(new_day(), True)])
-            done_finish = False
-            for day_budget, next_day in tries:
-                att = _attempt_session(
-                    scene,
-                    cur_mm,
-                    cur_p,
-                    cur_r,
-                    [(n_last, cand.readings_mm)],
-                    day_budget,
-                    full,
-                    condition_number_max,
-                    target_mm,
-                    points,
-                )
-                moves_checked += att.moves_checked
-                if att.chosen is None or att.chosen[3].swaps:
-                    continue
-                if next_day:
-                    day_no, sess_no, budget = day_no + 1, 1, day_budget
-                _, q, plan, _ = att.chosen
-                for m in plan.moves:
-                    for name, v in m.worst_margins.items():
-                        worst[name] = min(worst.get(name, float("inf")), v)
-                cur_mm = q.copy()
-                cur_p, cur_r = plan.end_position_mm.copy(), plan.end_rotation.copy()
-                budget.travel_mm -= plan.travel_mm
-                budget.rotation_rad -= plan.rotation_rad
-                if len(points):
-                    budget.points_mm = budget.points_mm - plan.point_travel_mm
-                moves = tuple(
-                    StrutMove(m.strut + 1, m.reading_mm, m.clearance_mm, m.travel_mm)
-                    for m in plan.moves
-                )
-                record(tuple(s + 1 for s in plan.order), moves, plan)
-                flags.extend(_range_flags(g, cur_mm, day_no, sess_no))
-                final_mm = cur_mm.copy()
-                done_finish = True
-                break
-            if done_finish:
-                break
 
     fin_mm = float(np.linalg.norm(cur_p - path.goal.position_mm))
     fin_deg = float(deg_from_rad(rotation_angle_rad(cur_r, path.goal.rotation)))

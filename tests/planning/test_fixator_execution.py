@@ -110,10 +110,7 @@ def test_paper_case_strut_by_strut_stays_clear(seed: int) -> None:
         moved = np.array([mv.reading_mm for mv in s.moves])
         assert np.allclose(moved / g, np.round(moved / g))
     goal = rod_lengths_mm(PROBLEM.scene.geometry, PROBLEM.goal.position_mm, PROBLEM.goal.rotation)
-    near = np.floor(goal[0] / g) * g  # the last setting: a lattice point by the goal
-    assert np.all(
-        (sch.sessions[-1].readings_mm >= near - g) & (sch.sessions[-1].readings_mm <= near + 2 * g)
-    )
+    assert np.allclose(sch.sessions[-1].readings_mm, np.round(goal[0] / g) * g)
     assert sch.final_position_error_mm <= g and not sch.final_error_flagged
 
 

@@ -33,7 +33,6 @@ from planning.robot import (
     rod_lengths_mm,
 )
 from planning.scene import Box, PlanningProblem, Scene, Sphere
-from planning.schedule import final_readings
 
 G0 = default_geometry()
 PAPER_START = Pose.from_euler_deg([10.0, 10.0, 560.0], [12.0, 15.0, 10.0])
@@ -253,26 +252,6 @@ def test_follow_up_round_trip_reaches_the_true_goal(first_plan: dict[str, Any]) 
     assert r_mm == pytest.approx(rx.final_position_error_mm, abs=1e-6)
     assert r_deg == pytest.approx(rx.final_rotation_error_deg, abs=1e-6)
     assert r_mm <= g and r_deg <= rx.settings.final_rotation_tolerance_deg
-    # ... and they are the lattice point nearest the true goal (final_readings): within the
-    # bound measured over 200 random 2 mm / 1.5 deg mountings at this graduation (0.206 mm /
-    # 0.199 deg; 0.1 mm / 0.1 deg is on the 0.5 mm lattice for only 9 of them), never worse
-    # than rounding each strut of the corrected goal (the worst of mm and deg, over tolerance)
-    fin = final_readings(
-        problem.scene,
-        PAPER_GOAL.position_mm,
-        PAPER_GOAL.rotation,
-        np.full(6, g),
-        g,
-        rx.settings.final_rotation_tolerance_deg,
-    )
-    np.testing.assert_allclose(last, fin.readings_mm, atol=1e-9)
-    assert r_mm <= 0.21 and r_deg <= 0.2
-    plain = np.round(c.goal_readings_mm / g) * g
-    p_mm, p_deg = pose_error(
-        compose(pose_from_readings(G0, plain, [c.platform_goal]), M_TRUE), PAPER_GOAL
-    )
-    tol_deg = rx.settings.final_rotation_tolerance_deg
-    assert max(r_mm / g, r_deg / tol_deg) <= max(p_mm / g, p_deg / tol_deg) + 1e-9
     # and it continues the old one: day 0 of the new prescription is today's readings
     np.testing.assert_allclose(rx.start_strut_lengths_mm, read, atol=1e-7)
     rows = continue_prescription(first_plan, rx.as_dict(), k, read)["rows"]

@@ -10,14 +10,8 @@ from motion_paths import detour, paper_problem
 
 from planning.certify import scene_state_margins
 from planning.errors import InvalidInputError
-from planning.pose import rotation_angle_rad
 from planning.robot import forward_kinematics, rod_lengths_mm
-from planning.schedule import (
-    FixatorSettings,
-    final_readings,
-    fixator_schedule,
-    robot_schedule,
-)
+from planning.schedule import FixatorSettings, fixator_schedule, robot_schedule
 from planning.smoothing import SmoothPath, smooth_path
 from planning.trajectory import fit_trajectory
 
@@ -83,33 +77,10 @@ def test_fixator_never_exceeds_the_rate(path: SmoothPath, k: int, graduation: fl
     for st in sch.sessions:  # every strut turned is set to the scale; the others keep theirs
         moved = np.array([mv.reading_mm for mv in st.moves])
         assert np.allclose(moved / graduation, np.round(moved / graduation))
-    # the last readings: the lattice point nearest the goal in pose (final_readings), on
-    # the scale, never worse than the per-strut rounding of the goal's lengths
-    fin = final_readings(
-        PROBLEM.scene,
-        PROBLEM.goal.position_mm,
-        PROBLEM.goal.rotation,
-        np.full(6, graduation),
-        graduation,
-        cfg.final_rotation_tolerance_deg,
-    )
-    assert not fin.rounded
-    np.testing.assert_allclose(sch.sessions[-1].readings_mm, fin.readings_mm, atol=1e-9)
-    assert sch.final_position_error_mm == pytest.approx(fin.position_error_mm, abs=1e-6)
-    assert sch.final_rotation_error_deg == pytest.approx(fin.rotation_error_deg, abs=1e-6)
     goal_len = rod_lengths_mm(
         PROBLEM.scene.geometry, PROBLEM.goal.position_mm, PROBLEM.goal.rotation
     )[0]
-    plain = forward_kinematics(
-        PROBLEM.scene.geometry,
-        np.round(goal_len / graduation) * graduation,
-        PROBLEM.goal.position_mm,
-        PROBLEM.goal.rotation,
-    )
-    p_mm = float(np.linalg.norm(plain.position_mm[0] - PROBLEM.goal.position_mm))
-    p_deg = float(np.degrees(rotation_angle_rad(plain.rotation[0], PROBLEM.goal.rotation)))
-    worst = max(fin.position_error_mm / graduation, fin.rotation_error_deg / 0.5)
-    assert worst <= max(p_mm / graduation, p_deg / 0.5) + 1e-12
+    assert np.allclose(sch.sessions[-1].readings_mm, np.round(goal_len / graduation) * graduation)
     # a 46.65 mm path at 1 mm/day cannot take fewer than 47 days
     assert sch.total_days >= 47
 
@@ -117,12 +88,8 @@ def test_fixator_never_exceeds_the_rate(path: SmoothPath, k: int, graduation: fl
 def test_fixator_paper_case_golden(path: SmoothPath) -> None:
     sch = fixator_schedule(PROBLEM.scene, path)
     assert sch.passed and not sch.flags and sch.failure is None
-    assert sch.total_days == 238 and len(sch.sessions) == 238  # 237 + the finishing session
-    # a finishing session takes the rounded goal readings to the 0.5 mm lattice point nearest
-    # the goal in pose (worst of mm / deg: 0.163), from the per-strut rounding's 0.2045 mm /
-    # 0.000 deg
-    assert sch.final_position_error_mm == pytest.approx(0.1455, abs=1e-3)
-    assert sch.final_rotation_error_deg == pytest.approx(0.1635, abs=1e-3)
+    assert sch.total_days == 237 and len(sch.sessions) == 237
+    assert sch.final_position_error_mm == pytest.approx(0.2045, abs=1e-3)  # 0.5 mm rounding
     assert not sch.final_error_flagged
     _recheck(sch, 1.0, 1)
     # worst certified clearance over every single-strut move (its between-samples bound follows
@@ -136,9 +103,9 @@ def test_fixator_paper_case_golden(path: SmoothPath) -> None:
     assert first[0] == "1" and first[2] == sch.sessions[0].order_text
     assert sorted(int(x) for x in first[2].split("-")) == sorted(sch.sessions[0].order)
     js = sch.as_dict()
-    assert js["total_days"] == 238 and len(js["rows"]) == 239  # type: ignore[arg-type]
+    assert js["total_days"] == 237 and len(js["rows"]) == 238  # type: ignore[arg-type]
     assert js["rows"][0]["day"] == 0  # type: ignore[index]
-    assert len(js["day_travel_mm"]) == 238  # type: ignore[arg-type]
+    assert len(js["day_travel_mm"]) == 237  # type: ignore[arg-type]
     assert js["max_day_travel_mm"] == pytest.approx(max(js["day_travel_mm"]), abs=1e-4)  # type: ignore[arg-type]
     json.dumps(js, allow_nan=False)
 
