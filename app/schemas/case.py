@@ -100,6 +100,16 @@ MeshSource = Callable[[str, str, str], TriangleMesh]
 raises :class:`planning.mesh.MeshError` (or ``LookupError`` for an unknown id)."""
 
 
+def _above_min(v: float, info: ValidationInfo) -> float:
+    """A ``*max*`` field validated against its ``*min*`` twin (declared before it)."""
+    assert info.field_name is not None
+    lo_name = info.field_name.replace("max", "min")
+    lo = info.data.get(lo_name)
+    if lo is not None and not lo < v:
+        raise ValueError(f"{info.field_name} {v} must be above {lo_name} {lo}")
+    return v
+
+
 class _Strict(BaseModel):
     # strict: a JSON true is not 1 mm and "7.5" is not a number (ints are accepted as floats)
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
@@ -173,13 +183,7 @@ class BoneCylinder(_Strict):
     )
     _mesh: TriangleMesh | None = PrivateAttr(default=None)
 
-    @field_validator("z_max_mm")
-    @classmethod
-    def _z_range(cls, v: float, info: ValidationInfo) -> float:
-        lo = info.data.get("z_min_mm")
-        if lo is not None and not lo < v:
-            raise ValueError(f"z_max_mm {v} must be above z_min_mm {lo}")
-        return v
+    _z_range = field_validator("z_max_mm")(_above_min)
 
 
 class Workspace(_Strict):
@@ -243,13 +247,7 @@ class StrutSizeSpec(_Strict):
     )
     colour: Label = ""
 
-    @field_validator("length_max_mm")
-    @classmethod
-    def _range(cls, v: float, info: ValidationInfo) -> float:
-        lo = info.data.get("length_min_mm")
-        if lo is not None and not lo < v:
-            raise ValueError(f"length_max_mm {v} must be above length_min_mm {lo}")
-        return v
+    _range = field_validator("length_max_mm")(_above_min)
 
     def to_size(self) -> StrutSize:
         return StrutSize(
@@ -356,13 +354,7 @@ class RobotSpec(_Strict):
                 )
         return v
 
-    @field_validator("rod_length_max_mm")
-    @classmethod
-    def _lengths(cls, v: float, info: ValidationInfo) -> float:
-        lo = info.data.get("rod_length_min_mm")
-        if lo is not None and not lo < v:
-            raise ValueError(f"rod_length_max_mm {v} must be above rod_length_min_mm {lo}")
-        return v
+    _lengths = field_validator("rod_length_max_mm")(_above_min)
 
     def to_geometry(self) -> HexapodGeometry:
         return HexapodGeometry.from_rings(
