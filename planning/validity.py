@@ -75,6 +75,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from planning.collision import (
+    _GATHER_ALL,
+    _PI,
+    _PJ,
     ROD_PAIRS,
     capsule_cylinder_clearance_mm,
     cylinder_cylinder_clearance_mm,
@@ -328,6 +331,15 @@ class StateValidator:
             )
             self._margins_solid_far_mm = float(min(REFINE_BELOW_MM, reach + SOLID_FAR_SLACK_MM))
         self._ww = np.einsum("rki,rki->rk", self._w, self._w)
+        # constants of the fused margins (:meth:`_margins_fast`)
+        self._base_t = np.ascontiguousarray(g.base_joints_mm.T)[None]  # (1, 3, 6)
+        self._base_axes_t = np.ascontiguousarray(g.base_neutral_axes.T)[None]
+        rvec = g.base_joints_mm[_PI] - g.base_joints_mm[_PJ]
+        self._pair_rr = (rvec * rvec).sum(axis=1)
+        self._docks = np.stack(s.dock_points_mm) if s.dock_points_mm else None
+        self._bone_b0 = self._bone_b1 = np.zeros(3)
+        if s.bone is not None:
+            self._bone_b0, self._bone_b1 = self._bone_ends()
         # the base ring is fixed: its clearance from the spheres is one (K,) constant
         self._base_ring_sphere = np.full(self._k, np.inf)
         if g.rings_modelled and self._k:
@@ -341,6 +353,7 @@ class StateValidator:
                 )
                 - self._radii
             )
+        self._base_ring_sphere_min = float(np.min(self._base_ring_sphere, initial=np.inf))
 
     # --------------------------------------------------------------- the pieces
     def _fragment_ends(self, p: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -722,8 +735,19 @@ class StateValidator:
         (mm, ``inf`` without: where the bone margin tapers, see
         :meth:`MotionValidator.certified`). A state satisfies the conditions iff
         every column but 1 is ``>= 0`` (see :func:`margins_ok`).
+
+        Scenes without meshes take a fused fast path (:meth:`_margins_fast`: the same
+        formulas with the per-call constants precomputed and fewer, larger array
+        operations); mesh scenes the general one (:meth:`_margins_reference`). Both
+        give the same values (tests/planning/test_margins_fast.py).
         """
         self.states_checked += p.shape[0]
+        if self._frag_mesh is None and self._bone_mesh is None:
+            return self._margins_fast(np.asarray(p, dtype=float), np.asarray(r, dtype=float))
+        return self._margins_reference(p, r)
+
+    def _margins_reference(self, p: FloatArray, r: FloatArray) -> FloatArray:
+        """:meth:`margins` through :meth:`_clearances` (every scene; no state counting)."""
         s = self.scene
         g = s.geometry
         n = p.shape[0]
@@ -765,6 +789,212 @@ class StateValidator:
         out[:, 8] = c.rod_fragment.min(axis=1)
         out[:, 9] = np.minimum(c.ring_sphere[:, 1].min(axis=1, initial=np.inf), c.ring_bone)
         out[:, 10] = c.ring_fragment
+        return out
+
+    def _margins_fast(self, p: FloatArray, r: FloatArray) -> FloatArray:
+        """:meth:`margins` of a scene without meshes, fused (no state counting).
+
+        The formulas of :func:`~planning.robot.inverse_kinematics`,
+        :func:`~planning.collision.rod_capsule_gaps_from_rods_mm` and
+        :meth:`_clearances`, evaluated in the same order on the same operands (so
+        the values are the same to the last bit), with the constants of the scene
+        precomputed in ``__post_init__``, only the columns the scene has computed,
+        and no per-call validation, broadcasting copies or splits.
+        """
+        s = self.scene
+        g = s.geometry
+        n = p.shape[0]
+        out = np.full((n, len(MARGIN_COLUMNS)), np.inf)
+        if n == 0:
+            return out
+        # inverse kinematics (planning.robot.inverse_kinematics): rods in (N, 3, 6)
+        rc = np.ascontiguousarray(r).reshape(3 * n, 3)
+        q = (rc @ g.platform_joints_mm.T).reshape(n, 3, 6)
+        q += p[:, :, None]
+        q -= self._base_t
+        lengths = np.sqrt(np.sum(q * q, axis=1))
+        q /= lengths[:, None, :]
+        cos = np.empty((n, 12))
+        cos[:, :6] = np.sum(q * self._base_axes_t, axis=1)
+        cos[:, 6:] = np.sum(q * (rc @ g.platform_neutral_axes.T).reshape(n, 3, 6), axis=1)
+        np.clip(cos, -1.0, 1.0, out=cos)
+        hinge = np.arccos(cos).reshape(n, 2, 6).max(axis=2)
+        out[:, 0] = np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths).min(
+            axis=1
+        )
+        out[:, 1] = lengths.min(axis=1)
+        out[:, 2:4] = g.hinge_max_rad - hinge
+        rods = q * lengths[:, None, :]  # (N, 3, 6): the rod vectors of the margins
+        rods_t = rods.transpose(0, 2, 1)
+        out[:, 4] = self._rod_gap_min(rods, rods_t)
+        tips = g.base_joints_mm[None, :, :] + rods_t
+        if self._docks is not None:
+            dock_d = np.linalg.norm(p[:, None, :] - self._docks[None], axis=-1).min(axis=1)
+            out[:, 11] = dock_d
+        if self._k:
+            rod_sph = self._rod_sphere(tips).reshape(n, -1).min(axis=1)
+            out[:, 7] = np.minimum(rod_sph, self._base_ring_sphere_min)
+        if s.bone is None and s.fragment is None and not g.rings_modelled:
+            return out
+        taper: FloatArray | None = None
+        bone_col: FloatArray | None = None
+        if s.bone is not None:
+            b = s.bone
+            if self._docks is None:
+                taper = np.full(n, self._bone_sd)
+            else:
+                taper = np.minimum(self._bone_sd, DOCKING_TAPER * dock_d)
+            if self._bone_sd > 0.0:
+                bone_col = (
+                    point_cylinder_clearance_mm(p, self._bone_b0, self._bone_b1, b.radius_mm)
+                    - taper
+                )
+            q_xy = tips[:, :, :2] - g.base_joints_mm[None, :, :2]
+            cheap = (
+                _rod_point_distance_mm(q_xy, self._bone_w_xy[None]) - b.radius_mm - self._rod_radius
+            )
+            rod_bone = (
+                self._refine_rods_fast(cheap, tips, self._bone_b0, self._bone_b1, b.radius_mm)
+                - self._bone_sd
+            )
+            out[:, 7] = np.minimum(out[:, 7], rod_bone.min(axis=1))
+        f = s.fragment
+        if f is not None:
+            e0 = p
+            e1 = p - f.length_mm * r[:, :, 2]
+            if self._k:
+                frag_sph = (
+                    cylinder_sphere_clearance_mm(e0, e1, f.radius_mm, self._centers, self._radii)
+                    - self._frag_sd
+                )
+                out[:, 5] = frag_sph.min(axis=1)
+            if s.bone is not None:
+                assert taper is not None
+                far_mm = (
+                    self._margins_solid_far_mm + self._frag_sd + float(np.max(taper, initial=0.0))
+                )
+                lower, _ = cylinder_cylinder_clearance_mm(
+                    e0,
+                    e1,
+                    f.radius_mm,
+                    self._bone_b0,
+                    self._bone_b1,
+                    s.bone.radius_mm,
+                    refine_below_mm=far_mm,
+                )
+                frag_bone = lower - taper - self._frag_sd
+                bone_col = frag_bone if bone_col is None else np.minimum(frag_bone, bone_col)
+            mid = 0.5 * (e0 + e1)
+            cheap = (
+                _rod_point_distance_mm(
+                    tips - g.base_joints_mm[None], mid[:, None, :] - g.base_joints_mm[None]
+                )
+                - self._frag_ball_mm
+                - self._rod_radius
+            )
+            rod_frag = self._refine_rods_fast(cheap, tips, e0, e1, f.radius_mm) - self._frag_sd
+            out[:, 8] = rod_frag.min(axis=1)
+        if bone_col is not None:
+            # contact within the tolerance counts as clear
+            out[:, 6] = bone_col + self.contact_tolerance_mm
+        if g.rings_modelled:
+            tube = g.ring_tube_radius_mm
+            if self._k:
+                moving = (
+                    point_torus_clearance_mm(
+                        self._centers[None, :, :],
+                        p[:, None, :],
+                        r[:, None, :, 2],
+                        g.platform_ring_radius_mm,
+                        tube,
+                    )
+                    - self._radii[None, :]
+                )
+                out[:, 9] = moving.min(axis=1)
+            if s.bone is not None:
+                ring_bone = (
+                    torus_cylinder_clearance_mm(
+                        p,
+                        r[:, :, 0],
+                        r[:, :, 1],
+                        g.platform_ring_radius_mm,
+                        tube,
+                        self._bone_b0,
+                        self._bone_b1,
+                        s.bone.radius_mm,
+                        refine_below_mm=REFINE_BELOW_MM,
+                    )
+                    - self._bone_sd
+                )
+                out[:, 9] = np.minimum(out[:, 9], ring_bone)
+            if f is not None:
+                out[:, 10] = (
+                    torus_cylinder_clearance_mm(
+                        np.zeros((n, 3)),
+                        np.array([1.0, 0.0, 0.0]),
+                        np.array([0.0, 1.0, 0.0]),
+                        g.base_ring_radius_mm,
+                        tube,
+                        p,
+                        p - f.length_mm * r[:, :, 2],
+                        f.radius_mm,
+                        refine_below_mm=REFINE_BELOW_MM,
+                    )
+                    - self._frag_sd
+                )
+        return out
+
+    def _rod_gap_min(self, rods: FloatArray, rods_t: FloatArray) -> FloatArray:
+        """``(N,)`` smallest rod capsule gap, mm: the kernel of
+        :func:`~planning.collision.rod_capsule_gaps_from_rods_mm` on the rod vectors
+        ``rods`` ``(N, 3, 6)`` (``rods_t`` its ``(N, 6, 3)`` view), constants precomputed."""
+        n = rods.shape[0]
+        right = np.empty((n, 3, 12))
+        right[:, :, :6] = rods
+        right[:, :, 6:] = self._base_t
+        gathered = (rods_t @ right).reshape(n, 72)[:, _GATHER_ALL].reshape(n, 7, 15)
+        a = gathered[:, 0]
+        e = gathered[:, 1]
+        bb = gathered[:, 2]
+        c = gathered[:, 3] - gathered[:, 4]  # d1 . r, r = B_i - B_j
+        f = gathered[:, 5] - gathered[:, 6]  # d2 . r
+        denom = a * e - bb * bb
+        general = denom > 1e-12 * a * e
+        s = (bb * f - c * e) / np.where(general, denom, np.inf)
+        np.clip(s, 0.0, 1.0, out=s)
+        t = (bb * s + f) / e
+        s = np.where(t < 0.0, -c / a, np.where(t > 1.0, (bb - c) / a, s))
+        np.clip(s, 0.0, 1.0, out=s)
+        np.clip(t, 0.0, 1.0, out=t)
+        d2 = self._pair_rr + s * (a * s - 2.0 * bb * t + 2.0 * c) + t * (e * t - 2.0 * f)
+        gaps = np.sqrt(np.maximum(d2, 0.0)) - self.scene.geometry.rod_diameter_mm
+        return np.asarray(gaps.min(axis=1), dtype=float)
+
+    def _refine_rods_fast(
+        self,
+        cheap: FloatArray,
+        tips: FloatArray,
+        c0: FloatArray,
+        c1: FloatArray,
+        radius_mm: float,
+    ) -> FloatArray:
+        """:meth:`_refine_rods` with cylinders ``c0 -> c1`` given once (``(3,)``) or per
+        state (``(N, 3)``), the base joints gathered only for the near rods."""
+        out = np.array(cheap, dtype=float)
+        near = out < REFINE_BELOW_MM
+        if near.any():
+            rows, cols = np.nonzero(near)
+            a0 = c0 if c0.ndim == 1 else c0[rows]
+            a1 = c1 if c1.ndim == 1 else c1[rows]
+            out[near] = capsule_cylinder_clearance_mm(
+                self.scene.geometry.base_joints_mm[cols],
+                tips[near],
+                self._rod_radius,
+                a0,
+                a1,
+                radius_mm,
+                REFINE_BELOW_MM,
+            )
         return out
 
     def robot_and_solid_ok(self, p: FloatArray, r: FloatArray) -> np.ndarray:
