@@ -67,6 +67,7 @@ are plain attributes of the validator.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -242,9 +243,20 @@ def _rod_point_distance_mm(q: FloatArray, w: FloatArray) -> FloatArray:
     qq = np.einsum("...i,...i->...", q, q)
     wq = np.einsum("...i,...i->...", w, q)
     ww = np.einsum("...i,...i->...", w, w)
-    t = np.clip(wq / np.maximum(qq, 1e-300), 0.0, 1.0)
+    t = wq / np.maximum(qq, 1e-300)
+    _clip01(t)
     return np.asarray(np.sqrt(np.maximum(ww - t * (2.0 * wq - t * qq), 0.0)), dtype=float)
 
+
+def _clip01(x: FloatArray) -> FloatArray:
+    """``np.clip(x, 0, 1, out=x)`` as two ufunc calls (the same values, less overhead)."""
+    np.maximum(x, 0.0, out=x)
+    return np.asarray(np.minimum(x, 1.0, out=x), dtype=float)
+
+
+_add = np.add.reduce
+_min = functools.partial(np.minimum.reduce, axis=1)
+"""Row minimum of an ``(N, C)`` array (``x.min(axis=1)`` without its Python wrappers)."""
 
 GRID_SPLIT = 16
 """Coarse-to-fine motion checks split an uncertified interval into at most this many
@@ -626,7 +638,7 @@ class StateValidator:
         q = tips - self.scene.geometry.base_joints_mm[None]
         qq = np.einsum("nri,nri->nr", q, q)
         wq = np.einsum("rki,nri->nrk", self._w, q)
-        t = np.clip(wq / qq[..., None], 0.0, 1.0)
+        t = _clip01(wq / qq[..., None])
         d2 = self._ww[None] - t * (2.0 * wq - t * qq[..., None])
         return np.asarray(
             np.sqrt(np.maximum(d2, 0.0)) - self._radii - self._rod_radius, dtype=float
@@ -812,17 +824,16 @@ class StateValidator:
         q = (rc @ g.platform_joints_mm.T).reshape(n, 3, 6)
         q += p[:, :, None]
         q -= self._base_t
-        lengths = np.sqrt(np.sum(q * q, axis=1))
+        lengths = np.sqrt(_add(q * q, axis=1))
         q /= lengths[:, None, :]
         cos = np.empty((n, 12))
-        cos[:, :6] = np.sum(q * self._base_axes_t, axis=1)
-        cos[:, 6:] = np.sum(q * (rc @ g.platform_neutral_axes.T).reshape(n, 3, 6), axis=1)
-        np.clip(cos, -1.0, 1.0, out=cos)
-        hinge = np.arccos(cos).reshape(n, 2, 6).max(axis=2)
-        out[:, 0] = np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths).min(
-            axis=1
-        )
-        out[:, 1] = lengths.min(axis=1)
+        cos[:, :6] = _add(q * self._base_axes_t, axis=1)
+        cos[:, 6:] = _add(q * (rc @ g.platform_neutral_axes.T).reshape(n, 3, 6), axis=1)
+        np.maximum(cos, -1.0, out=cos)
+        np.minimum(cos, 1.0, out=cos)
+        hinge = np.maximum.reduce(np.arccos(cos).reshape(n, 2, 6), axis=2)
+        out[:, 0] = _min(np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths))
+        out[:, 1] = _min(lengths)
         out[:, 2:4] = g.hinge_max_rad - hinge
         rods = q * lengths[:, None, :]  # (N, 3, 6): the rod vectors of the margins
         rods_t = rods.transpose(0, 2, 1)
@@ -832,7 +843,7 @@ class StateValidator:
             dock_d = np.linalg.norm(p[:, None, :] - self._docks[None], axis=-1).min(axis=1)
             out[:, 11] = dock_d
         if self._k:
-            rod_sph = self._rod_sphere(tips).reshape(n, -1).min(axis=1)
+            rod_sph = _min(self._rod_sphere(tips).reshape(n, -1))
             out[:, 7] = np.minimum(rod_sph, self._base_ring_sphere_min)
         if s.bone is None and s.fragment is None and not g.rings_modelled:
             return out
@@ -857,7 +868,7 @@ class StateValidator:
                 self._refine_rods_fast(cheap, tips, self._bone_b0, self._bone_b1, b.radius_mm)
                 - self._bone_sd
             )
-            out[:, 7] = np.minimum(out[:, 7], rod_bone.min(axis=1))
+            out[:, 7] = np.minimum(out[:, 7], _min(rod_bone))
         f = s.fragment
         if f is not None:
             e0 = p
@@ -867,7 +878,7 @@ class StateValidator:
                     cylinder_sphere_clearance_mm(e0, e1, f.radius_mm, self._centers, self._radii)
                     - self._frag_sd
                 )
-                out[:, 5] = frag_sph.min(axis=1)
+                out[:, 5] = _min(frag_sph)
             if s.bone is not None:
                 assert taper is not None
                 far_mm = (
@@ -893,7 +904,7 @@ class StateValidator:
                 - self._rod_radius
             )
             rod_frag = self._refine_rods_fast(cheap, tips, e0, e1, f.radius_mm) - self._frag_sd
-            out[:, 8] = rod_frag.min(axis=1)
+            out[:, 8] = _min(rod_frag)
         if bone_col is not None:
             # contact within the tolerance counts as clear
             out[:, 6] = bone_col + self.contact_tolerance_mm
@@ -910,7 +921,7 @@ class StateValidator:
                     )
                     - self._radii[None, :]
                 )
-                out[:, 9] = moving.min(axis=1)
+                out[:, 9] = _min(moving)
             if s.bone is not None:
                 ring_bone = (
                     torus_cylinder_clearance_mm(
@@ -960,15 +971,13 @@ class StateValidator:
         f = gathered[:, 5] - gathered[:, 6]  # d2 . r
         denom = a * e - bb * bb
         general = denom > 1e-12 * a * e
-        s = (bb * f - c * e) / np.where(general, denom, np.inf)
-        np.clip(s, 0.0, 1.0, out=s)
+        s = _clip01((bb * f - c * e) / np.where(general, denom, np.inf))
         t = (bb * s + f) / e
-        s = np.where(t < 0.0, -c / a, np.where(t > 1.0, (bb - c) / a, s))
-        np.clip(s, 0.0, 1.0, out=s)
-        np.clip(t, 0.0, 1.0, out=t)
+        s = _clip01(np.where(t < 0.0, -c / a, np.where(t > 1.0, (bb - c) / a, s)))
+        _clip01(t)
         d2 = self._pair_rr + s * (a * s - 2.0 * bb * t + 2.0 * c) + t * (e * t - 2.0 * f)
-        gaps = np.sqrt(np.maximum(d2, 0.0)) - self.scene.geometry.rod_diameter_mm
-        return np.asarray(gaps.min(axis=1), dtype=float)
+        np.maximum(d2, 0.0, out=d2)
+        return np.asarray(_min(np.sqrt(d2, out=d2)) - self.scene.geometry.rod_diameter_mm)
 
     def _refine_rods_fast(
         self,
