@@ -265,6 +265,9 @@ pieces per level (:meth:`MotionValidator._grid_ok`)."""
 REFINE_BELOW_MM = 30.0
 """Rod and ring clearances from cylinders are refined to exact below this (a bound above)."""
 SOLID_FAR_SLACK_MM = 1.0
+SCREEN_DEPTH_MM = 1e-9
+""":meth:`StateValidator.screen_invalid` rejects states this deep inside (mm), far
+beyond the rounding of a pose (see there)."""
 """In :meth:`StateValidator.margins` the fragment-bone clearance is bracketed exactly
 only below one grid step's fragment travel plus this (a bound above, see ``__post_init__``)."""
 
@@ -757,6 +760,28 @@ class StateValidator:
         if self._frag_mesh is None and self._bone_mesh is None:
             return self._margins_fast(np.asarray(p, dtype=float), np.asarray(r, dtype=float))
         return self._margins_reference(p, r)
+
+    def screen_invalid(self, p: FloatArray, r: FloatArray) -> np.ndarray:
+        """``(N,)`` bool: states a cheap test proves invalid (``False``: not decided).
+
+        The fragment cylinder's clearance from the keep-out spheres (column 5 of
+        :meth:`margins`, the same formula) below ``-SCREEN_DEPTH_MM``: a state that
+        deep inside is invalid however the pose was rounded on its way here (a motion
+        check computes its ends' rotations by interpolation, which may differ from
+        these in the last bits: at most ``rho_f * 1e-15`` mm of clearance). Only
+        scenes with a fragment cylinder and spheres screen anything; counts the states.
+        """
+        n = p.shape[0]
+        f = self.scene.fragment
+        if f is None or not self._k or self._frag_mesh is not None:
+            return np.zeros(n, dtype=bool)
+        self.states_checked += n
+        e1 = p - f.length_mm * r[:, :, 2]
+        clear = (
+            _min(cylinder_sphere_clearance_mm(p, e1, f.radius_mm, self._centers, self._radii))
+            - self._frag_sd
+        )
+        return np.asarray(clear < -SCREEN_DEPTH_MM)
 
     def _margins_reference(self, p: FloatArray, r: FloatArray) -> FloatArray:
         """:meth:`margins` through :meth:`_clearances` (every scene; no state counting)."""

@@ -511,6 +511,8 @@ class Context:
             x1 = legacy[0]
         a = np.asarray(x0, dtype=float).reshape(-1, self.dim)
         b = np.asarray(x1, dtype=float).reshape(-1, self.dim)
+        if self._shared_end_invalid(a, b):
+            return np.zeros(max(a.shape[0], b.shape[0]), dtype=bool)
         if a.shape[0] != b.shape[0]:
             if a.shape[0] == 1:
                 a = np.broadcast_to(a, b.shape)
@@ -539,6 +541,23 @@ class Context:
             return self._chart_rotations(s + frac[:, None] * (v1[sub][owner] - s))
 
         return self.validator.check_sampled(p0, p1, angles, chart_at)
+
+    def _shared_end_invalid(self, a: FloatArray, b: FloatArray) -> bool:
+        """Whether the end all motions ``a -> b`` share (one side a single row, as a
+        tree planner's new node) is proven invalid by the validator's cheap screen
+        (:meth:`~planning.validity.StateValidator.screen_invalid`): then every motion
+        is invalid, as the full check would find, without it (counted as checked)."""
+        if a.shape[0] == b.shape[0] and a.shape[0] != 1:
+            return False
+        m = max(a.shape[0], b.shape[0])
+        if m == 0:
+            return False
+        shared = b if b.shape[0] == 1 else a
+        p, r = self.poses(shared)
+        if not self.validator.states.screen_invalid(p, r)[0]:
+            return False
+        self.validator.motions_checked += m
+        return True
 
     def steer_to_goal(
         self, x_from: FloatArray, step_mm: float, goal: FloatArray | None = None
