@@ -68,6 +68,7 @@ are plain attributes of the validator.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -353,6 +354,13 @@ class StateValidator:
         self._pair_rr = (rvec * rvec).sum(axis=1)
         self._docks = np.stack(s.dock_points_mm) if s.dock_points_mm else None
         self._bone_b0 = self._bone_b1 = np.zeros(3)
+        # the shared-end screen (:meth:`screen_invalid_pose`): spheres as plain floats
+        self._screen_spheres: list[tuple[float, float, float, float]] | None = None
+        if s.fragment is not None and s.fragment.mesh is None and self._k:
+            self._screen_spheres = [
+                (float(c[0]), float(c[1]), float(c[2]), float(rad))
+                for c, rad in zip(self._centers, self._radii, strict=True)
+            ]
         if s.bone is not None:
             self._bone_b0, self._bone_b1 = self._bone_ends()
         # the base ring is fixed: its clearance from the spheres is one (K,) constant
@@ -782,6 +790,38 @@ class StateValidator:
             - self._frag_sd
         )
         return np.asarray(clear < -SCREEN_DEPTH_MM)
+
+    def screen_invalid_pose(self, p_mm: tuple[float, ...], z_axis: tuple[float, ...]) -> bool:
+        """:meth:`screen_invalid` of one state in plain floats (the planner's new node).
+
+        ``p_mm`` the reference point, ``z_axis`` the platform's z axis (the third
+        column of ``base_R_platform``), both in the base frame. The fragment cylinder's
+        signed distance from each sphere centre (the formula of
+        :func:`~planning.collision.point_cylinder_clearance_mm`, agreeing with it to
+        rounding, far below ``SCREEN_DEPTH_MM``) minus the sphere's radius and the
+        fragment's safety distance; counts the state when it screens anything.
+        """
+        if self._screen_spheres is None:
+            return False
+        self.states_checked += 1
+        frag = self.scene.fragment
+        assert frag is not None
+        px, py, pz = p_mm
+        # the cylinder runs from p along u = -z_axis for the fragment's length
+        ux, uy, uz = -z_axis[0], -z_axis[1], -z_axis[2]
+        norm = math.sqrt(ux * ux + uy * uy + uz * uz)
+        ux, uy, uz = ux / norm, uy / norm, uz / norm
+        length, radius = frag.length_mm, frag.radius_mm
+        for cx, cy, cz, rc in self._screen_spheres:
+            wx, wy, wz = cx - px, cy - py, cz - pz
+            s = wx * ux + wy * uy + wz * uz
+            rx, ry, rz = wx - s * ux, wy - s * uy, wz - s * uz
+            dr = math.sqrt(rx * rx + ry * ry + rz * rz) - radius
+            ds = max(-s, s - length)
+            d = math.hypot(max(dr, 0.0), max(ds, 0.0)) + min(max(dr, ds), 0.0)
+            if d - rc - self._frag_sd < -SCREEN_DEPTH_MM:
+                return True
+        return False
 
     def _margins_reference(self, p: FloatArray, r: FloatArray) -> FloatArray:
         """:meth:`margins` through :meth:`_clearances` (every scene; no state counting)."""

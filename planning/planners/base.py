@@ -77,6 +77,7 @@ Lipschitz cone nor the certificate can prove clear.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
@@ -362,6 +363,12 @@ class Context:
         self._rk = s.rotation @ k
         self._rk2 = s.rotation @ k @ k
         self._r0 = np.array(s.rotation, dtype=float)
+        # the platform z axis along the interpolated rotation (the shared-end screen)
+        self._z_terms = tuple(
+            tuple(float(v) for v in m[:, 2]) for m in (self._r0, self._rk, self._rk2)
+        )
+        self._z_start = tuple(float(v) for v in s.rotation[:, 2])
+        self._z_goal = tuple(float(v) for v in g.rotation[:, 2])
         self.weight = self.config.rotation_weight_mm_per_rad
         ws = self.problem.scene.workspace
         self.low = np.array(ws.low_mm, dtype=float)
@@ -553,9 +560,29 @@ class Context:
         if m == 0:
             return False
         shared = b if b.shape[0] == 1 else a
-        p, r = self.poses(shared)
-        if not self.validator.states.screen_invalid(p, r)[0]:
-            return False
+        sv = self.validator.states
+        if not self.planned:
+            # the pose of one configuration in plain floats (as :meth:`rotations`)
+            x = shared[0]
+            lam = 0.0
+            if self.span2 > 0.0:
+                lam = float((x - self.start_mm) @ self.delta_mm) / self.span2
+            if lam <= 0.0:
+                z = self._z_start
+            elif lam >= 1.0:
+                z = self._z_goal
+            else:
+                phi = lam * self.theta
+                sin, vers = math.sin(phi), 1.0 - math.cos(phi)
+                z = tuple(
+                    a0 + sin * a1 + vers * a2 for a0, a1, a2 in zip(*self._z_terms, strict=True)
+                )
+            if not sv.screen_invalid_pose((float(x[0]), float(x[1]), float(x[2])), z):
+                return False
+        else:
+            p, r = self.poses(shared)
+            if not sv.screen_invalid(p, r)[0]:
+                return False
         self.validator.motions_checked += m
         return True
 

@@ -157,11 +157,24 @@ def test_screen_rejects_only_states_the_margins_reject(name: str) -> None:
     assert np.all(screened | (column >= -1e-9))
 
 
+@pytest.mark.parametrize("name", ["solid_fragment", "solid_fragment offsets"])
+def test_the_one_pose_screen_agrees_with_the_batch_screen(name: str) -> None:
+    scene, problem = SCENES[name]
+    sv = StateValidator(scene)
+    p, r = _states(problem, 600, seed=13)
+    batch = sv.screen_invalid(p, r)
+    one = [sv.screen_invalid_pose(tuple(p[i]), tuple(r[i][:, 2])) for i in range(600)]
+    np.testing.assert_array_equal(np.array(one), batch)
+    assert batch.sum() > 10
+
+
 def test_no_screen_without_a_fragment_or_spheres() -> None:
     for name in ("paper", "bone_across"):
         scene, problem = SCENES[name]
         p, r = _states(problem, 50, seed=1)
-        assert not StateValidator(scene).screen_invalid(p, r).any()
+        sv = StateValidator(scene)
+        assert not sv.screen_invalid(p, r).any()
+        assert not sv.screen_invalid_pose(tuple(p[0]), tuple(r[0][:, 2]))
 
 
 @pytest.mark.parametrize("orientation", ["interpolate", "plan"])
