@@ -105,6 +105,8 @@ from planning.scene import DOCKING_TAPER, Scene, tapered_margin_mm
 from planning.units import FloatArray
 
 MAX_RESOLUTION_MM = 0.5
+MARGINS_MEMO_ROWS = 1 << 15
+"""States whose margins a :class:`StateValidator` keeps for later motion checks."""
 MAX_RESOLUTION_RAD = float(np.deg2rad(0.5))
 
 
@@ -354,6 +356,11 @@ class StateValidator:
         self._pair_rr = (rvec * rvec).sum(axis=1)
         self._docks = np.stack(s.dock_points_mm) if s.dock_points_mm else None
         self._bone_b0 = self._bone_b1 = np.zeros(3)
+        # the memo of margins rows (:meth:`_margins_recalled`): only where every kernel
+        # of the fast path is row-wise (the fragment-bone bracket iterates per batch)
+        self._recall_next = False
+        self._memo_index: dict[bytes, int] | None = {} if self.row_wise else None
+        self._memo_store: FloatArray | None = None  # allocated at first use
         # the shared-end screen (:meth:`screen_invalid_pose`): spheres as plain floats
         self._screen_spheres: list[tuple[float, float, float, float]] | None = None
         if s.fragment is not None and s.fragment.mesh is None and self._k:
@@ -377,6 +384,16 @@ class StateValidator:
                 - self._radii
             )
         self._base_ring_sphere_min = float(np.min(self._base_ring_sphere, initial=np.inf))
+
+    @property
+    def row_wise(self) -> bool:
+        """Whether every state's margins are computed on their own, independent of the
+        other states of the batch: all scenes but those with both a fragment and a
+        bone (the fragment-bone bracket iterates per batch) or a mesh."""
+        s = self.scene
+        if self._frag_mesh is not None or self._bone_mesh is not None:
+            return False
+        return s.fragment is None or s.bone is None
 
     # --------------------------------------------------------------- the pieces
     def _fragment_ends(self, p: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -765,9 +782,63 @@ class StateValidator:
         give the same values (tests/planning/test_margins_fast.py).
         """
         self.states_checked += p.shape[0]
-        if self._frag_mesh is None and self._bone_mesh is None:
-            return self._margins_fast(np.asarray(p, dtype=float), np.asarray(r, dtype=float))
-        return self._margins_reference(p, r)
+        if self._frag_mesh is not None or self._bone_mesh is not None:
+            return self._margins_reference(p, r)
+        p = np.asarray(p, dtype=float)
+        r = np.asarray(r, dtype=float)
+        if self._recall_next and p.shape[0] > 1:
+            self._recall_next = False
+            return self._margins_recalled(p, r)
+        return self._margins_fast(p, r)
+
+    def recall_next(self, on: bool = True) -> None:
+        """Let the next :meth:`margins` call look up the states it has seen (``on``), or
+        not (``False``: e.g. when that call did not happen).
+
+        A motion check starts with the margins of both ends of every motion, and those
+        ends are mostly states checked before (a tree's nodes, the new node repeated
+        once per neighbour, a path's vertices), unlike the inner states of a sampled
+        motion. A caller that knows the next call is such a batch of ends says so
+        (:meth:`planning.planners.base.Context.motions_valid`); only scenes whose margins
+        are computed row by row (:attr:`row_wise`) remember anything. The values are
+        the same either way.
+        """
+        self._recall_next = bool(on) and self._memo_index is not None
+
+    def _margins_recalled(self, p: FloatArray, r: FloatArray) -> FloatArray:
+        """:meth:`_margins_fast` with the rows of states seen before looked up.
+
+        Rows are keyed by the exact bytes of the pose; the fast path's rows do not
+        depend on the batch they are computed in (:attr:`row_wise`), so a looked-up
+        row equals a recomputed one. Up to :data:`MARGINS_MEMO_ROWS` rows are kept,
+        then the memo starts afresh.
+        """
+        n = p.shape[0]
+        index = self._memo_index
+        assert index is not None
+        if n > MARGINS_MEMO_ROWS // 2:
+            return self._margins_fast(p, r)
+        if len(index) + n > MARGINS_MEMO_ROWS:
+            index.clear()
+        if self._memo_store is None:
+            self._memo_store = np.empty((MARGINS_MEMO_ROWS, len(MARGIN_COLUMNS)))
+        poses = np.empty((n, 12))
+        poses[:, :3] = p
+        poses[:, 3:] = r.reshape(n, 9)
+        raw = poses.tobytes()
+        keys = [raw[i : i + 96] for i in range(0, 96 * n, 96)]
+        start = len(index)
+        fresh: dict[bytes, int] = {}
+        todo: list[int] = []
+        for i, key in enumerate(keys):
+            if key not in index and key not in fresh:
+                fresh[key] = start + len(todo)
+                todo.append(i)
+        if todo:
+            rows = self._margins_fast(p[todo], r[todo])
+            self._memo_store[start : start + len(todo)] = rows
+            index.update(fresh)
+        return np.asarray(self._memo_store[[index[key] for key in keys]], dtype=float)
 
     def screen_invalid(self, p: FloatArray, r: FloatArray) -> np.ndarray:
         """``(N,)`` bool: states a cheap test proves invalid (``False``: not decided).

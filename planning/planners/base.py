@@ -79,6 +79,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import Literal, Protocol
@@ -537,7 +538,7 @@ class Context:
                 s = l0[sub][owner]
                 return self.rotations(s + frac * (l1[sub][owner] - s))
 
-            return self.validator.check_sampled(p0, p1, self.theta * np.abs(l1 - l0), rotations_at)
+            return self._check_sampled(p0, p1, self.theta * np.abs(l1 - l0), rotations_at)
         v0 = np.ascontiguousarray(a[:, 3:])
         v1 = np.ascontiguousarray(b[:, 3:])
         # the angle swept is at most |dv| / r (module docstring): the validator's bound
@@ -547,7 +548,24 @@ class Context:
             s = v0[sub][owner]
             return self._chart_rotations(s + frac[:, None] * (v1[sub][owner] - s))
 
-        return self.validator.check_sampled(p0, p1, angles, chart_at)
+        return self._check_sampled(p0, p1, angles, chart_at)
+
+    def _check_sampled(
+        self,
+        p0: FloatArray,
+        p1: FloatArray,
+        angles: FloatArray,
+        rotations_at: Callable[[np.ndarray, np.ndarray, FloatArray], FloatArray],
+    ) -> np.ndarray:
+        """The validator's motion check; its first margins call (the motions' ends,
+        mostly states seen before) may look rows up
+        (:meth:`~planning.validity.StateValidator.recall_next`)."""
+        sv = self.validator.states
+        sv.recall_next()
+        try:
+            return self.validator.check_sampled(p0, p1, angles, rotations_at)
+        finally:
+            sv.recall_next(False)
 
     def _shared_end_invalid(self, a: FloatArray, b: FloatArray) -> bool:
         """Whether the end all motions ``a -> b`` share (one side a single row, as a

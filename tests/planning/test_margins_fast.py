@@ -205,3 +205,36 @@ def test_shared_end_motions_decide_as_without_the_screen(
     assert outcomes.any() and not outcomes.all()
     # the screen decided some batches alone (their shared end inside the sphere)
     assert sum(not w.any() for w in want) >= 3
+
+
+@pytest.mark.parametrize("name", ["paper", "bone_across", "solid_fragment rings"])
+def test_recalled_margins_equal_the_computed_ones(name: str) -> None:
+    scene, problem = SCENES[name]
+    sv = StateValidator(scene)
+    assert sv.row_wise
+    p, r = _states(problem, 120, seed=21)
+    want = sv._margins_fast(p, r)
+    # a batch of ends: known states, repeats, new states, in any order
+    order = np.concatenate([np.arange(60), np.repeat(30, 10), np.arange(119, 40, -1)])
+    sv.recall_next()
+    np.testing.assert_array_equal(sv.margins(p[:60], r[:60]), want[:60])
+    sv.recall_next()
+    np.testing.assert_array_equal(sv.margins(p[order], r[order]), want[order])
+    # every distinct state kept once (the first four are the start, the next four the goal)
+    distinct = np.unique(np.concatenate([p, r.reshape(-1, 9)], axis=1), axis=0).shape[0]
+    assert distinct == 114
+    assert sv._memo_index is not None and len(sv._memo_index) == distinct
+    # only the next call recalls; without the hint nothing is kept
+    sv.margins(p[:5] + 1.0, r[:5])
+    assert len(sv._memo_index) == distinct
+    assert sv.states_checked == 60 + order.size + 5  # recalled states are counted
+
+
+def test_no_recall_where_the_margins_depend_on_the_batch() -> None:
+    scene, problem = SCENES["sixdof_dock"]
+    sv = StateValidator(scene)
+    assert not sv.row_wise
+    sv.recall_next()
+    p, r = _states(problem, 10, seed=1)
+    np.testing.assert_array_equal(sv.margins(p, r), sv._margins_reference(p, r))
+    assert sv._memo_index is None
