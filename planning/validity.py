@@ -672,6 +672,23 @@ class StateValidator:
             np.sqrt(np.maximum(d2, 0.0)) - self._radii - self._rod_radius, dtype=float
         )
 
+    def _rod_points(self, tips: FloatArray, mid: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """:meth:`_rod_sphere` ``(N, 6, K)`` and the rods' distances from the points
+        ``mid`` ``(N, 3)`` (:func:`_rod_point_distance_mm`, ``(N, 6)``) in one kernel:
+        the same operations on the same operands, so the same values."""
+        n, k = tips.shape[0], self._k
+        base = self.scene.geometry.base_joints_mm
+        q = tips - base[None]
+        w = np.empty((n, 6, k + 1, 3))
+        w[:, :, :k] = self._w[None]
+        w[:, :, k] = mid[:, None, :] - base[None]
+        qq = np.einsum("nri,nri->nr", q, q)
+        wq = np.einsum("nrki,nri->nrk", w, q)
+        ww = np.einsum("nrki,nrki->nrk", w, w)
+        t = _clip01(wq / qq[..., None])
+        d = np.sqrt(np.maximum(ww - t * (2.0 * wq - t * qq[..., None]), 0.0))
+        return d[:, :, :k] - self._radii - self._rod_radius, d[:, :, k]
+
     def _robot(
         self, p: FloatArray, r: FloatArray
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -978,7 +995,18 @@ class StateValidator:
         if self._docks is not None:
             dock_d = np.linalg.norm(p[:, None, :] - self._docks[None], axis=-1).min(axis=1)
             out[:, 11] = dock_d
-        if self._k:
+        f = s.fragment
+        frag_mid: FloatArray | None = None
+        rod_mid_mm: FloatArray | None = None
+        if f is not None:
+            e1 = p - f.length_mm * r[:, :, 2]
+            frag_mid = 0.5 * (p + e1)
+        if self._k and frag_mid is not None:
+            # the rods against the spheres and their screen against the fragment's
+            # ball: one segment-point kernel over the K centres and the ball's centre
+            rod_sph_all, rod_mid_mm = self._rod_points(tips, frag_mid)
+            out[:, 7] = np.minimum(_min(rod_sph_all.reshape(n, -1)), self._base_ring_sphere_min)
+        elif self._k:
             rod_sph = _min(self._rod_sphere(tips).reshape(n, -1))
             out[:, 7] = np.minimum(rod_sph, self._base_ring_sphere_min)
         if s.bone is None and s.fragment is None and not g.rings_modelled:
@@ -1005,10 +1033,9 @@ class StateValidator:
                 - self._bone_sd
             )
             out[:, 7] = np.minimum(out[:, 7], _min(rod_bone))
-        f = s.fragment
         if f is not None:
+            assert frag_mid is not None
             e0 = p
-            e1 = p - f.length_mm * r[:, :, 2]
             if self._k:
                 frag_sph = (
                     cylinder_sphere_clearance_mm(e0, e1, f.radius_mm, self._centers, self._radii)
@@ -1031,14 +1058,11 @@ class StateValidator:
                 )
                 frag_bone = lower - taper - self._frag_sd
                 bone_col = frag_bone if bone_col is None else np.minimum(frag_bone, bone_col)
-            mid = 0.5 * (e0 + e1)
-            cheap = (
-                _rod_point_distance_mm(
-                    tips - g.base_joints_mm[None], mid[:, None, :] - g.base_joints_mm[None]
+            if rod_mid_mm is None:
+                rod_mid_mm = _rod_point_distance_mm(
+                    tips - g.base_joints_mm[None], frag_mid[:, None, :] - g.base_joints_mm[None]
                 )
-                - self._frag_ball_mm
-                - self._rod_radius
-            )
+            cheap = rod_mid_mm - self._frag_ball_mm - self._rod_radius
             rod_frag = self._refine_rods_fast(cheap, tips, e0, e1, f.radius_mm) - self._frag_sd
             out[:, 8] = _min(rod_frag)
         if bone_col is not None:
