@@ -25,14 +25,16 @@ Point and segment against sphere and against the z-cylinder are closed form
 (the segment-cylinder *intersection* test is exact; its *distance* is the
 minimum of a convex function along the segment, found by golden-section search
 to 1e-9 mm). Point against a finite cylinder is the exact signed distance.
-Cylinder against cylinder is computed as a certified bracket: alternating
-projections give a pair of points (an upper bound on the distance), and
-support-function separations along candidate directions give a lower bound
-(for convex bodies ``A``, ``B``: ``sd(A, B) = max_|d|=1 -(h_A(d) + h_B(-d))``,
-so every direction yields a lower bound of the signed distance, and a positive
-one is a separating-axis certificate). The *lower* bound is reported, so a
-clearance is never overstated; when the bodies overlap it is minus the depth
-along the best of the candidate directions (at least the true depth).
+Cylinder against cylinder is computed as a certified bracket: support-function
+separations along candidate directions give a lower bound (for convex bodies
+``A``, ``B``: ``sd(A, B) = max_|d|=1 -(h_A(d) + h_B(-d))``, so every direction
+yields a lower bound of the signed distance, and a positive one is a
+separating-axis certificate), and exact point-solid distances of witness points
+give an upper bound. The candidates hold the closest pair's direction in every
+configuration of separated cylinders (face normals, the axes' common normal, the
+parallel closed form, and a search along each rim), so the *lower* bound, which
+is reported, is the distance when the bodies are apart; when they overlap it is
+minus the depth along the best direction found (at least the true depth).
 
 Capsule against sphere is exact (segment-point distance). Capsule against
 cylinder is the minimum of the cylinder's (convex, 1-Lipschitz) signed distance
@@ -370,24 +372,28 @@ def cylinder_cylinder_clearance_mm(
         End-disc centres of the second cylinders.
     radius_a_mm, radius_b_mm : float
     iterations : int
-        Alternating-projection steps.
+        Unused (the bracket is no longer iterative); kept so callers need not change.
     refine_below_mm : float
         Pairs whose cheap bound -- the distance of the two axes (segments) minus both
         radii, a lower bound because each cylinder lies inside the capsule around
         its axis -- is ``>= refine_below_mm`` keep that bound as ``lower`` (it is
         then at least ``refine_below_mm``) and the distance of the axes' closest
         points (both inside the cylinders) as ``upper``; only the others are bracketed
-        by projections. The default refines every pair.
+        exactly (see :func:`_cylinder_cylinder_bracket_mm`). The default refines every
+        pair.
 
     Returns
     -------
     lower : (N,) float
-        A lower bound of the signed clearance (``max_d -(h_A(d) + h_B(-d))`` over the
-        direction joining the closest-point estimates, the two axes, their cross
-        product and 96 fixed directions). ``lower > 0`` certifies separation.
+        A proven lower bound of the signed clearance, ``max_d -(h_A(d) + h_B(-d))``
+        over candidate directions that hold the closest pair's direction in every
+        configuration: when the solids are apart it is the distance (within 1e-5 mm,
+        from the rim search's angle step). ``lower > 0`` certifies separation. When
+        they overlap it is minus the depth along the best direction found (at least
+        the true depth; the candidates and 96 fixed directions).
     upper : (N,) float
-        ``|a - b|`` for the final point pair (``0`` when they meet): an upper bound
-        of the distance, and ``<= 1e-9`` certifies contact or overlap.
+        The least distance from a witness point of one solid to the other (``0``
+        when one lies inside): an upper bound of the distance.
     """
     a0 = np.asarray(a0_mm, dtype=float).reshape(-1, 3)
     a1 = np.asarray(a1_mm, dtype=float).reshape(-1, 3)
@@ -395,40 +401,119 @@ def cylinder_cylinder_clearance_mm(
     b0 = np.broadcast_to(np.asarray(b0_mm, dtype=float).reshape(-1, 3), (n, 3))
     b1 = np.broadcast_to(np.asarray(b1_mm, dtype=float).reshape(-1, 3), (n, 3))
     if not np.isfinite(refine_below_mm):
-        return _cylinder_cylinder_bracket_mm(a0, a1, radius_a_mm, b0, b1, radius_b_mm, iterations)
+        return _cylinder_cylinder_bracket_mm(a0, a1, radius_a_mm, b0, b1, radius_b_mm)
     axes_mm = segment_segment_distance_mm(a0, a1, b0, b1)
     lower = np.asarray(axes_mm - radius_a_mm - radius_b_mm, dtype=float)
     upper = np.asarray(axes_mm, dtype=float).copy()
     near = np.flatnonzero(~(lower >= refine_below_mm))
     if near.size:
         lower[near], upper[near] = _cylinder_cylinder_bracket_mm(
-            a0[near], a1[near], radius_a_mm, b0[near], b1[near], radius_b_mm, iterations
+            a0[near], a1[near], radius_a_mm, b0[near], b1[near], radius_b_mm
         )
     return lower, upper
 
 
-_CONVERGED_MM = 1e-10
-"""Alternating projections stop once no point moves by more than this (mm)."""
+_RIM_SAMPLES = 40
+"""Samples of the first (uniform) pass of the rim search, per rim."""
+_RIM_ZOOM = 17
+"""Samples per zoom pass of the rim search (each pass shrinks the window 8x)."""
+_RIM_PASSES = 4
+"""Zoom passes: the rim angle is then known to ``(2 pi / 40) / 8**4`` = 3.8e-5 rad."""
+_RIM_COS = np.cos(np.arange(_RIM_SAMPLES) * 2.0 * np.pi / _RIM_SAMPLES)
+_RIM_SIN = np.sin(np.arange(_RIM_SAMPLES) * 2.0 * np.pi / _RIM_SAMPLES)
+_RIM_ZOOMS = tuple(
+    (np.cos(h * np.linspace(-1.0, 1.0, _RIM_ZOOM)), np.sin(h * np.linspace(-1.0, 1.0, _RIM_ZOOM)))
+    for h in 2.0 * np.pi / _RIM_SAMPLES * (2.0 / (_RIM_ZOOM - 1)) ** np.arange(_RIM_PASSES)
+)
+"""Per zoom pass, ``cos`` and ``sin`` of the offsets from the best angle so far."""
+_X_AXIS = np.array([1.0, 0.0, 0.0])
+_Y_AXIS = np.array([0.0, 1.0, 0.0])
+_DONE_MM = 1e-9
+"""A pair whose witness (upper) and separation (lower) bounds agree this closely is exact."""
 
 
-def _cylinder_projector(
-    e0: FloatArray, e1: FloatArray, radius_mm: float
-) -> Callable[[FloatArray], FloatArray]:
-    """:func:`project_onto_cylinder_mm` onto fixed cylinders, their axes computed once."""
-    axis = e1 - e0
-    length = _norm(axis)
-    u = axis / np.maximum(length, _EPS)[..., None]
+def _separations_along(
+    d: FloatArray, frame: FloatArray, radius_a_mm: float, radius_b_mm: float, unit: bool = False
+) -> FloatArray:
+    """``(M, C)`` separations ``min_B d.x - max_A d.x`` along directions ``d``.
 
-    def project(points_mm: FloatArray) -> FloatArray:
-        rel = points_mm - e0
-        s = np.einsum("...i,...i->...", rel, u)
-        radial = rel - s[..., None] * u
-        rho = np.sqrt(np.einsum("...i,...i->...", radial, radial))
-        scale = np.minimum(1.0, radius_mm / np.maximum(rho, _EPS))
-        s_clipped = np.minimum(np.maximum(s, 0.0), length)
-        return np.asarray(e0 + s_clipped[..., None] * u + scale[..., None] * radial, dtype=float)
+    ``d`` is ``(M, C, 3)`` or, shared by every pair, ``(C, 3)``; ``unit`` says it is
+    already normalised. ``frame`` is ``(M, 6, 3)``: ``a0, a1, u_a, b0, b1, u_b`` (unit
+    axes). Each value is a lower bound of the signed clearance (a positive one is a
+    separating axis); directions of norm below 1e-12 give ``-inf``.
+    """
+    p = np.matmul(d, frame.transpose(0, 2, 1))  # (M, C, 6): every direction . every vector
+    ok: FloatArray | bool = True
+    if not unit:
+        norm = np.sqrt(np.sum(d * d, axis=-1))
+        ok = norm > 1e-12
+        p /= np.where(ok, norm, 1.0)[..., None]
+    h_a = np.maximum(p[..., 0], p[..., 1]) + radius_a_mm * np.sqrt(
+        np.maximum(1.0 - p[..., 2] ** 2, 0.0)
+    )
+    l_b = np.minimum(p[..., 3], p[..., 4]) - radius_b_mm * np.sqrt(
+        np.maximum(1.0 - p[..., 5] ** 2, 0.0)
+    )
+    return np.asarray(np.where(ok, l_b - h_a, -np.inf), dtype=float)
 
-    return project
+
+def _cylinder_sdf_mm(
+    x: FloatArray, e0: FloatArray, u: FloatArray, length: FloatArray, radius: ArrayLike
+) -> FloatArray:
+    """Exact signed distance of points ``x`` (M, K, 3) from cylinders ``(M, 3)``/``(M,)``."""
+    rel = x - e0[:, None, :]
+    s = np.matmul(rel, u[:, :, None])[..., 0]
+    rho = np.sqrt(np.maximum(np.sum(rel * rel, axis=-1) - s * s, 0.0))
+    dr = rho - radius
+    ds = np.maximum(-s, s - length[:, None])
+    return np.asarray(
+        np.hypot(np.maximum(dr, 0.0), np.maximum(ds, 0.0)) + np.minimum(np.maximum(dr, ds), 0.0),
+        dtype=float,
+    )
+
+
+def _support_points(
+    d: FloatArray, e0: FloatArray, e1: FloatArray, u: FloatArray, radius_mm: float
+) -> FloatArray:
+    """Support points ``argmax_{x in C} d.x`` of cylinders ``(M, 3)`` for ``d`` (M, K, 3)."""
+    du = np.matmul(d, u[:, :, None])  # (M, K, 1)
+    end = np.where(du > 0.0, e1[:, None, :], e0[:, None, :])  # u points from e0 to e1
+    perp = d - du * u[:, None, :]
+    pn = np.sqrt(np.sum(perp * perp, axis=-1))
+    scale = np.where(pn > 1e-12, radius_mm / np.maximum(pn, 1e-300), 0.0)
+    return np.asarray(end + scale[..., None] * perp, dtype=float)
+
+
+def _segment_closest_parameters(
+    p0: FloatArray, d1: FloatArray, q0: FloatArray, d2: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Parameters ``s, t`` in [0, 1] of the closest points of ``p0 + s d1``, ``q0 + t d2``.
+
+    Ericson 5.1.9 (as :func:`segment_segment_distance_mm`; the segments have length).
+    """
+    r = p0 - q0
+    a = np.sum(d1 * d1, axis=-1)
+    e = np.sum(d2 * d2, axis=-1)
+    f = np.sum(d2 * r, axis=-1)
+    c = np.sum(d1 * r, axis=-1)
+    b = np.sum(d1 * d2, axis=-1)
+    denom = a * e - b * b
+    general = denom > 1e-12 * a * e
+    s = np.clip(np.where(general, (b * f - c * e) / np.where(general, denom, 1.0), 0.0), 0.0, 1.0)
+    t = (b * s + f) / e
+    s = np.clip(np.where(t < 0.0, -c / a, np.where(t > 1.0, (b - c) / a, s)), 0.0, 1.0)
+    return s, np.clip(t, 0.0, 1.0)
+
+
+_ROLL1 = np.array([1, 2, 0])
+_ROLL2 = np.array([2, 0, 1])
+
+
+def _cross3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a x b`` over the last axis (cheaper than ``np.cross`` on small arrays)."""
+    return np.asarray(
+        a[..., _ROLL1] * b[..., _ROLL2] - a[..., _ROLL2] * b[..., _ROLL1], dtype=float
+    )
 
 
 def _cylinder_cylinder_bracket_mm(
@@ -438,72 +523,184 @@ def _cylinder_cylinder_bracket_mm(
     b0: FloatArray,
     b1: FloatArray,
     radius_b_mm: float,
-    iterations: int,
 ) -> tuple[FloatArray, FloatArray]:
-    """The projections' bracket of :func:`cylinder_cylinder_clearance_mm` (``(N, 3)`` ends).
+    """The exact bracket of :func:`cylinder_cylinder_clearance_mm` (``(N, 3)`` ends).
 
-    The separating-axis bound over the fixed directions (axes, their cross product,
-    :data:`_DIRECTIONS`) is computed once; the projections stop early once no point
-    moves by more than :data:`_CONVERGED_MM`.
+    ``lower`` is the best separation ``min_B d.x - max_A d.x`` (a proven lower bound
+    for every unit ``d``) over candidate directions that hold the true one in every
+    configuration of two separated cylinders. Let ``x in A``, ``y in B`` be a closest
+    pair and ``d* = (y - x) / |y - x|`` (``sep(d*)`` is the distance):
+
+    * ``y`` in the open end face of ``B``: ``d* = +-u_b``; ``x`` in that of ``A``:
+      ``d* = +-u_a``;
+    * both on the open lateral surfaces: ``d*`` is normal to both axes (their cross
+      product; for parallel axes the perpendicular from ``A``'s axis to ``B``'s, and
+      the closed form of parallel cylinders, whose difference body is a cylinder);
+    * ``x`` on a rim of ``A`` (or ``y`` on a rim of ``B``): the rim search below finds
+      the rim point nearest the other solid (the exact point-cylinder distance along
+      the circle, 64 samples then 4 zoom passes of 33 to 2.4e-5 rad) and takes as
+      candidates the direction to its projection and, when the projection lies on the
+      other's rim, the common normal of the two rims' tangents (well conditioned even
+      at contact).
+
+    ``upper`` is the least exact point-solid distance over witness points of one solid
+    (support points along the face normals, the points nearest the other's axis, the
+    rim search's points), clipped at 0: never below the distance. Pairs whose bounds
+    agree within :data:`_DONE_MM` after the closed-form candidates skip the rim search.
+    When ``lower < 0`` (the solids overlap, or touch) the 96 fixed directions
+    :data:`_DIRECTIONS` are added: ``lower`` is then minus the depth along the best
+    direction found (at least the true depth), as before.
     """
-    n = a0.shape[0]
-    ua = a1 - a0
-    ub = b1 - b0
-    cross = np.cross(ua, ub)
-    fixed = np.concatenate(
+    va = a1 - a0
+    vb = b1 - b0
+    la = np.sqrt(np.sum(va * va, axis=-1))
+    lb = np.sqrt(np.sum(vb * vb, axis=-1))
+    ua = va / np.maximum(la, _EPS)[:, None]
+    ub = vb / np.maximum(lb, _EPS)[:, None]
+    frame = np.stack([a0, a1, ua, b0, b1, ub], axis=1)
+    s, t = _segment_closest_parameters(a0, va, b0, vb)
+    ca = a0 + s[:, None] * va
+    cb = b0 + t[:, None] * vb
+    g = cb - ca
+    gp = g - np.sum(g * ua, axis=-1)[:, None] * ua
+    # parallel model: B's extent along u_a and its offset gp across it (exact when parallel)
+    cos_ab = np.sum(ua * ub, axis=-1)
+    spread = radius_b_mm * np.sqrt(np.maximum(1.0 - cos_ab**2, 0.0))
+    b_lo = np.minimum(np.sum(ua * b0, axis=-1), np.sum(ua * b1, axis=-1)) - spread
+    b_hi = np.maximum(np.sum(ua * b0, axis=-1), np.sum(ua * b1, axis=-1)) + spread
+    z = np.clip(0.0, b_lo - np.sum(ua * a1, axis=-1), b_hi - np.sum(ua * a0, axis=-1))
+    gn = np.sqrt(np.sum(gp * gp, axis=-1))
+    shrink = np.maximum(0.0, 1.0 - (radius_a_mm + radius_b_mm) / np.maximum(gn, 1e-300))
+    k_par = shrink[:, None] * gp + z[:, None] * ua
+    cr = _cross3(ua, ub)
+    cands = np.stack([ua, -ua, ub, -ub, cr, -cr, gp, g, k_par], axis=1)
+    lower = np.max(_separations_along(cands, frame, radius_a_mm, radius_b_mm), axis=1)
+    # witnesses: points of A against B, points of B against A (exact point-solid distances):
+    # support points along the other's axis, the points nearest the other's axis, the ends
+    on_a = np.concatenate(
         [
-            np.stack([ua, -ua, ub, -ub, cross, -cross], axis=1),
-            np.broadcast_to(_DIRECTIONS, (n, *_DIRECTIONS.shape)),
+            _support_points(np.stack([ub, -ub], axis=1), a0, a1, ua, radius_a_mm),
+            np.stack([project_onto_cylinder_mm(cb, a0, a1, radius_a_mm), a0, a1], axis=1),
         ],
         axis=1,
     )
-    fixed_lower = np.max(_separations_mm(fixed, a0, a1, radius_a_mm, b0, b1, radius_b_mm), axis=1)
-
-    def bracket(pa: FloatArray, pb: FloatArray) -> tuple[FloatArray, FloatArray]:
-        gap = pb - pa
-        along = _separations_mm(gap[:, None, :], a0, a1, radius_a_mm, b0, b1, radius_b_mm)
-        return np.maximum(fixed_lower, along[:, 0]), _norm(gap)
-
-    project_a = _cylinder_projector(a0, a1, radius_a_mm)
-    project_b = _cylinder_projector(b0, b1, radius_b_mm)
-    pa = 0.5 * (a0 + a1)
-    pb = project_b(pa)
-    for step in range(1, iterations + 1):
-        pa_new = project_a(pb)
-        pb_new = project_b(pa_new)
-        if step % 4 == 0:  # every 4th step (the test costs a few projections' overhead)
-            moved = max(
-                np.max(np.abs(pa_new - pa), initial=0.0), np.max(np.abs(pb_new - pb), initial=0.0)
-            )
-            if moved <= _CONVERGED_MM:  # a fixed point: more steps change nothing
-                pa, pb = pa_new, pb_new
-                break
-        pa, pb = pa_new, pb_new
-    lower, upper = bracket(pa, pb)
-    return np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-
-
-def _separations_mm(
-    dirs: FloatArray,
-    a0: FloatArray,
-    a1: FloatArray,
-    radius_a_mm: float,
-    b0: FloatArray,
-    b1: FloatArray,
-    radius_b_mm: float,
-) -> FloatArray:
-    """``(N, D)`` separations ``min_B d.x - max_A d.x`` along directions ``(N, D, 3)``.
-
-    Each is a lower bound of the signed clearance; near-zero directions give ``-inf``.
-    """
-    norms = _norm(dirs)
-    ok = norms > 1e-9
-    unit = dirs / np.where(ok, norms, 1.0)[..., None]
-    sep = -(
-        cylinder_support_mm(b0[:, None, :], b1[:, None, :], radius_b_mm, -unit)
-        + cylinder_support_mm(a0[:, None, :], a1[:, None, :], radius_a_mm, unit)
+    on_b = np.concatenate(
+        [
+            _support_points(np.stack([ua, -ua], axis=1), b0, b1, ub, radius_b_mm),
+            np.stack([project_onto_cylinder_mm(ca, b0, b1, radius_b_mm), b0, b1], axis=1),
+        ],
+        axis=1,
     )
-    return np.asarray(np.where(ok, sep, -np.inf), dtype=float)
+    sdf_a = _cylinder_sdf_mm(on_a, b0, ub, lb, radius_b_mm)  # (N, 5)
+    sdf_b = _cylinder_sdf_mm(on_b, a0, ua, la, radius_a_mm)
+    upper = np.minimum(np.min(sdf_a, axis=1), np.min(sdf_b, axis=1))
+    todo = np.flatnonzero((upper > 0.0) & (upper - lower > _DONE_MM))
+    if todo.size:
+        # a rim whose centre is farther than its radius plus the best witness holds no
+        # closest point
+        centre_sdf = np.concatenate([sdf_a[todo, 3:], sdf_b[todo, 3:]], axis=1)
+        radii = np.array([radius_a_mm, radius_a_mm, radius_b_mm, radius_b_mm])
+        rims = centre_sdf - radii <= upper[todo, None] + 1e-9
+        lo_rim, up_rim = _rim_search(
+            frame[todo], la[todo], lb[todo], radius_a_mm, radius_b_mm, rims
+        )
+        lower[todo] = np.maximum(lower[todo], lo_rim)
+        upper[todo] = np.minimum(upper[todo], up_rim)
+    touch = np.flatnonzero(~(lower > 0.0))
+    if touch.size:
+        sat = np.max(
+            _separations_along(_DIRECTIONS, frame[touch], radius_a_mm, radius_b_mm, unit=True),
+            axis=1,
+        )
+        lower[touch] = np.maximum(lower[touch], sat)
+    return lower, np.maximum(upper, 0.0)
+
+
+def _rim_search(
+    frame: FloatArray,
+    la: FloatArray,
+    lb: FloatArray,
+    radius_a_mm: float,
+    radius_b_mm: float,
+    rims: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Rims of each solid against the other: ``(lower, upper)`` ``(K,)`` (see the bracket).
+
+    ``rims`` (K, 4) bool selects the rims searched (``a0``, ``a1``, ``b0``, ``b1``; the
+    others are too far to hold the closest point). The exact signed distance from the
+    other cylinder at a rim point ``c + r (cos th e1 + sin th e2)`` needs only six
+    numbers per rim (the axial coordinate and the squared distance from the other's
+    end centre are first-degree trigonometric polynomials in ``th``), so each pass
+    costs a few array operations.
+    """
+    k = frame.shape[0]
+    lane, j = np.nonzero(rims)
+    of_a = j < 2
+    f = frame[lane]
+    centre = f[np.arange(lane.size), np.array([0, 1, 3, 4])[j]]
+    normal = np.where(of_a[:, None], f[:, 2], f[:, 5])
+    radius = np.where(of_a, radius_a_mm, radius_b_mm)
+    o0 = np.where(of_a[:, None], f[:, 3], f[:, 0])
+    ou = np.where(of_a[:, None], f[:, 5], f[:, 2])
+    o_len = np.where(of_a, lb[lane], la[lane])
+    o_rad = np.where(of_a, radius_b_mm, radius_a_mm)
+    helper = np.where((np.abs(normal[:, 0]) < 0.9)[:, None], _X_AXIS, _Y_AXIS)
+    e1 = _cross3(normal, helper)
+    e1 /= np.sqrt(np.sum(e1 * e1, axis=-1))[:, None]
+    e2 = _cross3(normal, e1)
+    w = centre - o0
+    basis = np.stack([w, e1, e2], axis=1)  # (T, 3, 3)
+    s_coef = np.matmul(basis, ou[:, :, None])[..., 0]
+    w_coef = np.matmul(basis, w[:, :, None])[..., 0]
+    # axial coordinate s = s0 + sc cos + ss sin; |rel|^2 = q0 + qc cos + qs sin
+    s0 = s_coef[:, 0:1]
+    sc = (radius * s_coef[:, 1])[:, None]
+    ss = (radius * s_coef[:, 2])[:, None]
+    q0 = (w_coef[:, 0] + radius**2)[:, None]
+    qc = (2.0 * radius * w_coef[:, 1])[:, None]
+    qs = (2.0 * radius * w_coef[:, 2])[:, None]
+    o_len2 = o_len[:, None]
+    o_rad2 = o_rad[:, None]
+
+    def sdf(c: FloatArray, sn: FloatArray) -> FloatArray:
+        ax = s0 + sc * c + ss * sn
+        rho = np.sqrt(np.maximum(q0 + qc * c + qs * sn - ax * ax, 0.0))
+        dr = rho - o_rad2
+        ds = np.maximum(-ax, ax - o_len2)
+        return np.asarray(
+            np.hypot(np.maximum(dr, 0.0), np.maximum(ds, 0.0))
+            + np.minimum(np.maximum(dr, ds), 0.0),
+            dtype=float,
+        )
+
+    rows = np.arange(lane.size)
+    best = np.argmin(sdf(_RIM_COS[None, :], _RIM_SIN[None, :]), axis=1)
+    c, sn = _RIM_COS[best], _RIM_SIN[best]
+    for zc, zs in _RIM_ZOOMS:
+        cz = c[:, None] * zc - sn[:, None] * zs
+        sz = sn[:, None] * zc + c[:, None] * zs
+        best = np.argmin(sdf(cz, sz), axis=1)
+        c, sn = cz[rows, best], sz[rows, best]
+    x = centre + radius[:, None] * (c[:, None] * e1 + sn[:, None] * e2)
+    # projection onto the other cylinder (on its rim when both clamps act)
+    rel = x - o0
+    ax = np.sum(rel * ou, axis=-1)
+    radial = rel - ax[:, None] * ou
+    rho = np.sqrt(np.sum(radial * radial, axis=-1))
+    on_axis = o0 + np.clip(ax, 0.0, o_len)[:, None] * ou
+    y = on_axis + np.minimum(1.0, o_rad / np.maximum(rho, 1e-300))[:, None] * radial
+    gap = x - y
+    inside = (rho <= o_rad) & (ax >= 0.0) & (ax <= o_len)
+    dist = np.where(inside, 0.0, np.sqrt(np.sum(gap * gap, axis=-1)))
+    d_proj = np.where(of_a, -1.0, 1.0)[:, None] * gap  # directions point from A to B
+    d_tan = _cross3(_cross3(normal, x - centre), _cross3(ou, y - on_axis))
+    d_tan *= np.where(np.sum(d_tan * d_proj, axis=-1) < 0.0, -1.0, 1.0)[:, None]
+    sep = _separations_along(np.stack([d_proj, d_tan], axis=1), f, radius_a_mm, radius_b_mm)
+    lower = np.full((k, 4), -np.inf)
+    upper = np.full((k, 4), np.inf)
+    lower[lane, j] = np.max(sep, axis=1)
+    upper[lane, j] = dist
+    return np.max(lower, axis=1), np.min(upper, axis=1)
 
 
 # -------------------------------------------------------------------------- capsules
