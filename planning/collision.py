@@ -413,11 +413,11 @@ def cylinder_cylinder_clearance_mm(
     return lower, upper
 
 
-_RIM_SAMPLES = 40
+_RIM_SAMPLES = 20
 """Samples of the first (uniform) pass of the rim search, per rim."""
 _RIM_ZOOM = 17
 """Samples per zoom pass of the rim search (each pass shrinks the window 8x)."""
-_RIM_PASSES = 4
+_RIM_PASSES = 2
 """Zoom passes: the rim angle is then known to ``(2 pi / 40) / 8**4`` = 3.8e-5 rad."""
 _RIM_COS = np.cos(np.arange(_RIM_SAMPLES) * 2.0 * np.pi / _RIM_SAMPLES)
 _RIM_SIN = np.sin(np.arange(_RIM_SAMPLES) * 2.0 * np.pi / _RIM_SAMPLES)
@@ -426,6 +426,11 @@ _RIM_ZOOMS = tuple(
     for h in 2.0 * np.pi / _RIM_SAMPLES * (2.0 / (_RIM_ZOOM - 1)) ** np.arange(_RIM_PASSES)
 )
 """Per zoom pass, ``cos`` and ``sin`` of the offsets from the best angle so far."""
+_RIM_STEP_LAST = 2.0 * np.pi / _RIM_SAMPLES * (2.0 / (_RIM_ZOOM - 1)) ** _RIM_PASSES
+"""Angle between neighbouring samples of the last zoom pass (rad)."""
+_RIM_TABLE = np.array([[0, 2, 3, 5], [1, 2, 3, 5], [3, 5, 0, 2], [4, 5, 0, 2]])
+"""Per rim (``a0``, ``a1``, ``b0``, ``b1``): rows of the frame holding its centre, its
+normal, the other cylinder's first end and the other's axis."""
 _X_AXIS = np.array([1.0, 0.0, 0.0])
 _Y_AXIS = np.array([0.0, 1.0, 0.0])
 _DONE_MM = 1e-9
@@ -576,18 +581,22 @@ def _cylinder_cylinder_bracket_mm(
     cands = np.stack([ua, -ua, ub, -ub, cr, -cr, gp, g, k_par], axis=1)
     lower = np.max(_separations_along(cands, frame, radius_a_mm, radius_b_mm), axis=1)
     # witnesses: points of A against B, points of B against A (exact point-solid distances):
-    # support points along the other's axis, the points nearest the other's axis, the ends
+    # support points along the other's axis, the rim points on the axes' closest-point
+    # line (side by side, these realise the common normal), the end centres
+    gq = g - np.sum(g * ub, axis=-1)[:, None] * ub
+    side_a = (radius_a_mm / np.maximum(gn, 1e-300))[:, None] * gp
+    side_b = (radius_b_mm / np.maximum(np.sqrt(np.sum(gq * gq, axis=-1)), 1e-300))[:, None] * gq
     on_a = np.concatenate(
         [
             _support_points(np.stack([ub, -ub], axis=1), a0, a1, ua, radius_a_mm),
-            np.stack([project_onto_cylinder_mm(cb, a0, a1, radius_a_mm), a0, a1], axis=1),
+            np.stack([ca + side_a, a0, a1], axis=1),
         ],
         axis=1,
     )
     on_b = np.concatenate(
         [
             _support_points(np.stack([ua, -ua], axis=1), b0, b1, ub, radius_b_mm),
-            np.stack([project_onto_cylinder_mm(ca, b0, b1, radius_b_mm), b0, b1], axis=1),
+            np.stack([cb - side_b, b0, b1], axis=1),
         ],
         axis=1,
     )
@@ -637,13 +646,11 @@ def _rim_search(
     lane, j = np.nonzero(rims)
     of_a = j < 2
     f = frame[lane]
-    centre = f[np.arange(lane.size), np.array([0, 1, 3, 4])[j]]
-    normal = np.where(of_a[:, None], f[:, 2], f[:, 5])
-    radius = np.where(of_a, radius_a_mm, radius_b_mm)
-    o0 = np.where(of_a[:, None], f[:, 3], f[:, 0])
-    ou = np.where(of_a[:, None], f[:, 5], f[:, 2])
-    o_len = np.where(of_a, lb[lane], la[lane])
-    o_rad = np.where(of_a, radius_b_mm, radius_a_mm)
+    g = frame[lane[:, None], _RIM_TABLE[j]]  # (T, 4, 3): centre, normal, other's e0, axis
+    centre, normal, o0, ou = g[:, 0], g[:, 1], g[:, 2], g[:, 3]
+    radius = np.array([radius_a_mm, radius_a_mm, radius_b_mm, radius_b_mm])[j]
+    o_rad = np.array([radius_b_mm, radius_b_mm, radius_a_mm, radius_a_mm])[j]
+    o_len = np.stack([lb, lb, la, la], axis=1)[lane, j]
     helper = np.where((np.abs(normal[:, 0]) < 0.9)[:, None], _X_AXIS, _Y_AXIS)
     e1 = _cross3(normal, helper)
     e1 /= np.sqrt(np.sum(e1 * e1, axis=-1))[:, None]
@@ -679,27 +686,40 @@ def _rim_search(
     for zc, zs in _RIM_ZOOMS:
         cz = c[:, None] * zc - sn[:, None] * zs
         sz = sn[:, None] * zc + c[:, None] * zs
-        best = np.argmin(sdf(cz, sz), axis=1)
+        fz = sdf(cz, sz)
+        best = np.argmin(fz, axis=1)
         c, sn = cz[rows, best], sz[rows, best]
-    x = centre + radius[:, None] * (c[:, None] * e1 + sn[:, None] * e2)
+    # one parabolic step through the last pass's best sample and its neighbours
+    mid = np.clip(best, 1, _RIM_ZOOM - 2)
+    f_lo, f_mid, f_hi = fz[rows, mid - 1], fz[rows, mid], fz[rows, mid + 1]
+    curv = f_lo - 2.0 * f_mid + f_hi
+    h = _RIM_STEP_LAST * ((mid - best) + 0.5 * (f_lo - f_hi) / np.where(curv > 0.0, curv, np.inf))
+    h = np.clip(h, -_RIM_STEP_LAST, _RIM_STEP_LAST)
+    ch, sh = np.cos(h), np.sin(h)
+    cos2 = np.stack([c, c * ch - sn * sh], axis=1)  # (T, 2): the best sample, the vertex
+    sin2 = np.stack([sn, sn * ch + c * sh], axis=1)
+    x = centre[:, None] + radius[:, None, None] * (
+        cos2[..., None] * e1[:, None] + sin2[..., None] * e2[:, None]
+    )
     # projection onto the other cylinder (on its rim when both clamps act)
-    rel = x - o0
-    ax = np.sum(rel * ou, axis=-1)
-    radial = rel - ax[:, None] * ou
+    o0_, ou_ = o0[:, None], ou[:, None]
+    rel = x - o0_
+    ax = np.sum(rel * ou_, axis=-1)
+    radial = rel - ax[..., None] * ou_
     rho = np.sqrt(np.sum(radial * radial, axis=-1))
-    on_axis = o0 + np.clip(ax, 0.0, o_len)[:, None] * ou
-    y = on_axis + np.minimum(1.0, o_rad / np.maximum(rho, 1e-300))[:, None] * radial
+    on_axis = o0_ + np.clip(ax, 0.0, o_len[:, None])[..., None] * ou_
+    y = on_axis + np.minimum(1.0, o_rad[:, None] / np.maximum(rho, 1e-300))[..., None] * radial
     gap = x - y
-    inside = (rho <= o_rad) & (ax >= 0.0) & (ax <= o_len)
+    inside = (rho <= o_rad[:, None]) & (ax >= 0.0) & (ax <= o_len[:, None])
     dist = np.where(inside, 0.0, np.sqrt(np.sum(gap * gap, axis=-1)))
-    d_proj = np.where(of_a, -1.0, 1.0)[:, None] * gap  # directions point from A to B
-    d_tan = _cross3(_cross3(normal, x - centre), _cross3(ou, y - on_axis))
-    d_tan *= np.where(np.sum(d_tan * d_proj, axis=-1) < 0.0, -1.0, 1.0)[:, None]
-    sep = _separations_along(np.stack([d_proj, d_tan], axis=1), f, radius_a_mm, radius_b_mm)
+    d_proj = np.where(of_a, -1.0, 1.0)[:, None, None] * gap  # directions point from A to B
+    d_tan = _cross3(_cross3(normal[:, None], x - centre[:, None]), _cross3(ou_, y - on_axis))
+    d_tan *= np.where(np.sum(d_tan * d_proj, axis=-1) < 0.0, -1.0, 1.0)[..., None]
+    sep = _separations_along(np.concatenate([d_proj, d_tan], axis=1), f, radius_a_mm, radius_b_mm)
     lower = np.full((k, 4), -np.inf)
     upper = np.full((k, 4), np.inf)
     lower[lane, j] = np.max(sep, axis=1)
-    upper[lane, j] = dist
+    upper[lane, j] = np.min(dist, axis=1)
     return np.max(lower, axis=1), np.min(upper, axis=1)
 
 
