@@ -387,8 +387,10 @@ def cylinder_cylinder_clearance_mm(
     lower : (N,) float
         A proven lower bound of the signed clearance, ``max_d -(h_A(d) + h_B(-d))``
         over candidate directions that hold the closest pair's direction in every
-        configuration: when the solids are apart it is the distance (within 1e-5 mm,
-        from the rim search's angle step). ``lower > 0`` certifies separation. When
+        configuration: when the solids are apart it is the distance (measured within
+        1e-6 mm of an independent SLSQP distance; the bound itself is proven, its
+        tightness rests on the rim search's first samples, 18 deg apart, falling in the
+        closest point's basin). ``lower > 0`` certifies separation. When
         they overlap it is minus the depth along the best direction found (at least
         the true depth; the candidates and 96 fixed directions).
     upper : (N,) float
@@ -415,10 +417,10 @@ def cylinder_cylinder_clearance_mm(
 
 _RIM_SAMPLES = 20
 """Samples of the first (uniform) pass of the rim search, per rim."""
-_RIM_ZOOM = 17
-"""Samples per zoom pass of the rim search (each pass shrinks the window 8x)."""
-_RIM_PASSES = 2
-"""Zoom passes: the rim angle is then known to ``(2 pi / 40) / 8**4`` = 3.8e-5 rad."""
+_RIM_ZOOM = 9
+"""Samples per zoom pass of the rim search (each pass shrinks the window 4x)."""
+_RIM_PASSES = 3
+"""Zoom passes: samples ``(2 pi / 20) / 4**3`` = 4.9e-3 rad apart, then one parabolic step."""
 _RIM_COS = np.cos(np.arange(_RIM_SAMPLES) * 2.0 * np.pi / _RIM_SAMPLES)
 _RIM_SIN = np.sin(np.arange(_RIM_SAMPLES) * 2.0 * np.pi / _RIM_SAMPLES)
 _RIM_ZOOMS = tuple(
@@ -450,7 +452,7 @@ def _separations_along(
     p = np.matmul(d, frame.transpose(0, 2, 1))  # (M, C, 6): every direction . every vector
     ok: FloatArray | bool = True
     if not unit:
-        norm = np.sqrt(np.sum(d * d, axis=-1))
+        norm = np.sqrt(_dot(d, d))
         ok = norm > 1e-12
         p /= np.where(ok, norm, 1.0)[..., None]
     h_a = np.maximum(p[..., 0], p[..., 1]) + radius_a_mm * np.sqrt(
@@ -468,7 +470,7 @@ def _cylinder_sdf_mm(
     """Exact signed distance of points ``x`` (M, K, 3) from cylinders ``(M, 3)``/``(M,)``."""
     rel = x - e0[:, None, :]
     s = np.matmul(rel, u[:, :, None])[..., 0]
-    rho = np.sqrt(np.maximum(np.sum(rel * rel, axis=-1) - s * s, 0.0))
+    rho = np.sqrt(np.maximum(_dot(rel, rel) - s * s, 0.0))
     dr = rho - radius
     ds = np.maximum(-s, s - length[:, None])
     return np.asarray(
@@ -484,7 +486,7 @@ def _support_points(
     du = np.matmul(d, u[:, :, None])  # (M, K, 1)
     end = np.where(du > 0.0, e1[:, None, :], e0[:, None, :])  # u points from e0 to e1
     perp = d - du * u[:, None, :]
-    pn = np.sqrt(np.sum(perp * perp, axis=-1))
+    pn = np.sqrt(_dot(perp, perp))
     scale = np.where(pn > 1e-12, radius_mm / np.maximum(pn, 1e-300), 0.0)
     return np.asarray(end + scale[..., None] * perp, dtype=float)
 
@@ -497,17 +499,22 @@ def _segment_closest_parameters(
     Ericson 5.1.9 (as :func:`segment_segment_distance_mm`; the segments have length).
     """
     r = p0 - q0
-    a = np.sum(d1 * d1, axis=-1)
-    e = np.sum(d2 * d2, axis=-1)
-    f = np.sum(d2 * r, axis=-1)
-    c = np.sum(d1 * r, axis=-1)
-    b = np.sum(d1 * d2, axis=-1)
+    a = _dot(d1, d1)
+    e = _dot(d2, d2)
+    f = _dot(d2, r)
+    c = _dot(d1, r)
+    b = _dot(d1, d2)
     denom = a * e - b * b
     general = denom > 1e-12 * a * e
-    s = np.clip(np.where(general, (b * f - c * e) / np.where(general, denom, 1.0), 0.0), 0.0, 1.0)
+    s = np.minimum(
+        np.maximum(np.where(general, (b * f - c * e) / np.where(general, denom, 1.0), 0.0), 0.0),
+        1.0,
+    )
     t = (b * s + f) / e
-    s = np.clip(np.where(t < 0.0, -c / a, np.where(t > 1.0, (b - c) / a, s)), 0.0, 1.0)
-    return s, np.clip(t, 0.0, 1.0)
+    s = np.minimum(
+        np.maximum(np.where(t < 0.0, -c / a, np.where(t > 1.0, (b - c) / a, s)), 0.0), 1.0
+    )
+    return s, np.minimum(np.maximum(t, 0.0), 1.0)
 
 
 _ROLL1 = np.array([1, 2, 0])
@@ -543,7 +550,7 @@ def _cylinder_cylinder_bracket_mm(
       the closed form of parallel cylinders, whose difference body is a cylinder);
     * ``x`` on a rim of ``A`` (or ``y`` on a rim of ``B``): the rim search below finds
       the rim point nearest the other solid (the exact point-cylinder distance along
-      the circle, 64 samples then 4 zoom passes of 33 to 2.4e-5 rad) and takes as
+      the circle: 20 samples, 3 zoom passes of 9, a parabolic step) and takes as
       candidates the direction to its projection and, when the projection lies on the
       other's rim, the common normal of the two rims' tangents (well conditioned even
       at contact).
@@ -558,8 +565,8 @@ def _cylinder_cylinder_bracket_mm(
     """
     va = a1 - a0
     vb = b1 - b0
-    la = np.sqrt(np.sum(va * va, axis=-1))
-    lb = np.sqrt(np.sum(vb * vb, axis=-1))
+    la = np.sqrt(_dot(va, va))
+    lb = np.sqrt(_dot(vb, vb))
     ua = va / np.maximum(la, _EPS)[:, None]
     ub = vb / np.maximum(lb, _EPS)[:, None]
     frame = np.stack([a0, a1, ua, b0, b1, ub], axis=1)
@@ -567,14 +574,14 @@ def _cylinder_cylinder_bracket_mm(
     ca = a0 + s[:, None] * va
     cb = b0 + t[:, None] * vb
     g = cb - ca
-    gp = g - np.sum(g * ua, axis=-1)[:, None] * ua
+    gp = g - _dot(g, ua)[:, None] * ua
     # parallel model: B's extent along u_a and its offset gp across it (exact when parallel)
-    cos_ab = np.sum(ua * ub, axis=-1)
+    cos_ab = _dot(ua, ub)
     spread = radius_b_mm * np.sqrt(np.maximum(1.0 - cos_ab**2, 0.0))
-    b_lo = np.minimum(np.sum(ua * b0, axis=-1), np.sum(ua * b1, axis=-1)) - spread
-    b_hi = np.maximum(np.sum(ua * b0, axis=-1), np.sum(ua * b1, axis=-1)) + spread
-    z = np.clip(0.0, b_lo - np.sum(ua * a1, axis=-1), b_hi - np.sum(ua * a0, axis=-1))
-    gn = np.sqrt(np.sum(gp * gp, axis=-1))
+    b_lo = np.minimum(_dot(ua, b0), _dot(ua, b1)) - spread
+    b_hi = np.maximum(_dot(ua, b0), _dot(ua, b1)) + spread
+    z = np.minimum(np.maximum(0.0, b_lo - _dot(ua, a1)), b_hi - _dot(ua, a0))
+    gn = np.sqrt(_dot(gp, gp))
     shrink = np.maximum(0.0, 1.0 - (radius_a_mm + radius_b_mm) / np.maximum(gn, 1e-300))
     k_par = shrink[:, None] * gp + z[:, None] * ua
     cr = _cross3(ua, ub)
@@ -583,9 +590,9 @@ def _cylinder_cylinder_bracket_mm(
     # witnesses: points of A against B, points of B against A (exact point-solid distances):
     # support points along the other's axis, the rim points on the axes' closest-point
     # line (side by side, these realise the common normal), the end centres
-    gq = g - np.sum(g * ub, axis=-1)[:, None] * ub
+    gq = g - _dot(g, ub)[:, None] * ub
     side_a = (radius_a_mm / np.maximum(gn, 1e-300))[:, None] * gp
-    side_b = (radius_b_mm / np.maximum(np.sqrt(np.sum(gq * gq, axis=-1)), 1e-300))[:, None] * gq
+    side_b = (radius_b_mm / np.maximum(np.sqrt(_dot(gq, gq)), 1e-300))[:, None] * gq
     on_a = np.concatenate(
         [
             _support_points(np.stack([ub, -ub], axis=1), a0, a1, ua, radius_a_mm),
@@ -653,7 +660,7 @@ def _rim_search(
     o_len = np.stack([lb, lb, la, la], axis=1)[lane, j]
     helper = np.where((np.abs(normal[:, 0]) < 0.9)[:, None], _X_AXIS, _Y_AXIS)
     e1 = _cross3(normal, helper)
-    e1 /= np.sqrt(np.sum(e1 * e1, axis=-1))[:, None]
+    e1 /= np.sqrt(_dot(e1, e1))[:, None]
     e2 = _cross3(normal, e1)
     w = centre - o0
     basis = np.stack([w, e1, e2], axis=1)  # (T, 3, 3)
@@ -690,11 +697,11 @@ def _rim_search(
         best = np.argmin(fz, axis=1)
         c, sn = cz[rows, best], sz[rows, best]
     # one parabolic step through the last pass's best sample and its neighbours
-    mid = np.clip(best, 1, _RIM_ZOOM - 2)
+    mid = np.minimum(np.maximum(best, 1), _RIM_ZOOM - 2)
     f_lo, f_mid, f_hi = fz[rows, mid - 1], fz[rows, mid], fz[rows, mid + 1]
     curv = f_lo - 2.0 * f_mid + f_hi
     h = _RIM_STEP_LAST * ((mid - best) + 0.5 * (f_lo - f_hi) / np.where(curv > 0.0, curv, np.inf))
-    h = np.clip(h, -_RIM_STEP_LAST, _RIM_STEP_LAST)
+    h = np.minimum(np.maximum(h, -_RIM_STEP_LAST), _RIM_STEP_LAST)
     ch, sh = np.cos(h), np.sin(h)
     cos2 = np.stack([c, c * ch - sn * sh], axis=1)  # (T, 2): the best sample, the vertex
     sin2 = np.stack([sn, sn * ch + c * sh], axis=1)
@@ -704,17 +711,17 @@ def _rim_search(
     # projection onto the other cylinder (on its rim when both clamps act)
     o0_, ou_ = o0[:, None], ou[:, None]
     rel = x - o0_
-    ax = np.sum(rel * ou_, axis=-1)
+    ax = _dot(rel, ou_)
     radial = rel - ax[..., None] * ou_
-    rho = np.sqrt(np.sum(radial * radial, axis=-1))
-    on_axis = o0_ + np.clip(ax, 0.0, o_len[:, None])[..., None] * ou_
+    rho = np.sqrt(_dot(radial, radial))
+    on_axis = o0_ + np.minimum(np.maximum(ax, 0.0), o_len[:, None])[..., None] * ou_
     y = on_axis + np.minimum(1.0, o_rad[:, None] / np.maximum(rho, 1e-300))[..., None] * radial
     gap = x - y
     inside = (rho <= o_rad[:, None]) & (ax >= 0.0) & (ax <= o_len[:, None])
-    dist = np.where(inside, 0.0, np.sqrt(np.sum(gap * gap, axis=-1)))
+    dist = np.where(inside, 0.0, np.sqrt(_dot(gap, gap)))
     d_proj = np.where(of_a, -1.0, 1.0)[:, None, None] * gap  # directions point from A to B
     d_tan = _cross3(_cross3(normal[:, None], x - centre[:, None]), _cross3(ou_, y - on_axis))
-    d_tan *= np.where(np.sum(d_tan * d_proj, axis=-1) < 0.0, -1.0, 1.0)[..., None]
+    d_tan *= np.where(_dot(d_tan, d_proj) < 0.0, -1.0, 1.0)[..., None]
     sep = _separations_along(np.concatenate([d_proj, d_tan], axis=1), f, radius_a_mm, radius_b_mm)
     lower = np.full((k, 4), -np.inf)
     upper = np.full((k, 4), np.inf)
