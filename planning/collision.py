@@ -49,6 +49,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+import numpy.typing as npt
 from numpy.typing import ArrayLike
 
 from planning.units import FloatArray
@@ -450,7 +451,7 @@ def _separations_along(
     separating axis); directions of norm below 1e-12 give ``-inf``.
     """
     p = np.matmul(d, frame.transpose(0, 2, 1))  # (M, C, 6): every direction . every vector
-    ok: FloatArray | bool = True
+    ok: npt.NDArray[np.bool_] | bool = True
     if not unit:
         norm = np.sqrt(_dot(d, d))
         ok = norm > 1e-12
