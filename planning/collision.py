@@ -390,7 +390,7 @@ def cylinder_cylinder_clearance_mm(
         over candidate directions that hold the closest pair's direction in every
         configuration: when the solids are apart it is the distance (measured within
         1e-6 mm of an independent SLSQP distance; the bound itself is proven, its
-        tightness rests on the rim search's first samples, 18 deg apart, falling in the
+        tightness rests on the rim search's first samples, 15 deg apart, falling in the
         closest point's basin). ``lower > 0`` certifies separation. When
         they overlap it is minus the depth along the best direction found (at least
         the true depth; the candidates and 96 fixed directions).
@@ -416,12 +416,12 @@ def cylinder_cylinder_clearance_mm(
     return lower, upper
 
 
-_RIM_SAMPLES = 20
+_RIM_SAMPLES = 24
 """Samples of the first (uniform) pass of the rim search, per rim."""
 _RIM_ZOOM = 9
 """Samples per zoom pass of the rim search (each pass shrinks the window 4x)."""
-_RIM_PASSES = 3
-"""Zoom passes: samples ``(2 pi / 20) / 4**3`` = 4.9e-3 rad apart, then one parabolic step."""
+_RIM_PASSES = 2
+"""Zoom passes: samples ``(2 pi / 24) / 4**2`` = 0.016 rad apart, then one parabolic step."""
 _RIM_COS = np.cos(np.arange(_RIM_SAMPLES) * 2.0 * np.pi / _RIM_SAMPLES)
 _RIM_SIN = np.sin(np.arange(_RIM_SAMPLES) * 2.0 * np.pi / _RIM_SAMPLES)
 _RIM_ZOOMS = tuple(
@@ -483,10 +483,16 @@ def _cylinder_sdf_mm(
 def _support_points(
     d: FloatArray, e0: FloatArray, e1: FloatArray, u: FloatArray, radius_mm: float
 ) -> FloatArray:
-    """Support points ``argmax_{x in C} d.x`` of cylinders ``(M, 3)`` for ``d`` (M, K, 3)."""
+    """Points of cylinders ``(M, 3)`` on a rim, extreme along ``d`` (M, K, 3).
+
+    Used as witnesses only: when ``d`` is nearly parallel to the axis the component
+    across it is lost to cancellation, so it is orthogonalised twice, which keeps the
+    point on the rim (inside the solid) whatever its direction.
+    """
     du = np.matmul(d, u[:, :, None])  # (M, K, 1)
     end = np.where(du > 0.0, e1[:, None, :], e0[:, None, :])  # u points from e0 to e1
     perp = d - du * u[:, None, :]
+    perp -= np.matmul(perp, u[:, :, None]) * u[:, None, :]
     pn = np.sqrt(_dot(perp, perp))
     scale = np.where(pn > 1e-12, radius_mm / np.maximum(pn, 1e-300), 0.0)
     return np.asarray(end + scale[..., None] * perp, dtype=float)
@@ -551,7 +557,7 @@ def _cylinder_cylinder_bracket_mm(
       the closed form of parallel cylinders, whose difference body is a cylinder);
     * ``x`` on a rim of ``A`` (or ``y`` on a rim of ``B``): the rim search below finds
       the rim point nearest the other solid (the exact point-cylinder distance along
-      the circle: 20 samples, 3 zoom passes of 9, a parabolic step) and takes as
+      the circle: 24 samples, 2 zoom passes of 9, a parabolic step) and takes as
       candidates the direction to its projection and, when the projection lies on the
       other's rim, the common normal of the two rims' tangents (well conditioned even
       at contact).
