@@ -1025,6 +1025,12 @@ def rotation_angles_rad(r0: ArrayLike, r1: ArrayLike) -> FloatArray:
     return np.asarray(np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0)), dtype=float)
 
 
+SUBGRID_DEPTH = 6
+"""Halvings below the resolution of a grid step whose solid cones fail
+(:meth:`MotionValidator._grid_ok`): at most ``2**SUBGRID_DEPTH - 1`` extra states per
+grid step, one batch of states per level."""
+
+
 @dataclass
 class MotionValidator:
     """Continuous validity of straight motions (linear position, slerp rotation).
@@ -1034,11 +1040,14 @@ class MotionValidator:
     states : StateValidator
     resolution : Resolution
     motions_checked : int
+    subgrid_depth : int >= 0
+        Halvings below the resolution (:meth:`_grid_ok`); 0 is the plain grid rule.
     """
 
     states: StateValidator
     resolution: Resolution = field(default_factory=Resolution)
     motions_checked: int = 0
+    subgrid_depth: int = SUBGRID_DEPTH
 
     @property
     def scene(self) -> Scene:
@@ -1179,17 +1188,30 @@ class MotionValidator:
     ) -> np.ndarray:
         """``(D,)`` bool: motions ``dense`` pass the sampled check on their grid.
 
-        The rule is the uniform one: motion ``j`` is cut into ``counts[j]`` equal
-        steps, every grid state must satisfy the conditions and every grid interval
-        must pass :meth:`certified` with ``contact=False``. It is evaluated coarse to
-        fine, with identical outcome: an interval of several grid steps whose ends
-        are valid and which passes the whole-interval cone (``contact=True``: no
-        contact or dock-zone exemption) has every margin ``>= 0`` throughout, and
-        every grid interval inside it passes its own cone (the margins at its ends are
-        bounded below by the Lipschitz bound from the coarse ends, the constants
-        scale with the step, and the hinge's rod-length bound only grows), so it
-        needs no samples inside. Uncertified intervals are split into at most
-        :data:`GRID_SPLIT` pieces at grid states, one batch of states per level,
+        The rule: motion ``j`` is cut into ``counts[j]`` equal grid steps, every grid
+        state must satisfy the conditions and every grid step must pass
+        :meth:`certified` with ``contact=False`` -- or, when only its *solid* cones
+        fail (:meth:`_cones`: the conditions the fragment's reach enters, e.g. the
+        fragment-bone clearance of a fragment turning beside the bone), be halved
+        below the resolution: the midpoint state must satisfy the conditions and each
+        half must pass its own solid cone (``contact=False``) or be halved again, at
+        most :attr:`subgrid_depth` times; the motion fails when a piece at the finest
+        level still fails. Sound: the robot cones of the grid step prove its robot
+        margins ``>= 0`` throughout, and each accepted piece's solid cone proves the
+        solid margins on that piece (contact within the tolerance, as docking makes,
+        judged at the samples as on the grid). Everything the plain grid rule
+        (``subgrid_depth == 0``) accepts is accepted. Cost: at most
+        ``2**subgrid_depth - 1`` extra states per grid step, and ``subgrid_depth``
+        extra batches of states per call; only steps whose solid cone fails pay.
+
+        The grid is evaluated coarse to fine, with identical outcome: an interval of
+        several grid steps whose ends are valid and which passes the whole-interval
+        cone (``contact=True``: no contact or dock-zone exemption) has every margin
+        ``>= 0`` throughout, and every grid interval inside it passes its own cone (the
+        margins at its ends are bounded below by the Lipschitz bound from the coarse
+        ends, the constants scale with the step, and the hinge's rod-length bound only
+        grows), so it needs no samples inside. Uncertified intervals are split into at
+        most :data:`GRID_SPLIT` pieces at grid states, one batch of states per level,
         until they are single grid steps; a motion stops at its first failure.
         ``m_start``, ``m_end`` ``(D, 12)`` are the margins at the motions' ends.
         """
@@ -1202,6 +1224,8 @@ class MotionValidator:
         lo = np.zeros(d, dtype=int)
         hi = counts.copy()
         m_lo, m_hi = m_start, m_end
+        # grid steps whose solid cones fail, to halve below the resolution
+        deep: list[tuple[np.ndarray, FloatArray, FloatArray, FloatArray, FloatArray]] = []
         while own.size:
             # every interval here has ends valid and is uncertified (>= 2 steps wide,
             # but for motions of a single step)
@@ -1237,18 +1261,71 @@ class MotionValidator:
             steps = b - a
             fine = steps == 1
             part = steps / counts[sub_own]
-            cone = self.certified(
+            robot, solid = self._cones(
                 table[ia],
                 table[ib],
                 dq[sub_own] * part[:, None],
                 ang[sub_own] * part,
                 contact=~fine,
             )
-            alive[sub_own[fine & ~cone]] = False
+            cone = robot & solid
+            halve = fine & robot & ~solid if self.subgrid_depth > 0 else np.zeros_like(fine)
+            alive[sub_own[fine & ~cone & ~halve]] = False
+            if halve.any():
+                c = counts[sub_own[halve]]
+                deep.append(
+                    (
+                        sub_own[halve],
+                        a[halve] / c,
+                        b[halve] / c,
+                        table[ia[halve]],
+                        table[ib[halve]],
+                    )
+                )
             nxt = ~fine & ~cone & alive[sub_own]
             own, lo, hi = sub_own[nxt], a[nxt], b[nxt]
             m_lo, m_hi = table[ia[nxt]], table[ib[nxt]]
+        if deep:
+            own, fa, fb, ma, mb = (np.concatenate(col) for col in zip(*deep, strict=True))
+            self._halve_ok(alive, dense, q0, dq, ang, rotations_at, own, fa, fb, ma, mb)
         return alive
+
+    def _halve_ok(
+        self,
+        alive: np.ndarray,
+        dense: np.ndarray,
+        q0: FloatArray,
+        dq: FloatArray,
+        ang: FloatArray,
+        rotations_at: Callable[[np.ndarray, np.ndarray, FloatArray], FloatArray],
+        own: np.ndarray,
+        fa: FloatArray,
+        fb: FloatArray,
+        ma: FloatArray,
+        mb: FloatArray,
+    ) -> None:
+        """The sub-grid part of :meth:`_grid_ok`: pieces ``[fa, fb]`` (fractions of
+        motions ``own``, margins ``ma``, ``mb`` at their ends) whose solid cone fails
+        are halved, level by level (one batch of midpoint states each), at most
+        :attr:`subgrid_depth` times; ``alive`` is cleared, in place, for the motions
+        with an invalid midpoint or a piece still failing at the finest level."""
+        for level in range(self.subgrid_depth):
+            keep = alive[own]
+            own, fa, fb, ma, mb = own[keep], fa[keep], fb[keep], ma[keep], mb[keep]
+            if own.size == 0:
+                return
+            fm = 0.5 * (fa + fb)
+            mm = self.states.margins(q0[own] + fm[:, None] * dq[own], rotations_at(dense, own, fm))
+            alive[own[~margins_ok(mm)]] = False
+            own = np.concatenate([own, own])
+            fa, fb = np.concatenate([fa, fm]), np.concatenate([fm, fb])
+            ma, mb = np.concatenate([ma, mm]), np.concatenate([mm, mb])
+            part = fb - fa
+            _, solid = self._cones(ma, mb, dq[own] * part[:, None], ang[own] * part, False)
+            if level == self.subgrid_depth - 1:
+                alive[own[~solid]] = False
+                return
+            own, fa, fb, ma, mb = own[~solid], fa[~solid], fb[~solid], ma[~solid], mb[~solid]
 
     def certified(
         self,
@@ -1279,19 +1356,39 @@ class MotionValidator:
         touches the bone within the contact tolerance, as docking does, is judged by
         its samples alone; every other interval by the cone). ``contact`` may be an
         ``(M,)`` bool array: ``False`` rows are grid steps, ``True`` rows whole intervals.
+        The conjunction of :meth:`_cones`.
         """
+        robot, solid = self._cones(m0, m1, dp_mm, angle_rad, contact)
+        return np.asarray(robot & solid)
+
+    def _cones(
+        self,
+        m0: FloatArray,
+        m1: FloatArray,
+        dp_mm: FloatArray,
+        angle_rad: FloatArray,
+        contact: bool | np.ndarray = True,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(robot, solid)``, each ``(M,)`` bool: the cones of :meth:`certified` in
+        two groups. *solid*: the conditions whose constant carries the fragment's
+        ``reach`` (fragment-sphere, bone, rods-fragment, base ring-fragment; columns 5,
+        6, 8, 10); *robot*: the rest (rods, hinges, rod gap, rods and moving ring
+        against the fixed obstacles)."""
         rho_p, rho_f = self._radii_of_motion
         move = np.sqrt((dp_mm**2).sum(axis=1))
         delta = move + rho_p * angle_rad
         l_low = np.minimum(m0[:, 1], m1[:, 1]) - delta
         safe_l = np.where(l_low > 0.0, l_low, 1.0)
         turn = np.where(l_low > 0.0, (np.pi / 2.0) * delta / safe_l, np.inf)
-        cert = m0[:, 0] + m1[:, 0] >= delta
-        cert &= m0[:, 2] + m1[:, 2] >= turn
-        cert &= m0[:, 3] + m1[:, 3] >= turn + angle_rad
-        cert &= m0[:, 4] + m1[:, 4] >= 2.0 * delta
+        robot = m0[:, 0] + m1[:, 0] >= delta
+        robot &= m0[:, 2] + m1[:, 2] >= turn
+        robot &= m0[:, 3] + m1[:, 3] >= turn + angle_rad
+        robot &= m0[:, 4] + m1[:, 4] >= 2.0 * delta
+        # rods (and rings): every point moves at most ``delta``
+        robot &= m0[:, 7] + m1[:, 7] >= delta
+        robot &= m0[:, 9] + m1[:, 9] >= delta
         reach = move + rho_f * angle_rad
-        cert &= m0[:, 5] + m1[:, 5] >= reach
+        solid = m0[:, 5] + m1[:, 5] >= reach
         # bone: the body moves at most ``reach``; away from the dock points the bone's
         # margin is the full safety distance (a constant), so the cone is ``reach``.
         # Near a dock point (reference point within margin / DOCKING_TAPER + |dp| of
@@ -1310,14 +1407,11 @@ class MotionValidator:
             # interval by the cone
             touching = np.minimum(m0[:, 6], m1[:, 6]) <= 2.0 * self.states.contact_tolerance_mm
             bone_ok |= sampled & (touching | in_dock_zone)
-        cert &= bone_ok
-        # rods (and rings): every point moves at most ``delta``; against the moving
-        # fragment the two motions add up
-        cert &= m0[:, 7] + m1[:, 7] >= delta
-        cert &= m0[:, 8] + m1[:, 8] >= delta + reach
-        cert &= m0[:, 9] + m1[:, 9] >= delta
-        cert &= m0[:, 10] + m1[:, 10] >= reach
-        return np.asarray(cert)
+        solid &= bone_ok
+        # against the moving fragment the rods' and the fragment's motions add up
+        solid &= m0[:, 8] + m1[:, 8] >= delta + reach
+        solid &= m0[:, 10] + m1[:, 10] >= reach
+        return np.asarray(robot), np.asarray(solid)
 
     @cached_property
     def _radii_of_motion(self) -> tuple[float, float]:

@@ -1,10 +1,11 @@
-"""The fast motion check decides exactly as the uniform grid rule it replaces.
+"""The fast motion check decides exactly as the grid rule written out here.
 
 :meth:`planning.validity.MotionValidator.check_sampled` checks a motion's grid coarse to
 fine and :meth:`planning.validity.StateValidator.margins` keeps cheap bounds for bodies
 far apart (rods far from the bone and fragment, a fragment far from the bone). These
 tests hold both against a reference written out here: every grid state of the motion
-evaluated, every grid step certified, with the exact clearances of the old code.
+evaluated, every grid step certified (or, failing only its solid cones, halved
+recursively below the resolution), with the exact clearances of the old code.
 """
 
 from __future__ import annotations
@@ -32,10 +33,24 @@ def exact_margins(sv: StateValidator) -> StateValidator:
     return ref
 
 
+ROBOT_COLUMNS = [0, 2, 3, 4, 7, 9]
+SOLID_COLUMNS = [5, 6, 8, 10]
+
+
+def _only(m: np.ndarray, columns: list[int]) -> np.ndarray:
+    """Margin rows with every condition but ``columns`` made vacuous (``+inf``)."""
+    out = np.array(m, dtype=float)
+    others = [c for c in (*ROBOT_COLUMNS, *SOLID_COLUMNS, 1) if c not in columns]
+    out[:, others] = np.inf
+    return out
+
+
 def uniform_rule(
     mv: MotionValidator, sv: StateValidator, p0, p1, angles, rotations_at
 ) -> np.ndarray:
-    """The motion check as it was: point model, then every grid state and step."""
+    """The motion check written out: point model, then every grid state and step; a
+    step whose robot cones pass but whose solid cones fail is halved (midpoint state
+    valid, each half's solid cone, recursively) up to ``mv.subgrid_depth`` times."""
     ok = mv.point_model_ok(p0, p1)
     todo = np.flatnonzero(ok)
     if todo.size == 0:
@@ -64,8 +79,41 @@ def uniform_rule(
         angles[sel[k]] * inv,
         contact=False,
     )
-    bad = np.concatenate([owner[~good], owner[k + 1][~cone]])
-    ok[todo[np.unique(bad)]] = False
+    bad = set(owner[~good].tolist())
+    for i in np.flatnonzero(~cone):
+        o = int(owner[k[i] + 1])
+        if o in bad:
+            continue
+        j = int(todo[o])
+        dq, ang = p1[j] - p0[j], angles[j]
+
+        def piece_ok(fa, fb, ma, mb, level, o=o, j=j, dq=dq, ang=ang):
+            part = fb - fa
+            args = (dq[None] * part, np.array([ang * part]))
+            if mv.certified(_only(ma, SOLID_COLUMNS), _only(mb, SOLID_COLUMNS), *args, False)[0]:
+                return True
+            if level == mv.subgrid_depth:
+                return False
+            fm = 0.5 * (fa + fb)
+            rot = rotations_at(np.array([j]), np.array([0]), np.array([fm]))
+            mm = sv.margins((p0[j] + fm * dq)[None], rot)
+            if not margins_ok(mm)[0]:
+                return False
+            return piece_ok(fa, fm, ma, mm, level + 1) and piece_ok(fm, fb, mm, mb, level + 1)
+
+        a, b = mar[k[i] : k[i] + 1], mar[k[i] + 1 : k[i] + 2]
+        fa = float(frac[k[i]])
+        fb = float(frac[k[i] + 1])
+        robot = mv.certified(
+            _only(a, ROBOT_COLUMNS),
+            _only(b, ROBOT_COLUMNS),
+            (p1[j] - p0[j])[None] * (fb - fa),
+            np.array([angles[j] * (fb - fa)]),
+            contact=False,
+        )[0]
+        if not (robot and piece_ok(fa, fb, a, b, 0)):
+            bad.add(o)
+    ok[todo[sorted(bad)]] = False
     return ok
 
 
@@ -84,6 +132,7 @@ CASES = [
     ("sixdof_dock", "plan", False),
     ("sixdof_dock", "plan", True),
     ("paper", "interpolate", False),
+    ("sixdof_tilt", "plan", False),
 ]
 
 
@@ -104,7 +153,7 @@ def test_fast_motion_check_matches_the_uniform_grid_rule(name, orientation, marg
 
     mv.check_sampled = spy  # type: ignore[method-assign]
     rng = np.random.default_rng(7)
-    valid = invalid = 0
+    valid = invalid = halved = 0
     for it in range(12):
         m = 24
         a = ctx.sample_uniform(rng, m)
@@ -119,8 +168,16 @@ def test_fast_motion_check_matches_the_uniform_grid_rule(name, orientation, marg
         np.testing.assert_array_equal(got, want, err_msg=f"{name} {orientation} batch {it}")
         valid += int(want.sum())
         invalid += int((~want).sum())
-    # the batches exercise both outcomes
+        depth, mv.subgrid_depth = mv.subgrid_depth, 0
+        plain = uniform_rule(mv, ref, *seen["args"])
+        mv.subgrid_depth = depth
+        assert not (plain & ~want).any()  # the halving only ever accepts more
+        halved += int((want & ~plain).sum())
+    # the batches exercise both outcomes, and on the 6-DOF docks (no bone margin) the
+    # halving
     assert valid > 10 and invalid > 5
+    if name.startswith("sixdof") and not margin:
+        assert halved > 5
 
 
 @pytest.mark.parametrize("name", ["bone_across", "solid_fragment", "sixdof_dock"])

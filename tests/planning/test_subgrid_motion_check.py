@@ -1,0 +1,94 @@
+"""Halving below the resolution (:meth:`planning.validity.MotionValidator._grid_ok`).
+
+A grid step whose only failing cones are the solid ones (the fragment's reach) is
+halved up to ``subgrid_depth`` times. These tests hold the rule to what it promises on
+``sixdof_tilt`` (the fragment turning while its rim slides along the bone's end face):
+it accepts near-contact turning motions the plain grid refuses, it accepts everything
+the plain grid accepts, what it accepts is clear at dense samples, and its cost stays
+within the stated bound.
+"""
+
+from __future__ import annotations
+
+from itertools import pairwise
+from pathlib import Path
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from app.commands.bench_suite import load_scenario
+from planning.planners.base import CommonConfig, Context
+from planning.validity import SUBGRID_DEPTH, margins_ok
+
+SUITE = Path(__file__).resolve().parents[2] / "benchmarks" / "suite"
+PROBLEM = load_scenario(SUITE / "sixdof_tilt.json").problem
+R_MM = 10.0  # the fragment radius, the chart weight
+TILT0 = np.deg2rad(40.0)  # the start tilt about x
+
+
+def _ctx(depth: int = SUBGRID_DEPTH) -> Context:
+    ctx = Context(PROBLEM, CommonConfig(), "plan")
+    ctx.validator.subgrid_depth = depth
+    return ctx
+
+
+def on_curve(u_mm: np.ndarray, below_mm: float, y_mm: float = 0.0) -> np.ndarray:
+    """``(N, 6)`` configurations turning about x with the rim point ``below_mm`` under
+    the end face: tilt ``u / r``, height ``z = -r sin(u / r) - below`` over the face."""
+    u = np.asarray(u_mm, dtype=float)
+    z = 600.0 - R_MM * np.sin(u / R_MM) - below_mm
+    out = np.zeros((u.size, 6))
+    out[:, 1] = y_mm
+    out[:, 2] = z
+    out[:, 3] = u - R_MM * TILT0
+    return out
+
+
+def dense_ok(ctx: Context, a: np.ndarray, b: np.ndarray, n: int = 401) -> bool:
+    """Every one of ``n`` evenly spaced states of the chart line ``a -> b`` is valid."""
+    f = np.linspace(0.0, 1.0, n)[:, None]
+    p, r = ctx.poses(a + f * (b - a))
+    return bool(margins_ok(ctx.validator.states.margins(p, r)).all())
+
+
+def test_near_contact_turning_is_accepted_where_the_grid_alone_refuses_it():
+    # chords of 1 mm in u, 0.02 mm under the contact curve (clearance >= 0.02 minus the
+    # sagitta, < 0.004 mm): turning 5.7 deg per mm, the 0.5 deg grid's cone needs 0.27 mm
+    u = np.linspace(0.5, 6.5, 13)
+    x = on_curve(u, 0.02)
+    ctx, plain = _ctx(), _ctx(0)
+    assert ctx.motions_valid(x[:-1], x[1:]).all()
+    assert not plain.motions_valid(x[:-1], x[1:]).any()
+    # and they are clear where it matters: densely sampled
+    assert all(dense_ok(ctx, a, b) for a, b in pairwise(x))
+    # into the bone: refused by both (the chord of the curve itself lies above it)
+    y = on_curve(u, 0.0)
+    y[:, 2] += 0.01
+    assert not ctx.motions_valid(y[:-1], y[1:]).any()
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    u0=st.floats(0.0, 6.9),
+    du=st.floats(-3.0, 3.0),
+    below0=st.floats(-0.02, 0.3),
+    below1=st.floats(-0.02, 0.3),
+    y=st.floats(-0.9, 0.9),
+)
+def test_halving_accepts_a_superset_soundly_within_its_cost_bound(u0, du, below0, below1, y):
+    a = on_curve(np.array([u0]), below0, y)[0]
+    b = on_curve(np.array([min(max(u0 + du, 0.0), 6.98)]), below1, y)[0]
+    ctx, plain = _ctx(), _ctx(0)
+    got = bool(ctx.motions_valid(a, b)[0])
+    states = ctx.validator.states_checked
+    want = bool(plain.motions_valid(a, b)[0])
+    assert got or not want  # everything the plain grid accepts
+    if got:
+        assert dense_ok(ctx, a, b)
+    # cost: at most 2**depth - 1 extra states per grid step (the ends and the grid
+    # states are the plain rule's, which the coarse-to-fine order may skip)
+    dv = float(np.linalg.norm(b[3:] - a[3:])) / R_MM
+    steps = max(np.ceil(np.linalg.norm(b[:3] - a[:3]) / 0.5), np.ceil(dv / np.deg2rad(0.5)), 1.0)
+    grid = steps + 1
+    assert states <= grid + (2**SUBGRID_DEPTH - 1) * steps
