@@ -289,11 +289,15 @@ def with_docking_tail(ctx: Context, x: FloatArray) -> FloatArray:
     At a docked goal (:func:`docking_direction`) the tail is the straight
     approach along the contact normal: the vertex ``[p_goal + a n, v_goal]`` with
     ``a`` = :data:`DOCKING_TAIL_MM` (halved up to four times until both new
-    motions are valid). Otherwise (no docked goal, or no valid normal tail), when
-    the last edge turns, the vertex ``[p_{N-2}, v_goal]`` (finish the rotation in
-    place, then translate). Each is inserted only when its motions are valid. A
-    final approach into contact is then a translation, whose clearance shrinks no
-    faster than the motion (see :meth:`Context.steer_to_goal`).
+    motions are valid), joined from the last vertex that still turns (the old
+    pure-translation run replaced) or, when that motion is invalid, from the
+    vertex before the goal (the run kept, ``w`` inserted before the goal: a
+    translation that ends in a translation along the normal). Otherwise (no docked
+    goal, or no valid normal tail), when the last edge turns, the vertex
+    ``[p_{N-2}, v_goal]`` (finish the rotation in place, then translate). Each is
+    inserted only when its motions are valid. A final approach into contact is then
+    a translation, whose clearance shrinks no faster than the motion (see
+    :meth:`Context.steer_to_goal`).
     """
     n = x.shape[0]
     if not ctx.planned or n < 2:
@@ -301,14 +305,21 @@ def with_docking_tail(ctx: Context, x: FloatArray) -> FloatArray:
     k = docking_tail_start(ctx, x)
     normal = docking_direction(ctx)
     if normal is not None:
+        # join from the last vertex that still turns (the old tail is replaced), else
+        # from the vertex before the goal (the old tail kept)
+        joins = sorted({max(k, 1) - 1 if k > 0 else 0, n - 2})
         a = DOCKING_TAIL_MM
         for _ in range(5):
             w = np.concatenate([ctx.goal_mm + a * normal, ctx.goal_x[3:]])
-            # join from the last vertex that still turns (the old tail is replaced)
-            j = max(k, 1) - 1 if k > 0 else 0
-            ok = ctx.motions_valid(np.stack([x[j], w]), np.stack([w, x[-1]]))
-            if ok.all():
-                return np.asarray(np.concatenate([x[: j + 1], w[None], x[-1:]]), dtype=float)
+            starts = np.stack([x[j] for j in joins] + [w])
+            ends = np.stack([w] * len(joins) + [x[-1]])
+            ok = ctx.motions_valid(starts, ends)
+            if ok[-1]:
+                for j, good in zip(joins, ok[:-1], strict=True):
+                    if good and not np.array_equal(x[j], w):
+                        return np.asarray(
+                            np.concatenate([x[: j + 1], w[None], x[-1:]]), dtype=float
+                        )
             a *= 0.5
     if k < n - 1:
         return x
@@ -328,19 +339,43 @@ def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArr
     Orientation "plan" with a docked goal (:func:`docking_direction`): the path's
     final pure-translation run (the docking tail, :func:`docking_tail_start`; made
     by :func:`with_docking_tail` when missing) is post-processed apart from the
-    rest, so shortcuts never merge the final approach with the rotation.
+    rest, so shortcuts never merge the final approach with the rotation; its last
+    edge, when a translation along the contact normal, is kept as it is. Then
+    :func:`~planning.planners.sixdof_polish.polish_docked`, unless the context's
+    deadline has passed (:meth:`Context.timed_out`).
     """
     p = np.asarray(x, dtype=float).reshape(-1, ctx.dim)
     if not cfg.enabled or p.shape[0] < 2:
         return p
-    if ctx.planned and docking_direction(ctx) is not None:
+    normal = docking_direction(ctx) if ctx.planned else None
+    if normal is not None:
         p = with_docking_tail(ctx, p)
         k = docking_tail_start(ctx, p)
-        if 0 < k < p.shape[0] - 1:
+        n = p.shape[0]
+        if 0 < k < n - 1:
             head = _postprocess_run(ctx, p[: k + 1], cfg)
-            tail = _postprocess_run(ctx, p[k:], cfg)
-            return polish_docked(ctx, np.asarray(np.concatenate([head, tail[1:]]), dtype=float))
+            if k < n - 2 and _along(p[-2] - p[-1], normal):
+                # the run up to the normal tail's vertex, the tail kept as it is
+                run = _postprocess_run(ctx, p[k:-1], cfg)
+                tail = np.concatenate([run, p[-1:]])
+            else:
+                tail = _postprocess_run(ctx, p[k:], cfg)
+            joined = np.asarray(np.concatenate([head, tail[1:]]), dtype=float)
+            if ctx.timed_out():
+                return joined
+            return polish_docked(ctx, joined)
     return _postprocess_run(ctx, p, cfg)
+
+
+def _along(d: FloatArray, normal: FloatArray) -> bool:
+    """Whether configuration difference ``d`` (dim,) is a pure translation by a positive
+    multiple of ``normal`` (3,)."""
+    a = float(d[:3] @ normal)
+    return bool(
+        a > 0.0
+        and np.all(d[3:] == 0.0)
+        and np.linalg.norm(d[:3] - a * normal) <= 1e-9 * max(1.0, a)
+    )
 
 
 POLISH_ROUNDS = 2

@@ -1,31 +1,41 @@
-"""6-DOF polish of a docked path: a shorter docking tail and a finer relaxation.
+"""6-DOF polish of a docked path: vertices pulled onto the contact, a short docking tail.
 
 Orientation "plan" with a goal in bone contact: :func:`~planning.planners.postprocess.
 postprocess` ends the path with a pure-translation approach along the contact normal
-(:func:`~planning.planners.postprocess.with_docking_tail`, 2 mm, halved only when
-invalid) and relaxes the part before it at a 0.5 mm edge length. On a docking case
-the tail alone can cost several per cent of the configuration length: a tilted
-fragment that must finish turning before it closes the last 2 mm in a straight line
-instead of turning while it rises. This module, run after the post-processing,
-alternates
+(:func:`~planning.planners.postprocess.with_docking_tail`) and relaxes the rest. On a
+docking case the shortest motion often turns *while* in near-contact (``sixdof_tilt``:
+the rim of a tilted fragment slides along the bone's end face as it rises), and the
+tail alone can cost several per cent. This module, run after the post-processing,
+works coarse to fine: for each edge length of :data:`EDGE_SCHEDULE_MM` the path is
 
-1. **tail shrink** -- the tail vertex ``w`` (first vertex of the final pure-translation
-   run, the goal's rotation) moves towards the goal along the tail,
-   ``w_s = x_goal + s (w - x_goal)`` for ``s = 1/2, 1/4, ...`` down to a tail of
-   :data:`MIN_TAIL_MM`; all candidates are checked in one batch and the valid one
-   with the shortest two edges is kept, when shorter than the current ones;
-2. **head relaxation** -- the part before the tail is densified to
-   :data:`MIN_EDGE_MM` edges, relaxed (validity-keeping midpoint moves, never
-   longer) and shortcut, its ends fixed (the start and ``w``),
+1. **densified** (edges halved until none is longer),
+2. **relaxed with a line search** (:func:`relax_line_search`): red-black sweeps in which
+   every interior vertex moves towards its *target* -- the midpoint of its neighbours
+   (where the two edges are shortest, ``|b - a|``), and for the tail vertex
+   ``w`` the tail of :data:`MIN_TAIL_MM` (the two edges only shorten as the tail does,
+   see there) -- by the largest fraction of :data:`FRACTIONS` whose two new motions
+   the validator accepts (two batches per sweep: every third fraction, then the ones
+   between), so vertices settle against the contact in one sweep instead of halving
+   a step size over many;
+3. **pruned** (:func:`prune`): vertices whose removal leaves a valid edge are dropped
+   (non-adjacent ones at a time, batched; the tail stays),
 
-for up to :data:`ROUNDS` rounds while a round shortens the path by more than
-:data:`TOLERANCE_MM`. Lengths are Euclidean in configurations ``x`` (the planners'
-metric, ``sqrt(|dp|^2 + r^2 |dv|^2)`` per edge). Every accepted change has passed the
-motion validator, and the result is re-checked as a whole (every edge, one batch):
-the input is returned unless the polished path is valid and shorter. The tail stays
-a pure translation at least :data:`MIN_TAIL_MM` long, so the final approach into
-contact is still one the validator and the certificate can prove (its clearance
-shrinks no faster than the motion).
+and the level's result is kept when shorter. Lengths are Euclidean in configurations
+``x`` (the planners' metric, ``sqrt(|dp|^2 + r^2 |dv|^2)`` per edge). Every accepted
+change has passed the motion validator and is never longer (convexity of
+``|v - a| + |v - b|``), and the result is re-checked as a whole (every edge, one batch):
+the input is returned unless the polished path is shorter and every edge is valid or
+an unchanged edge of the input.
+
+The validator's halving below the resolution (:meth:`planning.validity.MotionValidator.
+_grid_ok`) is what lets a turning motion come within a few micrometres of the bone, so
+the vertices can reach the contact curve. The tail stays a pure translation along the
+contact normal at least :data:`MIN_TAIL_MM` long: the final approach into contact is
+then one whose clearance shrinks no faster than the motion.
+
+**Time budget.** Between sweeps and levels the polish polls the context's deadline
+(:meth:`Context.timed_out`, the planner's ``time_limit_s`` from the start of the run)
+and returns the best valid path so far (never longer than its input).
 """
 
 from __future__ import annotations
@@ -35,14 +45,18 @@ import numpy as np
 from planning.planners.base import Context
 from planning.units import FloatArray
 
-MIN_TAIL_MM = 0.05
-"""Shortest docking tail the shrink step leaves (pure translation into contact)."""
-EDGE_SCHEDULE_MM = (1.0, 0.25)
+MIN_TAIL_MM = 0.01
+"""Shortest docking tail (pure translation into contact along the normal)."""
+EDGE_SCHEDULE_MM = (2.0, 1.0)
 """Coarse to fine: the path is densified to these edge lengths in turn and relaxed."""
-SWEEPS = 20
-"""Relaxation sweeps per round."""
+SWEEPS = 12
+"""Largest number of relaxation sweeps per level."""
 TOLERANCE_MM = 1e-4
-"""A round must shorten the path by more than this for another to follow."""
+"""A sweep must shorten the path by more than this for another to follow."""
+FRACTIONS = 2.0 ** -np.arange(7)
+"""Line-search fractions of a vertex's move towards its target (1 down to 1/64)."""
+MIN_MOVE_MM = 1e-7
+"""Vertices whose target is nearer than this are not moved."""
 
 
 def path_length(x: FloatArray) -> float:
@@ -50,57 +64,137 @@ def path_length(x: FloatArray) -> float:
     return float(np.sqrt((np.diff(x, axis=0) ** 2).sum(axis=1)).sum())
 
 
-def relax_with_tail(
-    ctx: Context, x: FloatArray, normal: FloatArray, sweeps: int, tolerance_mm: float
-) -> FloatArray:
-    """Validity-keeping red-black relaxation of every interior vertex, the last one kept
-    on the docking tail.
+def _edges(a: FloatArray, v: FloatArray, b: FloatArray) -> FloatArray:
+    """``(..., )`` ``|v - a| + |b - v|`` over the last axis."""
+    return np.asarray(
+        np.sqrt(((v - a) ** 2).sum(axis=-1)) + np.sqrt(((b - v) ** 2).sum(axis=-1)),
+        dtype=float,
+    )
 
-    Each interior vertex moves a fraction ``alpha`` (doubled on success, halved on
-    rejection) of the way to the midpoint of its neighbours, accepted when both new
-    edges are valid; that never lengthens the path (convexity of ``|v - a| + |v - b|``).
-    The last interior vertex is moved so, then put back on the tail: the goal's
-    rotation part and the position ``p_goal + a n``, ``a >= MIN_TAIL_MM`` (``n`` the
-    contact normal), accepted when also its two edges get shorter. So the final edge
-    stays a pure translation along the normal. Sweeps stop when one gains less than
-    ``tolerance_mm``.
+
+COARSE_STRIDE = 3
+"""The line search checks every ``COARSE_STRIDE``-th fraction first, then the ones
+between (:func:`_line_search`)."""
+
+
+def _line_search(
+    ctx: Context, a: FloatArray, v: FloatArray, target: FloatArray, b: FloatArray
+) -> FloatArray:
+    """``(M,)`` the largest fraction ``f`` of :data:`FRACTIONS` (0 for none) for which
+    ``c = v + f (target - v)`` has both motions ``a -> c -> b`` valid and
+    ``|c - a| + |b - c| < |v - a| + |b - v|``, found in two batches: the coarse
+    fractions (every :data:`COARSE_STRIDE`-th) first, then the ones between the largest
+    valid coarse one and the next coarse one above it. (Validity need not be monotone
+    in ``f``; the result is a valid fraction, not always the largest.)"""
+    m = v.shape[0]
+    nf = FRACTIONS.size
+    coarse = np.arange(0, nf, COARSE_STRIDE)
+    best = np.full(m, -1)
+    two = _edges(a, v, b) - 1e-12
+
+    def check(rows: np.ndarray, which: np.ndarray) -> np.ndarray:
+        f = FRACTIONS[which]
+        c = v[rows] + f[:, None] * (target[rows] - v[rows])
+        k = rows.size
+        ok = ctx.motions_valid(np.concatenate([a[rows], c]), np.concatenate([c, b[rows]]))
+        return np.asarray(ok[:k] & ok[k:] & (_edges(a[rows], c, b[rows]) < two[rows]))
+
+    rows = np.repeat(np.arange(m), coarse.size)
+    which = np.tile(coarse, m)
+    good = check(rows, which).reshape(m, coarse.size)
+    has = good.any(axis=1)
+    best[has] = coarse[np.argmax(good[has], axis=1)]
+    # between: the fractions above the largest valid coarse one, below the next coarse
+    upper = np.where(has, best, nf + COARSE_STRIDE - 1 - (nf - 1) % COARSE_STRIDE)
+    lower = upper - COARSE_STRIDE + 1
+    rows_l, which_l = [], []
+    for i in np.flatnonzero(upper > 0):
+        between = np.arange(max(lower[i], 0), min(upper[i], nf))
+        rows_l.append(np.full(between.size, i))
+        which_l.append(between)
+    if rows_l:
+        rows2, which2 = np.concatenate(rows_l), np.concatenate(which_l)
+        ok2 = check(rows2, which2)
+        # the largest valid fraction between: the smallest index
+        for i, j in zip(rows2[ok2][::-1], which2[ok2][::-1], strict=True):
+            best[i] = j
+    out = np.zeros(m)
+    out[best >= 0] = FRACTIONS[best[best >= 0]]
+    return out
+
+
+def relax_line_search(
+    ctx: Context,
+    x: FloatArray,
+    normal: FloatArray,
+    sweeps: int | None = None,
+    tolerance_mm: float | None = None,
+) -> FloatArray:
+    """Validity-keeping red-black relaxation with a batched line search.
+
+    Every interior vertex ``v`` but the tail vertex gets the target ``c``, the midpoint
+    of its neighbours ``a``, ``b`` (where ``|v - a| + |b - v|`` is smallest); the tail
+    vertex ``w = [p_goal + a n, v_goal]`` (``n`` the contact normal, the goal's rotation
+    part) the target ``a =`` :data:`MIN_TAIL_MM` along the tail: its two edges
+    ``|x_{N-3} - w| + a`` shrink with ``a`` (their derivative in ``a`` is
+    ``1 - cos >= 0``), so the final edge stays a pure translation along the normal. The
+    line search (:func:`_line_search`, two batches) gives each vertex the largest
+    fraction ``f`` of :data:`FRACTIONS` for which ``v + f (c - v)`` has both new motions
+    valid and shortens the two edges; by convexity of
+    ``|v - a| + |v - b|`` no move lengthens the path. Sweeps stop when one gains less
+    than ``tolerance_mm`` (default :data:`TOLERANCE_MM`) or at the context's deadline,
+    after at most ``sweeps`` (default :data:`SWEEPS`). ``(N, dim)`` in and out.
     """
+    sweeps = SWEEPS if sweeps is None else sweeps
+    tolerance_mm = TOLERANCE_MM if tolerance_mm is None else tolerance_mm
     p = np.array(x, dtype=float)
     n = p.shape[0]
     if n <= 2:
         return p
     goal = p[-1]
-    alpha = np.ones(n)
-
-    def two_edges(i: np.ndarray, v: FloatArray) -> FloatArray:
-        return np.asarray(
-            np.linalg.norm(v - p[i - 1], axis=1) + np.linalg.norm(p[i + 1] - v, axis=1),
-            dtype=float,
-        )
-
     for _ in range(sweeps):
         before = path_length(p)
         for first in (1, 2):
             idx = np.arange(first, n - 1, 2)
             if idx.size == 0:
                 continue
-            mid = 0.5 * (p[idx - 1] + p[idx + 1])
-            cand = p[idx] + alpha[idx, None] * (mid - p[idx])
+            a, v, b = p[idx - 1], p[idx], p[idx + 1]
+            target = 0.5 * (a + b)
             last = idx == n - 2
             if last.any():
-                c = cand[last][0]
-                a = max(float((c[:3] - goal[:3]) @ normal), MIN_TAIL_MM)
-                cand[last] = np.concatenate([goal[:3] + a * normal, goal[3:]])
-            shorter = two_edges(idx, cand) <= two_edges(idx, p[idx]) - 1e-12
-            m = idx.size
-            ok = ctx.motions_valid(
-                np.concatenate([p[idx - 1], cand]), np.concatenate([cand, p[idx + 1]])
-            )
-            good = ok[:m] & ok[m:] & shorter
-            p[idx[good]] = cand[good]
-            alpha[idx[good]] = np.minimum(1.0, alpha[idx[good]] * 2.0)
-            alpha[idx[~good]] *= 0.5
-        if before - path_length(p) < tolerance_mm:
+                target[last] = np.concatenate([goal[:3] + MIN_TAIL_MM * normal, goal[3:]])
+            move = np.sqrt(((target - v) ** 2).sum(axis=1))
+            todo = np.flatnonzero(move > MIN_MOVE_MM)
+            if todo.size:
+                f = _line_search(ctx, a[todo], v[todo], target[todo], b[todo])
+                moved = f > 0.0
+                sel = todo[moved]
+                p[idx[sel]] = v[sel] + f[moved, None] * (target[sel] - v[sel])
+        if before - path_length(p) < tolerance_mm or ctx.timed_out():
+            break
+    return p
+
+
+def prune(ctx: Context, x: FloatArray) -> FloatArray:
+    """Drop interior vertices whose two edges can be replaced by one valid edge.
+
+    Red-black: the even (then odd) interior vertices of a pass are tried at once (one
+    batch, their neighbours fixed), each removal never lengthens the path (triangle
+    inequality); passes repeat while a vertex goes. The last interior vertex (the
+    docking tail's start) and the ends stay."""
+    p = np.array(x, dtype=float)
+    while p.shape[0] > 3:
+        removed = False
+        for first in (1, 2):
+            n = p.shape[0]
+            idx = np.arange(first, n - 2, 2)
+            if idx.size == 0:
+                continue
+            ok = ctx.motions_valid(p[idx - 1], p[idx + 1])
+            if ok.any():
+                p = np.delete(p, idx[ok], axis=0)
+                removed = True
+        if not removed or ctx.timed_out():
             break
     return p
 
@@ -128,34 +222,48 @@ def polish_docked(ctx: Context, x: FloatArray) -> FloatArray:
         return p
     best = p
     for edge_mm in EDGE_SCHEDULE_MM:
-        q = densify_to(best, edge_mm)
-        q = relax_with_tail(ctx, q, normal, SWEEPS, TOLERANCE_MM)
-        q = _shortcut_head(ctx, q)
+        if ctx.timed_out():
+            break
+        q = densify_to(ctx, best, edge_mm)
+        q = relax_line_search(ctx, q, normal)
+        q = prune(ctx, q)
         if path_length(q) < path_length(best):
             best = q
-    if best is p:
+    if best is p or path_length(best) >= path_length(p):
         return p
-    # the whole result once more, every edge in one batch: valid and shorter, or the input
-    if path_length(best) < path_length(p) and bool(ctx.motions_valid(best[:-1], best[1:]).all()):
+    # the whole result once more, every edge in one batch: valid (or an edge of the
+    # input, unchanged) and shorter, or the input
+    ok = ctx.motions_valid(best[:-1], best[1:])
+    if bool(ok.all()) or all(_is_edge_of(best[i], best[i + 1], p) for i in np.flatnonzero(~ok)):
         return best
     return p
 
 
-def densify_to(x: FloatArray, edge_mm: float) -> FloatArray:
-    """Halve edges until none is longer than ``edge_mm`` (at most 6 passes)."""
-    from planning.planners.postprocess import densify as halve
+def _is_edge_of(a: FloatArray, b: FloatArray, x: FloatArray) -> bool:
+    """Whether ``a -> b`` is, bit for bit, an edge of the path ``x`` ``(N, dim)``: the
+    generic post-processing may hand over an edge the validator does not prove when
+    asked again (a half of a proven motion has another grid; densify does not re-check
+    it), which the polish then leaves as it was."""
+    hit = np.flatnonzero(np.all(x[:-1] == a, axis=1) & np.all(x[1:] == b, axis=1))
+    return bool(hit.size)
 
-    q = x
+
+def densify_to(ctx: Context, x: FloatArray, edge_mm: float) -> FloatArray:
+    """Halve edges until none is longer than ``edge_mm`` (at most 6 passes), each
+    midpoint kept only when both halves are valid motions (one batch per pass): the
+    validator's grid on a half differs from the whole's, so a half of a valid motion
+    is not always proven valid."""
+    q = np.asarray(x, dtype=float)
     for _ in range(6):
-        if float(np.sqrt((np.diff(q, axis=0) ** 2).sum(axis=1)).max()) <= edge_mm:
+        seg = np.sqrt((np.diff(q, axis=0) ** 2).sum(axis=1))
+        long = np.flatnonzero(seg > edge_mm)
+        if long.size == 0:
             break
-        q = halve(q, edge_mm)
+        mid = 0.5 * (q[long] + q[long + 1])
+        m = long.size
+        ok = ctx.motions_valid(np.concatenate([q[long], mid]), np.concatenate([mid, q[long + 1]]))
+        good = ok[:m] & ok[m:]
+        if not good.any():
+            break
+        q = np.insert(q, long[good] + 1, mid[good], axis=0)
     return q
-
-
-def _shortcut_head(ctx: Context, x: FloatArray) -> FloatArray:
-    """Shortcut everything but the final (tail) edge, which stays as it is."""
-    from planning.planners.postprocess import shortcut as cut
-
-    head = cut(ctx, x[:-1])
-    return np.asarray(np.concatenate([head, x[-1:]]), dtype=float)
