@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from app.schemas.case import validate_case
 from app.services.cases import problem_from_case
@@ -135,3 +137,130 @@ def test_suite_ratio_uses_the_configuration_metric_where_the_scenario_says_so():
     assert below_lower_bound(sc, bad)
     with pytest.raises(ValueError, match="metric"):
         Scenario("s", problem, 1.0, 2.0, False, "plan", metric="angular")
+
+
+def test_polish_reaches_the_contact_curve_of_the_tilt_optimum():
+    """The tilt dock's exact optimum slides along the contact curve: the polish of a
+    coarse docked path ends within 0.2 % of it (never below), every edge valid."""
+    suite, problem = _scenario("sixdof_tilt")
+    ctx = Context(problem, CommonConfig(), "plan")
+    normal = docking_direction(ctx)
+    x = _tailed(ctx, 2.0)
+    y = polish_docked(ctx, x)
+    assert suite["lower_mm"] <= path_length(y) <= 1.002 * suite["optimum_mm"]
+    assert ctx.motions_valid(y[:-1], y[1:]).all()
+    d = y[-2, :3] - y[-1, :3]
+    assert np.array_equal(y[-2, 3:], y[-1, 3:])
+    assert MIN_TAIL_MM - 1e-12 <= float(d @ normal) < 0.1
+
+
+def test_polish_keeps_to_the_context_deadline():
+    _, problem = _scenario("sixdof_tilt")
+    ctx = Context(problem, CommonConfig(), "plan")
+    x = _tailed(ctx, 2.0)
+    ctx.deadline = ctx.t0  # already past: the input as it is
+    assert np.array_equal(polish_docked(ctx, x), x)
+    # a deadline that passes during the first level: a valid path, never longer
+    ctx = Context(problem, CommonConfig(), "plan")
+    polls = {"n": 0}
+
+    def timed_out() -> bool:
+        polls["n"] += 1
+        return polls["n"] > 2
+
+    ctx.timed_out = timed_out  # type: ignore[method-assign]
+    y = polish_docked(ctx, x)
+    assert path_length(y) <= path_length(x)
+    assert ctx.motions_valid(y[:-1], y[1:]).all()
+
+
+class _Halfspace:
+    """A stand-in context: a motion is valid iff each end is off the line ``x = 0`` or
+    has ``z <= limit - 1`` (the valid fractions of a move from ``z = -1`` up by 1 are
+    those up to ``limit``)."""
+
+    def __init__(self, limit: float) -> None:
+        self.limit = limit
+        self.calls = 0
+
+    def _ok(self, e: np.ndarray) -> np.ndarray:
+        return np.asarray((e[:, 0] != 0.0) | (e[:, 2] <= self.limit - 1.0))
+
+    def motions_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        self.calls += 1
+        return np.asarray(self._ok(a) & self._ok(b))
+
+    def timed_out(self) -> bool:
+        return False
+
+
+@settings(max_examples=60, deadline=None)
+@given(limit=st.floats(-0.5, 1.5), half_mm=st.floats(0.1, 3.0))
+def test_line_search_takes_the_largest_valid_fraction_in_two_batches(limit, half_mm):
+    from planning.planners.sixdof_polish import FRACTIONS, _line_search
+
+    # v below the midpoint of a and b: moving up towards it shortens the two edges
+    a = np.array([[-half_mm, 0.0, 0.0]])
+    b = np.array([[half_mm, 0.0, 0.0]])
+    v = np.array([[0.0, 0.0, -1.0]])
+    target = 0.5 * (a + b)
+    ctx = _Halfspace(limit)
+    f = _line_search(ctx, a, v, target, b)  # type: ignore[arg-type]
+    assert ctx.calls <= 2
+    candidate_z = -1.0 + FRACTIONS
+    fits = FRACTIONS[candidate_z <= limit - 1.0]
+    assert f[0] == (float(fits.max()) if fits.size else 0.0)
+
+
+def test_prune_drops_collinear_vertices_keeps_the_tail_and_never_lengthens():
+    from planning.planners.sixdof_polish import prune
+
+    x = np.stack([np.zeros(9), np.zeros(9), np.linspace(-4.0, 0.0, 9)], axis=1)
+    x[-2] = [0.0, 0.0, -0.01]  # the tail vertex
+    y = prune(_Halfspace(10.0), x)  # type: ignore[arg-type]
+    assert np.array_equal(y[0], x[0]) and np.array_equal(y[-2:], x[-2:])
+    assert y.shape[0] == 3 and path_length(y) <= path_length(x) + 1e-12
+    # nothing valid to merge (every vertex on x = 0 above z = -3.5 is refused): unchanged
+    assert np.array_equal(prune(_Halfspace(-2.5), x[:2]), x[:2])  # type: ignore[arg-type]
+    y = prune(_Halfspace(-2.5), x)  # type: ignore[arg-type]
+    assert np.array_equal(y, x)
+
+
+def test_docking_tail_is_joined_from_the_vertex_before_the_goal_when_needed():
+    """sixdof_dock: a path ending in a long pure translation under the bone; the turning
+    vertex beside the bone cannot reach the normal tail, the vertex before the goal can."""
+    from planning.planners.postprocess import (
+        DOCKING_TAIL_MM,
+        PostprocessConfig,
+        postprocess,
+        with_docking_tail,
+    )
+
+    _, problem = _scenario("sixdof_dock")
+    ctx = Context(problem, CommonConfig(), "plan")
+    g = ctx.goal_x
+    x = np.array(
+        [
+            [23.0, 0.0, 612.0, 0.0, 0.0, 0.0],
+            [22.432, 2.813, 609.315, -0.535, -0.261, -0.308],
+            [19.492, 7.219, 602.546, -0.518, -0.515, -0.761],
+            [19.115, 7.392, 600.701, -0.467, -0.534, -0.794],
+            np.r_[14.948, 3.345, 594.94, g[3:]],
+            np.r_[7.089, 1.737, 595.074, g[3:]],
+            np.r_[0.0, 0.0, 596.0, g[3:]],
+            g,
+        ]
+    )
+    assert ctx.motions_valid(x[:-1], x[1:]).all()
+    normal = docking_direction(ctx)
+    y = with_docking_tail(ctx, x)
+    assert np.array_equal(y[:-2], x[:-1])  # the old run kept
+    np.testing.assert_allclose(y[-2, :3], ctx.goal_mm + DOCKING_TAIL_MM * normal)
+    assert ctx.motions_valid(y[:-1], y[1:]).all()
+    # the post-processing keeps a normal tail, so the polish applies: much shorter
+    z = postprocess(ctx, x, PostprocessConfig())
+    d = z[-2, :3] - z[-1, :3]
+    assert np.array_equal(z[-2, 3:], z[-1, 3:]) and float(d @ normal) > 0.0
+    assert np.linalg.norm(d - (d @ normal) * normal) < 1e-9
+    assert path_length(z) < 0.9 * path_length(x)
+    assert ctx.motions_valid(z[:-1], z[1:]).sum() >= z.shape[0] - 2
