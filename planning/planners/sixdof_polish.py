@@ -12,7 +12,7 @@ works coarse to fine: for each edge length of :data:`EDGE_SCHEDULE_MM` the path 
 2. **relaxed with a line search** (:func:`relax_line_search`): red-black sweeps in which
    every interior vertex moves towards its *target* -- the midpoint of its neighbours
    (where the two edges are shortest, ``|b - a|``), and for the tail vertex
-   ``w`` the tail of :data:`MIN_TAIL_MM` (the two edges only shorten as the tail does,
+   ``w`` the tail of :func:`min_tail_mm` (the two edges only shorten as the tail does,
    see there) -- by the largest fraction of :data:`FRACTIONS` whose two new motions
    the validator accepts (two batches per sweep: every third fraction, then the ones
    between), so vertices settle against the contact in one sweep instead of halving
@@ -30,8 +30,9 @@ an unchanged edge of the input.
 The validator's halving below the resolution (:meth:`planning.validity.MotionValidator.
 _grid_ok`) is what lets a turning motion come within a few micrometres of the bone, so
 the vertices can reach the contact curve. The tail stays a pure translation along the
-contact normal at least :data:`MIN_TAIL_MM` long: the final approach into contact is
-then one whose clearance shrinks no faster than the motion.
+contact normal at least :func:`min_tail_mm` long: the final approach into contact is
+then one whose clearance shrinks no faster than the motion, and every turning motion
+ends outside the dock zone of a bone safety distance.
 
 **Time budget.** Between sweeps and levels the polish polls the context's deadline
 (:meth:`Context.timed_out`, the planner's ``time_limit_s`` from the start of the run)
@@ -43,12 +44,16 @@ from __future__ import annotations
 import numpy as np
 
 from planning.planners.base import Context
+from planning.scene import DOCKING_TAPER
 from planning.units import FloatArray
 
 MIN_TAIL_MM = 0.01
-"""Shortest docking tail (pure translation into contact along the normal)."""
-EDGE_SCHEDULE_MM = (2.0, 1.0)
-"""Coarse to fine: the path is densified to these edge lengths in turn and relaxed."""
+"""Shortest docking tail (pure translation into contact along the normal) without a bone
+safety distance (see :func:`min_tail_mm`)."""
+EDGE_SCHEDULE_MM = (2.0,)
+"""Coarse to fine: the path is densified to these edge lengths in turn and relaxed (one
+level: near contact every check costs states in proportion to reach / clearance, and a
+1 mm level gains 0.03 % on sixdof_tilt for 5x the states)."""
 SWEEPS = 12
 """Largest number of relaxation sweeps per level."""
 TOLERANCE_MM = 1e-4
@@ -57,6 +62,24 @@ FRACTIONS = 2.0 ** -np.arange(7)
 """Line-search fractions of a vertex's move towards its target (1 down to 1/64)."""
 MIN_MOVE_MM = 1e-7
 """Vertices whose target is nearer than this are not moved."""
+
+
+def min_tail_mm(ctx: Context) -> float:
+    """Shortest docking tail the polish leaves, mm.
+
+    :data:`MIN_TAIL_MM`; with a bone safety distance ``s > 0`` (tapered to 0 near the
+    dock points, :func:`planning.scene.tapered_margin_mm`) at least ``s /
+    DOCKING_TAPER`` plus one translation grid step: inside that dock zone the motion
+    validator judges the bone at its samples alone (docking makes the clearance tight,
+    :meth:`planning.validity.MotionValidator.certified`), which is sound for the pure
+    translation of the tail but not for a turning motion, so every turning motion ends
+    where the bone is proven by the cones.
+    """
+    bone = ctx.problem.scene.bone
+    sd = 0.0 if bone is None else float(bone.safety_distance_mm)
+    if sd <= 0.0:
+        return MIN_TAIL_MM
+    return max(MIN_TAIL_MM, sd / DOCKING_TAPER + ctx.validator.resolution.translation_mm)
 
 
 def path_length(x: FloatArray) -> float:
@@ -135,15 +158,17 @@ def relax_line_search(
     Every interior vertex ``v`` but the tail vertex gets the target ``c``, the midpoint
     of its neighbours ``a``, ``b`` (where ``|v - a| + |b - v|`` is smallest); the tail
     vertex ``w = [p_goal + a n, v_goal]`` (``n`` the contact normal, the goal's rotation
-    part) the target ``a =`` :data:`MIN_TAIL_MM` along the tail: its two edges
+    part) the target ``a =`` :func:`min_tail_mm` along the tail: its two edges
     ``|x_{N-3} - w| + a`` shrink with ``a`` (their derivative in ``a`` is
     ``1 - cos >= 0``), so the final edge stays a pure translation along the normal. The
     line search (:func:`_line_search`, two batches) gives each vertex the largest
     fraction ``f`` of :data:`FRACTIONS` for which ``v + f (c - v)`` has both new motions
     valid and shortens the two edges; by convexity of
-    ``|v - a| + |v - b|`` no move lengthens the path. Sweeps stop when one gains less
-    than ``tolerance_mm`` (default :data:`TOLERANCE_MM`) or at the context's deadline,
-    after at most ``sweeps`` (default :data:`SWEEPS`). ``(N, dim)`` in and out.
+    ``|v - a| + |v - b|`` no move lengthens the path. A vertex whose search found no
+    move is skipped until it or a neighbour moves (the same candidates would get the
+    same answer). Sweeps stop when one gains less than ``tolerance_mm`` (default
+    :data:`TOLERANCE_MM`) or at the context's deadline, after at most ``sweeps``
+    (default :data:`SWEEPS`). ``(N, dim)`` in and out.
     """
     sweeps = SWEEPS if sweeps is None else sweeps
     tolerance_mm = TOLERANCE_MM if tolerance_mm is None else tolerance_mm
@@ -152,24 +177,34 @@ def relax_line_search(
     if n <= 2:
         return p
     goal = p[-1]
+    tail_mm = min_tail_mm(ctx)
+    # settled[i]: vertex i's last line search found no move and neither it nor a
+    # neighbour has moved since -- the same candidates, the same (refused) answer
+    settled = np.zeros(n, dtype=bool)
     for _ in range(sweeps):
         before = path_length(p)
         for first in (1, 2):
             idx = np.arange(first, n - 1, 2)
+            idx = idx[~settled[idx]]
             if idx.size == 0:
                 continue
             a, v, b = p[idx - 1], p[idx], p[idx + 1]
             target = 0.5 * (a + b)
             last = idx == n - 2
             if last.any():
-                target[last] = np.concatenate([goal[:3] + MIN_TAIL_MM * normal, goal[3:]])
+                target[last] = np.concatenate([goal[:3] + tail_mm * normal, goal[3:]])
             move = np.sqrt(((target - v) ** 2).sum(axis=1))
             todo = np.flatnonzero(move > MIN_MOVE_MM)
+            settled[idx] = True
             if todo.size:
                 f = _line_search(ctx, a[todo], v[todo], target[todo], b[todo])
                 moved = f > 0.0
                 sel = todo[moved]
                 p[idx[sel]] = v[sel] + f[moved, None] * (target[sel] - v[sel])
+                went = idx[sel]
+                settled[went] = False
+                settled[went - 1] = False
+                settled[np.minimum(went + 1, n - 1)] = False
         if before - path_length(p) < tolerance_mm or ctx.timed_out():
             break
     return p
