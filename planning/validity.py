@@ -57,7 +57,10 @@ A *motion* between two poses is linear in position and slerp in rotation
   ``Resolution.translation_mm`` apart in position and ``Resolution.rotation_rad``
   in rotation (defaults 0.5 mm and 0.5 deg, the largest allowed), and every
   sampled interval must pass the same Lipschitz test -- except bone contact,
-  which docking makes tight and which is judged at the samples alone.
+  which docking makes tight and which is judged at the samples alone. An
+  interval failing only the fragment's cones (a fragment turning in near contact)
+  is halved below the resolution, up to ``MotionValidator.subgrid_depth`` times,
+  each piece passing its own cone (:meth:`MotionValidator._grid_ok`).
 
 All checks are vectorised over states (and rods x obstacles); they are pure
 functions of the scene and the poses (no global state), so validators pickle and
