@@ -152,6 +152,9 @@ def cylinder_support_mm(
     u = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
     end = np.where((_dot(v, e1) > _dot(v, e0))[:, None], e1, e0)
     perp = v - _dot(v, u)[:, None] * u
+    # twice: for ``v`` nearly along the axis one pass leaves a residual component along
+    # ``u`` as large as the rest, and the scaled point would leave the rim plane
+    perp = perp - _dot(perp, u)[:, None] * u
     pn = np.linalg.norm(perp, axis=-1)
     ok = pn > 1e-14 * np.maximum(np.linalg.norm(v, axis=-1), 1e-300)
     scale = np.where(ok, radius_mm / np.where(ok, pn, 1.0), 0.0)
@@ -161,11 +164,15 @@ def cylinder_support_mm(
 def cylinder_support_value_mm(
     e0: FloatArray, e1: FloatArray, radius_mm: FloatArray | float, d: FloatArray
 ) -> FloatArray:
-    """Support function ``max_{x in C} d.x`` for unit ``d`` (..., 3)."""
+    """Support function ``max_{x in C} d.x`` for unit ``d`` (..., 3).
+
+    The rim term is ``radius |d x u|`` (``u`` the unit axis): the cross product keeps
+    its accuracy for ``d`` nearly along the axis, where ``sqrt(1 - (d.u)^2)`` loses
+    half its digits (an error of ~1e-8 relative, either way)."""
     axis = e1 - e0
     u = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
-    du = np.sum(d * u, axis=-1)
-    perp = np.sqrt(np.maximum(1.0 - du**2, 0.0))
+    d, u = np.broadcast_arrays(d, u)
+    perp = np.linalg.norm(np.cross(d, u), axis=-1)
     return np.asarray(
         np.maximum(np.sum(d * e0, axis=-1), np.sum(d * e1, axis=-1)) + radius_mm * perp,
         dtype=float,
@@ -345,7 +352,13 @@ def gjk_clearance_mm(
         s = cylinder_support_mm(a0[active], a1[active], ra[active], -xa) - cylinder_support_mm(
             b0[active], b1[active], rb[active], xa
         )
-        dual = _dot(xa, s) / np.where(touch, 1.0, xn)
+        # the dual value from the closed-form support function, not from the support
+        # points: a support point off by rounding (direction nearly along an axis)
+        # would make ``x.s`` overstate the separation
+        d = xa / np.where(touch, 1.0, xn)[:, None]
+        dual = -cylinder_support_value_mm(
+            a0[active], a1[active], ra[active], -d
+        ) - cylinder_support_value_mm(b0[active], b1[active], rb[active], d)
         lower[active] = np.where(touch, lower[active], np.maximum(lower[active], dual))
         upper[active] = xn
         done = touch | (xn - lower[active] <= tol_mm)

@@ -408,3 +408,40 @@ def test_moving_ring_against_the_bone_is_tight_near_and_bounded_far() -> None:
     exact = 150.0 - 11.0 - 8.0 - 0.5
     assert exact - circle_bound_slack_mm(150.0, level=0) - 1e-9 <= far["ring_clearance"][0]
     assert far["ring_clearance"][0] <= exact + 1e-9
+
+
+def test_a_nearly_coaxial_fragment_below_the_face_is_not_reported_farther() -> None:
+    """Regression: a fragment tilted 0.4 deg under the bone's end face. The support
+    point for a direction nearly along its axis used to leave the rim plane, and the
+    dual value built from it put the clearance at 0.926 mm for a true 0.870 mm."""
+    a0 = np.array([[0.0, 0.0, 599.0595981296638]])
+    a1 = np.array([[0.0, 0.42439781235679175, 539.0610990942973]])
+    b0, b1 = np.array([[0.0, 0.0, 600.0]]), np.array([[0.0, 0.0, 700.0]])
+    u = (a1 - a0)[0] / np.linalg.norm(a1 - a0)
+    # the top rim's highest point: r sin(tilt) above the face centre
+    exact = 600.0 - (a0[0, 2] + 10.0 * np.sqrt(1.0 - u[2] ** 2))
+    got = float(convex_clearance_mm(a0, a1, 10.0, b0, b1, 12.0)[0])
+    assert exact == pytest.approx(0.8696689016, abs=1e-9)
+    assert exact - 1e-6 <= got <= exact + 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    tilt_deg=st.floats(1e-7, 3.0),
+    azimuth_deg=st.floats(0.0, 360.0),
+    gap_mm=st.floats(0.001, 3.0),
+    radius=st.floats(5.0, 11.0),
+)
+def test_nearly_vertical_fragments_below_the_face_never_overstate(
+    tilt_deg: float, azimuth_deg: float, gap_mm: float, radius: float
+) -> None:
+    """Closed form: a fragment (radius < the bone's 12 mm) on the bone axis below its
+    end face, tilted ``t``: its highest point is the top rim's, ``r sin t`` above the
+    top-face centre, and the distance is the gap from there to the face."""
+    t, az = np.deg2rad(tilt_deg), np.deg2rad(azimuth_deg)
+    u = np.array([np.sin(t) * np.cos(az), np.sin(t) * np.sin(az), -np.cos(t)])
+    top = np.array([0.0, 0.0, 600.0 - gap_mm - radius * np.sin(t)])
+    a0, a1 = top[None], (top + 60.0 * u)[None]
+    b0, b1 = np.array([[0.0, 0.0, 600.0]]), np.array([[0.0, 0.0, 700.0]])
+    got = float(convex_clearance_mm(a0, a1, radius, b0, b1, 12.0)[0])
+    assert gap_mm - 1e-6 <= got <= gap_mm + 1e-9
