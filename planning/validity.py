@@ -58,8 +58,8 @@ A *motion* between two poses is linear in position and slerp in rotation
   in rotation (defaults 0.5 mm and 0.5 deg, the largest allowed), and every
   sampled interval must pass the same Lipschitz test -- except bone contact,
   which docking makes tight and which is judged at the samples alone. An
-  interval failing only the fragment's cones (a fragment turning in near contact)
-  is halved below the resolution, up to ``MotionValidator.subgrid_depth`` times,
+  interval failing only the fragment-bone cone (a fragment turning in near contact
+  with the bone) is halved below the resolution, up to ``MotionValidator.subgrid_depth`` times,
   each piece passing its own cone (:meth:`MotionValidator._grid_ok`).
 
 All checks are vectorised over states (and rods x obstacles); they are pure
@@ -1428,7 +1428,7 @@ def rotation_angles_rad(r0: ArrayLike, r1: ArrayLike) -> FloatArray:
 
 
 SUBGRID_DEPTH = 6
-"""Halvings below the resolution of a grid step whose solid cones fail
+"""Halvings below the resolution of a grid step whose fragment-bone cone fails
 (:meth:`MotionValidator._grid_ok`): at most ``2**SUBGRID_DEPTH - 1`` extra states per
 grid step, one batch of states per level."""
 
@@ -1592,15 +1592,15 @@ class MotionValidator:
 
         The rule: motion ``j`` is cut into ``counts[j]`` equal grid steps, every grid
         state must satisfy the conditions and every grid step must pass
-        :meth:`certified` with ``contact=False`` -- or, when only its *solid* cones
-        fail (:meth:`_cones`: the conditions the fragment's reach enters, e.g. the
-        fragment-bone clearance of a fragment turning beside the bone), be halved
+        :meth:`certified` with ``contact=False`` -- or, when only its *solid* cone
+        fails (:meth:`_cones`: the fragment-bone clearance, e.g. of a fragment
+        turning while it closes on the bone's end face), be halved
         below the resolution: the midpoint state must satisfy the conditions and each
         half must pass its own solid cone (``contact=False``) or be halved again, at
         most :attr:`subgrid_depth` times; the motion fails when a piece at the finest
-        level still fails. Sound: the robot cones of the grid step prove its robot
+        level still fails. Sound: the other cones of the grid step prove its other
         margins ``>= 0`` throughout, and each accepted piece's solid cone proves the
-        solid margins on that piece (contact within the tolerance, as docking makes,
+        bone clearance on that piece (contact within the tolerance, as docking makes,
         judged at the samples as on the grid). Everything the plain grid rule
         (``subgrid_depth == 0``) accepts is accepted. Cost: at most
         ``2**subgrid_depth - 1`` extra states per grid step, and ``subgrid_depth``
@@ -1771,11 +1771,15 @@ class MotionValidator:
         angle_rad: FloatArray,
         contact: bool | np.ndarray = True,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``(robot, solid)``, each ``(M,)`` bool: the cones of :meth:`certified` in
-        two groups. *solid*: the conditions whose constant carries the fragment's
-        ``reach`` (fragment-sphere, bone, rods-fragment, base ring-fragment; columns 5,
-        6, 8, 10); *robot*: the rest (rods, hinges, rod gap, rods and moving ring
-        against the fixed obstacles)."""
+        """``(rest, solid)``, each ``(M,)`` bool: the cones of :meth:`certified` in
+        two groups. *solid*: the fragment-bone clearance (column 6), the one condition
+        a motion may hold near zero on purpose (docking: a fragment turning while it
+        closes on the bone's end face), whose steps :meth:`_grid_ok` may halve below
+        the resolution; *rest*: every other condition (rods, hinges, rod gap, rods and
+        rings against the obstacles and the fragment, fragment-sphere). Keep-out
+        spheres are not halved: a motion skimming one is refused at the grid, as
+        before (they get the execution buffer anyway), which keeps those plans'
+        results and cost as they were."""
         rho_p, rho_f = self._radii_of_motion
         move = np.sqrt((dp_mm**2).sum(axis=1))
         delta = move + rho_p * angle_rad
@@ -1790,7 +1794,7 @@ class MotionValidator:
         robot &= m0[:, 7] + m1[:, 7] >= delta
         robot &= m0[:, 9] + m1[:, 9] >= delta
         reach = move + rho_f * angle_rad
-        solid = m0[:, 5] + m1[:, 5] >= reach
+        robot &= m0[:, 5] + m1[:, 5] >= reach
         # bone: the body moves at most ``reach``; away from the dock points the bone's
         # margin is the full safety distance (a constant), so the cone is ``reach``.
         # Near a dock point (reference point within margin / DOCKING_TAPER + |dp| of
@@ -1809,10 +1813,10 @@ class MotionValidator:
             # interval by the cone
             touching = np.minimum(m0[:, 6], m1[:, 6]) <= 2.0 * self.states.contact_tolerance_mm
             bone_ok |= sampled & (touching | in_dock_zone)
-        solid &= bone_ok
+        solid = bone_ok
         # against the moving fragment the rods' and the fragment's motions add up
-        solid &= m0[:, 8] + m1[:, 8] >= delta + reach
-        solid &= m0[:, 10] + m1[:, 10] >= reach
+        robot &= m0[:, 8] + m1[:, 8] >= delta + reach
+        robot &= m0[:, 10] + m1[:, 10] >= reach
         return np.asarray(robot), np.asarray(solid)
 
     @cached_property

@@ -4,7 +4,7 @@
 fine and :meth:`planning.validity.StateValidator.margins` keeps cheap bounds for bodies
 far apart (rods far from the bone and fragment, a fragment far from the bone). These
 tests hold both against a reference written out here: every grid state of the motion
-evaluated, every grid step certified (or, failing only its solid cones, halved
+evaluated, every grid step certified (or, failing only its fragment-bone cone, halved
 recursively below the resolution), with the exact clearances of the old code.
 """
 
@@ -33,8 +33,8 @@ def exact_margins(sv: StateValidator) -> StateValidator:
     return ref
 
 
-ROBOT_COLUMNS = [0, 2, 3, 4, 7, 9]
-SOLID_COLUMNS = [5, 6, 8, 10]
+ROBOT_COLUMNS = [0, 2, 3, 4, 5, 7, 8, 9, 10]
+SOLID_COLUMNS = [6]  # the fragment-bone clearance: the one cone halved below the grid
 
 
 def _only(m: np.ndarray, columns: list[int]) -> np.ndarray:
@@ -49,7 +49,7 @@ def uniform_rule(
     mv: MotionValidator, sv: StateValidator, p0, p1, angles, rotations_at
 ) -> np.ndarray:
     """The motion check written out: point model, then every grid state and step; a
-    step whose robot cones pass but whose solid cones fail is halved (midpoint state
+    step whose other cones pass but whose fragment-bone cone fails is halved (midpoint state
     valid, each half's solid cone, recursively) up to ``mv.subgrid_depth`` times."""
     ok = mv.point_model_ok(p0, p1)
     todo = np.flatnonzero(ok)
@@ -178,6 +178,8 @@ def test_fast_motion_check_matches_the_uniform_grid_rule(name, orientation, marg
     assert valid > 10 and invalid > 5
     if name.startswith("sixdof") and not margin:
         assert halved > 5
+    if ctx.problem.scene.bone is None:  # keep-out spheres are never halved below the grid
+        assert halved == 0
 
 
 @pytest.mark.parametrize("name", ["bone_across", "solid_fragment", "sixdof_dock"])

@@ -1,6 +1,6 @@
 """Halving below the resolution (:meth:`planning.validity.MotionValidator._grid_ok`).
 
-A grid step whose only failing cones are the solid ones (the fragment's reach) is
+A grid step whose only failing cone is the fragment-bone clearance is
 halved up to ``subgrid_depth`` times. These tests hold the rule to what it promises on
 ``sixdof_tilt`` (the fragment turning while its rim slides along the bone's end face):
 it accepts near-contact turning motions the plain grid refuses, it accepts everything
