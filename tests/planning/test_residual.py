@@ -259,7 +259,13 @@ def test_follow_up_round_trip_reaches_the_true_goal(first_plan: dict[str, Any]) 
     assert max(r["day"] for r in rows) == k + rx.total_days
 
 
-FINE = PipelineSettings(motion=MotionSettings(schedule="fixator", graduation_mm=0.1), recovery=())
+# a 0.1 mm scale makes ~5x the sessions of the default: the wall-clock budget is raised
+# so that the outcome does not depend on the machine's load (60 s is the default)
+FINE = PipelineSettings(
+    motion=MotionSettings(schedule="fixator", graduation_mm=0.1),
+    recovery=(),
+    time_budget_s=900.0,
+)
 
 
 @pytest.mark.slow
