@@ -240,7 +240,8 @@ def test_true_angulation_and_plane_follow_the_oblique_plane_relations(d, side, r
     )
     # the true angle is the angle between the two fragment axes
     r_rel = start.rotation if ref == "proximal" else start.rotation.T
-    axis_angle = np.degrees(np.arccos(np.clip(r_rel[2, 2], -1, 1)))
+    # (atan2 of the axis' sine and cosine: arccos(r_zz) loses all digits below ~1e-6 deg)
+    axis_angle = np.degrees(np.arctan2(np.hypot(r_rel[0, 2], r_rel[1, 2]), r_rel[2, 2]))
     assert arr["true_angulation_deg"][0] == pytest.approx(axis_angle, abs=1e-7)
     assert d.true_angulation_deg == pytest.approx(arr["true_angulation_deg"][0], abs=1e-9)
 
