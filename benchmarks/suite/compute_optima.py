@@ -26,8 +26,10 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from optima import (  # noqa: E402
+    DockGates,
     configuration_length_mm,
     coupled_path_valid,
+    gate_lower_bound,
     minkowski_lower_bound_mm,
     polyline_length_mm,
     polyline_optimum,
@@ -44,6 +46,9 @@ from app.schemas.case import validate_case  # noqa: E402
 from app.services.cases import problem_from_case  # noqa: E402
 from planning.pose import Pose  # noqa: E402
 from planning.scene import PlanningProblem  # noqa: E402
+
+CONTACT_TOLERANCE_MM = 1e-6
+"""The validity's contact tolerance (``make_validators``' default, used by ``bench``)."""
 
 EPS_MM = 2e-3
 """Growth of the binding obstacle for the upper-bound witness path (and its piece length)."""
@@ -186,15 +191,15 @@ def _pose_list(poses: list[Pose]) -> list[dict[str, list[float]]]:
     ]
 
 
-def rim_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any]:
+def _dock_witness(
+    problem: PlanningProblem, suite: dict[str, Any], r: float
+) -> tuple[list[Pose], float, float]:
+    """The docking witness (pull out, turn, dock): ``(poses, configuration length,
+    translational length)``, every motion accepted by the scene's motion validator."""
     bone = problem.scene.bone
     assert bone is not None
-    r = _weight(problem, suite)
     s_pose, g_pose = problem.start, problem.goal
     s, g = s_pose.position_mm, g_pose.position_mm
-    rim = rim_lower_bound_mm(s, g, np.asarray(bone.center_xy_mm), bone.radius_mm, bone.z_min_mm)
-    turn_mm = r * float(np.linalg.norm(_rotvec(s_pose.rotation.T @ g_pose.rotation)))
-    lower = minkowski_lower_bound_mm(rim, turn_mm)
 
     def poses(x: np.ndarray) -> list[Pose]:
         a = np.array([x[0], s[1], x[1]])
@@ -226,7 +231,33 @@ def rim_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any
     )
     if not pose_path_valid(problem, witness, WITNESS_PIECES):
         raise RuntimeError("the relaxed witness path is not valid")
-    upper = configuration_length_mm(witness, r)
+    trans = polyline_length_mm(np.stack([p.position_mm for p in witness]))
+    return witness, configuration_length_mm(witness, r), trans
+
+
+def _rim_mm(problem: PlanningProblem) -> float:
+    bone = problem.scene.bone
+    assert bone is not None
+    s, g = problem.start.position_mm, problem.goal.position_mm
+    return rim_lower_bound_mm(s, g, np.asarray(bone.center_xy_mm), bone.radius_mm, bone.z_min_mm)
+
+
+_WITNESS_HOW = (
+    "upper: start -> pull out (start rotation) -> move while turning to the goal rotation -> "
+    "dock, waypoints optimised by Nelder-Mead in the configuration metric, then pulled taut "
+    "(densified to 1, 0.5, 0.25 mm, red-black midpoint relaxation; every rotation on the "
+    "start-goal geodesic, so slerp = the chart's straight line), every motion accepted by the "
+    f"scene's motion validator (checked as {WITNESS_PIECES} pieces each)"
+)
+
+
+def rim_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any]:
+    r = _weight(problem, suite)
+    s_pose, g_pose = problem.start, problem.goal
+    rim = _rim_mm(problem)
+    turn_mm = r * float(np.linalg.norm(_rotvec(s_pose.rotation.T @ g_pose.rotation)))
+    lower = minkowski_lower_bound_mm(rim, turn_mm)
+    witness, upper, trans = _dock_witness(problem, suite, r)
     return {
         "metric": "configuration",
         "lower_mm": lower,
@@ -235,7 +266,7 @@ def rim_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any
         "exact": False,
         "numeric_mm": None,
         "translational_lower_mm": rim,
-        "translational_upper_mm": polyline_length_mm(np.stack([p.position_mm for p in witness])),
+        "translational_upper_mm": trans,
         "witness": _pose_list(witness),
         "how": (
             "configuration metric sqrt(|dp|^2 + r^2 |dv|^2) (r the fragment radius, the "
@@ -244,12 +275,78 @@ def rim_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any
             "the bone, so a path crosses the cylinder rho = r last at or below the end face: "
             "min over the rim circle of |s - q| + |q - g|, grid of 2^16 angles less its "
             "Lipschitz error), theta the start-goal rotation angle; it relaxes the solid "
-            "fragment. upper: start -> pull out (start rotation) -> move while turning to "
-            "the goal rotation -> dock, waypoints optimised by Nelder-Mead in the "
-            "configuration metric, then pulled taut (densified to 1, 0.5, 0.25 mm, red-black "
-            "midpoint relaxation; every rotation on the start-goal geodesic, so slerp = the "
-            "chart's straight line), every motion accepted by the scene's motion validator "
-            f"(checked as {WITNESS_PIECES} pieces each)"
+            "fragment. " + _WITNESS_HOW
+        ),
+    }
+
+
+GATE_GAP_MM = 2e-3
+"""Branch-and-bound gap of the ``gate`` lower bound (the bound is at most this below the
+relaxed problem's minimum)."""
+
+
+def dock_gates(problem: PlanningProblem, suite: dict[str, Any]) -> DockGates:
+    """The ``gate`` relaxation's data of a docking scenario (checks its assumptions)."""
+    sc = problem.scene
+    bone, frag = sc.bone, sc.fragment
+    assert bone is not None and frag is not None
+    _weight(problem, suite)  # the chart weight must be the fragment radius
+    s_pose, g_pose = problem.start, problem.goal
+    axis = np.asarray(bone.center_xy_mm, float)
+    if not np.allclose(g_pose.position_mm, [axis[0], axis[1], bone.z_min_mm], atol=1e-12):
+        raise ValueError("gate: the goal must be the centre of the bone's lower end face")
+    if not np.allclose(g_pose.rotation, np.eye(3), atol=1e-12):
+        raise ValueError("gate: the goal rotation must be the identity (coaxial)")
+    if not sc.workspace.high_mm[2] + frag.radius_mm < bone.z_max_mm:
+        raise ValueError("gate: the workspace must keep the top face below the bone's far end")
+    s = s_pose.position_mm
+    n = s_pose.rotation @ np.array([0.0, 0.0, 1.0])
+    return DockGates(
+        rho_a_mm=float(np.linalg.norm(s[:2] - axis)),
+        z_a_mm=float(s[2] - bone.z_min_mm),
+        dist_ab_mm=float(np.linalg.norm(g_pose.position_mm - s)),
+        tilt_a_rad=float(np.arccos(np.clip(n[2], -1.0, 1.0))),
+        theta_rad=float(np.linalg.norm(_rotvec(s_pose.rotation.T @ g_pose.rotation))),
+        r_mm=frag.radius_mm,
+        bone_r_mm=bone.radius_mm,
+        tol_mm=CONTACT_TOLERANCE_MM,
+    )
+
+
+def gate_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any]:
+    """Docking beside the bone: the gate bound (:func:`optima.gate_lower_bound`)."""
+    r = _weight(problem, suite)
+    gates = dock_gates(problem, suite)
+    witness, upper, trans = _dock_witness(problem, suite, r)
+    gb = gate_lower_bound(gates, upper, gap_mm=GATE_GAP_MM)
+    return {
+        "metric": "configuration",
+        "lower_mm": gb.lower_mm,
+        "upper_mm": upper,
+        "optimum_mm": None,
+        "exact": False,
+        "numeric_mm": None,
+        "gate_value_mm": gb.value_mm,
+        "gate_tilts_deg": [float(np.rad2deg(gb.tilt1_rad)), float(np.rad2deg(gb.tilt2_rad))],
+        "gate_point": [float(v) for v in gb.point],
+        "gate_cells": gb.cells,
+        "translational_lower_mm": _rim_mm(problem),
+        "translational_upper_mm": trans,
+        "witness": _pose_list(witness),
+        "how": (
+            "configuration metric sqrt(|dp|^2 + r^2 |dv|^2) (r the fragment radius, the "
+            "planners' cost in orientation plan). lower (gates): beside the bone the top face "
+            "(a disc of radius r, tilt t) reaches r cos t towards the bone axis with slope tan "
+            "t, so a valid pose with rho < R_b + r cos t - tau has z <= tau + tan t max(0, rho "
+            "- R_b + tau) (tau the contact tolerance; attained by a face leaning towards the "
+            "bone, pivoting on its edge); a motion therefore passes gate 1 (rho = R_b + r cos t "
+            "- tau, z <= tau + r sin t) and then gate 2 (rho = R_b - 2 tau, z <= tau); each of "
+            "its three pieces is at least sqrt(d(rho, z)^2 + r^2 a^2) long (Minkowski), a the "
+            "angle it turns, bounded by the tilts (1-Lipschitz) and the start-goal angle "
+            "theta; the minimum over the gates' tilts by branch and bound, each cell a convex "
+            "program certified by its linearisation's minimum over the polytope (gap "
+            f"{GATE_GAP_MM:g} mm); tilts above a cap make a path longer than the upper bound. "
+            + _WITNESS_HOW
         ),
     }
 
@@ -362,6 +459,7 @@ METHODS = {
     "sphere": sphere_method,
     "disc": disc_method,
     "rim": rim_method,
+    "gate": gate_method,
     "tilt": tilt_method,
 }
 FIGURES = ("lower_mm", "upper_mm", "optimum_mm", "numeric_mm")

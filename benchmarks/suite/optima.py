@@ -507,3 +507,298 @@ def subdivided_nd(points: FloatArray, step: float) -> FloatArray:
         out.append(a + np.linspace(0.0, 1.0, k + 1)[:-1, None] * (b - a))
     out.append(p[-1:])
     return np.vstack(out)
+
+
+# ----------------------------------------------------------------------------------
+# ``gate``: the solid fragment's top face beside and at the bone's end face (6-DOF)
+
+
+@dataclass(frozen=True)
+class DockGates:
+    """The ``gate`` relaxation of a docking scenario (see :func:`gate_lower_bound`).
+
+    Heights are relative to the bone's lower end face, ``rho`` is the reference point's
+    horizontal distance from the bone axis, tilts are the angle (rad) of the fragment
+    axis from the bone axis.
+
+    Attributes
+    ----------
+    rho_a_mm, z_a_mm : float
+        The start's ``rho`` and height (the start must be beside the bone:
+        ``rho_a > bone_r + r``).
+    dist_ab_mm : float
+        Distance of the start and goal positions (3-D).
+    tilt_a_rad : float
+        The start's tilt (the goal is coaxial: tilt 0, on the face centre).
+    theta_rad : float
+        Rotation angle between the start and goal rotations.
+    r_mm : float
+        Fragment radius = the chart weight of the configuration metric.
+    bone_r_mm : float
+    tol_mm : float
+        The validity's contact tolerance: a fragment point may lie this deep in the bone.
+    """
+
+    rho_a_mm: float
+    z_a_mm: float
+    dist_ab_mm: float
+    tilt_a_rad: float
+    theta_rad: float
+    r_mm: float
+    bone_r_mm: float
+    tol_mm: float
+
+    @property
+    def rho_2_mm(self) -> float:
+        """``rho`` of the second gate (the reference point enters the bone's disc)."""
+        return self.bone_r_mm - 2.0 * self.tol_mm
+
+    def tilt_cap_rad(self, upper_mm: float) -> float:
+        """A tilt no path shorter than ``upper_mm`` exceeds.
+
+        A path whose tilt reaches ``T`` turns at least ``(T - t_a) + T`` (the tilt is
+        1-Lipschitz in the rotation angle) and travels at least ``|A - B|``, so by
+        Minkowski's inequality it is at least ``sqrt(|A - B|^2 + r^2 (2 T - t_a)^2)`` long.
+        """
+        excess = upper_mm**2 - self.dist_ab_mm**2
+        if excess <= 0.0:
+            return self.tilt_a_rad / 2.0
+        return 0.5 * (float(np.sqrt(excess)) / self.r_mm + self.tilt_a_rad)
+
+    def value_mm(self, x: FloatArray) -> float:
+        """The three-piece bound ``F(x)``, ``x = (rho1, z1, z2, a1, a2, a3)``."""
+        return float(self._value_grad(np.asarray(x, float))[0])
+
+    def _value_grad(self, x: FloatArray) -> tuple[float, FloatArray]:
+        rho1, z1, z2, a1, a2, a3 = x
+        r, rho2 = self.r_mm, self.rho_2_mm
+        v1 = np.array([self.rho_a_mm - rho1, self.z_a_mm - z1, r * a1])
+        v2 = np.array([rho1 - rho2, z1 - z2, r * a2])
+        v3 = np.array([rho2, z2, r * a3])
+        n1, n2, n3 = (float(np.linalg.norm(v)) for v in (v1, v2, v3))
+        g = np.zeros(6)
+        g[0] = -v1[0] / n1 + v2[0] / n2
+        g[1] = -v1[1] / n1 + v2[1] / n2
+        g[2] = -v2[1] / n2 + v3[1] / n3
+        g[3] = r * v1[2] / n1
+        g[4] = r * v2[2] / n2
+        g[5] = r * v3[2] / n3
+        return n1 + n2 + n3, g
+
+
+@dataclass(frozen=True)
+class GateBound:
+    """Result of :func:`gate_lower_bound`.
+
+    Attributes
+    ----------
+    lower_mm : float
+        Certified: no valid motion is shorter (configuration metric).
+    value_mm : float
+        The relaxed problem's value at the best point found (``>= lower_mm``; their
+        difference is the branch-and-bound's remaining gap).
+    tilt1_rad, tilt2_rad : float
+        Tilts at the two gates of that point.
+    point : (6,) float
+        ``(rho1, z1, z2, a1, a2, a3)`` of that point (mm, mm, mm, rad, rad, rad).
+    cells : int
+        Cells of ``(tilt1, tilt2)`` evaluated.
+    """
+
+    lower_mm: float
+    value_mm: float
+    tilt1_rad: float
+    tilt2_rad: float
+    point: FloatArray
+    cells: int
+
+
+def _interval_gap(lo0: float, hi0: float, lo1: float, hi1: float) -> float:
+    """Smallest ``|x - y|`` over ``x in [lo0, hi0]``, ``y in [lo1, hi1]``."""
+    return max(0.0, lo1 - hi0, lo0 - hi1)
+
+
+def _min_linear_a(c: FloatArray, lo: FloatArray, hi: FloatArray, rows: FloatArray) -> float:
+    """Exact ``min c . a`` over ``{lo <= a <= hi, rows[:, :3] . a >= rows[:, 3]}`` (3-D).
+
+    A bounded polytope's linear minimum is at a vertex: every vertex is the solution of
+    three of its bounding planes, so all triples are solved and the feasible ones
+    compared (``+inf`` when there is none).
+    """
+    planes = [(np.eye(3)[i], lo[i]) for i in range(3)] + [(np.eye(3)[i], hi[i]) for i in range(3)]
+    planes += [(row[:3], row[3]) for row in rows]
+    best = np.inf
+    for (n0, b0), (n1, b1), (n2, b2) in itertools.combinations(planes, 3):
+        m = np.stack([n0, n1, n2])
+        if abs(np.linalg.det(m)) < 1e-12:
+            continue
+        a = np.linalg.solve(m, np.array([b0, b1, b2]))
+        tol = 1e-9 * (1.0 + np.abs(a).max())
+        if (
+            np.all(a >= lo - tol)
+            and np.all(a <= hi + tol)
+            and np.all(rows[:, :3] @ a >= rows[:, 3] - tol)
+        ):
+            best = min(best, float(c @ a))
+    return best
+
+
+def gate_cell_bound(
+    g: DockGates, t1: tuple[float, float], t2: tuple[float, float], upper_mm: float
+) -> tuple[float, float, FloatArray]:
+    """``(certified lower bound, value at the solver's point, that point)`` of one cell.
+
+    The cell ``t1 = (lo, hi)``, ``t2 = (lo, hi)`` of gate tilts relaxes the gates'
+    constraints to their loosest over the cell (see :func:`gate_lower_bound`), which
+    leaves a convex program in ``x = (rho1, z1, z2, a1, a2, a3)``: ``F`` is a sum of
+    Euclidean norms of affine maps, the constraints are linear. SLSQP finds a point
+    ``x*``; convexity gives ``F(y) >= F(x*) + grad F(x*) . (y - x*)`` for every ``y``,
+    and the linear term's minimum over the constraint polytope (a box for ``rho1, z1,
+    z2``; the ``a`` part by exact vertex enumeration) makes that a certified lower bound,
+    whatever the solver's accuracy. The polytope is cut to ``z1 >= z_a - U``, ``z2 >= -U``,
+    ``a_k <= U / r`` (``U = upper_mm``): outside, ``F > U``, so the bound is
+    ``min(that, U)``.
+    """
+    from scipy.optimize import minimize
+
+    r, tol, big = g.r_mm, g.tol_mm, upper_mm
+    lo = np.array(
+        [
+            g.bone_r_mm + r * np.cos(t1[1]) - tol,
+            g.z_a_mm - big,
+            -big,
+            _interval_gap(g.tilt_a_rad, g.tilt_a_rad, *t1),
+            _interval_gap(*t1, *t2),
+            t2[0],
+        ]
+    )
+    hi = np.array(
+        [
+            g.bone_r_mm + r * np.cos(t1[0]) - tol,
+            r * np.sin(t1[1]) + tol,
+            tol,
+            big / r,
+            big / r,
+            big / r,
+        ]
+    )
+    if np.any(lo > hi):
+        return np.inf, np.inf, 0.5 * (lo + hi)
+    # a1 + a2 + a3 >= theta, a2 + a3 >= t1_lo, a1 + a2 >= gap(t_a, t2)
+    rows = np.array(
+        [
+            [1.0, 1.0, 1.0, g.theta_rad],
+            [0.0, 1.0, 1.0, t1[0]],
+            [1.0, 1.0, 0.0, _interval_gap(g.tilt_a_rad, g.tilt_a_rad, *t2)],
+        ]
+    )
+    x0 = np.clip(np.array([hi[0], min(hi[1], 0.0), min(hi[2], 0.0), lo[3], lo[4], lo[5]]), lo, hi)
+    x0[3:] += max(0.0, (g.theta_rad - x0[3:].sum()) / 3.0)
+    x0 = np.clip(x0, lo, hi)
+    cons = [
+        {"type": "ineq", "fun": lambda x, k=k: float(np.r_[0, 0, 0, rows[k, :3]] @ x - rows[k, 3])}
+        for k in range(3)
+    ]
+    res = minimize(
+        lambda x: g._value_grad(x),
+        x0,
+        jac=True,
+        method="SLSQP",
+        bounds=list(zip(lo, hi, strict=True)),
+        constraints=cons,
+        options={"ftol": 1e-13, "maxiter": 400},
+    )
+    x = np.clip(np.asarray(res.x, float), lo, hi)
+    f, grad = g._value_grad(x)
+    # the linear term's minimum: box part in closed form, the a part by vertices
+    box = np.where(grad[:3] >= 0.0, lo[:3], hi[:3])
+    lin = float(grad[:3] @ (box - x[:3]))
+    lin += _min_linear_a(grad[3:], lo[3:], hi[3:], rows) - float(grad[3:] @ x[3:])
+    bound = f + lin - 1e-9 * (1.0 + abs(f))
+    return min(bound, upper_mm), f, x
+
+
+def gate_lower_bound(
+    g: DockGates,
+    upper_mm: float,
+    gap_mm: float = 2e-3,
+    start_cells: int = 12,
+    max_cells: int = 200_000,
+) -> GateBound:
+    """Certified lower bound of the configuration length of a docking motion.
+
+    The argument (also in the README). Let ``r`` be the fragment radius (the chart
+    weight), ``R_b`` the bone radius, ``tau`` the contact tolerance; heights ``z`` are
+    relative to the bone's lower face, ``rho`` the reference point's distance from
+    the bone axis, ``t`` the fragment axis' tilt from the bone axis.
+
+    1. *Beside the bone.* The top face is a disc of radius ``r`` about ``p`` with normal
+       ``n`` at tilt ``t``; its horizontal projection is an ellipse with semi-axes ``r``
+       and ``r cos t``, so for every ``s <= r cos t`` a face point ``q`` lies
+       horizontally ``s`` from ``p`` towards the bone axis, and ``z_q >= z_p - s tan t``
+       (the face's slope is ``tan t``). If ``rho_p - s < R_b - tau`` and ``z_q > tau``
+       (and ``z_q < z_max - z_face - tau``, true in the workspace) that point is more
+       than ``tau`` inside the bone. So a valid pose with ``rho_p < R_b + r cos t - tau``
+       has ``z_p <= tau + tan t * max(0, rho_p - R_b + tau)`` -- attained by a face
+       leaning towards the bone, pivoting on the end face's edge (tests).
+    2. *Gates.* Tilts above ``T`` (:meth:`DockGates.tilt_cap_rad`) make a path longer
+       than ``U``. Below, ``f = rho - R_b - r cos t + tau`` is continuous along a motion,
+       positive at the start and negative when the reference point first reaches
+       ``rho = R_b - 2 tau`` (gate 2, at ``s2``: there ``p`` itself, a fragment point,
+       is ``min(2 tau, z)`` deep in the bone, so ``z_2 <= tau``). At the last zero
+       ``s1 < s2`` of ``f`` (gate 1) the inequality of 1 holds on ``(s1, s2]``, so by
+       continuity ``rho_1 = R_b + r cos t_1 - tau``, ``z_1 <= tau + r sin t_1``.
+    3. *Pieces.* Each of the three pieces (start -> gate 1 -> gate 2 -> goal) is, by
+       Minkowski's inequality and ``|dv| >= |omega|``, at least
+       ``sqrt(|d(rho, z)|^2 + r^2 a_k^2)`` long, ``a_k`` the angle it turns
+       (``int |omega|``), with ``a1 >= |t_a - t_1|``, ``a2 >= |t_1 - t_2|``,
+       ``a3 >= t_2``, ``a1 + a2 + a3 >= theta``, ``a2 + a3 >= t_1``, ``a1 + a2 >= |t_a -
+       t_2|`` (the tilt is 1-Lipschitz in the rotation angle; rotation angles obey the
+       triangle inequality) and ``|d(rho, z)|`` bounded by the planar distance.
+    4. *Minimum.* Over ``(t_1, t_2) in [0, T]^2``: branch and bound on cells, each
+       bounded by :func:`gate_cell_bound`; a cell is split in four while its bound is
+       below the best value found minus ``gap_mm``. The result is the smallest bound of
+       the remaining cells (and never above ``U``).
+    """
+    import heapq
+
+    t_cap = g.tilt_cap_rad(upper_mm)
+    if not t_cap < 0.5 * np.pi - 1e-6:
+        raise ValueError(f"gate: tilt cap {t_cap} rad must stay below pi/2 (upper {upper_mm})")
+    if not g.rho_a_mm > g.bone_r_mm + g.r_mm:
+        raise ValueError(f"gate: the start (rho {g.rho_a_mm}) must be beside the bone")
+    edges = np.linspace(0.0, t_cap, start_cells + 1)
+    heap: list[tuple[float, int, tuple[float, float], tuple[float, float]]] = []
+    best = (np.inf, 0.0, 0.0, np.zeros(6))
+    cells = 0
+    done_bound = np.inf
+    tick = 0
+
+    def push(c1: tuple[float, float], c2: tuple[float, float]) -> None:
+        nonlocal best, cells, tick
+        lb, val, _ = gate_cell_bound(g, c1, c2, upper_mm)
+        cells += 1
+        if np.isfinite(val):
+            # the cell's centre as an exact (unrelaxed) point: a value of the true problem
+            m1, m2 = 0.5 * (c1[0] + c1[1]), 0.5 * (c2[0] + c2[1])
+            _, vc, xc = gate_cell_bound(g, (m1, m1), (m2, m2), upper_mm)
+            cells += 1
+            if vc < best[0]:
+                best = (vc, m1, m2, xc)
+        tick += 1
+        heapq.heappush(heap, (lb, tick, c1, c2))
+
+    for i in range(start_cells):
+        for j in range(start_cells):
+            push((edges[i], edges[i + 1]), (edges[j], edges[j + 1]))
+    while heap:
+        lb, _, c1, c2 = heapq.heappop(heap)
+        if lb >= best[0] - gap_mm or cells >= max_cells:
+            done_bound = lb
+            break
+        h1, h2 = 0.5 * (c1[0] + c1[1]), 0.5 * (c2[0] + c2[1])
+        for a in ((c1[0], h1), (h1, c1[1])):
+            for b in ((c2[0], h2), (h2, c2[1])):
+                push(a, b)
+    lower = min(done_bound, upper_mm)
+    return GateBound(float(lower), float(best[0]), float(best[1]), float(best[2]), best[3], cells)

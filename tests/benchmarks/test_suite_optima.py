@@ -130,8 +130,10 @@ def test_stored_bounds_match_the_closed_forms():
     turn = Rotation.from_matrix(problem.start.rotation.T @ problem.goal.rotation).magnitude()
     r = data["suite"]["rotation_weight_mm_per_rad"]
     assert data["suite"]["metric"] == "configuration"
+    assert data["suite"]["method"] == "gate"
     assert data["suite"]["translational_lower_mm"] == pytest.approx(lb, abs=1e-9)
-    assert data["suite"]["lower_mm"] == pytest.approx(np.hypot(lb, r * turn), abs=1e-9)
+    # the gate bound is above the point model's (rim + rotation by Minkowski)
+    assert data["suite"]["lower_mm"] > np.hypot(lb, r * turn) + 1.0
     assert data["suite"]["lower_mm"] <= data["suite"]["upper_mm"]
 
 
@@ -244,3 +246,103 @@ def test_bad_scenario_files_are_refused_with_the_field(tmp_path):
     p.write_text(json.dumps(data), encoding="utf-8")
     with pytest.raises(ScenarioError, match="bracket"):
         load_scenario(p)
+
+
+compute_optima = _load("compute_optima")
+
+
+def _dock_gates():
+    data, problem = _scenario("sixdof_dock")
+    return data["suite"], problem, compute_optima.dock_gates(problem, data["suite"])
+
+
+def test_sixdof_dock_gate_bound_is_recomputed():
+    suite, _, gates = _dock_gates()
+    stored = suite["lower_mm"]
+    fast = optima.gate_lower_bound(gates, suite["upper_mm"], gap_mm=0.1)
+    # the coarse run certifies less; its best exact point is a value of the relaxed problem
+    assert fast.lower_mm - 1e-6 <= stored <= fast.value_mm
+    assert fast.value_mm - fast.lower_mm <= 0.1 + 1e-9
+    # the stored bound is within its gap of the relaxed problem's value at the stored tilts
+    t1, t2 = np.deg2rad(suite["gate_tilts_deg"])
+    _, value, _ = optima.gate_cell_bound(gates, (t1, t1), (t2, t2), suite["upper_mm"])
+    assert value == pytest.approx(suite["gate_value_mm"], abs=1e-6)
+    assert stored <= value <= stored + compute_optima.GATE_GAP_MM + 1e-6
+    # tilts above the cap make a path longer than the witness
+    cap = gates.tilt_cap_rad(suite["upper_mm"])
+    assert 0.0 < cap < np.pi / 2
+    assert (
+        np.hypot(gates.dist_ab_mm, gates.r_mm * (2 * cap - gates.tilt_a_rad))
+        >= suite["upper_mm"] - 1e-9
+    )
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.floats(1e-3, 0.2), st.integers(0, 2**32 - 1))
+def test_gate_cell_bound_is_below_the_cells_feasible_points(u1, u2, width, seed):
+    _, _, g = _dock_gates()
+    cap = 1.1
+    t1 = (u1 * cap, min(u1 * cap + width, cap))
+    t2 = (u2 * cap, min(u2 * cap + width, cap))
+    lb, val, _ = optima.gate_cell_bound(g, t1, t2, 40.0)
+    assert lb <= val + 1e-9
+    rng = np.random.default_rng(seed)
+    for _ in range(30):
+        a, b = rng.uniform(*t1), rng.uniform(*t2)
+        rho1 = g.bone_r_mm + g.r_mm * np.cos(a) - g.tol_mm
+        z1 = g.tol_mm + g.r_mm * np.sin(a) - rng.exponential(2.0)
+        z2 = g.tol_mm - rng.exponential(1.0)
+        a1 = abs(g.tilt_a_rad - a) + rng.exponential(0.1)
+        a2 = abs(a - b) + rng.exponential(0.1)
+        a3 = b + rng.exponential(0.1)
+        a3 += max(0.0, g.theta_rad - a1 - a2 - a3, a - a2 - a3)
+        a2 += max(0.0, abs(g.tilt_a_rad - b) - a1 - a2)
+        assert g.value_mm(np.array([rho1, z1, z2, a1, a2, a3])) >= lb - 1e-9
+
+
+def test_gate_inequality_holds_on_sampled_valid_poses():
+    """The relaxation's inequality on the scene's own validity: near its boundary, in
+    every lean direction, at random twists; and the boundary is attained (a face leaning
+    towards the bone pivots on the edge), so the start's tilt cannot be assumed fixed."""
+    from planning.validity import make_validators
+
+    _, problem, g = _dock_gates()
+    sv = make_validators(problem.scene).states
+    rng = np.random.default_rng(7)
+    n = 4000
+    rho = rng.uniform(g.bone_r_mm - 1.0, g.bone_r_mm + g.r_mm + 0.5, n)
+    phi = rng.uniform(-np.pi, np.pi, n)
+    tilt = rng.uniform(0.0, np.deg2rad(40.0), n)
+    lean = rng.uniform(-np.pi, np.pi, n)
+    lean[: n // 2] = phi[: n // 2] + np.pi + rng.normal(0.0, 0.3, n // 2)  # towards the bone
+    twist = rng.uniform(-0.5, 0.5, n)
+    roof = np.where(
+        rho < g.bone_r_mm + g.r_mm * np.cos(tilt) - g.tol_mm,
+        g.tol_mm + np.tan(tilt) * np.maximum(0.0, rho - g.bone_r_mm + g.tol_mm),
+        3.0,
+    )
+    z = roof + rng.uniform(-0.5, 0.5, n)
+    axis = np.stack([-np.sin(lean), np.cos(lean), np.zeros(n)], axis=1)  # lean towards `lean`
+    rot = (
+        Rotation.from_rotvec(axis * tilt[:, None])
+        * Rotation.from_rotvec(np.outer(twist, [0.0, 0.0, 1.0]))
+    ).as_matrix()
+    p = np.stack([rho * np.cos(phi), rho * np.sin(phi), 600.0 + z], axis=1)
+    valid = sv.valid_mask(p, rot)
+    assert valid.sum() > 600
+    lower_side = valid & (rho < g.bone_r_mm + g.r_mm * np.cos(tilt) - g.tol_mm)
+    assert lower_side.sum() > 200
+    assert np.all(z[lower_side] <= roof[lower_side] + 1e-9)
+    inside = valid & (rho <= g.rho_2_mm)
+    assert np.all(z[inside] <= g.tol_mm)
+    # attained: leaning towards the bone by 27 deg, the face pivots on the edge
+    t = np.deg2rad(27.0)
+    r_lean = Rotation.from_rotvec([0.0, -t, 0.0]).as_matrix()
+    for x in (2.0, 5.0, 8.0):
+        p0 = np.array([g.bone_r_mm + x, 0.0, 600.0 + np.tan(t) * x])
+        below, above = p0 - np.array([0, 0, 0.01]), p0 + np.array([0, 0, 0.01])
+        assert sv.valid_mask(below[None], r_lean[None])[0]
+        assert not sv.valid_mask(above[None], r_lean[None])[0]
+    # ... above the corner of the start's tilt: fixing that tilt would not be a relaxation
+    assert g.bone_r_mm + 5.0 < g.bone_r_mm + g.r_mm * np.cos(g.tilt_a_rad)
+    assert np.tan(t) * 5.0 > g.r_mm * np.sin(g.tilt_a_rad)
