@@ -30,6 +30,7 @@ from optima import (  # noqa: E402
     configuration_length_mm,
     coupled_path_valid,
     gate_lower_bound,
+    lean_gate_lower_bound,
     minkowski_lower_bound_mm,
     polyline_length_mm,
     polyline_optimum,
@@ -301,6 +302,7 @@ def dock_gates(problem: PlanningProblem, suite: dict[str, Any]) -> DockGates:
         raise ValueError("gate: the workspace must keep the top face below the bone's far end")
     s = s_pose.position_mm
     n = s_pose.rotation @ np.array([0.0, 0.0, 1.0])
+    lean = float(np.arctan2(n[1], n[0]) - np.arctan2(s[1] - axis[1], s[0] - axis[0]))
     return DockGates(
         rho_a_mm=float(np.linalg.norm(s[:2] - axis)),
         z_a_mm=float(s[2] - bone.z_min_mm),
@@ -310,44 +312,71 @@ def dock_gates(problem: PlanningProblem, suite: dict[str, Any]) -> DockGates:
         r_mm=frag.radius_mm,
         bone_r_mm=bone.radius_mm,
         tol_mm=CONTACT_TOLERANCE_MM,
+        lean_a_rad=float(np.angle(np.exp(1j * lean))),
     )
 
 
-def gate_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any]:
-    """Docking beside the bone: the gate bound (:func:`optima.gate_lower_bound`)."""
-    r = _weight(problem, suite)
-    gates = dock_gates(problem, suite)
-    witness, upper, trans = _dock_witness(problem, suite, r)
+GATE_LEAN_GAP_MM = 0.1
+"""Branch-and-bound gap of the ``gate`` bound with gate 1's lean (4-D search, slower)."""
+
+
+def gate_lower_figures(gates: DockGates, upper: float) -> dict[str, Any]:
+    """The ``gate`` method's lower-bound figures (both searches), given the upper bound."""
     gb = gate_lower_bound(gates, upper, gap_mm=GATE_GAP_MM)
+    lb = lean_gate_lower_bound(gates, upper, gap_mm=GATE_LEAN_GAP_MM)
     return {
         "metric": "configuration",
-        "lower_mm": gb.lower_mm,
-        "upper_mm": upper,
+        "lower_mm": max(gb.lower_mm, lb.lower_mm),
         "optimum_mm": None,
         "exact": False,
         "numeric_mm": None,
+        "gate_lower_mm": gb.lower_mm,
         "gate_value_mm": gb.value_mm,
         "gate_tilts_deg": [float(np.rad2deg(gb.tilt1_rad)), float(np.rad2deg(gb.tilt2_rad))],
         "gate_point": [float(v) for v in gb.point],
         "gate_cells": gb.cells,
+        "lean_gate_lower_mm": lb.lower_mm,
+        "lean_gate_value_mm": lb.value_mm,
+        "lean_gate_complete": lb.complete,
+        "lean_gate_cell_deg": [float(np.rad2deg(v)) for v in lb.cell[:3]],
+        "lean_gate_point": [float(v) for v in lb.point],
+        "lean_gate_cells": lb.cells,
+    }
+
+
+def _gate_how() -> str:
+    return (
+        "configuration metric sqrt(|dp|^2 + r^2 |dv|^2) (r the fragment radius, the "
+        "planners' cost in orientation plan). lower (gates, README): beside the bone the "
+        "top face (a disc of radius r, tilt t, lean at angle gamma from the direction to "
+        "the bone axis) has slope tan psi = tan t cos gamma towards the axis and reaches "
+        "r cos psi, so a valid pose with rho < R_b + r cos psi - tau has z <= tau + tan psi "
+        "max(0, rho - R_b + tau) (psi >= 0; tau the contact tolerance; attained by a face "
+        "leaning towards the bone, pivoting on its edge); a motion therefore passes gate 1 "
+        "(rho = R_b + r cos psi - tau, z <= tau + r sin psi) and then gate 2 (rho = R_b - "
+        "2 tau, z <= tau); each of its three pieces is at least sqrt(d^2 + r^2 a^2) long "
+        "(Minkowski), d the distance of its ends, a the angle it turns, bounded by the "
+        "axis directions (1-Lipschitz) and the start-goal angle theta; the minimum over "
+        "gate 1's tilt, lean and azimuth by branch and bound, each cell a convex program "
+        "certified by its linearisation's minimum over the polytope (gap "
+        f"{GATE_LEAN_GAP_MM:g} mm; without the lean, over both gates' tilts, gap "
+        f"{GATE_GAP_MM:g} mm: gate_lower_mm); tilts above a cap make a path longer than "
+        "the upper bound. " + _WITNESS_HOW
+    )
+
+
+def gate_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any]:
+    """Docking beside the bone: the gate bounds (:func:`optima.gate_lower_bound`, and
+    with gate 1's lean :func:`optima.lean_gate_lower_bound`); the larger is stored."""
+    r = _weight(problem, suite)
+    witness, upper, trans = _dock_witness(problem, suite, r)
+    return {
+        **gate_lower_figures(dock_gates(problem, suite), upper),
+        "upper_mm": upper,
         "translational_lower_mm": _rim_mm(problem),
         "translational_upper_mm": trans,
         "witness": _pose_list(witness),
-        "how": (
-            "configuration metric sqrt(|dp|^2 + r^2 |dv|^2) (r the fragment radius, the "
-            "planners' cost in orientation plan). lower (gates): beside the bone the top face "
-            "(a disc of radius r, tilt t) reaches r cos t towards the bone axis with slope tan "
-            "t, so a valid pose with rho < R_b + r cos t - tau has z <= tau + tan t max(0, rho "
-            "- R_b + tau) (tau the contact tolerance; attained by a face leaning towards the "
-            "bone, pivoting on its edge); a motion therefore passes gate 1 (rho = R_b + r cos t "
-            "- tau, z <= tau + r sin t) and then gate 2 (rho = R_b - 2 tau, z <= tau); each of "
-            "its three pieces is at least sqrt(d(rho, z)^2 + r^2 a^2) long (Minkowski), a the "
-            "angle it turns, bounded by the tilts (1-Lipschitz) and the start-goal angle "
-            "theta; the minimum over the gates' tilts by branch and bound, each cell a convex "
-            "program certified by its linearisation's minimum over the polytope (gap "
-            f"{GATE_GAP_MM:g} mm); tilts above a cap make a path longer than the upper bound. "
-            + _WITNESS_HOW
-        ),
+        "how": _gate_how(),
     }
 
 

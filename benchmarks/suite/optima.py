@@ -35,6 +35,17 @@ How each bound is obtained
     constructed pose path (pull out, turn in a clear region, dock) whose waypoints are
     optimised with scipy and whose every motion the validator accepts.
 
+``gate``
+    (6-DOF docking, the solid fragment) The top face beside the bone reaches
+    ``r cos psi`` towards the bone axis with slope ``tan psi`` (``tan psi = tan t cos
+    gamma``: tilt ``t``, lean at ``gamma`` from the direction to the axis), so a motion
+    passes gate 1 (``rho = R_b + r cos psi - tau``, ``z <= tau + r sin psi``) and then gate
+    2 (``rho = R_b - 2 tau``, ``z <= tau``); each of the three pieces is bounded by
+    Minkowski's inequality with the angle it turns; branch and bound over the gates
+    (:func:`gate_lower_bound` without the lean, :func:`lean_gate_lower_bound` with it),
+    each cell a convex program with a certified linearisation bound. A **lower bound**
+    (the README has the argument); the upper bound is ``rim``'s witness.
+
 ``polyline_optimum`` is the numeric cross-check: a dense polyline optimised by
 SLSQP with every vertex outside the obstacles grown by a margin, then checked with
 exact segment clearances; tests compare it with the closed forms (golden numbers).
@@ -537,6 +548,9 @@ class DockGates:
     bone_r_mm : float
     tol_mm : float
         The validity's contact tolerance: a fragment point may lie this deep in the bone.
+    lean_a_rad : float
+        Azimuth of the start's lean (the fragment axis' horizontal part) measured from
+        the start's own azimuth about the bone axis (used by :func:`lean_gate_lower_bound`).
     """
 
     rho_a_mm: float
@@ -547,6 +561,7 @@ class DockGates:
     r_mm: float
     bone_r_mm: float
     tol_mm: float
+    lean_a_rad: float = 0.0
 
     @property
     def rho_2_mm(self) -> float:
@@ -565,22 +580,25 @@ class DockGates:
             return self.tilt_a_rad / 2.0
         return 0.5 * (float(np.sqrt(excess)) / self.r_mm + self.tilt_a_rad)
 
-    def value_mm(self, x: FloatArray) -> float:
-        """The three-piece bound ``F(x)``, ``x = (rho1, z1, z2, a1, a2, a3)``."""
-        return float(self._value_grad(np.asarray(x, float))[0])
+    def value_mm(self, x: FloatArray, phi_rad: float = 0.0) -> float:
+        """The three-piece bound ``F(x)``, ``x = (rho1, z1, z2, a1, a2, a3)``, gate 1 at
+        azimuth ``phi_rad`` from the start's (0: the planar distance ``|rho_a - rho1|``)."""
+        return float(self._value_grad(np.asarray(x, float), np.cos(phi_rad), np.sin(phi_rad))[0])
 
-    def _value_grad(self, x: FloatArray) -> tuple[float, FloatArray]:
+    def _value_grad(
+        self, x: FloatArray, cphi: float = 1.0, sphi: float = 0.0
+    ) -> tuple[float, FloatArray]:
         rho1, z1, z2, a1, a2, a3 = x
         r, rho2 = self.r_mm, self.rho_2_mm
-        v1 = np.array([self.rho_a_mm - rho1, self.z_a_mm - z1, r * a1])
+        v1 = np.array([self.rho_a_mm - rho1 * cphi, rho1 * sphi, self.z_a_mm - z1, r * a1])
         v2 = np.array([rho1 - rho2, z1 - z2, r * a2])
         v3 = np.array([rho2, z2, r * a3])
         n1, n2, n3 = (float(np.linalg.norm(v)) for v in (v1, v2, v3))
         g = np.zeros(6)
-        g[0] = -v1[0] / n1 + v2[0] / n2
-        g[1] = -v1[1] / n1 + v2[1] / n2
+        g[0] = (-cphi * v1[0] + sphi * v1[1]) / n1 + v2[0] / n2
+        g[1] = -v1[2] / n1 + v2[1] / n2
         g[2] = -v2[1] / n2 + v3[1] / n3
-        g[3] = r * v1[2] / n1
+        g[3] = r * v1[3] / n1
         g[4] = r * v2[2] / n2
         g[5] = r * v3[2] / n3
         return n1 + n2 + n3, g
@@ -659,8 +677,6 @@ def gate_cell_bound(
     ``a_k <= U / r`` (``U = upper_mm``): outside, ``F > U``, so the bound is
     ``min(that, U)``.
     """
-    from scipy.optimize import minimize
-
     r, tol, big = g.r_mm, g.tol_mm, upper_mm
     lo = np.array(
         [
@@ -682,8 +698,6 @@ def gate_cell_bound(
             big / r,
         ]
     )
-    if np.any(lo > hi):
-        return np.inf, np.inf, 0.5 * (lo + hi)
     # a1 + a2 + a3 >= theta, a2 + a3 >= t1_lo, a1 + a2 >= gap(t_a, t2)
     rows = np.array(
         [
@@ -692,6 +706,25 @@ def gate_cell_bound(
             [1.0, 1.0, 0.0, _interval_gap(g.tilt_a_rad, g.tilt_a_rad, *t2)],
         ]
     )
+    return _cell_program(g, lo, hi, rows, upper_mm)
+
+
+def _cell_program(
+    g: DockGates,
+    lo: FloatArray,
+    hi: FloatArray,
+    rows: FloatArray,
+    upper_mm: float,
+    cphi: float = 1.0,
+    sphi: float = 0.0,
+) -> tuple[float, float, FloatArray]:
+    """The convex program of one cell: ``min F`` over ``lo <= x <= hi``,
+    ``rows[:, :3] . (a1, a2, a3) >= rows[:, 3]`` (see :func:`gate_cell_bound`), gate 1's
+    azimuth entering the first piece as ``(cphi, sphi)``; ``(bound, value, point)``."""
+    from scipy.optimize import minimize
+
+    if np.any(lo > hi):
+        return np.inf, np.inf, 0.5 * (lo + hi)
     x0 = np.clip(np.array([hi[0], min(hi[1], 0.0), min(hi[2], 0.0), lo[3], lo[4], lo[5]]), lo, hi)
     x0[3:] += max(0.0, (g.theta_rad - x0[3:].sum()) / 3.0)
     x0 = np.clip(x0, lo, hi)
@@ -700,7 +733,7 @@ def gate_cell_bound(
         for k in range(3)
     ]
     res = minimize(
-        lambda x: g._value_grad(x),
+        lambda x: g._value_grad(x, cphi, sphi),
         x0,
         jac=True,
         method="SLSQP",
@@ -709,7 +742,7 @@ def gate_cell_bound(
         options={"ftol": 1e-13, "maxiter": 400},
     )
     x = np.clip(np.asarray(res.x, float), lo, hi)
-    f, grad = g._value_grad(x)
+    f, grad = g._value_grad(x, cphi, sphi)
     # the linear term's minimum: box part in closed form, the a part by vertices
     box = np.where(grad[:3] >= 0.0, lo[:3], hi[:3])
     lin = float(grad[:3] @ (box - x[:3]))
@@ -802,3 +835,179 @@ def gate_lower_bound(
                 push(a, b)
     lower = min(done_bound, upper_mm)
     return GateBound(float(lower), float(best[0]), float(best[1]), float(best[2]), best[3], cells)
+
+
+def _cos_range(x0: float, x1: float) -> tuple[float, float]:
+    """``(min, max)`` of ``cos`` over ``[x0, x1]`` (exact)."""
+    lo, hi = sorted((float(np.cos(x0)), float(np.cos(x1))))
+    k0, k1 = int(np.ceil(x0 / np.pi)), int(np.floor(x1 / np.pi))
+    for k in range(k0, k1 + 1):
+        hi = 1.0 if k % 2 == 0 else hi
+        lo = -1.0 if k % 2 else lo
+    return lo, hi
+
+
+Box4 = tuple[tuple[float, float], tuple[float, float], tuple[float, float], tuple[float, float]]
+
+
+def lean_cell_bound(g: DockGates, cell: Box4, upper_mm: float) -> tuple[float, float, FloatArray]:
+    """:func:`gate_cell_bound` with gate 1's lean and azimuth: ``cell`` = ranges of
+    ``(t1, beta1, phi1, t2)`` (``beta1`` the lean's azimuth, ``phi1`` the reference
+    point's, both from the start's azimuth). See :func:`lean_gate_lower_bound`."""
+    (t_lo, t_hi), (b_lo, b_hi), (f_lo, f_hi), t2 = cell
+    r, tol, big = g.r_mm, g.tol_mm, upper_mm
+    # slope of the face towards the bone axis: w = tan(t1) cos(gamma), cos(gamma) = -cos(beta - phi)
+    cmin, cmax = _cos_range(b_lo - f_hi, b_hi - f_lo)
+    c_lo, c_hi = -cmax, -cmin
+    tl, th = np.tan(t_lo), np.tan(t_hi)
+    w_lo, w_hi = min(tl * c_lo, th * c_lo), max(tl * c_hi, th * c_hi)
+    p_lo, p_hi = float(np.arctan(w_lo)), float(np.arctan(w_hi))
+    small = 0.0 if p_lo <= 0.0 <= p_hi else min(abs(p_lo), abs(p_hi))
+    large = max(abs(p_lo), abs(p_hi))
+    # the lean's turn from the start's axis: at least the centre's less the cell's radius
+    n_a = np.array(
+        [
+            np.sin(g.tilt_a_rad) * np.cos(g.lean_a_rad),
+            np.sin(g.tilt_a_rad) * np.sin(g.lean_a_rad),
+            np.cos(g.tilt_a_rad),
+        ]
+    )
+    tc, bc = 0.5 * (t_lo + t_hi), 0.5 * (b_lo + b_hi)
+    n_c = np.array([np.sin(tc) * np.cos(bc), np.sin(tc) * np.sin(bc), np.cos(tc)])
+    radius = 0.5 * (t_hi - t_lo) + np.sin(t_hi) * 0.5 * (b_hi - b_lo)
+    turn = float(np.arccos(np.clip(n_a @ n_c, -1.0, 1.0))) - radius
+    lo = np.array(
+        [
+            g.bone_r_mm + r * np.cos(large) - tol,
+            g.z_a_mm - big,
+            -big,
+            max(turn, _interval_gap(g.tilt_a_rad, g.tilt_a_rad, t_lo, t_hi)),
+            _interval_gap(t_lo, t_hi, *t2),
+            t2[0],
+        ]
+    )
+    hi = np.array(
+        [
+            g.bone_r_mm + r * np.cos(small) - tol,
+            r * np.sin(p_hi) + tol,
+            tol,
+            big / r,
+            big / r,
+            big / r,
+        ]
+    )
+    rows = np.array(
+        [
+            [1.0, 1.0, 1.0, g.theta_rad],
+            [0.0, 1.0, 1.0, t_lo],
+            [1.0, 1.0, 0.0, _interval_gap(g.tilt_a_rad, g.tilt_a_rad, *t2)],
+        ]
+    )
+    phi_m = min(max(0.0, f_lo), f_hi)  # the azimuth nearest the start's
+    return _cell_program(g, lo, hi, rows, upper_mm, float(np.cos(phi_m)), float(np.sin(phi_m)))
+
+
+@dataclass(frozen=True)
+class LeanGateBound:
+    """Result of :func:`lean_gate_lower_bound` (as :class:`GateBound`; ``cell`` is the
+    point's ``(t1, beta1, phi1, t2)``, rad; ``complete`` False when ``max_cells`` ended
+    the search before the gap was reached -- the bound is still certified)."""
+
+    lower_mm: float
+    value_mm: float
+    cell: tuple[float, float, float, float]
+    point: FloatArray
+    cells: int
+    complete: bool
+
+
+def lean_gate_lower_bound(
+    g: DockGates,
+    upper_mm: float,
+    gap_mm: float = 1e-2,
+    grid: tuple[int, int, int, int] = (6, 12, 12, 1),
+    max_cells: int = 400_000,
+) -> LeanGateBound:
+    """The gate bound with gate 1's lean direction (certified; see the README).
+
+    Step 1 of :func:`gate_lower_bound` with the lean: the face's slope along the
+    direction ``d`` towards the bone axis is ``w = tan t cos gamma`` (``gamma`` the
+    angle between the lean and ``d``; ``cos gamma = -cos(beta - phi)``), and its extent
+    along ``d`` is ``r / sqrt(1 + w^2)``. With ``psi = atan w``: a face point
+    ``s <= r cos psi`` towards the axis lies at ``z_p - s tan psi``, so a valid pose
+    with ``rho_p < R_b + r cos psi - tau`` has ``z_p <= tau + tan psi max(0, rho_p - R_b
+    + tau)`` when ``psi >= 0`` and ``z_p <= tau + r sin psi`` when ``psi < 0``; gate 1
+    (the last zero of ``rho - R_b - r cos psi + tau``, continuous in the pose) lies at
+    ``rho_1 = R_b + r cos psi_1 - tau``, ``z_1 <= tau + r sin psi_1``. The first piece
+    is at least ``sqrt(|A - Q_1|^2 + r^2 a_1^2)`` with the 3-D distance (gate 1 at
+    azimuth ``phi_1``) and ``a_1`` at least the angle between the start's axis and
+    gate 1's (``|dn| <= |omega|``). Branch and bound over ``(t_1, beta_1, phi_1, t_2)``,
+    each cell relaxed to its loosest constants (:func:`lean_cell_bound`), the cell with
+    the smallest bound split in two along its widest dimension (scaled to mm). With
+    ``grid[3] = 1`` (the default) ``t_2`` is never split: it stays free over ``[0, T]``,
+    so only ``a_2 + a_3 >= t_1`` and ``a_1 + a_2 + a_3 >= theta`` bind the angles after
+    gate 1 (a 3-D search; splitting ``t_2`` as well costs far more cells).
+    """
+    import heapq
+
+    t_cap = g.tilt_cap_rad(upper_mm)
+    if not t_cap < 0.5 * np.pi - 1e-6:
+        raise ValueError(f"gate: tilt cap {t_cap} rad must stay below pi/2 (upper {upper_mm})")
+    if not g.rho_a_mm > g.bone_r_mm + g.r_mm:
+        raise ValueError(f"gate: the start (rho {g.rho_a_mm}) must be beside the bone")
+    ranges = [(0.0, t_cap), (-np.pi, np.pi), (-np.pi, np.pi), (0.0, t_cap)]
+    scale = [g.r_mm, g.r_mm, g.bone_r_mm + g.r_mm, g.r_mm if grid[3] > 1 else 0.0]
+    heap: list[tuple[float, int, Box4]] = []
+    best: tuple[float, tuple[float, float, float, float], FloatArray] = (
+        np.inf,
+        (0.0, 0.0, 0.0, 0.0),
+        np.zeros(6),
+    )
+    cells = 0
+
+    def evaluate_centre(cell: Box4) -> None:
+        nonlocal best, cells
+        # dimensions that are never split (t2 with grid 1) stay free: an exact point
+        c = tuple(0.5 * (a + b) for a, b in cell)
+        point: Box4 = tuple(  # type: ignore[assignment]
+            (v, v) if s > 0.0 else iv for v, iv, s in zip(c, cell, scale, strict=True)
+        )
+        _, val, x = lean_cell_bound(g, point, upper_mm)
+        cells += 1
+        if val < best[0]:
+            best = (val, c, x)  # type: ignore[assignment]
+
+    def push(cell: Box4) -> None:
+        nonlocal cells
+        lb, _, _ = lean_cell_bound(g, cell, upper_mm)
+        cells += 1
+        heapq.heappush(heap, (lb, cells, cell))
+
+    edges = [np.linspace(a, b, k + 1) for (a, b), k in zip(ranges, grid, strict=True)]
+    for idx in itertools.product(*(range(k) for k in grid)):
+        cell: Box4 = tuple(  # type: ignore[assignment]
+            (float(e[i]), float(e[i + 1])) for e, i in zip(edges, idx, strict=True)
+        )
+        push(cell)
+    complete = False
+    while heap:
+        lb, _, cell = heapq.heappop(heap)
+        evaluate_centre(cell)
+        if lb >= best[0] - gap_mm:
+            complete = True
+            break
+        if cells >= max_cells:
+            break
+        widths = [
+            (b - a) * s * (np.sin(cell[0][1]) if k == 1 else 1.0)
+            for k, ((a, b), s) in enumerate(zip(cell, scale, strict=True))
+        ]
+        k = int(np.argmax(widths))
+        a, b = cell[k]
+        m = 0.5 * (a + b)
+        for part in ((a, m), (m, b)):
+            child = list(cell)
+            child[k] = part
+            push(tuple(child))  # type: ignore[arg-type]
+    lower = min(lb, upper_mm)
+    return LeanGateBound(float(lower), float(best[0]), best[1], best[2], cells, complete)

@@ -259,17 +259,25 @@ def _dock_gates():
 def test_sixdof_dock_gate_bound_is_recomputed():
     suite, _, gates = _dock_gates()
     stored = suite["lower_mm"]
+    assert stored == max(suite["gate_lower_mm"], suite["lean_gate_lower_mm"])
+    # without the lean: a coarse run certifies less; its best exact point is a value
     fast = optima.gate_lower_bound(gates, suite["upper_mm"], gap_mm=0.1)
-    # the coarse run certifies less; its best exact point is a value of the relaxed problem
-    assert fast.lower_mm - 1e-6 <= stored <= fast.value_mm
+    assert fast.lower_mm - 1e-6 <= suite["gate_lower_mm"] <= fast.value_mm
     assert fast.value_mm - fast.lower_mm <= 0.1 + 1e-9
-    # the stored bound is within its gap of the relaxed problem's value at the stored tilts
     t1, t2 = np.deg2rad(suite["gate_tilts_deg"])
     _, value, _ = optima.gate_cell_bound(gates, (t1, t1), (t2, t2), suite["upper_mm"])
     assert value == pytest.approx(suite["gate_value_mm"], abs=1e-6)
-    assert stored <= value <= stored + compute_optima.GATE_GAP_MM + 1e-6
-    # tilts above the cap make a path longer than the witness
+    assert suite["gate_lower_mm"] <= value <= suite["gate_lower_mm"] + compute_optima.GATE_GAP_MM
+    # with the lean: the stored bound is within its gap of the value at the stored point
+    assert suite["lean_gate_complete"]
+    t1, b1, f1 = np.deg2rad(suite["lean_gate_cell_deg"])
     cap = gates.tilt_cap_rad(suite["upper_mm"])
+    cell = ((t1, t1), (b1, b1), (f1, f1), (0.0, cap))
+    _, value, _ = optima.lean_cell_bound(gates, cell, suite["upper_mm"])
+    assert value == pytest.approx(suite["lean_gate_value_mm"], abs=1e-6)
+    lean = suite["lean_gate_lower_mm"]
+    assert lean <= value <= lean + compute_optima.GATE_LEAN_GAP_MM + 1e-9
+    # tilts above the cap make a path longer than the witness
     assert 0.0 < cap < np.pi / 2
     assert (
         np.hypot(gates.dist_ab_mm, gates.r_mm * (2 * cap - gates.tilt_a_rad))
@@ -300,6 +308,41 @@ def test_gate_cell_bound_is_below_the_cells_feasible_points(u1, u2, width, seed)
         assert g.value_mm(np.array([rho1, z1, z2, a1, a2, a3])) >= lb - 1e-9
 
 
+def _axis(tilt, lean):
+    return np.stack(
+        [np.sin(tilt) * np.cos(lean), np.sin(tilt) * np.sin(lean), np.cos(tilt)], axis=-1
+    )
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.floats(0.0, 0.9),
+    st.floats(-np.pi, np.pi - 0.5),
+    st.floats(-np.pi, np.pi - 0.3),
+    st.floats(1e-3, 0.3),
+    st.integers(0, 2**32 - 1),
+)
+def test_lean_cell_bound_is_below_the_cells_exact_points(t_lo, b_lo, f_lo, width, seed):
+    """Exact gate-1 points (tilt, lean, azimuth inside the cell) are never below its bound."""
+    _, _, g = _dock_gates()
+    cell = ((t_lo, t_lo + width), (b_lo, b_lo + 2 * width), (f_lo, f_lo + width), (0.0, 1.1))
+    lb, val, _ = optima.lean_cell_bound(g, cell, 40.0)
+    assert lb <= val + 1e-9
+    rng = np.random.default_rng(seed)
+    n_a = _axis(g.tilt_a_rad, g.lean_a_rad)
+    for _ in range(30):
+        t, b, f = (rng.uniform(*cell[k]) for k in range(3))
+        psi = np.arctan(np.tan(t) * -np.cos(b - f))
+        rho1 = g.bone_r_mm + g.r_mm * np.cos(psi) - g.tol_mm
+        z1 = g.tol_mm + g.r_mm * np.sin(psi) - rng.exponential(2.0)
+        z2 = g.tol_mm - rng.exponential(1.0)
+        a1 = np.arccos(np.clip(n_a @ _axis(t, b), -1, 1)) + rng.exponential(0.1)
+        a2, a3 = rng.exponential(0.2), rng.exponential(0.2)
+        a3 += max(0.0, t - a2 - a3)
+        a3 += max(0.0, g.theta_rad - a1 - a2 - a3)
+        assert g.value_mm(np.array([rho1, z1, z2, a1, a2, a3]), f) >= lb - 1e-9
+
+
 def test_gate_inequality_holds_on_sampled_valid_poses():
     """The relaxation's inequality on the scene's own validity: near its boundary, in
     every lean direction, at random twists; and the boundary is attained (a face leaning
@@ -316,25 +359,35 @@ def test_gate_inequality_holds_on_sampled_valid_poses():
     lean = rng.uniform(-np.pi, np.pi, n)
     lean[: n // 2] = phi[: n // 2] + np.pi + rng.normal(0.0, 0.3, n // 2)  # towards the bone
     twist = rng.uniform(-0.5, 0.5, n)
+    # the face's slope towards the axis, and the inequality's roof (lean-aware)
+    psi = np.arctan(np.tan(tilt) * -np.cos(lean - phi))
+    near = rho < g.bone_r_mm + g.r_mm * np.cos(psi) - g.tol_mm
     roof = np.where(
-        rho < g.bone_r_mm + g.r_mm * np.cos(tilt) - g.tol_mm,
-        g.tol_mm + np.tan(tilt) * np.maximum(0.0, rho - g.bone_r_mm + g.tol_mm),
-        3.0,
+        psi >= 0.0,
+        g.tol_mm + np.tan(psi) * np.maximum(0.0, rho - g.bone_r_mm + g.tol_mm),
+        g.tol_mm + g.r_mm * np.sin(psi),
     )
+    roof = np.where(near, roof, 3.0)
     z = roof + rng.uniform(-0.5, 0.5, n)
-    axis = np.stack([-np.sin(lean), np.cos(lean), np.zeros(n)], axis=1)  # lean towards `lean`
+    k = np.stack([-np.sin(lean), np.cos(lean), np.zeros(n)], axis=1)  # tilt n towards `lean`
     rot = (
-        Rotation.from_rotvec(axis * tilt[:, None])
+        Rotation.from_rotvec(k * tilt[:, None])
         * Rotation.from_rotvec(np.outer(twist, [0.0, 0.0, 1.0]))
     ).as_matrix()
+    assert np.allclose(rot[:, :, 2], _axis(tilt, lean))
     p = np.stack([rho * np.cos(phi), rho * np.sin(phi), 600.0 + z], axis=1)
     valid = sv.valid_mask(p, rot)
     assert valid.sum() > 600
-    lower_side = valid & (rho < g.bone_r_mm + g.r_mm * np.cos(tilt) - g.tol_mm)
-    assert lower_side.sum() > 200
-    assert np.all(z[lower_side] <= roof[lower_side] + 1e-9)
+    assert (valid & near).sum() > 200
+    assert np.all(z[valid & near] <= roof[valid & near] + 1e-9)
+    # the direction-free form (gate_lower_bound's): psi <= t
+    free = valid & (rho < g.bone_r_mm + g.r_mm * np.cos(tilt) - g.tol_mm)
+    free_roof = g.tol_mm + np.tan(tilt) * np.maximum(0.0, rho - g.bone_r_mm + g.tol_mm)
+    assert free.sum() > 200 and np.all(z[free] <= free_roof[free] + 1e-9)
     inside = valid & (rho <= g.rho_2_mm)
     assert np.all(z[inside] <= g.tol_mm)
+    # tight: valid poses within 0.02 mm of the roof
+    assert np.max((z - roof)[valid & near]) > -0.02
     # attained: leaning towards the bone by 27 deg, the face pivots on the edge
     t = np.deg2rad(27.0)
     r_lean = Rotation.from_rotvec([0.0, -t, 0.0]).as_matrix()
