@@ -1521,6 +1521,7 @@ class MotionValidator:
         p1: FloatArray,
         angles_rad: FloatArray,
         rotations_at: Callable[[np.ndarray, np.ndarray, FloatArray], FloatArray],
+        axis_turn: float | FloatArray | None = None,
     ) -> np.ndarray:
         """Motion check with the caller's rotation interpolation (the shared kernel).
 
@@ -1535,12 +1536,27 @@ class MotionValidator:
             fractions ``frac`` of motions ``sub[owner]`` (``sub`` indexes the ``M`` motions).
             Planners whose motions lie on one geodesic pass a cheap closed form; for
             general motions it is slerp (:meth:`check_motions`).
+        axis_turn : float or (M,) float in [0, 1], optional
+            For constant-axis rotations (slerp): ``sin(beta)``, ``beta`` the angle between
+            the rotation's body-frame axis and platform z, so the fragment's axis turns
+            through ``axis_turn * angle``. A cylinder fragment (no mesh) is symmetric
+            about that axis, so as a *set* it moves at most ``|dp| + rho_f * axis_turn *
+            angle`` (the set is that of the smallest rotation carrying the one axis to the
+            other), and the fragment's cones (:meth:`certified`) use that; ``None`` (e.g.
+            chart motions, whose axis varies): the full angle.
 
         Returns
         -------
         (M,) bool
         """
         m = p0.shape[0]
+        frag = self.scene.fragment
+        frag_angles = angles_rad
+        if axis_turn is not None and frag is not None and frag.mesh is None:
+            turn = np.clip(
+                np.broadcast_to(np.asarray(axis_turn, dtype=float), angles_rad.shape), 0, 1
+            )
+            frag_angles = angles_rad * turn
         self.motions_checked += m
         ok = self.point_model_ok(p0, p1)
         todo = np.flatnonzero(ok)
@@ -1555,7 +1571,11 @@ class MotionValidator:
         ends_ok = margins_ok(ends_m)
         ends_ok = ends_ok[:t] & ends_ok[t:]
         cert = ends_ok & self.certified(
-            ends_m[:t], ends_m[t:], p1[todo] - p0[todo], angles_rad[todo]
+            ends_m[:t],
+            ends_m[t:],
+            p1[todo] - p0[todo],
+            angles_rad[todo],
+            fragment_angle_rad=frag_angles[todo],
         )
         ok[todo[~ends_ok]] = False
         dense = todo[ends_ok & ~cert]
@@ -1572,7 +1592,15 @@ class MotionValidator:
         counts = np.maximum(counts, 1).astype(int)
         keep = ends_ok & ~cert
         good = self._grid_ok(
-            dense, p0, p1, angles_rad, counts, rotations_at, ends_m[:t][keep], ends_m[t:][keep]
+            dense,
+            p0,
+            p1,
+            angles_rad,
+            counts,
+            rotations_at,
+            ends_m[:t][keep],
+            ends_m[t:][keep],
+            frag_angles,
         )
         ok[dense[~good]] = False
         return ok
@@ -1587,6 +1615,7 @@ class MotionValidator:
         rotations_at: Callable[[np.ndarray, np.ndarray, FloatArray], FloatArray],
         m_start: FloatArray,
         m_end: FloatArray,
+        fragment_angles_rad: FloatArray | None = None,
     ) -> np.ndarray:
         """``(D,)`` bool: motions ``dense`` pass the sampled check on their grid.
 
@@ -1622,6 +1651,7 @@ class MotionValidator:
         q0 = p0[dense]
         dq = p1[dense] - q0
         ang = angles_rad[dense]
+        fang = ang if fragment_angles_rad is None else fragment_angles_rad[dense]
         own = np.arange(d)
         lo = np.zeros(d, dtype=int)
         hi = counts.copy()
@@ -1669,6 +1699,7 @@ class MotionValidator:
                 dq[sub_own] * part[:, None],
                 ang[sub_own] * part,
                 contact=~fine,
+                fragment_angle_rad=fang[sub_own] * part,
             )
             cone = robot & solid
             halve = fine & robot & ~solid if self.subgrid_depth > 0 else np.zeros_like(fine)
@@ -1689,7 +1720,7 @@ class MotionValidator:
             m_lo, m_hi = table[ia[nxt]], table[ib[nxt]]
         if deep:
             own, fa, fb, ma, mb = (np.concatenate(col) for col in zip(*deep, strict=True))
-            self._halve_ok(alive, dense, q0, dq, ang, rotations_at, own, fa, fb, ma, mb)
+            self._halve_ok(alive, dense, q0, dq, ang, rotations_at, own, fa, fb, ma, mb, fang)
         return alive
 
     def _halve_ok(
@@ -1705,6 +1736,7 @@ class MotionValidator:
         fb: FloatArray,
         ma: FloatArray,
         mb: FloatArray,
+        fang: FloatArray | None = None,
     ) -> None:
         """The sub-grid part of :meth:`_grid_ok`: pieces ``[fa, fb]`` (fractions of
         motions ``own``, margins ``ma``, ``mb`` at their ends) whose solid cone fails
@@ -1723,7 +1755,10 @@ class MotionValidator:
             fa, fb = np.concatenate([fa, fm]), np.concatenate([fm, fb])
             ma, mb = np.concatenate([ma, mm]), np.concatenate([mm, mb])
             part = fb - fa
-            _, solid = self._cones(ma, mb, dq[own] * part[:, None], ang[own] * part, False)
+            fa_own = None if fang is None else fang[own] * part
+            _, solid = self._cones(
+                ma, mb, dq[own] * part[:, None], ang[own] * part, False, fragment_angle_rad=fa_own
+            )
             if level == self.subgrid_depth - 1:
                 alive[own[~solid]] = False
                 return
@@ -1736,6 +1771,7 @@ class MotionValidator:
         dp_mm: FloatArray,
         angle_rad: FloatArray,
         contact: bool | np.ndarray = True,
+        fragment_angle_rad: FloatArray | None = None,
     ) -> np.ndarray:
         """``(M,)`` bool: the end margins prove conditions 2-4 along the whole motion.
 
@@ -1758,9 +1794,12 @@ class MotionValidator:
         touches the bone within the contact tolerance, as docking does, is judged by
         its samples alone; every other interval by the cone). ``contact`` may be an
         ``(M,)`` bool array: ``False`` rows are grid steps, ``True`` rows whole intervals.
-        The conjunction of :meth:`_cones`.
+        ``fragment_angle_rad`` (default ``angle_rad``): the angle through which the
+        fragment's axis turns, for its cones (``reach = |dp| + rho_f *
+        fragment_angle``; see :meth:`check_sampled` ``axis_turn``). The conjunction of
+        :meth:`_cones`.
         """
-        robot, solid = self._cones(m0, m1, dp_mm, angle_rad, contact)
+        robot, solid = self._cones(m0, m1, dp_mm, angle_rad, contact, fragment_angle_rad)
         return np.asarray(robot & solid)
 
     def _cones(
@@ -1770,6 +1809,7 @@ class MotionValidator:
         dp_mm: FloatArray,
         angle_rad: FloatArray,
         contact: bool | np.ndarray = True,
+        fragment_angle_rad: FloatArray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """``(rest, solid)``, each ``(M,)`` bool: the cones of :meth:`certified` in
         two groups. *solid*: the fragment-bone clearance (column 6), the one condition
@@ -1793,7 +1833,8 @@ class MotionValidator:
         # rods (and rings): every point moves at most ``delta``
         robot &= m0[:, 7] + m1[:, 7] >= delta
         robot &= m0[:, 9] + m1[:, 9] >= delta
-        reach = move + rho_f * angle_rad
+        axis_angle = angle_rad if fragment_angle_rad is None else fragment_angle_rad
+        reach = move + rho_f * axis_angle
         robot &= m0[:, 5] + m1[:, 5] >= reach
         # bone: the body moves at most ``reach``; away from the dock points the bone's
         # margin is the full safety distance (a constant), so the cone is ``reach``.

@@ -363,6 +363,9 @@ class Context:
             w = np.zeros(3)
         self._rk = s.rotation @ k
         self._rk2 = s.rotation @ k @ k
+        # the fragment's axis (platform z) turns at sin(beta) of the rotation rate along
+        # the geodesic, beta the angle between its (body-frame) axis k and platform z
+        self.axis_turn = float(np.hypot(k[2, 1], k[0, 2])) if self.theta > 1e-12 else 0.0
         self._r0 = np.array(s.rotation, dtype=float)
         # the platform z axis along the interpolated rotation (the shared-end screen)
         self._z_terms = tuple(
@@ -538,7 +541,9 @@ class Context:
                 s = l0[sub][owner]
                 return self.rotations(s + frac * (l1[sub][owner] - s))
 
-            return self._check_sampled(p0, p1, self.theta * np.abs(l1 - l0), rotations_at)
+            return self._check_sampled(
+                p0, p1, self.theta * np.abs(l1 - l0), rotations_at, self.axis_turn
+            )
         v0 = np.ascontiguousarray(a[:, 3:])
         v1 = np.ascontiguousarray(b[:, 3:])
         # the angle swept is at most |dv| / r (module docstring): the validator's bound
@@ -556,14 +561,17 @@ class Context:
         p1: FloatArray,
         angles: FloatArray,
         rotations_at: Callable[[np.ndarray, np.ndarray, FloatArray], FloatArray],
+        axis_turn: float | None = None,
     ) -> np.ndarray:
         """The validator's motion check; its first margins call (the motions' ends,
         mostly states seen before) may look rows up
-        (:meth:`~planning.validity.StateValidator.recall_next`)."""
+        (:meth:`~planning.validity.StateValidator.recall_next`). ``axis_turn``: see
+        :meth:`~planning.validity.MotionValidator.check_sampled` (the geodesic's, in
+        orientation "interpolate")."""
         sv = self.validator.states
         sv.recall_next()
         try:
-            return self.validator.check_sampled(p0, p1, angles, rotations_at)
+            return self.validator.check_sampled(p0, p1, angles, rotations_at, axis_turn)
         finally:
             sv.recall_next(False)
 

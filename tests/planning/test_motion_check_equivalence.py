@@ -46,11 +46,14 @@ def _only(m: np.ndarray, columns: list[int]) -> np.ndarray:
 
 
 def uniform_rule(
-    mv: MotionValidator, sv: StateValidator, p0, p1, angles, rotations_at
+    mv: MotionValidator, sv: StateValidator, p0, p1, angles, rotations_at, axis_turn=None
 ) -> np.ndarray:
     """The motion check written out: point model, then every grid state and step; a
     step whose other cones pass but whose fragment-bone cone fails is halved (midpoint state
-    valid, each half's solid cone, recursively) up to ``mv.subgrid_depth`` times."""
+    valid, each half's solid cone, recursively) up to ``mv.subgrid_depth`` times. The
+    fragment's cones use the angle its axis turns, ``axis_turn * angle`` (a cylinder
+    fragment spun about its own axis does not move)."""
+    fangles = angles if axis_turn is None else angles * axis_turn
     ok = mv.point_model_ok(p0, p1)
     todo = np.flatnonzero(ok)
     if todo.size == 0:
@@ -78,6 +81,7 @@ def uniform_rule(
         (p1[sel[k]] - p0[sel[k]]) * inv[:, None],
         angles[sel[k]] * inv,
         contact=False,
+        fragment_angle_rad=fangles[sel[k]] * inv,
     )
     bad = set(owner[~good].tolist())
     for i in np.flatnonzero(~cone):
@@ -85,12 +89,18 @@ def uniform_rule(
         if o in bad:
             continue
         j = int(todo[o])
-        dq, ang = p1[j] - p0[j], angles[j]
+        dq, ang, fang = p1[j] - p0[j], angles[j], fangles[j]
 
-        def piece_ok(fa, fb, ma, mb, level, o=o, j=j, dq=dq, ang=ang):
+        def piece_ok(fa, fb, ma, mb, level, o=o, j=j, dq=dq, ang=ang, fang=fang):
             part = fb - fa
             args = (dq[None] * part, np.array([ang * part]))
-            if mv.certified(_only(ma, SOLID_COLUMNS), _only(mb, SOLID_COLUMNS), *args, False)[0]:
+            if mv.certified(
+                _only(ma, SOLID_COLUMNS),
+                _only(mb, SOLID_COLUMNS),
+                *args,
+                False,
+                fragment_angle_rad=np.array([fang * part]),
+            )[0]:
                 return True
             if level == mv.subgrid_depth:
                 return False
@@ -110,6 +120,7 @@ def uniform_rule(
             (p1[j] - p0[j])[None] * (fb - fa),
             np.array([angles[j] * (fb - fa)]),
             contact=False,
+            fragment_angle_rad=np.array([fangles[j] * (fb - fa)]),
         )[0]
         if not (robot and piece_ok(fa, fb, a, b, 0)):
             bad.add(o)
@@ -147,9 +158,9 @@ def test_fast_motion_check_matches_the_uniform_grid_rule(name, orientation, marg
     seen: dict[str, tuple] = {}
     kernel = mv.check_sampled
 
-    def spy(p0, p1, angles, rotations_at):
-        seen["args"] = (p0, p1, angles, rotations_at)
-        return kernel(p0, p1, angles, rotations_at)
+    def spy(p0, p1, angles, rotations_at, axis_turn=None):
+        seen["args"] = (p0, p1, angles, rotations_at, axis_turn)
+        return kernel(p0, p1, angles, rotations_at, axis_turn)
 
     mv.check_sampled = spy  # type: ignore[method-assign]
     rng = np.random.default_rng(7)
