@@ -45,7 +45,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planning.collision import segment_point_distance_mm, segment_segment_distance_mm
+from planning.collision import (
+    _cross3,
+    _dot,
+    segment_point_distance_mm,
+    segment_segment_distance_mm,
+)
 from planning.errors import InvalidInputError
 from planning.units import FloatArray
 
@@ -300,25 +305,9 @@ Support = Callable[[NDArray[np.intp], FloatArray], FloatArray]
 """``support(lanes (M,), directions (M, 3)) -> (M, 3)``: argmax of ``d . x`` over a body."""
 
 
-def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
-    return np.asarray(np.einsum("...i,...i->...", a, b), dtype=float)
-
-
 def _d3(a: FloatArray, b: FloatArray) -> FloatArray:
     """Dot product over the last axis of length 3 (cheaper than einsum for small arrays)."""
     return np.asarray(a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2])
-
-
-def _x3(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Cross product over the last axis (``np.cross`` has a large per-call overhead)."""
-    return np.stack(
-        [
-            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
-        ],
-        axis=-1,
-    )
 
 
 _F_B, _F_C = np.array([0, 0, 1]), np.array([1, 2, 2])
@@ -373,7 +362,7 @@ def _min_norm_step(
     p1 = np.stack([b, b, c, a], axis=1)
     p2 = np.stack([c, c, a, b], axis=1)
     opp = np.stack([w, a, b, c], axis=1)
-    nrm = _x3(p1 - p0, p2 - p0)
+    nrm = _cross3(p1 - p0, p2 - p0)
     side_v = _d3(nrm, opp - p0)
     side_o = -_d3(nrm, p0)
     scale = np.max(ee, axis=1) ** 1.5
