@@ -416,6 +416,60 @@ def cylinder_cylinder_clearance_mm(
     return lower, upper
 
 
+def cylinder_cylinder_separation_lower_mm(
+    a0_mm: ArrayLike,
+    a1_mm: ArrayLike,
+    radius_a_mm: float,
+    b0_mm: ArrayLike,
+    b1_mm: ArrayLike,
+    radius_b_mm: float,
+) -> FloatArray:
+    """A cheap proven lower bound of the signed clearance of cylinder pairs.
+
+    The best support-function separation ``min_B d.x - max_A d.x`` over three
+    directions: ``+u_b`` and ``-u_b`` (``B``'s axis: ``A`` below or above ``B``'s end
+    faces) and the perpendicular from the point of ``A``'s axis nearest ``B``'s axis
+    line to that line (``A`` beside ``B``). Every unit direction gives a lower bound
+    of the signed clearance (module docstring), so the result is one, however loose
+    (``-inf`` never: the axial directions always count). Unlike
+    :func:`cylinder_cylinder_clearance_mm` it is not the distance; it costs a few
+    array operations, which is what the motion check's far-part cone
+    (:meth:`planning.validity.MotionValidator.certified`) wants.
+
+    Parameters
+    ----------
+    a0_mm, a1_mm : (N, 3) float
+        End-disc centres of the first cylinders.
+    b0_mm, b1_mm : (3,) or (N, 3) float
+        End-disc centres of the second cylinders.
+    radius_a_mm, radius_b_mm : float
+
+    Returns
+    -------
+    (N,) float, mm
+    """
+    a0 = np.asarray(a0_mm, dtype=float).reshape(-1, 3)
+    a1 = np.asarray(a1_mm, dtype=float).reshape(-1, 3)
+    n = a0.shape[0]
+    b0 = np.broadcast_to(np.asarray(b0_mm, dtype=float).reshape(-1, 3), (n, 3))
+    b1 = np.broadcast_to(np.asarray(b1_mm, dtype=float).reshape(-1, 3), (n, 3))
+    da = a1 - a0
+    db = b1 - b0
+    u_a = da / np.sqrt(_dot(da, da))[:, None]
+    u_b = db / np.sqrt(_dot(db, db))[:, None]
+    # the part of A's axis across B's axis line, nearest it
+    w0 = a0 - b0
+    w0 = w0 - _dot(w0, u_b)[:, None] * u_b
+    wd = da - _dot(da, u_b)[:, None] * u_b
+    ww = _dot(wd, wd)
+    s = np.where(ww > 1e-12, np.clip(-_dot(w0, wd) / np.where(ww > 1e-12, ww, 1.0), 0.0, 1.0), 0.5)
+    across = -(w0 + s[:, None] * wd)
+    d = np.stack([u_b, -u_b, across], axis=1)  # (N, 3, 3)
+    frame = np.stack([a0, a1, u_a, b0, b1, u_b], axis=1)
+    sep = _separations_along(d, frame, radius_a_mm, radius_b_mm)
+    return np.asarray(sep.max(axis=1), dtype=float)
+
+
 _RIM_SAMPLES = 24
 """Samples of the first (uniform) pass of the rim search, per rim."""
 _RIM_ZOOM = 9

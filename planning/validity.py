@@ -86,6 +86,7 @@ from planning.collision import (
     ROD_PAIRS,
     capsule_cylinder_clearance_mm,
     cylinder_cylinder_clearance_mm,
+    cylinder_cylinder_separation_lower_mm,
     cylinder_sphere_clearance_mm,
     point_cylinder_clearance_mm,
     point_sphere_clearance_mm,
@@ -271,11 +272,17 @@ pieces per level (:meth:`MotionValidator._grid_ok`)."""
 REFINE_BELOW_MM = 30.0
 """Rod and ring clearances from cylinders are refined to exact below this (a bound above)."""
 SOLID_FAR_SLACK_MM = 1.0
+"""In :meth:`StateValidator.margins` the fragment-bone clearance is bracketed exactly
+only below one grid step's fragment travel plus this (a bound above, see ``__post_init__``)."""
 SCREEN_DEPTH_MM = 1e-9
 """:meth:`StateValidator.screen_invalid` rejects states this deep inside (mm), far
 beyond the rounding of a pose (see there)."""
-"""In :meth:`StateValidator.margins` the fragment-bone clearance is bracketed exactly
-only below one grid step's fragment travel plus this (a bound above, see ``__post_init__``)."""
+NEAR_PART_RADII = 1.0
+"""The fragment cylinder's *near part*: its first ``NEAR_PART_RADII * radius_mm`` of
+length from the reference point (the fracture end, the part that docks); the rest is
+its *far part*. The motion check's bone cone moves the near part by its own, shorter
+lever ``hypot(near, radius)`` and bounds the far part by its own clearance (margins
+column 12; :meth:`MotionValidator._cones`)."""
 
 
 @dataclass(frozen=True)
@@ -351,6 +358,16 @@ class StateValidator:
                 MAX_RESOLUTION_RAD
             )
             self._margins_solid_far_mm = float(min(REFINE_BELOW_MM, reach + SOLID_FAR_SLACK_MM))
+        # the fragment's near part (the first NEAR_PART_RADII radii of its length from
+        # the reference point) and far part, for the far-part bone column (12) of the
+        # margins and the motion check's split bone cone (MotionValidator._cones): only
+        # a cylinder fragment and a cylinder bone, and only when the far part is not empty
+        self.near_part_mm: float | None = None
+        f = s.fragment
+        if f is not None and s.bone is not None and f.mesh is None and s.bone.mesh is None:
+            near = NEAR_PART_RADII * f.radius_mm
+            if near < f.length_mm:
+                self.near_part_mm = float(near)
         self._ww = np.einsum("rki,rki->rk", self._w, self._w)
         # constants of the fused margins (:meth:`_margins_fast`)
         self._base_t = np.ascontiguousarray(g.base_joints_mm.T)[None]  # (1, 3, 6)
@@ -780,7 +797,7 @@ class StateValidator:
         return self.check(positions_mm, rotations).valid
 
     def margins(self, p: FloatArray, r: FloatArray) -> FloatArray:
-        """``(N, 12)`` margins of the sampled part of a motion check.
+        """``(N, 13)`` margins of the sampled part of a motion check.
 
         Columns (:data:`MARGIN_COLUMNS`): 0 rod length margin (mm, to the nearer
         limit, worst rod), 1 shortest rod (mm), 2 base hinge margin (rad), 3 platform
@@ -793,8 +810,11 @@ class StateValidator:
         against spheres and bone, 10 base ring against the fragment (mm; ``inf``
         when absent), 11 distance of the reference point from the nearest dock point
         (mm, ``inf`` without: where the bone margin tapers, see
-        :meth:`MotionValidator.certified`). A state satisfies the conditions iff
-        every column but 1 is ``>= 0`` (see :func:`margins_ok`).
+        :meth:`MotionValidator.certified`), 12 a lower bound of the bone clearance
+        of the fragment's far part plus the contact tolerance (mm, never below column
+        6, ``inf`` without a fragment and a bone: :meth:`_far_bone_column`). A state
+        satisfies the conditions iff every column but 1 is ``>= 0`` (see
+        :func:`margins_ok`; column 12 holds whenever column 6 does).
 
         Scenes without meshes take a fused fast path (:meth:`_margins_fast`: the same
         formulas with the per-call constants precomputed and fewer, larger array
@@ -950,6 +970,9 @@ class StateValidator:
             bone = np.minimum(bone, c.bone_point)
         # contact within the tolerance counts as clear
         out[:, 6] = bone + self.contact_tolerance_mm
+        if s.bone is not None and s.fragment is not None:
+            taper = tapered_margin_mm(s, p, self._bone_sd)
+            out[:, 12] = self._far_bone_column(p, r, c.fragment_bone, taper)
         out[:, 7] = np.minimum(
             c.rod_sphere.reshape(n, -1).min(axis=1, initial=np.inf),
             np.minimum(c.rod_bone.min(axis=1), c.ring_sphere[:, 0].min(axis=1, initial=np.inf)),
@@ -1061,6 +1084,7 @@ class StateValidator:
                 )
                 frag_bone = lower - taper - self._frag_sd
                 bone_col = frag_bone if bone_col is None else np.minimum(frag_bone, bone_col)
+                out[:, 12] = self._far_bone_column(p, r, frag_bone, taper)
             if rod_mid_mm is None:
                 rod_mid_mm = _rod_point_distance_mm(
                     tips - g.base_joints_mm[None], frag_mid[:, None, :] - g.base_joints_mm[None]
@@ -1117,6 +1141,39 @@ class StateValidator:
                     - self._frag_sd
                 )
         return out
+
+    def _far_bone_column(
+        self, p: FloatArray, r: FloatArray, fragment_bone: FloatArray, taper: FloatArray
+    ) -> FloatArray:
+        """Column 12 of :meth:`margins`: a lower bound of the bone clearance of the
+        fragment's far part (:data:`NEAR_PART_RADII`), plus the contact tolerance.
+
+        The far part lies inside the fragment, so its clearance is at least the whole
+        fragment's (``fragment_bone``, offsets taken off) and at least the cheap
+        separation bound of its own cylinder
+        (:func:`~planning.collision.cylinder_cylinder_separation_lower_mm`, minus the
+        same offsets): the larger of the two. Without a split (a mesh, or no far part)
+        the whole fragment's. Never below column 6 (which is the smaller of the whole
+        fragment's and the reference point's)."""
+        if self.near_part_mm is None:
+            return np.asarray(fragment_bone + self.contact_tolerance_mm, dtype=float)
+        f = self.scene.fragment
+        b = self.scene.bone
+        assert f is not None and b is not None
+        axis = r[:, :, 2]
+        far = (
+            cylinder_cylinder_separation_lower_mm(
+                p - self.near_part_mm * axis,
+                p - f.length_mm * axis,
+                f.radius_mm,
+                self._bone_b0,
+                self._bone_b1,
+                b.radius_mm,
+            )
+            - taper
+            - self._frag_sd
+        )
+        return np.asarray(np.maximum(fragment_bone, far) + self.contact_tolerance_mm, dtype=float)
 
     def _rod_gap_min(self, rods: FloatArray, rods_t: FloatArray) -> FloatArray:
         """``(N,)`` smallest rod capsule gap, mm: the kernel of
@@ -1315,6 +1372,7 @@ MARGIN_COLUMNS = (
     "moving_ring_clearance_mm",
     "base_ring_fragment_clearance_mm",
     "dock_distance_mm",
+    "fragment_far_bone_clearance_mm",
 )
 
 
@@ -1644,7 +1702,7 @@ class MotionValidator:
         grows), so it needs no samples inside. Uncertified intervals are split into at
         most :data:`GRID_SPLIT` pieces at grid states, one batch of states per level,
         until they are single grid steps; a motion stops at its first failure.
-        ``m_start``, ``m_end`` ``(D, 12)`` are the margins at the motions' ends.
+        ``m_start``, ``m_end`` ``(D, 13)`` are the margins at the motions' ends.
         """
         d = dense.size
         alive = np.ones(d, dtype=bool)
@@ -1841,7 +1899,15 @@ class MotionValidator:
         # Near a dock point (reference point within margin / DOCKING_TAPER + |dp| of
         # one at an end) the margin tapers and docking makes the clearance tight: there
         # the bone is judged by the samples alone, like contact.
-        bone_ok = m0[:, 6] + m1[:, 6] >= reach
+        # split into the near part (column 6 bounds its clearance too, the whole
+        # fragment's being the smaller; its points lie within ``rho_near`` of the
+        # origin, so they move at most ``move + rho_near * axis_angle``) and the far part
+        # (column 12, which moves at most ``reach``): each part's clearance stays ``>= 0``
+        # by its own cone, so the whole fragment's does. With ``rho_near <= rho_f`` and
+        # column 12 never below column 6 this accepts everything the whole-fragment
+        # cone ``m0[6] + m1[6] >= reach`` does.
+        near_reach = move + self._near_part_radius_mm * axis_angle
+        bone_ok = (m0[:, 6] + m1[:, 6] >= near_reach) & (m0[:, 12] + m1[:, 12] >= reach)
         bone_sd = self.states._bone_sd
         in_dock_zone = np.zeros(move.shape, dtype=bool)
         if bone_sd > 0.0:
@@ -1871,6 +1937,16 @@ class MotionValidator:
         frag = self.scene.fragment
         rho_f = 0.0 if frag is None else float(np.hypot(frag.length_mm, frag.radius_mm))
         return rho_p, rho_f
+
+    @cached_property
+    def _near_part_radius_mm(self) -> float:
+        """The largest distance from the platform origin of a point of the fragment's
+        near part (:data:`NEAR_PART_RADII`; the whole fragment's without a split)."""
+        near = self.states.near_part_mm
+        frag = self.scene.fragment
+        if near is None or frag is None:
+            return self._radii_of_motion[1]
+        return float(np.hypot(near, frag.radius_mm))
 
     def check_motion(self, a: Pose, b: Pose) -> bool:
         """Whether the motion from ``a`` to ``b`` is valid."""
