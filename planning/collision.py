@@ -416,58 +416,71 @@ def cylinder_cylinder_clearance_mm(
     return lower, upper
 
 
-def cylinder_cylinder_separation_lower_mm(
-    a0_mm: ArrayLike,
-    a1_mm: ArrayLike,
+def cylinder_zcylinder_separation_lower_mm(
+    a0_mm: FloatArray,
+    a1_mm: FloatArray,
     radius_a_mm: float,
-    b0_mm: ArrayLike,
-    b1_mm: ArrayLike,
+    center_xy_mm: ArrayLike,
+    z_min_mm: float,
+    z_max_mm: float,
     radius_b_mm: float,
 ) -> FloatArray:
-    """A cheap proven lower bound of the signed clearance of cylinder pairs.
+    """A cheap proven lower bound of the signed clearance of cylinders from a z-cylinder.
 
     The best support-function separation ``min_B d.x - max_A d.x`` over three
-    directions: ``+u_b`` and ``-u_b`` (``B``'s axis: ``A`` below or above ``B``'s end
-    faces) and the perpendicular from the point of ``A``'s axis nearest ``B``'s axis
-    line to that line (``A`` beside ``B``). Every unit direction gives a lower bound
-    of the signed clearance (module docstring), so the result is one, however loose
-    (``-inf`` never: the axial directions always count). Unlike
+    directions: ``+z`` and ``-z`` (``A`` below or above ``B``'s end faces) and the
+    horizontal direction from the point of ``A``'s axis nearest ``B``'s axis line to
+    that line (``A`` beside ``B``). Every unit direction gives a lower bound of the
+    signed clearance (module docstring), so the result is one, however loose. Unlike
     :func:`cylinder_cylinder_clearance_mm` it is not the distance; it costs a few
-    array operations, which is what the motion check's far-part cone
-    (:meth:`planning.validity.MotionValidator.certified`) wants.
+    array operations, which is what the motion check's far-part bone column
+    (:meth:`planning.validity.StateValidator.margins`) wants.
 
     Parameters
     ----------
     a0_mm, a1_mm : (N, 3) float
-        End-disc centres of the first cylinders.
-    b0_mm, b1_mm : (3,) or (N, 3) float
-        End-disc centres of the second cylinders.
-    radius_a_mm, radius_b_mm : float
+        End-disc centres of the cylinders (distinct).
+    radius_a_mm : float
+    center_xy_mm : (2,) float
+        Axis of the z-cylinder ``B``.
+    z_min_mm, z_max_mm, radius_b_mm : float
+        Its end faces and radius.
 
     Returns
     -------
     (N,) float, mm
     """
-    a0 = np.asarray(a0_mm, dtype=float).reshape(-1, 3)
-    a1 = np.asarray(a1_mm, dtype=float).reshape(-1, 3)
-    n = a0.shape[0]
-    b0 = np.broadcast_to(np.asarray(b0_mm, dtype=float).reshape(-1, 3), (n, 3))
-    b1 = np.broadcast_to(np.asarray(b1_mm, dtype=float).reshape(-1, 3), (n, 3))
-    da = a1 - a0
-    db = b1 - b0
-    u_a = da / np.sqrt(_dot(da, da))[:, None]
-    u_b = db / np.sqrt(_dot(db, db))[:, None]
-    # the part of A's axis across B's axis line, nearest it
-    w0 = a0 - b0
-    w0 = w0 - _dot(w0, u_b)[:, None] * u_b
-    wd = da - _dot(da, u_b)[:, None] * u_b
-    ww = _dot(wd, wd)
-    s = np.where(ww > 1e-12, np.clip(-_dot(w0, wd) / np.where(ww > 1e-12, ww, 1.0), 0.0, 1.0), 0.5)
-    across = -(w0 + s[:, None] * wd)
-    d = np.stack([u_b, -u_b, across], axis=1)  # (N, 3, 3)
-    frame = np.stack([a0, a1, u_a, b0, b1, u_b], axis=1)
-    sep = _separations_along(d, frame, radius_a_mm, radius_b_mm)
-    return np.asarray(sep.max(axis=1), dtype=float)
+    a0 = np.asarray(a0_mm, dtype=float)
+    a1 = np.asarray(a1_mm, dtype=float)
+    d = a1 - a0
+    length = np.sqrt(_dot(d, d))
+    uz = d[:, 2] / length
+    # A's half-width across z (its rims' spread): r sin(angle of the axis to z)
+    spread_z = radius_a_mm * np.sqrt(np.maximum(1.0 - uz * uz, 0.0))
+    below = z_min_mm - (np.maximum(a0[:, 2], a1[:, 2]) + spread_z)
+    above = (np.minimum(a0[:, 2], a1[:, 2]) - spread_z) - z_max_mm
+    # horizontal: the axis point nearest B's axis (in xy), and the direction to it
+    c = np.asarray(center_xy_mm, dtype=float)
+    wx = a0[:, 0] - c[0]
+    wy = a0[:, 1] - c[1]
+    dx, dy = d[:, 0], d[:, 1]
+    dd = dx * dx + dy * dy
+    flat = dd > 1e-12
+    t = np.where(flat, np.clip(-(wx * dx + wy * dy) / np.where(flat, dd, 1.0), 0.0, 1.0), 0.5)
+    hx = wx + t * dx  # from B's axis to that point
+    hy = wy + t * dy
+    hn = np.sqrt(hx * hx + hy * hy)
+    ok = hn > 1e-12
+    hx = hx / np.where(ok, hn, 1.0)
+    hy = hy / np.where(ok, hn, 1.0)
+    # along h: B's support is radius_b (from its axis); A's least extent is its nearer
+    # end's minus its rim spread across h
+    ex0 = wx * hx + wy * hy
+    ex1 = ex0 + dx * hx + dy * hy
+    uh = (dx * hx + dy * hy) / length
+    spread_h = radius_a_mm * np.sqrt(np.maximum(1.0 - uh * uh, 0.0))
+    beside = np.where(ok, np.minimum(ex0, ex1) - spread_h - radius_b_mm, -np.inf)
+    return np.asarray(np.maximum(np.maximum(below, above), beside), dtype=float)
 
 
 _RIM_SAMPLES = 24

@@ -86,8 +86,8 @@ from planning.collision import (
     ROD_PAIRS,
     capsule_cylinder_clearance_mm,
     cylinder_cylinder_clearance_mm,
-    cylinder_cylinder_separation_lower_mm,
     cylinder_sphere_clearance_mm,
+    cylinder_zcylinder_separation_lower_mm,
     point_cylinder_clearance_mm,
     point_sphere_clearance_mm,
     point_torus_clearance_mm,
@@ -1142,6 +1142,16 @@ class StateValidator:
                 )
         return out
 
+    def _zcylinder_bound(self, e0: FloatArray, e1: FloatArray) -> FloatArray:
+        """The cheap lower bound of the clearance of fragment cylinders (or parts of
+        them) ``e0 -> e1`` ``(N, 3)`` from the bone cylinder, no offsets taken off
+        (:func:`~planning.collision.cylinder_zcylinder_separation_lower_mm`)."""
+        f, b = self.scene.fragment, self.scene.bone
+        assert f is not None and b is not None
+        return cylinder_zcylinder_separation_lower_mm(
+            e0, e1, f.radius_mm, b.center_xy_mm, b.z_min_mm, b.z_max_mm, b.radius_mm
+        )
+
     def _far_bone_column(
         self, p: FloatArray, r: FloatArray, fragment_bone: FloatArray, taper: FloatArray
     ) -> FloatArray:
@@ -1151,25 +1161,17 @@ class StateValidator:
         The far part lies inside the fragment, so its clearance is at least the whole
         fragment's (``fragment_bone``, offsets taken off) and at least the cheap
         separation bound of its own cylinder
-        (:func:`~planning.collision.cylinder_cylinder_separation_lower_mm`, minus the
+        (:func:`~planning.collision.cylinder_zcylinder_separation_lower_mm`, minus the
         same offsets): the larger of the two. Without a split (a mesh, or no far part)
         the whole fragment's. Never below column 6 (which is the smaller of the whole
         fragment's and the reference point's)."""
         if self.near_part_mm is None:
             return np.asarray(fragment_bone + self.contact_tolerance_mm, dtype=float)
         f = self.scene.fragment
-        b = self.scene.bone
-        assert f is not None and b is not None
+        assert f is not None
         axis = r[:, :, 2]
         far = (
-            cylinder_cylinder_separation_lower_mm(
-                p - self.near_part_mm * axis,
-                p - f.length_mm * axis,
-                f.radius_mm,
-                self._bone_b0,
-                self._bone_b1,
-                b.radius_mm,
-            )
+            self._zcylinder_bound(p - self.near_part_mm * axis, p - f.length_mm * axis)
             - taper
             - self._frag_sd
         )

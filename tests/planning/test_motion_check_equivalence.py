@@ -34,7 +34,7 @@ def exact_margins(sv: StateValidator) -> StateValidator:
 
 
 ROBOT_COLUMNS = [0, 2, 3, 4, 5, 7, 8, 9, 10]
-SOLID_COLUMNS = [6, 12]  # the fragment-bone clearances (whole, far part): the cone halved below the grid
+SOLID_COLUMNS = [6, 12]  # fragment-bone clearances (whole, far part): halved below the grid
 
 
 def _only(m: np.ndarray, columns: list[int]) -> np.ndarray:

@@ -4,7 +4,7 @@ The fragment's near part (its first radius of length from the reference point) m
 a lever of ``hypot(r, r)`` instead of the whole fragment's ``hypot(length, r)``; the far
 part is held by its own clearance bound, margins column 12
 (:meth:`StateValidator._far_bone_column`, from
-:func:`planning.collision.cylinder_cylinder_separation_lower_mm`). These tests hold the
+:func:`planning.collision.cylinder_zcylinder_separation_lower_mm`). These tests hold the
 bound below the truth, the column to its promises, and the motion rule to a superset of
 the whole-fragment rule that is clear at dense samples and costs fewer states.
 """
@@ -24,7 +24,7 @@ from app.schemas.case import load_case
 from app.services.cases import problem_from_case
 from planning.collision import (
     cylinder_cylinder_clearance_mm,
-    cylinder_cylinder_separation_lower_mm,
+    cylinder_zcylinder_separation_lower_mm,
     point_cylinder_clearance_mm,
 )
 from planning.planners.base import CommonConfig, Context
@@ -71,7 +71,9 @@ def test_separation_bound_is_below_the_distance(centre, theta, phi, length, radi
     a0 = np.asarray(centre) - 0.5 * length * u
     a1 = a0 + length * u
     lower = float(
-        cylinder_cylinder_separation_lower_mm(a0[None], a1[None], radius, BONE0, BONE1, R_BONE)[0]
+        cylinder_zcylinder_separation_lower_mm(
+            a0[None], a1[None], radius, (0.0, 0.0), 0.0, 100.0, R_BONE
+        )[0]
     )
     # the bone's exact signed distance at points of the fragment's surface: their
     # minimum is at least the signed clearance (an upper bound of the distance when
@@ -92,12 +94,14 @@ def test_separation_bound_is_exact_below_and_beside_the_bone():
         a0 = np.array([0.0, 0.0, -2.5])
         a1 = a0 + 40.0 * u
         top = -2.5 + 8.0 * np.sin(tilt)  # the highest rim point
-        got = cylinder_cylinder_separation_lower_mm(a0[None], a1[None], 8.0, BONE0, BONE1, R_BONE)
+        got = cylinder_zcylinder_separation_lower_mm(
+            a0[None], a1[None], 8.0, (0.0, 0.0), 0.0, 100.0, R_BONE
+        )
         np.testing.assert_allclose(got, [0.0 - top], atol=1e-12)
     # parallel, beside the bone: the lateral gap
     a0 = np.array([[23.0, 0.0, 10.0]])
-    got = cylinder_cylinder_separation_lower_mm(
-        a0, a0 + np.array([0.0, 0.0, 50.0]), 8.0, BONE0, BONE1, R_BONE
+    got = cylinder_zcylinder_separation_lower_mm(
+        a0, a0 + np.array([0.0, 0.0, 50.0]), 8.0, (0.0, 0.0), 0.0, 100.0, R_BONE
     )
     np.testing.assert_allclose(got, [23.0 - 8.0 - R_BONE], atol=1e-12)
 
