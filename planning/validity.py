@@ -377,7 +377,7 @@ class StateValidator:
         self._docks = np.stack(s.dock_points_mm) if s.dock_points_mm else None
         self._bone_b0 = self._bone_b1 = np.zeros(3)
         # the memo of margins rows (:meth:`_margins_recalled`): only where every kernel
-        # of the fast path is row-wise (the fragment-bone bracket iterates per batch)
+        # of the fast path is row-wise (not with a mesh: see row_wise)
         self._recall_next = False
         self._memo_index: dict[bytes, int] | None = {} if self.row_wise else None
         self._memo_store: FloatArray | None = None  # allocated at first use
@@ -408,12 +408,11 @@ class StateValidator:
     @property
     def row_wise(self) -> bool:
         """Whether every state's margins are computed on their own, independent of the
-        other states of the batch: all scenes but those with both a fragment and a
-        bone (the fragment-bone bracket iterates per batch) or a mesh."""
-        s = self.scene
-        if self._frag_mesh is not None or self._bone_mesh is not None:
-            return False
-        return s.fragment is None or s.bone is None
+        other states of the batch: all scenes without a mesh (the fragment-bone
+        bracket's candidates, rim search and fallback directions are decided row by
+        row; tests/planning/test_margins_fast.py checks sub-batches and orders bit for
+        bit on the 6-DOF scenes); mesh scenes iterate per batch."""
+        return self._frag_mesh is None and self._bone_mesh is None
 
     # --------------------------------------------------------------- the pieces
     def _fragment_ends(self, p: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:

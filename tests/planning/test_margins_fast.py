@@ -207,7 +207,9 @@ def test_shared_end_motions_decide_as_without_the_screen(
     assert sum(not w.any() for w in want) >= 3
 
 
-@pytest.mark.parametrize("name", ["paper", "bone_across", "solid_fragment rings"])
+@pytest.mark.parametrize(
+    "name", ["paper", "bone_across", "solid_fragment rings", "sixdof_dock offsets+docks"]
+)
 def test_recalled_margins_equal_the_computed_ones(name: str) -> None:
     scene, problem = SCENES[name]
     sv = StateValidator(scene)
@@ -230,9 +232,30 @@ def test_recalled_margins_equal_the_computed_ones(name: str) -> None:
     assert sv.states_checked == 60 + order.size + 5  # recalled states are counted
 
 
-def test_no_recall_where_the_margins_depend_on_the_batch() -> None:
-    scene, problem = SCENES["sixdof_dock"]
+@pytest.mark.parametrize("name", ["sixdof_dock", "sixdof_dock offsets+docks", "sixdof_dock rings"])
+def test_fragment_bone_rows_do_not_depend_on_the_batch(name: str) -> None:
+    # what the recall rests on (row_wise): any sub-batch, in any order, gives the
+    # full batch's rows bit for bit, also near contact (the bracket's rim search and
+    # fallback directions run on subsets of rows)
+    scene, problem = SCENES[name]
     sv = StateValidator(scene)
+    assert sv.row_wise
+    p, r = _states(problem, 300, seed=17)
+    near = problem.goal.position_mm + np.random.default_rng(2).normal(scale=0.5, size=(100, 3))
+    p = np.concatenate([p, near])
+    r = np.concatenate([r, np.broadcast_to(problem.goal.rotation, (100, 3, 3))])
+    want = sv._margins_fast(p, r)
+    assert (np.abs(want[:, 6]) < 1.0).sum() > 20  # near-contact rows among them
+    rng = np.random.default_rng(5)
+    for _ in range(25):
+        idx = rng.choice(p.shape[0], size=int(rng.integers(1, 90)), replace=False)
+        got = sv._margins_fast(np.ascontiguousarray(p[idx]), np.ascontiguousarray(r[idx]))
+        np.testing.assert_array_equal(got, want[idx])
+
+
+def test_no_recall_where_the_margins_depend_on_the_batch() -> None:
+    problem = problem_from_case(load_case(ROOT / "examples" / "mesh_fragment" / "case.json"))
+    sv = StateValidator(problem.scene)
     assert not sv.row_wise
     sv.recall_next()
     p, r = _states(problem, 10, seed=1)
