@@ -1489,7 +1489,13 @@ def rotation_angles_rad(r0: ArrayLike, r1: ArrayLike) -> FloatArray:
 SUBGRID_DEPTH = 6
 """Halvings below the resolution of a grid step whose fragment-bone cone fails
 (:meth:`MotionValidator._grid_ok`): at most ``2**SUBGRID_DEPTH - 1`` extra states per
-grid step, one batch of states per level."""
+grid step, in batches of :data:`HALVING_LEVELS` levels."""
+HALVING_LEVELS = 2
+"""Levels of halving evaluated per batch of states (:meth:`MotionValidator._halve_ok`):
+a batch costs far more than a state, so a failing piece gets the three points of its
+next two levels at once (three batches for the six levels). Measured on the 6-DOF
+suite scenarios, CPU per plan: 1 level 0.232 s (tilt) / 1.51 s (dock), 2 levels 0.198 /
+1.21, 3 levels 0.219 / 1.26 (more states than batches saved)."""
 
 
 @dataclass
@@ -1799,29 +1805,140 @@ class MotionValidator:
     ) -> None:
         """The sub-grid part of :meth:`_grid_ok`: pieces ``[fa, fb]`` (fractions of
         motions ``own``, margins ``ma``, ``mb`` at their ends) whose solid cone fails
-        are halved, level by level (one batch of midpoint states each), at most
-        :attr:`subgrid_depth` times; ``alive`` is cleared, in place, for the motions
-        with an invalid midpoint or a piece still failing at the finest level."""
-        for level in range(self.subgrid_depth):
+        are halved, at most :attr:`subgrid_depth` times; ``alive`` is cleared, in
+        place, for the motions with an invalid midpoint or a piece still failing at
+        the finest level.
+
+        The rule is the recursive one -- a piece passes when its solid cone does, or
+        (above the finest level) when its midpoint is valid and both halves pass --
+        evaluated :data:`HALVING_LEVELS` levels per batch of states: every dyadic
+        point of those levels of a failing piece at once (``2**HALVING_LEVELS - 1``
+        states), then the decision read off the tree as the recursion would make it
+        (a node counts only when every ancestor in the batch failed its cone; an
+        invalid state under a passing ancestor is never looked at). Same outcome as
+        one level per batch, fewer batches, at most ``2**HALVING_LEVELS - 2`` extra
+        states per failing piece.
+        """
+        depth = np.zeros(own.size, dtype=int)  # the pieces' levels below the grid
+        while own.size:
             keep = alive[own]
-            own, fa, fb, ma, mb = own[keep], fa[keep], fb[keep], ma[keep], mb[keep]
+            own, fa, fb, ma, mb, depth = (
+                own[keep],
+                fa[keep],
+                fb[keep],
+                ma[keep],
+                mb[keep],
+                depth[keep],
+            )
             if own.size == 0:
                 return
-            fm = 0.5 * (fa + fb)
-            mm = self.states.margins(q0[own] + fm[:, None] * dq[own], rotations_at(dense, own, fm))
-            alive[own[~margins_ok(mm)]] = False
-            own = np.concatenate([own, own])
-            fa, fb = np.concatenate([fa, fm]), np.concatenate([fm, fb])
-            ma, mb = np.concatenate([ma, mm]), np.concatenate([mm, mb])
-            part = fb - fa
-            fa_own = None if fang is None else fang[own] * part
-            _, solid = self._cones(
-                ma, mb, dq[own] * part[:, None], ang[own] * part, False, fragment_angle_rad=fa_own
+            # levels of this batch: HALVING_LEVELS, or fewer down to the finest level
+            j = np.minimum(HALVING_LEVELS, self.subgrid_depth - depth)
+            span = 2**j  # the batch's points per piece: 0 (fa), 1, ..., span (fb)
+            n_in = span - 1
+            rep = np.repeat(np.arange(own.size), n_in)
+            first = np.cumsum(n_in) - n_in
+            k = np.arange(rep.size) - first[rep] + 1  # inner point k of piece rep
+            f_in = fa[rep] + (fb[rep] - fa[rep]) * k / span[rep]
+            m_in = self.states.margins(
+                q0[own[rep]] + f_in[:, None] * dq[own[rep]], rotations_at(dense, own[rep], f_in)
             )
-            if level == self.subgrid_depth - 1:
-                alive[own[~solid]] = False
+            ok_in = margins_ok(m_in)
+            n = own.size
+            table = np.concatenate([ma, mb, m_in])
+
+            def row(
+                piece: np.ndarray,
+                point: np.ndarray,
+                span: np.ndarray = span,
+                n: int = n,
+                first: np.ndarray = first,
+            ) -> np.ndarray:
+                """Rows of ``table`` holding point ``point`` (0..span) of ``piece``."""
+                return np.where(
+                    point == 0,
+                    piece,
+                    np.where(point == span[piece], n + piece, 2 * n + first[piece] + point - 1),
+                )
+
+            # walk the batch's levels top-down: nodes (piece, lo, width in points)
+            node_piece = np.arange(n)
+            node_lo = np.zeros(n, dtype=int)
+            node_w = span.copy()
+            level = depth.copy()  # the nodes' levels below the grid (roots: failed)
+            pend_piece: list[np.ndarray] = []
+            pend_lo: list[np.ndarray] = []
+            pend_level: list[np.ndarray] = []
+            while node_piece.size:
+                # a failing node at the finest level fails its motion
+                mid = node_lo + node_w // 2
+                at_cap = level >= self.subgrid_depth
+                alive[own[node_piece[at_cap]]] = False
+                go = ~at_cap
+                node_piece, node_lo, node_w, level, mid = (
+                    node_piece[go],
+                    node_lo[go],
+                    node_w[go],
+                    level[go],
+                    mid[go],
+                )
+                if node_piece.size == 0:
+                    break
+                bottom = node_w == 1  # the batch's last level: halved in the next batch
+                if bottom.any():
+                    pend_piece.append(node_piece[bottom])
+                    pend_lo.append(node_lo[bottom])
+                    pend_level.append(level[bottom])
+                inner = ~bottom
+                node_piece, node_lo, node_w, level, mid = (
+                    node_piece[inner],
+                    node_lo[inner],
+                    node_w[inner],
+                    level[inner],
+                    mid[inner],
+                )
+                if node_piece.size == 0:
+                    break
+                # the midpoint must be valid
+                bad_mid = ~ok_in[row(node_piece, mid) - 2 * n]
+                alive[own[node_piece[bad_mid]]] = False
+                # the halves: their cones; the failing ones are the next level's nodes
+                c_piece = np.concatenate([node_piece, node_piece])
+                c_lo = np.concatenate([node_lo, mid])
+                c_w = np.concatenate([node_w // 2, node_w // 2])
+                c_level = np.concatenate([level, level]) + 1
+                live = alive[own[c_piece]]
+                c_piece, c_lo, c_w, c_level = c_piece[live], c_lo[live], c_w[live], c_level[live]
+                part = (fb[c_piece] - fa[c_piece]) * c_w / span[c_piece]
+                o = own[c_piece]
+                fa_own = None if fang is None else fang[o] * part
+                _, solid = self._cones(
+                    table[row(c_piece, c_lo)],
+                    table[row(c_piece, c_lo + c_w)],
+                    dq[o] * part[:, None],
+                    ang[o] * part,
+                    False,
+                    fragment_angle_rad=fa_own,
+                )
+                fail = ~solid
+                node_piece, node_lo, node_w, level = (
+                    c_piece[fail],
+                    c_lo[fail],
+                    c_w[fail],
+                    c_level[fail],
+                )
+            if not pend_piece:
                 return
-            own, fa, fb, ma, mb = own[~solid], fa[~solid], fb[~solid], ma[~solid], mb[~solid]
+            # the pending nodes are the next batch's pieces
+            pp = np.concatenate(pend_piece)
+            plo = np.concatenate(pend_lo)
+            plev = np.concatenate(pend_level)
+            width = fb[pp] - fa[pp]
+            new_fa = fa[pp] + width * plo / span[pp]
+            new_fb = fa[pp] + width * (plo + 1) / span[pp]
+            new_ma = table[row(pp, plo)]
+            new_mb = table[row(pp, plo + 1)]
+            own, fa, fb, ma, mb, depth = own[pp], new_fa, new_fb, new_ma, new_mb, plev
 
     def certified(
         self,

@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 from app.commands.bench_suite import load_scenario
 from app.schemas.case import load_case
 from app.services.cases import problem_from_case
+from planning import validity
 from planning.collision import (
     cylinder_cylinder_clearance_mm,
     cylinder_zcylinder_separation_lower_mm,
@@ -196,7 +197,8 @@ def dense_ok(ctx: Context, a: np.ndarray, b: np.ndarray, n: int = 401) -> bool:
     return bool(margins_ok(ctx.validator.states.margins(p, r)).all())
 
 
-def test_split_cone_checks_near_contact_turning_with_fewer_states():
+def test_split_cone_checks_near_contact_turning_with_fewer_states(monkeypatch):
+    monkeypatch.setattr(validity, "HALVING_LEVELS", 1)  # the recursion level by level
     # chords of the contact curve 0.02 - 0.6 mm under the face: both rules accept them
     # (by halving their grid steps near contact), the split one with fewer states
     # (measured: 588 vs 1164 at 0.02 mm, 106 vs 300 at 0.1, 34 vs 84 at 0.6)

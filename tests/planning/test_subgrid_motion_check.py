@@ -18,6 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from app.commands.bench_suite import load_scenario
+from planning import validity
 from planning.planners.base import CommonConfig, Context
 from planning.validity import SUBGRID_DEPTH, margins_ok
 
@@ -92,3 +93,60 @@ def test_halving_accepts_a_superset_soundly_within_its_cost_bound(u0, du, below0
     steps = max(np.ceil(np.linalg.norm(b[:3] - a[:3]) / 0.5), np.ceil(dv / np.deg2rad(0.5)), 1.0)
     grid = steps + 1
     assert states <= grid + (2**SUBGRID_DEPTH - 1) * steps
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    u0=st.floats(0.0, 6.9),
+    du=st.floats(-3.0, 3.0),
+    below0=st.floats(-0.02, 0.3),
+    below1=st.floats(-0.02, 0.3),
+    levels=st.integers(2, 4),
+)
+def test_halving_levels_per_batch_decide_as_level_by_level(u0, du, below0, below1, levels):
+    # a batch of chords near the contact curve, checked with the halving evaluated one
+    # level per batch of states and several levels per batch: the same verdicts, no
+    # more batches
+    us = np.clip(u0 + du * np.linspace(0.0, 1.0, 6), 0.0, 6.98)
+    a = on_curve(us[:-1], below0)
+    b = on_curve(us[1:], below1)
+    outcomes, calls = [], []
+    for k in (1, levels):
+        ctx = _ctx()
+        count = [0]
+        margins = ctx.validator.states.margins
+
+        def counted(p, r, margins=margins, count=count):
+            count[0] += 1
+            return margins(p, r)
+
+        ctx.validator.states.margins = counted  # type: ignore[method-assign]
+        old = validity.HALVING_LEVELS
+        validity.HALVING_LEVELS = k
+        try:
+            outcomes.append(ctx.motions_valid(a, b))
+        finally:
+            validity.HALVING_LEVELS = old
+        calls.append(count[0])
+    np.testing.assert_array_equal(outcomes[0], outcomes[1])
+    assert calls[1] <= calls[0]
+
+
+def test_two_levels_per_batch_take_fewer_batches_near_contact(monkeypatch):
+    us = 1.0 + 2.0 * np.linspace(0.0, 1.0, 6)
+    a, b = on_curve(us[:-1], 0.02), on_curve(us[1:], 0.05)
+    calls = {}
+    for k in (1, 2):
+        monkeypatch.setattr(validity, "HALVING_LEVELS", k)
+        ctx = _ctx()
+        count = [0]
+        margins = ctx.validator.states.margins
+
+        def counted(p, r, margins=margins, count=count):
+            count[0] += 1
+            return margins(p, r)
+
+        monkeypatch.setattr(ctx.validator.states, "margins", counted)
+        assert ctx.motions_valid(a, b).all()
+        calls[k] = count[0]
+    assert calls[2] < calls[1]  # measured: 4 batches instead of 5
