@@ -28,7 +28,7 @@ weighted rotation vector, moved together. Lengths here are Euclidean in ``x``
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -332,6 +332,40 @@ def with_docking_tail(ctx: Context, x: FloatArray) -> FloatArray:
     return np.asarray(np.concatenate([x[:-1], w[None], x[-1:]]), dtype=float)
 
 
+def docked_run_config(cfg: PostprocessConfig) -> PostprocessConfig:
+    """The settings of the head and tail runs of a docked 6-DOF path
+    (:func:`postprocess`): ``cfg`` with at most :data:`DOCKED_ALTERNATIVES` other
+    homotopy classes and a relaxation tolerance of at least :data:`DOCKED_TOLERANCE_MM`
+    (the 6-DOF polish follows and takes the path to the contact)."""
+    return replace(
+        cfg,
+        alternatives=min(cfg.alternatives, DOCKED_ALTERNATIVES),
+        tolerance_mm=max(cfg.tolerance_mm, DOCKED_TOLERANCE_MM),
+    )
+
+
+DOCKED_ALTERNATIVES = 1
+"""Other homotopy classes (:func:`via_candidates`) a docked 6-DOF run tries: the cheapest
+via point (and the coupled orientation, always). sixdof_dock, seeds 0-19: the second and
+third via classes (rings through the far side, screened at 41-45 mm against the input's
+33-36 mm) never won and cost ~3 500 states per plan."""
+DOCKED_TOLERANCE_MM = 1e-2
+"""Relaxation tolerance of a docked 6-DOF run: its sweeps stop when one gains less than
+this; :func:`~planning.planners.sixdof_polish.polish_docked` relaxes on afterwards."""
+
+
+def _docked_run(ctx: Context, q: FloatArray, cfg: PostprocessConfig) -> FloatArray:
+    """:func:`_postprocess_run` of a docked path's head or tail ``(M, dim)`` (same ends),
+    unless it shortcuts to one motion: a straight motion is the shortest path between
+    its ends, no homotopy class or relaxation round can shorten it."""
+    if q.shape[0] <= 2:
+        return q
+    s = shortcut(ctx, q)
+    if s.shape[0] == 2:
+        return s
+    return _postprocess_run(ctx, s, cfg)
+
+
 def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArray:
     """The full post-processing pipeline on configurations ``(N, dim)``; returns
     ``(N', dim)`` with the same ends.
@@ -340,7 +374,9 @@ def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArr
     final pure-translation run (the docking tail, :func:`docking_tail_start`; made
     by :func:`with_docking_tail` when missing) is post-processed apart from the
     rest, so shortcuts never merge the final approach with the rotation; its last
-    edge, when a translation along the contact normal, is kept as it is. Then
+    edge, when a translation along the contact normal, is kept as it is. Both parts
+    with :func:`docked_run_config` (fewer homotopy classes, a coarser tolerance), and
+    a part that shortcuts to one motion is left at that (:func:`_docked_run`). Then
     :func:`~planning.planners.sixdof_polish.polish_docked`, unless the context's
     deadline has passed (:meth:`Context.timed_out`).
     """
@@ -353,13 +389,14 @@ def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArr
         k = docking_tail_start(ctx, p)
         n = p.shape[0]
         if 0 < k < n - 1:
-            head = _postprocess_run(ctx, p[: k + 1], cfg)
+            run_cfg = docked_run_config(cfg)
+            head = _docked_run(ctx, p[: k + 1], run_cfg)
             if k < n - 2 and _along(p[-2] - p[-1], normal):
                 # the run up to the normal tail's vertex, the tail kept as it is
-                run = _postprocess_run(ctx, p[k:-1], cfg)
+                run = _docked_run(ctx, p[k:-1], run_cfg)
                 tail = np.concatenate([run, p[-1:]])
             else:
-                tail = _postprocess_run(ctx, p[k:], cfg)
+                tail = _docked_run(ctx, p[k:], run_cfg)
             joined = np.asarray(np.concatenate([head, tail[1:]]), dtype=float)
             if ctx.timed_out():
                 return joined
@@ -515,7 +552,8 @@ def _coupled_candidate(ctx: Context, p: FloatArray) -> FloatArray | None:
     if not ctx.planned or p.shape[0] < 2:
         return None
     c = ctx.configurations(p[:, :3])
-    c[0], c[-1] = ctx.start_x, ctx.goal_x
+    # the run's own ends (a docked head run ends at the docking tail's start, not the goal)
+    c[0], c[-1] = p[0], p[-1]
     if not ctx.motions_valid(c[:-1], c[1:]).all():
         return None
     return np.asarray(c, dtype=float)

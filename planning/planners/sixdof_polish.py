@@ -14,9 +14,9 @@ works coarse to fine: for each edge length of :data:`EDGE_SCHEDULE_MM` the path 
    (where the two edges are shortest, ``|b - a|``), and for the tail vertex
    ``w`` the tail of :func:`min_tail_mm` (the two edges only shorten as the tail does,
    see there) -- by the largest fraction of :data:`FRACTIONS` whose two new motions
-   the validator accepts (two batches per sweep: every third fraction, then the ones
-   between), so vertices settle against the contact in one sweep instead of halving
-   a step size over many;
+   the validator accepts (two batches per half-sweep: the full move, then the smaller
+   fractions of the vertices it failed for), so vertices settle against the contact in
+   one sweep instead of halving a step size over many;
 3. **pruned** (:func:`prune`): vertices whose removal leaves a valid edge are dropped
    (non-adjacent ones at a time, batched; the tail stays),
 
@@ -95,9 +95,13 @@ def _edges(a: FloatArray, v: FloatArray, b: FloatArray) -> FloatArray:
     )
 
 
-COARSE_STRIDE = 3
+COARSE_STRIDE = int(FRACTIONS.size)
 """The line search checks every ``COARSE_STRIDE``-th fraction first, then the ones
-between (:func:`_line_search`)."""
+between (:func:`_line_search`). All of them: the full move (fraction 1) first, then
+the six smaller ones of the vertices it failed for, in one batch. Far from contact most
+vertices take the full move, so this checks fewer motions than a stride of 3 (1, 1/8,
+1/64 first): sixdof_tilt's polish 10 500 -> 4 800 states, the same path; sixdof_dock
+the same lengths (20 seeds)."""
 
 
 def _line_search(
