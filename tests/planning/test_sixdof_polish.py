@@ -264,3 +264,87 @@ def test_docking_tail_is_joined_from_the_vertex_before_the_goal_when_needed():
     assert np.linalg.norm(d - (d @ normal) * normal) < 1e-9
     assert path_length(z) < 0.9 * path_length(x)
     assert ctx.motions_valid(z[:-1], z[1:]).sum() >= z.shape[0] - 2
+
+
+def _dock_path(ctx: Context) -> np.ndarray:
+    """A valid sixdof_dock path: pull out, turn beside the bone, a long translation
+    under it into the goal (the shape of a raw 6-DOF plan)."""
+    g = ctx.goal_x
+    return np.array(
+        [
+            [23.0, 0.0, 612.0, 0.0, 0.0, 0.0],
+            [22.432, 2.813, 609.315, -0.535, -0.261, -0.308],
+            [19.492, 7.219, 602.546, -0.518, -0.515, -0.761],
+            [19.115, 7.392, 600.701, -0.467, -0.534, -0.794],
+            np.r_[14.948, 3.345, 594.94, g[3:]],
+            np.r_[7.089, 1.737, 595.074, g[3:]],
+            np.r_[0.0, 0.0, 596.0, g[3:]],
+            g,
+        ]
+    )
+
+
+def test_coupled_candidate_of_a_part_keeps_the_parts_ends():
+    """A docked head run ends at the docking tail's start, not at the goal: its
+    coupled-orientation candidate must end there too (it used to end at the goal, so a
+    head run could turn straight into contact, the docking tail skipped)."""
+    from planning.planners.postprocess import _coupled_candidate
+
+    _, problem = _scenario("sixdof_dock")
+    ctx = Context(problem, CommonConfig(), "plan")
+    x = _dock_path(ctx)
+    for part in (x[:2], x[1:4], x[4:7]):
+        c = _coupled_candidate(ctx, part)
+        assert c is not None
+        assert np.array_equal(c[0], part[0]) and np.array_equal(c[-1], part[-1])
+
+
+def test_docked_run_leaves_a_part_that_shortcuts_to_one_motion(monkeypatch):
+    import planning.planners.postprocess as pp
+
+    _, problem = _scenario("sixdof_dock")
+    ctx = Context(problem, CommonConfig(), "plan")
+    x = _dock_path(ctx)
+    cfg = pp.docked_run_config(pp.PostprocessConfig())
+    assert cfg.alternatives == pp.DOCKED_ALTERNATIVES
+    assert cfg.tolerance_mm == pp.DOCKED_TOLERANCE_MM
+    assert pp.docked_run_config(pp.PostprocessConfig(alternatives=0)).alternatives == 0
+    runs: list[int] = []
+    real = pp._postprocess_run
+
+    def counted(c: Context, q: np.ndarray, k: pp.PostprocessConfig) -> np.ndarray:
+        runs.append(q.shape[0])
+        return real(c, q, k)
+
+    monkeypatch.setattr(pp, "_postprocess_run", counted)
+    # the translation run under the bone: collinear enough to be one motion
+    part = np.stack([x[4], 0.5 * (x[4] + x[6]), x[6]])
+    assert ctx.motions_valid(part[:1], part[-1:]).all()
+    y = pp._docked_run(ctx, part, cfg)
+    assert runs == [] and np.array_equal(y, part[[0, -1]])
+    assert np.array_equal(pp._docked_run(ctx, x[:2], cfg), x[:2])
+    # the turning head does not shortcut to one motion: the full run, same ends, valid
+    head = x[:5]
+    assert not ctx.motions_valid(head[:1], head[-1:]).all()
+    y = pp._docked_run(ctx, head, cfg)
+    assert len(runs) == 1
+    assert np.array_equal(y[0], head[0]) and np.array_equal(y[-1], head[-1])
+    assert ctx.motions_valid(y[:-1], y[1:]).all()
+    assert path_length(y) <= path_length(head) + 1e-12
+
+
+def test_tilt_plan_post_processed_within_0_2_percent_of_the_optimum():
+    """The whole pipeline (plan, post-processing, polish) on the tilt dock: within
+    0.2 % of the exact optimum, never below it, every edge valid, a normal tail."""
+    from planning.planners import PostprocessConfig
+    from planning.planners.registry import plan
+
+    suite, problem = _scenario("sixdof_tilt")
+    r = plan(problem, "improved-rrt-star", 0, orientation="plan", postprocessing=PostprocessConfig())
+    x = r.path.configurations
+    ctx = Context(problem, CommonConfig(), "plan")
+    assert suite["lower_mm"] <= path_length(x) <= 1.002 * suite["optimum_mm"]
+    assert ctx.motions_valid(x[:-1], x[1:]).all()
+    normal = docking_direction(ctx)
+    d = x[-2, :3] - x[-1, :3]
+    assert np.array_equal(x[-2, 3:], x[-1, 3:]) and float(d @ normal) >= MIN_TAIL_MM - 1e-12
