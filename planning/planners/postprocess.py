@@ -89,16 +89,33 @@ def _length(p: FloatArray) -> float:
     return float(np.sqrt((np.diff(p, axis=0) ** 2).sum(axis=1)).sum())
 
 
-def shortcut(ctx: Context, p: FloatArray) -> FloatArray:
-    """Greedy farthest-valid-jump simplification; keeps the two ends."""
+def shortcut(ctx: Context, p: FloatArray, taut: bool = False) -> FloatArray:
+    """Greedy farthest-valid-jump simplification; keeps the two ends.
+
+    From each kept vertex ``i`` jump to the farthest later vertex ``j`` whose motion
+    ``i -> j`` is valid (all candidates checked in one batch). With ``taut`` (for
+    paths already relaxed against the obstacles, where a vertex that cannot see two
+    ahead sees nothing farther either): first every chord ``i -> i + 2`` is checked in
+    one batch, and a vertex whose chord is invalid steps to ``i + 1`` without its
+    batch. Every kept motion is valid in both modes, so the result is valid and never
+    longer than ``p``; ``taut`` may keep a vertex the full search would skip (when
+    ``i -> i + 2`` is blocked but a farther vertex is visible).
+    """
     n = p.shape[0]
     if n <= 2:
         return p
+    two = ctx.motions_valid(p[:-2], p[2:]) if taut else None
     keep = [0]
     i = 0
     while i < n - 1:
-        js = np.arange(n - 1, i + 1, -1)
         j = i + 1
+        if two is None:
+            js = np.arange(n - 1, i + 1, -1)
+        elif i < n - 2 and two[i]:
+            js = np.arange(n - 1, i + 2, -1)
+            j = i + 2
+        else:
+            js = np.arange(0)
         if js.size:
             ok = ctx.motions_valid(np.broadcast_to(p[i], (js.size, p.shape[1])), p[js])
             if ok.any():
@@ -140,40 +157,70 @@ def relax(
     The sweeps stop when one gains less than ``tolerance_mm``; with ``persist``
     only when, moreover, no rejected move was longer than :data:`PERSIST_MOVE_MM` (a
     two-edge path whose via vertex's first moves point into a solid would
-    otherwise stop at once, unrelaxed)."""
-    p = np.array(p, dtype=float)
-    n = p.shape[0]
-    if n <= 2:
-        return p
-    alpha = np.ones(n)
-    beta = np.ones((n, 3))
+    otherwise stop at once, unrelaxed). :func:`relax_many` with one path."""
+    return relax_many(ctx, [p], sweeps, tolerance_mm, coordinate_moves, persist)[0]
+
+
+def relax_many(
+    ctx: Context,
+    paths: list[FloatArray],
+    sweeps: int,
+    tolerance_mm: float,
+    coordinate_moves: bool = False,
+    persist: bool = False,
+) -> list[FloatArray]:
+    """:func:`relax` of several paths in lockstep: each half-sweep checks the moves of
+    every path still relaxing in one batch of motions (fewer, larger validator calls).
+
+    Each path gets exactly what :func:`relax` alone would give it (the same moves,
+    step sizes and stopping sweep: a motion's verdict does not depend on the batch it
+    is checked in). ``paths``: ``(N_k, dim)`` each; returns new arrays in the same
+    order."""
+    out = [np.array(p, dtype=float) for p in paths]
+    live = [k for k, p in enumerate(out) if p.shape[0] > 2]
+    alpha = {k: np.ones(out[k].shape[0]) for k in live}
+    beta = {k: np.ones((out[k].shape[0], 3)) for k in live}
     for _ in range(sweeps):
-        before = _length(p)
-        pending = False
-        for first in (1, 2):
-            idx = np.arange(first, n - 1, 2)
-            if idx.size == 0:
-                continue
-            goal = 0.5 * (p[idx - 1] + p[idx + 1])
-            cand = p[idx] + alpha[idx, None] * (goal - p[idx])
-            m = idx.size
-            ok = ctx.motions_valid(
-                np.concatenate([p[idx - 1], cand]), np.concatenate([cand, p[idx + 1]])
-            )
-            good = ok[:m] & ok[m:]
-            if persist and not good.all():
-                tried = np.sqrt(((cand[~good] - p[idx[~good]]) ** 2).sum(axis=1))
-                pending = pending or bool(np.any(tried > PERSIST_MOVE_MM))
-            moved = idx[good]
-            p[moved] = cand[good]
-            alpha[moved] = np.minimum(1.0, alpha[moved] * 2.0)
-            alpha[idx[~good]] *= 0.5
-            if coordinate_moves:
-                for c in range(3):
-                    _coordinate_moves(ctx, p, idx[~good], goal[~good], beta, c)
-        if before - _length(p) < tolerance_mm and not pending:
+        if not live:
             break
-    return p
+        before = {k: _length(out[k]) for k in live}
+        pending = dict.fromkeys(live, False)
+        for first in (1, 2):
+            work = []
+            for k in live:
+                p = out[k]
+                idx = np.arange(first, p.shape[0] - 1, 2)
+                if idx.size == 0:
+                    continue
+                goal = 0.5 * (p[idx - 1] + p[idx + 1])
+                cand = p[idx] + alpha[k][idx, None] * (goal - p[idx])
+                work.append((k, idx, goal, cand))
+            if not work:
+                continue
+            ok_all = ctx.motions_valid(
+                np.concatenate([a for k, idx, _, c in work for a in (out[k][idx - 1], c)]),
+                np.concatenate([b for k, idx, _, c in work for b in (c, out[k][idx + 1])]),
+            )
+            at = 0
+            for k, idx, goal, cand in work:
+                p, m = out[k], idx.size
+                ok = ok_all[at : at + 2 * m]
+                at += 2 * m
+                good = ok[:m] & ok[m:]
+                if persist and not good.all():
+                    tried = np.sqrt(((cand[~good] - p[idx[~good]]) ** 2).sum(axis=1))
+                    pending[k] = pending[k] or bool(np.any(tried > PERSIST_MOVE_MM))
+                moved = idx[good]
+                p[moved] = cand[good]
+                alpha[k][moved] = np.minimum(1.0, alpha[k][moved] * 2.0)
+                alpha[k][idx[~good]] *= 0.5
+                if coordinate_moves:
+                    for c in range(3):
+                        _coordinate_moves(ctx, p, idx[~good], goal[~good], beta[k], c)
+        live = [
+            k for k in live if not (before[k] - _length(out[k]) < tolerance_mm and not pending[k])
+        ]
+    return out
 
 
 def straighten_coordinates(ctx: Context, p: FloatArray) -> FloatArray:
@@ -481,17 +528,15 @@ def _postprocess_run(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> Flo
             cands.append(coupled)
         # candidates (few vertices, cheap): their coordinates straightened, all the
         # rounds, relaxed persistently (a via vertex's first moves often hit a solid)
-        runs += [
-            _rounds(ctx, straighten_coordinates(ctx, shortcut(ctx, c)), cfg, screen, True)
-            for c in cands
-        ]
+        starts = [straighten_coordinates(ctx, shortcut(ctx, c)) for c in cands]
+        runs += _rounds_many(ctx, starts, cfg, screen, True)
     # the input's class always goes on (so alternatives never make a path longer),
     # with the shortest other one
     # (an other class only when its screened length is within SCREEN_SLACK of the input's)
     limit = (1.0 + SCREEN_SLACK) * _length(runs[0])
     others = [q for q in sorted(runs[1:], key=_length) if _length(q) < limit]
     finalists = runs[:1] + others[: FINALISTS - 1]
-    done = [shortcut(ctx, _rounds(ctx, q, cfg, cfg.rounds - screen)) for q in finalists]
+    done = [shortcut(ctx, q, True) for q in _rounds_many(ctx, finalists, cfg, cfg.rounds - screen)]
     best = min(done, key=_length)
     if cfg.polish:
         # never longer: every relaxation move and shortcut only shortens
@@ -504,7 +549,7 @@ def _postprocess_run(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> Flo
                 cfg.tolerance_mm,
                 coordinate_moves=True,
             )
-        best = shortcut(ctx, best)
+        best = shortcut(ctx, best, True)
     return best
 
 
@@ -524,7 +569,20 @@ def _coupled_candidate(ctx: Context, p: FloatArray) -> FloatArray | None:
 def _rounds(
     ctx: Context, q: FloatArray, cfg: PostprocessConfig, rounds: int, persist: bool = False
 ) -> FloatArray:
+    return _rounds_many(ctx, [q], cfg, rounds, persist)[0]
+
+
+def _rounds_many(
+    ctx: Context, qs: list[FloatArray], cfg: PostprocessConfig, rounds: int, persist: bool = False
+) -> list[FloatArray]:
+    """``rounds`` densify-relax rounds of every path of ``qs``, relaxed in lockstep
+    (:func:`relax_many`: the same result as one by one)."""
     for _ in range(rounds):
-        q = densify(q, cfg.min_edge_mm)
-        q = relax(ctx, q, cfg.sweeps, cfg.tolerance_mm, persist=persist)
-    return q
+        qs = relax_many(
+            ctx,
+            [densify(q, cfg.min_edge_mm) for q in qs],
+            cfg.sweeps,
+            cfg.tolerance_mm,
+            persist=persist,
+        )
+    return qs
