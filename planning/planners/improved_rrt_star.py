@@ -143,6 +143,7 @@ class AxialSampler:
         local = (corners - ctx.goal_mm) @ self.frame.T
         self.lo = local.min(axis=0)
         self.hi = local.max(axis=0)
+        self._box = (tuple(float(v) for v in ctx.low), tuple(float(v) for v in ctx.high))
         self.a_start = float(abs((ctx.goal_mm - ctx.start_mm) @ e))
         self.a_last = self.a_start
         self.resets = 0
@@ -165,18 +166,25 @@ class AxialSampler:
         return np.concatenate([p, self.ctx.sample_rotation_part(self.rng, 1)[0]])
 
     def _sample_position(self) -> FloatArray | None:
+        """The first of 16 draws in the slab's prism that lies in the box, per batch.
+
+        ``lo + (hi - lo) * random`` is what ``rng.uniform(lo, hi)`` computes, draw for
+        draw (the same stream and values, cheaper with array bounds), and the box
+        test is the same comparisons in plain floats, stopping at the first hit."""
         lo = self.lo.copy()
         hi = self.hi.copy()
         lo[0] = max(lo[0], -self.a_last)
         hi[0] = min(hi[0], self.a_last)
+        width = hi - lo
+        (lx, ly, lz), (hx, hy, hz) = self._box
         for _ in range(self.max_batches):
-            local = self.rng.uniform(lo, hi, size=(16, 3))
+            local = lo + width * self.rng.random((16, 3))
             pts = self.ctx.goal_mm + local @ self.frame
-            inside = np.flatnonzero(((pts >= self.ctx.low) & (pts <= self.ctx.high)).all(axis=1))
-            if inside.size:
-                x = np.asarray(pts[inside[0]], dtype=float)
-                self.a_last = self.axial(x)
-                return x
+            for k, (x0, x1, x2) in enumerate(pts.tolist()):
+                if lx <= x0 <= hx and ly <= x1 <= hy and lz <= x2 <= hz:
+                    x = np.asarray(pts[k], dtype=float)
+                    self.a_last = self.axial(x)
+                    return x
         return None
 
 

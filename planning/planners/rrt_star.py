@@ -144,21 +144,12 @@ def grow_rrt_star(
         near = np.flatnonzero(d <= ctx.ball_radius(tree.n, cfg.rewire_radius_mm))
         if not np.any(near == i_near):
             near = np.append(near, i_near)
-        # one batch: the nearest's motion (must be valid) and every near node's
-        # (motions are symmetric, so this serves choose-parent and rewire alike)
-        ok = ctx.motions_valid(tree.pos[near], x_new)
-        if not ok[near == i_near][0]:
-            if feedback is not None:
-                feedback(False)
-            continue
+        best, best_cost, rew = _choose_parent_and_rewire(ctx, tree, near, i_near, d, x_new)
         if feedback is not None:
-            feedback(True)
-        good = near[ok]
-        via = tree.cost[good] + d[good]
-        pick = int(np.argmin(via))
-        best, best_cost = int(good[pick]), float(via[pick])
+            feedback(best >= 0)
+        if best < 0:
+            continue
         new = tree.add(x_new, best, best_cost)
-        rew = good[(good != best) & (best_cost + d[good] < tree.cost[good] - 1e-12)]
         for j in rew:
             tree.reparent(int(j), new, best_cost + float(d[j]))
         # stop within u of the goal; the final connection is part of the path
@@ -176,6 +167,47 @@ def grow_rrt_star(
                 status = Status.EXACT
                 break
     return tree_result(ctx, name, seed, tree, leaf, status, k, cfg.attempt_max)
+
+
+def _choose_parent_and_rewire(
+    ctx: Context,
+    tree: Tree,
+    near: np.ndarray,
+    i_near: int,
+    d: FloatArray,
+    x_new: FloatArray,
+) -> tuple[int, float, np.ndarray]:
+    """Steps 4-6 for a new configuration ``x_new``: ``(parent, cost, rewired)``, with
+    ``parent = -1`` when the nearest node's motion to it is invalid.
+
+    ``near`` ``(K,)`` indexes the near nodes (``i_near`` among them), ``d`` ``(n,)`` the
+    distances of all nodes to ``x_new``. The result is that of checking every near
+    node's motion (the parent: the valid one of least ``cost + d``, the first in
+    ``near``'s order among equals; rewired: the valid others that get cheaper through
+    ``x_new``), but only the motions that can change it are checked, in two batches
+    (motions are symmetric, so one check serves choose-parent and rewire alike):
+
+    1. the nearest's (it must be valid) and those of the nodes no more expensive
+       through ``x_new`` than the nearest, which are all the parent can be;
+    2. of the rest, those of the nodes that would get cheaper through the parent.
+    """
+    via = tree.cost[near] + d[near]
+    at = int(np.flatnonzero(near == i_near)[0])
+    first = via <= via[at]
+    first[at] = True
+    ok = np.zeros(near.size, dtype=bool)
+    ok[first] = ctx.motions_valid(tree.pos[near[first]], x_new)
+    if not ok[at]:
+        return -1, 0.0, near[:0]
+    cand = np.flatnonzero(ok)
+    pick = int(cand[int(np.argmin(via[cand]))])
+    best, best_cost = int(near[pick]), float(via[pick])
+    gain = best_cost + d[near] < tree.cost[near] - 1e-12
+    gain[pick] = False
+    ask = gain & ~first
+    if ask.any():
+        ok[ask] = ctx.motions_valid(tree.pos[near[ask]], x_new)
+    return best, best_cost, near[gain & ok]
 
 
 def tree_result(

@@ -13,8 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from app.commands.bench_suite import load_scenario
-from planning.planners.base import CommonConfig, Context
+from planning.planners.base import CommonConfig, Context, Tree
 from planning.planners.postprocess import densify, relax, relax_many, shortcut
+from planning.planners.rrt_star import _choose_parent_and_rewire
 
 SUITE = Path(__file__).resolve().parents[2] / "benchmarks" / "suite"
 
@@ -84,3 +85,41 @@ def test_taut_shortcut_is_valid_and_never_longer(ctx, side, lift_mm, n):
     assert taut.shape[0] < p.shape[0]
     # on a relaxed path it keeps at most a few vertices the full search drops
     assert _length(taut) <= _length(full) + 1e-3
+
+
+def _old_choose_parent_and_rewire(ctx, tree, near, i_near, d, x_new):
+    """The former rule, written out: every near node's motion checked in one batch."""
+    ok = ctx.motions_valid(tree.pos[near], x_new)
+    if not ok[near == i_near][0]:
+        return -1, 0.0, near[:0]
+    good = near[ok]
+    via = tree.cost[good] + d[good]
+    pick = int(np.argmin(via))
+    best, best_cost = int(good[pick]), float(via[pick])
+    rew = good[(good != best) & (best_cost + d[good] < tree.cost[good] - 1e-12)]
+    return best, best_cost, rew
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 40), st.booleans())
+def test_lazy_choose_parent_and_rewire_equals_checking_every_near_node(ctx, seed, n, ties):
+    """Nodes scattered around the fragment-grown keep-out (some motions blocked),
+    random costs (with ties when ``ties``): the lazy two-batch check gives the same
+    parent, cost and rewired nodes as checking every near node."""
+    rng = np.random.default_rng(seed)
+    centre = np.array([2.0, 1.0, 572.0])
+    tree = Tree(ctx, ctx.start_x)
+    for _ in range(n):
+        x = centre + rng.uniform([-20, -20, -8], [20, 20, 8])
+        cost = float(np.round(rng.uniform(0, 30), 0 if ties else 12))
+        tree.add(x, 0, cost)
+    x_new = centre + rng.uniform([-16, -16, -4], [16, 16, 4])
+    d = tree.distances(x_new)
+    i_near = int(np.argmin(d))
+    near = np.flatnonzero(d <= 10.0)
+    if not np.any(near == i_near):
+        near = np.append(near, i_near)
+    want = _old_choose_parent_and_rewire(ctx, tree, near, i_near, d, x_new)
+    got = _choose_parent_and_rewire(ctx, tree, near, i_near, d, x_new)
+    assert got[0] == want[0] and got[1] == want[1]
+    np.testing.assert_array_equal(got[2], want[2])
