@@ -140,6 +140,12 @@ def grow_rrt_star(
             if feedback is not None:
                 feedback(False)
             continue
+        # a new node the validator's cheap screen proves invalid fails every motion
+        # (the nearest's first): the iteration ends as the full check would end it
+        if ctx._shared_end_invalid(x_new[None], x_new[None]):
+            if feedback is not None:
+                feedback(False)
+            continue
         d = tree.distances(x_new)
         near = np.flatnonzero(d <= ctx.ball_radius(tree.n, cfg.rewire_radius_mm))
         if not np.any(near == i_near):
