@@ -636,6 +636,11 @@ def _cylinder_cylinder_bracket_mm(
     When ``lower < 0`` (the solids overlap, or touch) the 96 fixed directions
     :data:`_DIRECTIONS` are added: ``lower`` is then minus the depth along the best
     direction found (at least the true depth), as before.
+
+    ``B``'s face normals and ``A``'s support points along them come first: pairs apart
+    whose closest points lie on an end face of ``B`` (a fragment below or above the
+    bone) are decided there, within :data:`_DONE_MM`, at a fraction of the cost; the
+    others go on with the rest of the candidates and witnesses.
     """
     va = a1 - a0
     vb = b1 - b0
@@ -644,6 +649,22 @@ def _cylinder_cylinder_bracket_mm(
     ua = va / np.maximum(la, _EPS)[:, None]
     ub = vb / np.maximum(lb, _EPS)[:, None]
     frame = np.stack([a0, a1, ua, b0, b1, ub], axis=1)
+    # 1. B's face normals, and A's support points along them as witnesses
+    faces_b = np.stack([ub, -ub], axis=1)
+    lower = np.max(_separations_along(faces_b, frame, radius_a_mm, radius_b_mm, unit=True), axis=1)
+    sdf_sup_a = _cylinder_sdf_mm(
+        _support_points(faces_b, a0, a1, ua, radius_a_mm), b0, ub, lb, radius_b_mm
+    )
+    upper = np.min(sdf_sup_a, axis=1)
+    done = (lower > 0.0) & (upper - lower <= _DONE_MM)
+    if done.all():
+        return lower, np.maximum(upper, 0.0)
+    # 2. the others: every other candidate and witness
+    rest = np.flatnonzero(~done)
+    if rest.size < done.size:
+        a0, a1, b0, b1, va, vb = a0[rest], a1[rest], b0[rest], b1[rest], va[rest], vb[rest]
+        la, lb, ua, ub, frame = la[rest], lb[rest], ua[rest], ub[rest], frame[rest]
+    lo, up = lower[rest], upper[rest]
     s, t = _segment_closest_parameters(a0, va, b0, vb)
     ca = a0 + s[:, None] * va
     cb = b0 + t[:, None] * vb
@@ -659,21 +680,14 @@ def _cylinder_cylinder_bracket_mm(
     shrink = np.maximum(0.0, 1.0 - (radius_a_mm + radius_b_mm) / np.maximum(gn, 1e-300))
     k_par = shrink[:, None] * gp + z[:, None] * ua
     cr = _cross3(ua, ub)
-    cands = np.stack([ua, -ua, ub, -ub, cr, -cr, gp, g, k_par], axis=1)
-    lower = np.max(_separations_along(cands, frame, radius_a_mm, radius_b_mm), axis=1)
-    # witnesses: points of A against B, points of B against A (exact point-solid distances):
-    # support points along the other's axis, the rim points on the axes' closest-point
-    # line (side by side, these realise the common normal), the end centres
+    cands = np.stack([ua, -ua, cr, -cr, gp, g, k_par], axis=1)
+    lo = np.maximum(lo, np.max(_separations_along(cands, frame, radius_a_mm, radius_b_mm), axis=1))
+    # witnesses: the rim points on the axes' closest-point line (side by side, these
+    # realise the common normal), the end centres
     gq = g - _dot(g, ub)[:, None] * ub
     side_a = (radius_a_mm / np.maximum(gn, 1e-300))[:, None] * gp
     side_b = (radius_b_mm / np.maximum(np.sqrt(_dot(gq, gq)), 1e-300))[:, None] * gq
-    on_a = np.concatenate(
-        [
-            _support_points(np.stack([ub, -ub], axis=1), a0, a1, ua, radius_a_mm),
-            np.stack([ca + side_a, a0, a1], axis=1),
-        ],
-        axis=1,
-    )
+    sdf_a = _cylinder_sdf_mm(np.stack([ca + side_a, a0, a1], axis=1), b0, ub, lb, radius_b_mm)
     on_b = np.concatenate(
         [
             _support_points(np.stack([ua, -ua], axis=1), b0, b1, ub, radius_b_mm),
@@ -681,28 +695,29 @@ def _cylinder_cylinder_bracket_mm(
         ],
         axis=1,
     )
-    sdf_a = _cylinder_sdf_mm(on_a, b0, ub, lb, radius_b_mm)  # (N, 5)
     sdf_b = _cylinder_sdf_mm(on_b, a0, ua, la, radius_a_mm)
-    upper = np.minimum(np.min(sdf_a, axis=1), np.min(sdf_b, axis=1))
-    todo = np.flatnonzero((upper > 0.0) & (upper - lower > _DONE_MM))
+    up = np.minimum(up, np.minimum(np.min(sdf_a, axis=1), np.min(sdf_b, axis=1)))
+    todo = np.flatnonzero((up > 0.0) & (up - lo > _DONE_MM))
     if todo.size:
         # a rim whose centre is farther than its radius plus the best witness holds no
         # closest point
-        centre_sdf = np.concatenate([sdf_a[todo, 3:], sdf_b[todo, 3:]], axis=1)
+        centre_sdf = np.concatenate([sdf_a[todo, 1:], sdf_b[todo, 3:]], axis=1)
         radii = np.array([radius_a_mm, radius_a_mm, radius_b_mm, radius_b_mm])
-        rims = centre_sdf - radii <= upper[todo, None] + 1e-9
+        rims = centre_sdf - radii <= up[todo, None] + 1e-9
         lo_rim, up_rim = _rim_search(
             frame[todo], la[todo], lb[todo], radius_a_mm, radius_b_mm, rims
         )
-        lower[todo] = np.maximum(lower[todo], lo_rim)
-        upper[todo] = np.minimum(upper[todo], up_rim)
-    touch = np.flatnonzero(~(lower > 0.0))
+        lo[todo] = np.maximum(lo[todo], lo_rim)
+        up[todo] = np.minimum(up[todo], up_rim)
+    touch = np.flatnonzero(~(lo > 0.0))
     if touch.size:
         sat = np.max(
             _separations_along(_DIRECTIONS, frame[touch], radius_a_mm, radius_b_mm, unit=True),
             axis=1,
         )
-        lower[touch] = np.maximum(lower[touch], sat)
+        lo[touch] = np.maximum(lo[touch], sat)
+    lower[rest] = lo
+    upper[rest] = up
     return lower, np.maximum(upper, 0.0)
 
 

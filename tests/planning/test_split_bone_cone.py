@@ -227,3 +227,37 @@ def test_split_cone_accepts_a_superset_soundly(u0, du, below0, below1, y):
     assert got or not want
     if got:
         assert dense_ok(_ctx(), a, b)
+
+
+def test_face_pairs_are_decided_exactly_in_mixed_batches():
+    # the bracket decides pairs whose closest point lies on the bone's end face first
+    # (collision._cylinder_cylinder_bracket_mm, step 1); a batch mixing them with pairs
+    # beside the bone gives each row as computed alone, the face rows in closed form
+    rng = np.random.default_rng(8)
+    rows = []
+    want = []
+    for k in range(40):
+        tilt = rng.uniform(0.0, 0.7)
+        lean = rng.uniform(0.0, 2.0 * np.pi)
+        u = np.array([np.sin(tilt) * np.cos(lean), np.sin(tilt) * np.sin(lean), -np.cos(tilt)])
+        if k % 2:  # below the face, its highest rim point under the face disc
+            gap = rng.uniform(1e-4, 3.0)
+            top = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), -gap - 8.0 * np.sin(tilt)])
+            rows.append((top, top + 40.0 * u))
+            want.append(gap)
+        else:  # beside the bone
+            top = np.array([rng.uniform(19.0, 30.0), rng.uniform(-3, 3), rng.uniform(5.0, 60.0)])
+            rows.append((top, top + 40.0 * u))
+            want.append(np.nan)
+    a0 = np.array([r[0] for r in rows])
+    a1 = np.array([r[1] for r in rows])
+    lower, upper = cylinder_cylinder_clearance_mm(a0, a1, 8.0, BONE0, BONE1, R_BONE)
+    for i in range(len(rows)):
+        lo1, up1 = cylinder_cylinder_clearance_mm(
+            a0[i : i + 1], a1[i : i + 1], 8.0, BONE0, BONE1, R_BONE
+        )
+        assert lower[i] == lo1[0] and upper[i] == up1[0]
+        if np.isfinite(want[i]):
+            assert abs(lower[i] - want[i]) <= 1e-9 and abs(upper[i] - want[i]) <= 1e-9
+        sdf = point_cylinder_clearance_mm(_surface_samples(a0[i], a1[i], 8.0), BONE0, BONE1, R_BONE)
+        assert lower[i] <= float(sdf.min()) + 1e-9
