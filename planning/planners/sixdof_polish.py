@@ -11,8 +11,9 @@ works coarse to fine: for each edge length of :data:`EDGE_SCHEDULE_MM` the path 
 1. **densified** (edges halved until none is longer),
 2. **relaxed with a line search** (:func:`relax_line_search`): red-black sweeps in which
    every interior vertex moves towards its *target* -- the midpoint of its neighbours
-   (where the two edges are shortest, ``|b - a|``), and for the tail vertex
-   ``w`` the tail of :func:`min_tail_mm` (the two edges only shorten as the tail does,
+   (where the two edges are shortest, ``|b - a|``; over-relaxed past it, by
+   :data:`OVER_RELAXATION`, for a vertex whose last move was the full one), and for the
+   tail vertex ``w`` the tail of :func:`min_tail_mm` (the two edges only shorten as the tail does,
    see there) -- by the largest fraction of :data:`FRACTIONS` whose two new motions
    the validator accepts (two batches per half-sweep: the full move, then the smaller
    fractions of the vertices it failed for), so vertices settle against the contact in
@@ -54,12 +55,24 @@ EDGE_SCHEDULE_MM = (2.0,)
 """Coarse to fine: the path is densified to these edge lengths in turn and relaxed (one
 level: near contact every check costs states in proportion to reach / clearance, and a
 1 mm level gains 0.03 % on sixdof_tilt for 5x the states)."""
-SWEEPS = 12
-"""Largest number of relaxation sweeps per level."""
+SWEEPS = 6
+"""Largest number of relaxation sweeps per level. Near contact every check costs states in
+proportion to reach / clearance, so the late sweeps, which bring the vertices the last
+micrometres to the contact, cost the most: with :data:`OVER_RELAXATION` six sweeps reach
+what twelve did without (seeds 0-19: sixdof_tilt 1.00041 x the optimum in 5 600 states
+per plan against 1.00058 in 15 400; sixdof_dock 33.333 mm in 14 500 against 33.333 in
+24 700)."""
 TOLERANCE_MM = 1e-4
 """A sweep must shorten the path by more than this for another to follow."""
 FRACTIONS = 2.0 ** -np.arange(7)
 """Line-search fractions of a vertex's move towards its target (1 down to 1/64)."""
+OVER_RELAXATION = 1.5
+"""A vertex whose last move was the full one (clear of contact) moves towards ``v +
+OVER_RELAXATION (c - v)``, past the midpoint ``c`` of its neighbours ``a``, ``b``
+(successive over-relaxation: the red-black sweeps of a long free run converge in fewer
+sweeps). Never longer: ``g(v) = |v - a| + |b - v|`` is convex and ``g(2c - v) = g(v)``,
+so ``g`` does not grow along ``v + t (c - v)`` for ``t`` in [0, 2]; the line search
+checks the strict decrease anyway. The tail vertex keeps its own target."""
 MIN_MOVE_MM = 1e-7
 """Vertices whose target is nearer than this are not moved."""
 
@@ -160,7 +173,8 @@ def relax_line_search(
     """Validity-keeping red-black relaxation with a batched line search.
 
     Every interior vertex ``v`` but the tail vertex gets the target ``c``, the midpoint
-    of its neighbours ``a``, ``b`` (where ``|v - a| + |b - v|`` is smallest); the tail
+    of its neighbours ``a``, ``b`` (where ``|v - a| + |b - v|`` is smallest), or, when
+    its last move was the full one, ``v +`` :data:`OVER_RELAXATION` ``(c - v)``; the tail
     vertex ``w = [p_goal + a n, v_goal]`` (``n`` the contact normal, the goal's rotation
     part) the target ``a =`` :func:`min_tail_mm` along the tail: its two edges
     ``|x_{N-3} - w| + a`` shrink with ``a`` (their derivative in ``a`` is
@@ -185,6 +199,8 @@ def relax_line_search(
     # settled[i]: vertex i's last line search found no move and neither it nor a
     # neighbour has moved since -- the same candidates, the same (refused) answer
     settled = np.zeros(n, dtype=bool)
+    # free[i]: vertex i's last move was the full one (clear of contact): over-relaxed
+    free = np.zeros(n, dtype=bool)
     for _ in range(sweeps):
         before = path_length(p)
         for first in (1, 2):
@@ -194,6 +210,8 @@ def relax_line_search(
                 continue
             a, v, b = p[idx - 1], p[idx], p[idx + 1]
             target = 0.5 * (a + b)
+            over = free[idx, None]
+            target = np.where(over, v + OVER_RELAXATION * (target - v), target)
             last = idx == n - 2
             if last.any():
                 target[last] = np.concatenate([goal[:3] + tail_mm * normal, goal[3:]])
@@ -206,6 +224,8 @@ def relax_line_search(
                 sel = todo[moved]
                 p[idx[sel]] = v[sel] + f[moved, None] * (target[sel] - v[sel])
                 went = idx[sel]
+                free[idx] = False
+                free[went] = f[moved] == 1.0
                 settled[went] = False
                 settled[went - 1] = False
                 settled[np.minimum(went + 1, n - 1)] = False

@@ -340,7 +340,9 @@ def test_tilt_plan_post_processed_within_0_2_percent_of_the_optimum():
     from planning.planners.registry import plan
 
     suite, problem = _scenario("sixdof_tilt")
-    r = plan(problem, "improved-rrt-star", 0, orientation="plan", postprocessing=PostprocessConfig())
+    r = plan(
+        problem, "improved-rrt-star", 0, orientation="plan", postprocessing=PostprocessConfig()
+    )
     x = r.path.configurations
     ctx = Context(problem, CommonConfig(), "plan")
     assert suite["lower_mm"] <= path_length(x) <= 1.002 * suite["optimum_mm"]
@@ -348,3 +350,53 @@ def test_tilt_plan_post_processed_within_0_2_percent_of_the_optimum():
     normal = docking_direction(ctx)
     d = x[-2, :3] - x[-1, :3]
     assert np.array_equal(x[-2, 3:], x[-1, 3:]) and float(d @ normal) >= MIN_TAIL_MM - 1e-12
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    pts=st.lists(st.floats(-50.0, 50.0), min_size=18, max_size=18),
+    t=st.floats(0.0, 2.0),
+)
+def test_a_move_up_to_twice_to_the_midpoint_never_lengthens_the_two_edges(pts, t):
+    """The over-relaxation's ground: ``g(v) = |v - a| + |b - v|`` is convex and
+    symmetric about the midpoint ``c``, so ``g(v + t (c - v)) <= g(v)`` for t in [0, 2]."""
+    from planning.planners.sixdof_polish import FRACTIONS, OVER_RELAXATION, _edges
+
+    a, b, v = (np.array(pts[i : i + 6]) for i in (0, 6, 12))
+    c = 0.5 * (a + b)
+    assert _edges(a, v + t * (c - v), b) <= _edges(a, v, b) + 1e-9
+    assert 0.0 < OVER_RELAXATION * float(FRACTIONS.max()) < 2.0
+
+
+class _Free(_Halfspace):
+    """A stand-in context in which every motion is valid, no bone (tail of MIN_TAIL_MM)."""
+
+    def __init__(self) -> None:
+        super().__init__(np.inf)
+        from types import SimpleNamespace
+
+        self.problem = SimpleNamespace(scene=SimpleNamespace(bone=None))
+
+
+def test_over_relaxation_straightens_a_free_run_in_fewer_sweeps(monkeypatch):
+    import planning.planners.sixdof_polish as sp
+
+    n = 24
+    s = np.linspace(0.0, 1.0, n)
+    x = np.zeros((n, 6))
+    x[:, 0] = 40.0 * s
+    x[1:-1, 1] = 3.0 * np.sin(3.0 * np.pi * s[1:-1])  # a wavy free run
+    normal = np.array([-1.0, 0.0, 0.0])
+    x[-2] = x[-1]
+    x[-2, :3] += 2.0 * normal  # a normal tail into the last vertex
+    lengths = {}
+    for omega in (1.0, sp.OVER_RELAXATION):
+        monkeypatch.setattr(sp, "OVER_RELAXATION", omega)
+        y = sp.relax_line_search(_Free(), x, normal, sweeps=sp.SWEEPS)  # type: ignore[arg-type]
+        assert np.array_equal(y[0], x[0]) and np.array_equal(y[-1], x[-1])
+        assert np.array_equal(y[-2, 3:], y[-1, 3:])  # the tail stays a translation
+        lengths[omega] = path_length(y)
+        assert lengths[omega] < path_length(x)
+    straight = float(np.linalg.norm(x[-1] - x[0]))
+    # over-relaxed, the same sweeps leave at most half the excess length
+    assert lengths[sp.OVER_RELAXATION] - straight < 0.5 * (lengths[1.0] - straight)
