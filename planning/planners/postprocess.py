@@ -336,11 +336,13 @@ def docked_run_config(cfg: PostprocessConfig) -> PostprocessConfig:
     """The settings of the head and tail runs of a docked 6-DOF path
     (:func:`postprocess`): ``cfg`` with at most :data:`DOCKED_ALTERNATIVES` other
     homotopy classes and a relaxation tolerance of at least :data:`DOCKED_TOLERANCE_MM`
-    (the 6-DOF polish follows and takes the path to the contact)."""
+    (the 6-DOF polish follows and takes the path to the contact), and at most
+    :data:`DOCKED_VIA_DIRECTIONS` via-point directions."""
     return replace(
         cfg,
         alternatives=min(cfg.alternatives, DOCKED_ALTERNATIVES),
         tolerance_mm=max(cfg.tolerance_mm, DOCKED_TOLERANCE_MM),
+        via_directions=min(cfg.via_directions, DOCKED_VIA_DIRECTIONS),
     )
 
 
@@ -349,6 +351,10 @@ DOCKED_ALTERNATIVES = 1
 via point (and the coupled orientation, always). sixdof_dock, seeds 0-19: the second and
 third via classes (rings through the far side, screened at 41-45 mm against the input's
 33-36 mm) never won and cost ~3 500 states per plan."""
+DOCKED_VIA_DIRECTIONS = 8
+"""Via-point directions (:func:`via_candidates`) of a docked 6-DOF run: with one class
+kept, rings 45 deg apart (sixdof_dock, seeds 0-19: mean 33.3327 mm against 33.3326 with
+16 directions, 13 200 states per plan against 14 500)."""
 DOCKED_TOLERANCE_MM = 1e-2
 """Relaxation tolerance of a docked 6-DOF run: its sweeps stop when one gains less than
 this; :func:`~planning.planners.sixdof_polish.polish_docked` relaxes on afterwards."""

@@ -308,6 +308,7 @@ def test_docked_run_leaves_a_part_that_shortcuts_to_one_motion(monkeypatch):
     cfg = pp.docked_run_config(pp.PostprocessConfig())
     assert cfg.alternatives == pp.DOCKED_ALTERNATIVES
     assert cfg.tolerance_mm == pp.DOCKED_TOLERANCE_MM
+    assert cfg.via_directions == pp.DOCKED_VIA_DIRECTIONS
     assert pp.docked_run_config(pp.PostprocessConfig(alternatives=0)).alternatives == 0
     runs: list[int] = []
     real = pp._postprocess_run
