@@ -369,7 +369,9 @@ def _docked_run(ctx: Context, q: FloatArray, cfg: PostprocessConfig) -> FloatArr
     s = shortcut(ctx, q)
     if s.shape[0] == 2:
         return s
-    return _postprocess_run(ctx, s, cfg)
+    # the part itself, not its shortcut: the run's coupled-orientation candidate is
+    # built on the part's own vertices
+    return _postprocess_run(ctx, q, cfg)
 
 
 def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArray:
@@ -381,7 +383,8 @@ def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArr
     by :func:`with_docking_tail` when missing) is post-processed apart from the
     rest, so shortcuts never merge the final approach with the rotation; its last
     edge, when a translation along the contact normal, is kept as it is. Both parts
-    with :func:`docked_run_config` (fewer homotopy classes, a coarser tolerance), and
+    with :func:`docked_run_config` (fewer homotopy classes and via directions, a coarser
+    tolerance), and
     a part that shortcuts to one motion is left at that (:func:`_docked_run`). Then
     :func:`~planning.planners.sixdof_polish.polish_docked`, unless the context's
     deadline has passed (:meth:`Context.timed_out`).
