@@ -383,11 +383,13 @@ def docked_run_config(cfg: PostprocessConfig) -> PostprocessConfig:
     """The settings of the head and tail runs of a docked 6-DOF path
     (:func:`postprocess`): ``cfg`` with at most :data:`DOCKED_ALTERNATIVES` other
     homotopy classes and a relaxation tolerance of at least :data:`DOCKED_TOLERANCE_MM`
-    (the 6-DOF polish follows and takes the path to the contact)."""
+    (the 6-DOF polish follows and takes the path to the contact), and at most
+    :data:`DOCKED_VIA_DIRECTIONS` via-point directions."""
     return replace(
         cfg,
         alternatives=min(cfg.alternatives, DOCKED_ALTERNATIVES),
         tolerance_mm=max(cfg.tolerance_mm, DOCKED_TOLERANCE_MM),
+        via_directions=min(cfg.via_directions, DOCKED_VIA_DIRECTIONS),
     )
 
 
@@ -396,6 +398,10 @@ DOCKED_ALTERNATIVES = 1
 via point (and the coupled orientation, always). sixdof_dock, seeds 0-19: the second and
 third via classes (rings through the far side, screened at 41-45 mm against the input's
 33-36 mm) never won and cost ~3 500 states per plan."""
+DOCKED_VIA_DIRECTIONS = 8
+"""Via-point directions (:func:`via_candidates`) of a docked 6-DOF run: with one class
+kept, rings 45 deg apart (sixdof_dock, seeds 0-19: mean 33.3327 mm against 33.3326 with
+16 directions, 13 200 states per plan against 14 500)."""
 DOCKED_TOLERANCE_MM = 1e-2
 """Relaxation tolerance of a docked 6-DOF run: its sweeps stop when one gains less than
 this; :func:`~planning.planners.sixdof_polish.polish_docked` relaxes on afterwards."""
@@ -410,7 +416,9 @@ def _docked_run(ctx: Context, q: FloatArray, cfg: PostprocessConfig) -> FloatArr
     s = shortcut(ctx, q)
     if s.shape[0] == 2:
         return s
-    return _postprocess_run(ctx, s, cfg)
+    # the part itself, not its shortcut: the run's coupled-orientation candidate is
+    # built on the part's own vertices
+    return _postprocess_run(ctx, q, cfg)
 
 
 def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArray:
@@ -422,7 +430,8 @@ def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArr
     by :func:`with_docking_tail` when missing) is post-processed apart from the
     rest, so shortcuts never merge the final approach with the rotation; its last
     edge, when a translation along the contact normal, is kept as it is. Both parts
-    with :func:`docked_run_config` (fewer homotopy classes, a coarser tolerance), and
+    with :func:`docked_run_config` (fewer homotopy classes and via directions, a coarser
+    tolerance), and
     a part that shortcuts to one motion is left at that (:func:`_docked_run`). Then
     :func:`~planning.planners.sixdof_polish.polish_docked`, unless the context's
     deadline has passed (:meth:`Context.timed_out`).
