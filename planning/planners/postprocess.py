@@ -19,6 +19,15 @@ Steps
 3. **Polish** (``polish``): one more densify-relax-shortcut where a rejected vertex
    may still move a single position coordinate when that shortens its edges.
 
+Cost. A validator call costs far more than a motion in it (on the suite's solid
+fragment ~0.12 ms for a call the cones certify, ~0.4 ms for one that needs the
+grid, against 3-10 us per further motion in the same call), so the work is batched:
+several paths (the candidate classes, the finalists) are relaxed in lockstep, one
+call per half-sweep for all of them (:func:`relax_many`, the same result as one by
+one), and the shortcuts after a relaxation are ``taut`` (:func:`shortcut`: one call
+for all chords ``i -> i + 2`` first, so a vertex that cannot see two ahead costs no
+call of its own).
+
 Everything works on configurations ``x`` (:mod:`planning.planners.base`): in
 orientation "interpolate" positions, whose rotations follow through the progress
 coupling, so a moved vertex keeps a consistent orientation; in "plan" position and

@@ -10,7 +10,10 @@ One iteration (paper Algorithm 1 without the two improvements):
 5. choose-parent: among the nodes within ``rewire_radius_mm`` (r; in orientation
    "plan" ``Context.ball_radius(n, r)``, the d-dimensional RRT* radius capped by r), the one giving
    ``x_new`` the lowest cost through a valid motion;
-6. rewire: nodes within r that get cheaper through ``x_new`` (valid motion) are re-parented;
+6. rewire: nodes within r that get cheaper through ``x_new`` (valid motion) are re-parented
+   (steps 4-6 check only the motions that can change their outcome:
+   :func:`_choose_parent_and_rewire`; a new node the validator's cheap screen proves
+   invalid ends the iteration before them);
 7. stop when ``|x_new - x_goal| < u`` (the goal tolerance, in the configuration
    metric, so in "plan" the rotation must be close too) and the final motion to
    the goal is valid; the goal becomes the last node of the path.
