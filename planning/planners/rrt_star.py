@@ -193,17 +193,20 @@ def _choose_parent_and_rewire(
     distances of all nodes to ``x_new``. The result is that of checking every near
     node's motion (the parent: the valid one of least ``cost + d``, the first in
     ``near``'s order among equals; rewired: the valid others that get cheaper through
-    ``x_new``), but only the motions that can change it are checked, in two batches
-    (motions are symmetric, so one check serves choose-parent and rewire alike):
-
-    1. the nearest's (it must be valid) and those of the nodes no more expensive
-       through ``x_new`` than the nearest, which are all the parent can be;
-    2. of the rest, those of the nodes that would get cheaper through the parent.
+    ``x_new``), but only the motions that can change it are checked, in one batch
+    (a validator call costs far more than a further motion in it; motions are
+    symmetric, so one check serves choose-parent and rewire alike): the nearest's
+    (it must be valid), those of the nodes no more expensive through ``x_new`` than
+    the nearest (all the parent can be), and those of the nodes that would get
+    cheaper through ``x_new`` at the least of those costs (all that can be rewired:
+    the parent's cost is no less).
     """
     via = tree.cost[near] + d[near]
     at = int(np.flatnonzero(near == i_near)[0])
     first = via <= via[at]
     first[at] = True
+    low = float(via[first].min())
+    first |= low + d[near] < tree.cost[near] - 1e-12
     ok = np.zeros(near.size, dtype=bool)
     ok[first] = ctx.motions_valid(tree.pos[near[first]], x_new)
     if not ok[at]:
@@ -214,7 +217,7 @@ def _choose_parent_and_rewire(
     gain = best_cost + d[near] < tree.cost[near] - 1e-12
     gain[pick] = False
     ask = gain & ~first
-    if ask.any():
+    if ask.any():  # pragma: no cover - the batch holds every node that can gain
         ok[ask] = ctx.motions_valid(tree.pos[near[ask]], x_new)
     return best, best_cost, near[gain & ok]
 
