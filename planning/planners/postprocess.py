@@ -446,6 +446,10 @@ SCREEN_SLACK = 0.002
 times the input class's."""
 
 
+VIA_RANKS_PER_BATCH = 3
+""":func:`via_candidates` checks this many via points of each direction per batch."""
+
+
 def via_candidates(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> list[FloatArray]:
     """Two-edge paths ``x_0 -> v -> x_N`` in other homotopy classes, shortest first.
 
@@ -485,25 +489,31 @@ def via_candidates(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> list[
     cost = np.sqrt(((v - a) ** 2).sum(axis=1)) + np.sqrt(((b - v) ** 2).sum(axis=1))
     keep = cost < 1.5 * _length(x)
     v, cost, d = v[keep], cost[keep], d[keep]
-    # per direction, its via points cheapest first; round k checks the k-th of every
-    # unresolved direction in one batch; a direction's first valid one is its choice
+    # per direction, its via points cheapest first; a round checks the next
+    # VIA_RANKS_PER_BATCH of every unresolved direction in one batch (a validator call
+    # costs far more than a motion in it); a direction's first valid one is its choice
     order = np.lexsort((cost, d))
     dsorted = d[order]
     first = np.searchsorted(dsorted, np.arange(cfg.via_directions))
     count = np.bincount(dsorted, minlength=cfg.via_directions)
     choice = np.full(cfg.via_directions, -1)
-    for k in range(int(count.max(initial=0))):
-        todo = np.flatnonzero((choice < 0) & (count > k))
+    for k0 in range(0, int(count.max(initial=0)), VIA_RANKS_PER_BATCH):
+        todo = np.flatnonzero((choice < 0) & (count > k0))
         if todo.size == 0:
             break
-        idx = order[first[todo] + k]
+        # (direction, rank) pairs of this round, rank-major
+        pairs = [(todo[count[todo] > k], k) for k in range(k0, k0 + VIA_RANKS_PER_BATCH)]
+        dirs = np.concatenate([t for t, _ in pairs])
+        idx = np.concatenate([order[first[t] + k] for t, k in pairs])
         m = idx.size
         ok = ctx.motions_valid(
             np.concatenate([np.broadcast_to(a, (m, a.size)), v[idx]]),
             np.concatenate([v[idx], np.broadcast_to(b, (m, b.size))]),
         )
-        good = ok[:m] & ok[m:]
-        choice[todo[good]] = idx[good]
+        good = np.flatnonzero(ok[:m] & ok[m:])
+        # the lowest valid rank of each direction (rank-major order: the first hit)
+        dirs_good, at = np.unique(dirs[good], return_index=True)
+        choice[dirs_good] = idx[good[at]]
     # cheapest directions first, at least 90 deg apart
     resolved = np.flatnonzero(choice >= 0)
     out: list[FloatArray] = []

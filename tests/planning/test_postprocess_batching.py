@@ -12,9 +12,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import planning.planners.postprocess as postprocess_module
 from app.commands.bench_suite import load_scenario
+from planning.planners import PostprocessConfig
 from planning.planners.base import CommonConfig, Context, Tree
-from planning.planners.postprocess import densify, relax, relax_many, shortcut
+from planning.planners.postprocess import densify, relax, relax_many, shortcut, via_candidates
 from planning.planners.rrt_star import _choose_parent_and_rewire
 
 SUITE = Path(__file__).resolve().parents[2] / "benchmarks" / "suite"
@@ -123,3 +125,23 @@ def test_lazy_choose_parent_and_rewire_equals_checking_every_near_node(ctx, seed
     got = _choose_parent_and_rewire(ctx, tree, near, i_near, d, x_new)
     assert got[0] == want[0] and got[1] == want[1]
     np.testing.assert_array_equal(got[2], want[2])
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.sampled_from([1.0, -1.0]), st.floats(0.0, 8.0), st.integers(6, 14))
+def test_via_candidates_do_not_depend_on_the_ranks_per_batch(ctx, side, lift_mm, n):
+    """Several ranks of via points per validator call pick, per direction, the same
+    first valid via point as one rank per call."""
+    x = relax(ctx, _around(ctx, side, lift_mm, n), 25, 1e-3)
+    cfg = PostprocessConfig()
+    want = None
+    for ranks in (1, 2, 3, 7):
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(postprocess_module, "VIA_RANKS_PER_BATCH", ranks)
+            got = via_candidates(ctx, x, cfg)
+        if want is None:
+            want = got
+            assert len(want) >= 1
+        assert len(got) == len(want)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, w)
