@@ -10,7 +10,10 @@ One iteration (paper Algorithm 1 without the two improvements):
 5. choose-parent: among the nodes within ``rewire_radius_mm`` (r; in orientation
    "plan" ``Context.ball_radius(n, r)``, the d-dimensional RRT* radius capped by r), the one giving
    ``x_new`` the lowest cost through a valid motion;
-6. rewire: nodes within r that get cheaper through ``x_new`` (valid motion) are re-parented;
+6. rewire: nodes within r that get cheaper through ``x_new`` (valid motion) are re-parented
+   (steps 4-6 check only the motions that can change their outcome:
+   :func:`_choose_parent_and_rewire`; a new node the validator's cheap screen proves
+   invalid ends the iteration before them);
 7. stop when ``|x_new - x_goal| < u`` (the goal tolerance, in the configuration
    metric, so in "plan" the rotation must be close too) and the final motion to
    the goal is valid; the goal becomes the last node of the path.
@@ -190,17 +193,20 @@ def _choose_parent_and_rewire(
     distances of all nodes to ``x_new``. The result is that of checking every near
     node's motion (the parent: the valid one of least ``cost + d``, the first in
     ``near``'s order among equals; rewired: the valid others that get cheaper through
-    ``x_new``), but only the motions that can change it are checked, in two batches
-    (motions are symmetric, so one check serves choose-parent and rewire alike):
-
-    1. the nearest's (it must be valid) and those of the nodes no more expensive
-       through ``x_new`` than the nearest, which are all the parent can be;
-    2. of the rest, those of the nodes that would get cheaper through the parent.
+    ``x_new``), but only the motions that can change it are checked, in one batch
+    (a validator call costs far more than a further motion in it; motions are
+    symmetric, so one check serves choose-parent and rewire alike): the nearest's
+    (it must be valid), those of the nodes no more expensive through ``x_new`` than
+    the nearest (all the parent can be), and those of the nodes that would get
+    cheaper through ``x_new`` at the least of those costs (all that can be rewired:
+    the parent's cost is no less).
     """
     via = tree.cost[near] + d[near]
     at = int(np.flatnonzero(near == i_near)[0])
     first = via <= via[at]
     first[at] = True
+    low = float(via[first].min())
+    first |= low + d[near] < tree.cost[near] - 1e-12
     ok = np.zeros(near.size, dtype=bool)
     ok[first] = ctx.motions_valid(tree.pos[near[first]], x_new)
     if not ok[at]:
@@ -211,7 +217,7 @@ def _choose_parent_and_rewire(
     gain = best_cost + d[near] < tree.cost[near] - 1e-12
     gain[pick] = False
     ask = gain & ~first
-    if ask.any():
+    if ask.any():  # pragma: no cover - the batch holds every node that can gain
         ok[ask] = ctx.motions_valid(tree.pos[near[ask]], x_new)
     return best, best_cost, near[gain & ok]
 
