@@ -522,7 +522,7 @@ class Context:
             x1 = legacy[0]
         a = np.asarray(x0, dtype=float).reshape(-1, self.dim)
         b = np.asarray(x1, dtype=float).reshape(-1, self.dim)
-        if self._shared_end_invalid(a, b):
+        if self.shared_end_invalid(a, b):
             return np.zeros(max(a.shape[0], b.shape[0]), dtype=bool)
         if a.shape[0] != b.shape[0]:
             if a.shape[0] == 1:
@@ -575,7 +575,7 @@ class Context:
         finally:
             sv.recall_next(False)
 
-    def _shared_end_invalid(self, a: FloatArray, b: FloatArray) -> bool:
+    def shared_end_invalid(self, a: FloatArray, b: FloatArray) -> bool:
         """Whether the end all motions ``a -> b`` share (one side a single row, as a
         tree planner's new node) is proven invalid by the validator's cheap screen
         (:meth:`~planning.validity.StateValidator.screen_invalid`): then every motion

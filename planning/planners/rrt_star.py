@@ -145,7 +145,7 @@ def grow_rrt_star(
             continue
         # a new node the validator's cheap screen proves invalid fails every motion
         # (the nearest's first): the iteration ends as the full check would end it
-        if ctx._shared_end_invalid(x_new[None], x_new[None]):
+        if ctx.shared_end_invalid(x_new[None], x_new[None]):
             if feedback is not None:
                 feedback(False)
             continue
