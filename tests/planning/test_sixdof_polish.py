@@ -238,19 +238,7 @@ def test_docking_tail_is_joined_from_the_vertex_before_the_goal_when_needed():
 
     _, problem = _scenario("sixdof_dock")
     ctx = Context(problem, CommonConfig(), "plan")
-    g = ctx.goal_x
-    x = np.array(
-        [
-            [23.0, 0.0, 612.0, 0.0, 0.0, 0.0],
-            [22.432, 2.813, 609.315, -0.535, -0.261, -0.308],
-            [19.492, 7.219, 602.546, -0.518, -0.515, -0.761],
-            [19.115, 7.392, 600.701, -0.467, -0.534, -0.794],
-            np.r_[14.948, 3.345, 594.94, g[3:]],
-            np.r_[7.089, 1.737, 595.074, g[3:]],
-            np.r_[0.0, 0.0, 596.0, g[3:]],
-            g,
-        ]
-    )
+    x = _dock_path(ctx)
     assert ctx.motions_valid(x[:-1], x[1:]).all()
     normal = docking_direction(ctx)
     y = with_docking_tail(ctx, x)

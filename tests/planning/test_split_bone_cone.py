@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tilt_support import dense_ok, on_curve
 
 from app.commands.bench_suite import load_scenario
 from app.schemas.case import load_case
@@ -169,32 +170,11 @@ def test_mesh_fragment_has_no_split():
     assert sv.near_part_mm is None
 
 
-R_MM = 10.0  # sixdof_tilt's fragment radius, its chart weight
-TILT0 = np.deg2rad(40.0)
-
-
 def _ctx(split: bool = True) -> Context:
     ctx = Context(TILT, CommonConfig(), "plan")
     if not split:  # the whole-fragment cone (before the split)
         ctx.validator.states.near_part_mm = None
     return ctx
-
-
-def on_curve(u_mm: np.ndarray, below_mm: float, y_mm: float = 0.0) -> np.ndarray:
-    """``(N, 6)`` configurations turning about x with the rim point ``below_mm`` under
-    the bone's end face (as in test_subgrid_motion_check)."""
-    u = np.asarray(u_mm, dtype=float)
-    out = np.zeros((u.size, 6))
-    out[:, 1] = y_mm
-    out[:, 2] = 600.0 - R_MM * np.sin(u / R_MM) - below_mm
-    out[:, 3] = u - R_MM * TILT0
-    return out
-
-
-def dense_ok(ctx: Context, a: np.ndarray, b: np.ndarray, n: int = 401) -> bool:
-    f = np.linspace(0.0, 1.0, n)[:, None]
-    p, r = ctx.poses(a + f * (b - a))
-    return bool(margins_ok(ctx.validator.states.margins(p, r)).all())
 
 
 def test_split_cone_checks_near_contact_turning_with_fewer_states(monkeypatch):

@@ -11,46 +11,21 @@ within the stated bound.
 from __future__ import annotations
 
 from itertools import pairwise
-from pathlib import Path
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tilt_support import PROBLEM, R_MM, count_margin_calls, dense_ok, on_curve
 
-from app.commands.bench_suite import load_scenario
 from planning import validity
 from planning.planners.base import CommonConfig, Context
-from planning.validity import SUBGRID_DEPTH, margins_ok
-
-SUITE = Path(__file__).resolve().parents[2] / "benchmarks" / "suite"
-PROBLEM = load_scenario(SUITE / "sixdof_tilt.json").problem
-R_MM = 10.0  # the fragment radius, the chart weight
-TILT0 = np.deg2rad(40.0)  # the start tilt about x
+from planning.validity import SUBGRID_DEPTH
 
 
 def _ctx(depth: int = SUBGRID_DEPTH) -> Context:
     ctx = Context(PROBLEM, CommonConfig(), "plan")
     ctx.validator.subgrid_depth = depth
     return ctx
-
-
-def on_curve(u_mm: np.ndarray, below_mm: float, y_mm: float = 0.0) -> np.ndarray:
-    """``(N, 6)`` configurations turning about x with the rim point ``below_mm`` under
-    the end face: tilt ``u / r``, height ``z = -r sin(u / r) - below`` over the face."""
-    u = np.asarray(u_mm, dtype=float)
-    z = 600.0 - R_MM * np.sin(u / R_MM) - below_mm
-    out = np.zeros((u.size, 6))
-    out[:, 1] = y_mm
-    out[:, 2] = z
-    out[:, 3] = u - R_MM * TILT0
-    return out
-
-
-def dense_ok(ctx: Context, a: np.ndarray, b: np.ndarray, n: int = 401) -> bool:
-    """Every one of ``n`` evenly spaced states of the chart line ``a -> b`` is valid."""
-    f = np.linspace(0.0, 1.0, n)[:, None]
-    p, r = ctx.poses(a + f * (b - a))
-    return bool(margins_ok(ctx.validator.states.margins(p, r)).all())
 
 
 def test_near_contact_turning_is_accepted_where_the_grid_alone_refuses_it():
@@ -113,14 +88,7 @@ def test_halving_levels_per_batch_decide_as_level_by_level(u0, du, below0, below
     outcomes, calls = [], []
     for k in (1, levels):
         ctx = _ctx()
-        count = [0]
-        margins = ctx.validator.states.margins
-
-        def counted(p, r, margins=margins, count=count):
-            count[0] += 1
-            return margins(p, r)
-
-        ctx.validator.states.margins = counted  # type: ignore[method-assign]
+        count = count_margin_calls(ctx)
         old = validity.HALVING_LEVELS
         validity.HALVING_LEVELS = k
         try:
@@ -139,14 +107,7 @@ def test_two_levels_per_batch_take_fewer_batches_near_contact(monkeypatch):
     for k in (1, 2):
         monkeypatch.setattr(validity, "HALVING_LEVELS", k)
         ctx = _ctx()
-        count = [0]
-        margins = ctx.validator.states.margins
-
-        def counted(p, r, margins=margins, count=count):
-            count[0] += 1
-            return margins(p, r)
-
-        monkeypatch.setattr(ctx.validator.states, "margins", counted)
+        count = count_margin_calls(ctx)
         assert ctx.motions_valid(a, b).all()
         calls[k] = count[0]
     assert calls[2] < calls[1]  # measured: 4 batches instead of 5
