@@ -1377,6 +1377,11 @@ MARGIN_COLUMNS = (
 )
 
 
+def _select(mask: np.ndarray, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The rows ``mask`` of each of several parallel arrays."""
+    return tuple(a[mask] for a in arrays)
+
+
 def margins_ok(m: FloatArray) -> np.ndarray:
     """``(N,)`` bool from :meth:`StateValidator.margins` rows (inclusive: ``>= 0``)."""
     return np.asarray((m[:, 0] >= 0.0) & (m[:, 2:] >= 0.0).all(axis=1))
@@ -1821,15 +1826,7 @@ class MotionValidator:
         """
         depth = np.zeros(own.size, dtype=int)  # the pieces' levels below the grid
         while own.size:
-            keep = alive[own]
-            own, fa, fb, ma, mb, depth = (
-                own[keep],
-                fa[keep],
-                fb[keep],
-                ma[keep],
-                mb[keep],
-                depth[keep],
-            )
+            own, fa, fb, ma, mb, depth = _select(alive[own], own, fa, fb, ma, mb, depth)
             if own.size == 0:
                 return
             # levels of this batch: HALVING_LEVELS, or fewer down to the finest level
@@ -1870,35 +1867,21 @@ class MotionValidator:
             pend_lo: list[np.ndarray] = []
             pend_level: list[np.ndarray] = []
             while node_piece.size:
-                # a failing node at the finest level fails its motion
-                mid = node_lo + node_w // 2
+                # a failing node at the finest level fails its motion; one at the
+                # batch's last level is halved in the next batch
                 at_cap = level >= self.subgrid_depth
                 alive[own[node_piece[at_cap]]] = False
-                go = ~at_cap
-                node_piece, node_lo, node_w, level, mid = (
-                    node_piece[go],
-                    node_lo[go],
-                    node_w[go],
-                    level[go],
-                    mid[go],
-                )
-                if node_piece.size == 0:
-                    break
-                bottom = node_w == 1  # the batch's last level: halved in the next batch
+                bottom = ~at_cap & (node_w == 1)
                 if bottom.any():
                     pend_piece.append(node_piece[bottom])
                     pend_lo.append(node_lo[bottom])
                     pend_level.append(level[bottom])
-                inner = ~bottom
-                node_piece, node_lo, node_w, level, mid = (
-                    node_piece[inner],
-                    node_lo[inner],
-                    node_w[inner],
-                    level[inner],
-                    mid[inner],
+                node_piece, node_lo, node_w, level = _select(
+                    ~at_cap & ~bottom, node_piece, node_lo, node_w, level
                 )
                 if node_piece.size == 0:
                     break
+                mid = node_lo + node_w // 2
                 # the midpoint must be valid
                 bad_mid = ~ok_in[row(node_piece, mid) - 2 * n]
                 alive[own[node_piece[bad_mid]]] = False
@@ -1907,8 +1890,9 @@ class MotionValidator:
                 c_lo = np.concatenate([node_lo, mid])
                 c_w = np.concatenate([node_w // 2, node_w // 2])
                 c_level = np.concatenate([level, level]) + 1
-                live = alive[own[c_piece]]
-                c_piece, c_lo, c_w, c_level = c_piece[live], c_lo[live], c_w[live], c_level[live]
+                c_piece, c_lo, c_w, c_level = _select(
+                    alive[own[c_piece]], c_piece, c_lo, c_w, c_level
+                )
                 part = (fb[c_piece] - fa[c_piece]) * c_w / span[c_piece]
                 o = own[c_piece]
                 fa_own = None if fang is None else fang[o] * part
@@ -1920,13 +1904,7 @@ class MotionValidator:
                     False,
                     fragment_angle_rad=fa_own,
                 )
-                fail = ~solid
-                node_piece, node_lo, node_w, level = (
-                    c_piece[fail],
-                    c_lo[fail],
-                    c_w[fail],
-                    c_level[fail],
-                )
+                node_piece, node_lo, node_w, level = _select(~solid, c_piece, c_lo, c_w, c_level)
             if not pend_piece:
                 return
             # the pending nodes are the next batch's pieces
