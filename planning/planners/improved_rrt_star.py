@@ -31,6 +31,24 @@ again: in 6-D the slab's samples make the nodes nearest the goal (e.g. a fragmen
 turned early and jammed beside the bone on ``benchmarks/suite/sixdof_dock.json``)
 the nearest node of almost every sample, and the re-shrinking slab keeps them so.
 
+Two more additions, orientation "plan" only (6-DOF; "interpolate" is the paper's loop):
+
+* **Blocked goal weight.** Eq. 6 decays ``xi`` with the iteration count alone
+  (``xi_K ~ xi_0 exp(-K^2 / (2 attempt_max))``: still 0.18 at K = 100). In 6-D the
+  start is often jammed, e.g. a bayonet overlap beside the bone, where every step
+  with a goal component hits the bone until the fragment has pulled out to length;
+  the weighted extension keeps pulling into it. So each iteration that adds no node
+  also multiplies ``xi`` by ``blocked_xi_factor`` (0.5): a blocked goal direction
+  stops steering the random extensions. On ``benchmarks/suite/sixdof_dock.json``
+  the tree's iterations went from a median 186 to 80 (20 seeds).
+* **Goal connect.** A goal-biased node goes on towards the goal (the docking approach
+  pose) in up to ``goal_connect_steps`` (8) more rotation-first steps, the chain
+  checked in one validator call and its valid prefix added as a chain
+  (:func:`planning.planners.rrt_star._connect`), as RRT-Connect's CONNECT does: the
+  last stretch, once clear, costs one iteration instead of one per step. With both,
+  the dock's iterations are a median 28 (the states checked 4000 -> 1030); the
+  tilt's paths are unchanged.
+
 Orientation "plan" (6-DOF, :mod:`planning.planners.base`): configurations are
 ``[position, r rotvec]``; the sampling constraint applies to the position part as
 above (the axial slab), the rotation part is uniform in its box; the target bias
@@ -89,6 +107,13 @@ class ImprovedRRTStarConfig:
     dock_approach_mm : float in [0, 100]
         Orientation "plan", docked goal: plan to the approach pose this far back along
         the contact normal, then dock straight (module docstring); 0 disables.
+    goal_connect_steps : int in [0, 1000]
+        Orientation "plan": a goal-biased node goes on towards the goal in up to this
+        many more steps, one validator call (module docstring, "Goal connect"); 0
+        disables. Orientation "interpolate" is the paper's loop whatever the value.
+    blocked_xi_factor : float in (0, 1]
+        Orientation "plan": each iteration that adds no node also multiplies the goal
+        weight ``xi`` by this (module docstring, "Blocked goal weight"); 1 disables.
     """
 
     step_mm: float = 2.0
@@ -101,6 +126,8 @@ class ImprovedRRTStarConfig:
     max_resample_batches: int = 1000
     stall_reset_iterations: int = 25
     dock_approach_mm: float = 4.0
+    goal_connect_steps: int = 8
+    blocked_xi_factor: float = 0.5
     common: CommonConfig = field(default_factory=CommonConfig)
 
     def __post_init__(self) -> None:
@@ -108,6 +135,8 @@ class ImprovedRRTStarConfig:
         bounded("max_resample_batches", self.max_resample_batches, 1, 10**6)
         bounded("stall_reset_iterations", self.stall_reset_iterations, 0, 10**6)
         bounded("dock_approach_mm", self.dock_approach_mm, 0.0, 100.0)
+        bounded("goal_connect_steps", self.goal_connect_steps, 0, 1000)
+        bounded("blocked_xi_factor", self.blocked_xi_factor, 0.0, 1.0, low_open=True)
         self.as_rrt_star()  # validates the shared fields
 
     def as_rrt_star(self) -> RRTStarConfig:
@@ -251,6 +280,8 @@ def improved_rrt_star(
         return np.asarray(x_near + min(cfg.step_mm, dr) * direction, dtype=float)
 
     def feedback(added: bool) -> None:
+        if ctx.planned and not added:
+            state["xi"] *= cfg.blocked_xi_factor  # blocked goal weight (6-DOF)
         state["stalled"] = 0.0 if added else state["stalled"] + 1.0
         if added:
             state["explore"] = 0.0
@@ -262,7 +293,15 @@ def improved_rrt_star(
             state["explore"] = 1.0 if ctx.planned else 0.0
 
     result = grow_rrt_star(
-        ctx, name, seed, cfg.as_rrt_star(), target, extend, feedback, approach=approach
+        ctx,
+        name,
+        seed,
+        cfg.as_rrt_star(),
+        target,
+        extend,
+        feedback,
+        approach=approach,
+        connect_steps=cfg.goal_connect_steps if ctx.planned else 0,
     )
     if sampler.resets:
         result = dataclasses.replace(

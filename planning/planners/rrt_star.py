@@ -115,10 +115,16 @@ def grow_rrt_star(
     extend: Extend,
     feedback: Callable[[bool], None] | None = None,
     approach: FloatArray | None = None,
+    connect_steps: int = 0,
 ) -> PlanResult:
     """The RRT* loop shared by RRT* and improved RRT* (see the module docstring).
 
     ``feedback(added)`` is told after every iteration whether it added a node.
+    ``connect_steps`` : int
+        Goal connect (improved RRT* in orientation "plan"): a goal-biased iteration
+        whose node is added goes on towards the goal (or ``approach``) in up to this
+        many more :meth:`~planning.planners.base.Context.steer_to_goal` steps, see
+        :func:`_connect`. 0 (RRT*'s and the paper's loop) disables.
     ``approach`` : (dim,) float, optional
         A configuration whose motion to the goal the caller has checked valid (a
         docking approach pose, :func:`planning.planners.improved_rrt_star.docking_approach`):
@@ -161,6 +167,8 @@ def grow_rrt_star(
         new = tree.add(x_new, best, best_cost)
         for j in rew:
             tree.reparent(int(j), new, best_cost + float(d[j]))
+        if is_goal and connect_steps > 0:
+            new, x_new = _connect(ctx, tree, new, goal, cfg.step_mm, connect_steps)
         # stop within u of the goal; the final connection is part of the path
         gap = float(np.sqrt(np.sum((x_new - goal) ** 2)))
         if gap < u:
@@ -168,7 +176,7 @@ def grow_rrt_star(
                 leaf = new
             elif ctx.motions_valid(x_new, goal)[0]:
                 to_goal = float(ctx.metric(x_new, goal))
-                leaf = tree.add(goal, new, best_cost + to_goal)
+                leaf = tree.add(goal, new, float(tree.cost[new]) + to_goal)
             if leaf >= 0 and approach is not None:
                 to_goal = float(ctx.metric(tree.pos[leaf], ctx.goal_x))
                 leaf = tree.add(ctx.goal_x, leaf, float(tree.cost[leaf]) + to_goal)
@@ -176,6 +184,39 @@ def grow_rrt_star(
                 status = Status.EXACT
                 break
     return tree_result(ctx, name, seed, tree, leaf, status, k, cfg.attempt_max)
+
+
+def _connect(
+    ctx: Context, tree: Tree, node: int, goal: FloatArray, step_mm: float, steps: int
+) -> tuple[int, FloatArray]:
+    """Go on from ``node`` towards ``goal``: ``(last node added, its configuration)``.
+
+    The chain of up to ``steps`` goal steps (``Context.steer_to_goal``, each at most
+    ``step_mm``; it stops at the goal) is checked in one validator call, and its
+    valid prefix (up to the first invalid motion) is added, each node the child of
+    the one before at its cost along the chain. The chain's nodes get no
+    choose-parent or rewiring of their own (later nodes may still rewire them), so
+    the tree's costs stay exact; the raw path may be a little longer than RRT*
+    would make it, which the post-processing takes out. Batching the chain keeps
+    it at one validator call: a call costs 0.1-0.8 ms, each further motion in it
+    some microseconds.
+    """
+    chain = [np.array(tree.pos[node], dtype=float)]
+    for _ in range(steps):
+        nxt = ctx.steer_to_goal(chain[-1], step_mm, goal)
+        if float(np.sum((nxt - chain[-1]) ** 2)) < 1e-18:
+            break
+        chain.append(nxt)
+    if len(chain) == 1:
+        return node, chain[0]
+    c = np.asarray(chain)
+    ok = ctx.motions_valid(c[:-1], c[1:])
+    m = len(ok) if bool(ok.all()) else int(np.argmin(ok))
+    cost = float(tree.cost[node])
+    for i in range(m):
+        cost += float(ctx.metric(c[i], c[i + 1]))
+        node = tree.add(c[i + 1], node, cost)
+    return node, c[m]
 
 
 def _choose_parent_and_rewire(
