@@ -1936,8 +1936,9 @@ class MotionValidator:
         constant ``L`` (rod length: ``delta``; rod gap: ``2 delta``; hinge angles:
         ``(pi / 2) delta / l_low`` (+ ``angle`` on the platform side), ``l_low`` a lower
         bound of the rod lengths; fragment-sphere clearance: the fragment bound
-        ``reach``; bone clearance: ``reach`` away from the dock zones (see the code:
-        inside them the bone is judged at the samples, as docking contact is); rods
+        ``reach``; bone clearance: ``reach``, plus ``DOCKING_TAPER |dp|`` near the
+        dock points (the required margin tapers with the reference point's distance
+        from them); rods
         and rings against fixed obstacles: ``delta`` (a rod point is a convex
         combination of its fixed base joint and its platform joint; with rings
         modelled ``rho_p`` includes the moving ring's outer radius); rods against the
@@ -1946,7 +1947,8 @@ class MotionValidator:
         Motions that fail the certificate are sampled instead, and every sampled
         interval must pass the same test (``contact=False``: a sampled interval that
         touches the bone within the contact tolerance, as docking does, is judged by
-        its samples alone; every other interval by the cone). ``contact`` may be an
+        its samples alone -- with a bone safety distance only at a dock point, where
+        the margin tapers to 0; every other interval by the cone). ``contact`` may be an
         ``(M,)`` bool array: ``False`` rows are grid steps, ``True`` rows whole intervals.
         ``fragment_angle_rad`` (default ``angle_rad``): the angle through which the
         fragment's axis turns, for its cones (``reach = |dp| + rho_f *
@@ -1990,11 +1992,10 @@ class MotionValidator:
         axis_angle = angle_rad if fragment_angle_rad is None else fragment_angle_rad
         reach = move + rho_f * axis_angle
         robot &= m0[:, 5] + m1[:, 5] >= reach
-        # bone: the body moves at most ``reach``; away from the dock points the bone's
-        # margin is the full safety distance (a constant), so the cone is ``reach``.
-        # Near a dock point (reference point within margin / DOCKING_TAPER + |dp| of
-        # one at an end) the margin tapers and docking makes the clearance tight: there
-        # the bone is judged by the samples alone, like contact.
+        # bone: the body moves at most ``reach``. Near a dock point the required margin
+        # tapers, ``min(sd, T d)`` with ``d`` the reference point's distance from the
+        # dock point, which moves at most ``|dp|``: the margin column then changes by at
+        # most ``reach + T |dp|`` (T = 0 without dock points).
         # split into the near part (column 6 bounds its clearance too, the whole
         # fragment's being the smaller; its points lie within ``rho_near`` of the
         # origin, so they move at most ``move + rho_near * axis_angle``) and the far part
@@ -2002,20 +2003,33 @@ class MotionValidator:
         # by its own cone, so the whole fragment's does. With ``rho_near <= rho_f`` and
         # column 12 never below column 6 this accepts everything the whole-fragment
         # cone ``m0[6] + m1[6] >= reach`` does.
-        near_reach = move + self._near_part_radius_mm * axis_angle
-        bone_ok = (m0[:, 6] + m1[:, 6] >= near_reach) & (m0[:, 12] + m1[:, 12] >= reach)
         bone_sd = self.states._bone_sd
-        in_dock_zone = np.zeros(move.shape, dtype=bool)
-        if bone_sd > 0.0:
-            in_dock_zone = np.minimum(m0[:, 11], m1[:, 11]) < bone_sd / DOCKING_TAPER + move
-        bone_ok &= ~in_dock_zone
+        taper_rate: FloatArray | float = 0.0
+        if bone_sd > 0.0 and self.scene.dock_points_mm:
+            # the distance from the dock points stays >= (d0 + d1 - |dp|) / 2 along the
+            # motion; where that is beyond the taper zone the margin is the constant sd
+            rate = DOCKING_TAPER
+            in_zone = (m0[:, 11] + m1[:, 11] - move) / 2.0 < bone_sd / rate
+            taper_rate = np.where(in_zone, rate * move, 0.0)
+        near_reach = move + self._near_part_radius_mm * axis_angle + taper_rate
+        bone_ok = (m0[:, 6] + m1[:, 6] >= near_reach) & (
+            m0[:, 12] + m1[:, 12] >= reach + taper_rate
+        )
         sampled = ~np.asarray(contact, dtype=bool)
         if sampled.any():
-            # docking: an interval that touches the bone (an end within the contact
-            # tolerance) or lies in a dock zone is judged by its samples; every other
-            # interval by the cone
+            # contact: a sampled interval with an end in bone contact is judged by its
+            # samples (no rate bound can prove a margin that is 0 at an end). Contact
+            # means the bone itself: without a safety distance a zero margin is contact;
+            # with one, only at a dock point (``d`` = 0, where the taper takes the margin
+            # to 0). A margin of 0 elsewhere (a path pulled taut against the offset or the
+            # taper) is not contact and must be proven by the cone, so the planner's
+            # paths keep the clearance the certificate's dense samples find.
             touching = np.minimum(m0[:, 6], m1[:, 6]) <= 2.0 * self.states.contact_tolerance_mm
-            bone_ok |= sampled & (touching | in_dock_zone)
+            if bone_sd > 0.0:
+                touching &= (
+                    np.minimum(m0[:, 11], m1[:, 11]) <= 2.0 * self.states.contact_tolerance_mm
+                )
+            bone_ok |= sampled & touching
         solid = bone_ok
         # against the moving fragment the rods' and the fragment's motions add up
         robot &= m0[:, 8] + m1[:, 8] >= delta + reach
