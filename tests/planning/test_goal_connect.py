@@ -74,18 +74,23 @@ def test_interpolate_mode_is_the_papers_loop_whatever_the_settings():
 
 def test_the_jammed_dock_needs_fewer_iterations_and_stays_valid(dock):
     """Seeds 0-3 of sixdof_dock: the literal loop needs 150-200 iterations to leave the
-    start beside the bone, the defaults a few dozen; every plan exact and valid."""
-    fewer = []
+    start beside the bone; the blocked goal weight (the default) fewer, with goal
+    connect a few dozen; every plan exact and valid."""
+    connect = dataclasses.replace(DEFAULT, goal_connect_steps=8)
+    ctx = Context(dock.problem, CommonConfig(), "plan")
     for seed in range(4):
-        a = plan(dock.problem, "improved-rrt-star", seed, config=LITERAL, orientation="plan")
-        b = plan(dock.problem, "improved-rrt-star", seed, config=DEFAULT, orientation="plan")
-        assert a.status is Status.EXACT and b.status is Status.EXACT
-        ctx = Context(dock.problem, CommonConfig(), "plan")
-        x = np.asarray(b.path.configurations)
-        assert np.array_equal(x[0], ctx.start_x) and np.array_equal(x[-1], ctx.goal_x)
-        assert ctx.motions_valid(x[:-1], x[1:]).all()
-        fewer.append(b.iterations < a.iterations / 2)
-    assert all(fewer)
+        runs = [
+            plan(dock.problem, "improved-rrt-star", seed, config=c, orientation="plan")
+            for c in (LITERAL, DEFAULT, connect)
+        ]
+        for r in runs:
+            assert r.status is Status.EXACT
+            x = np.asarray(r.path.configurations)
+            assert np.array_equal(x[0], ctx.start_x) and np.array_equal(x[-1], ctx.goal_x)
+            assert ctx.motions_valid(x[:-1], x[1:]).all()
+        literal, default, connected = (r.iterations for r in runs)
+        assert default < 0.8 * literal
+        assert connected < 0.5 * literal
 
 
 def test_post_processed_dock_plans_stay_exact(dock):
