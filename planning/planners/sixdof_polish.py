@@ -43,6 +43,7 @@ and returns the best valid path so far (never longer than its input).
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from planning.planners.base import Context
 from planning.scene import DOCKING_TAPER
@@ -279,7 +280,7 @@ def polish_docked(ctx: Context, x: FloatArray) -> FloatArray:
     a = float(d @ normal)
     if a <= 0.0 or np.linalg.norm(d - a * normal) > 1e-9 * max(1.0, a):
         return p
-    best = p
+    best = align_about_bone_axis(ctx, p)
     for edge_mm in EDGE_SCHEDULE_MM:
         if ctx.timed_out():
             break
@@ -296,6 +297,95 @@ def polish_docked(ctx: Context, x: FloatArray) -> FloatArray:
     if bool(ok.all()) or all(_is_edge_of(best[i], best[i + 1], p) for i in np.flatnonzero(~ok)):
         return best
     return p
+
+
+AXIS_MM = 1e-6
+"""A reference point within this distance of the bone axis has no azimuth about it."""
+
+
+def bone_axis_aligned(ctx: Context, x: FloatArray) -> FloatArray | None:
+    """The path's turning vertices swung about the bone axis into the ends' plane.
+
+    The fragment-bone clearance of a solid cylinder fragment (no mesh) depends only on
+    its axis line (reference point and axis direction, platform ``z``): the bone is a
+    cylinder about its own axis, so turning a pose rigidly about the bone axis keeps
+    it, and so does any twist of the fragment about its own axis. Every vertex
+    ``1 .. N - 3`` (the docking tail's vertex ``N - 2`` and the ends stay) whose
+    reference point lies off the bone axis is turned about it to the target azimuth -- the start's
+    when the goal lies on the axis (a docking goal on the end face's centre), the
+    goal's when the start does, else the two interpolated by the vertex's fraction of
+    the path's length -- keeping its distance from the axis and its height; its
+    rotation becomes the one with the turned fragment axis nearest its own (the
+    swing: the original rotation followed by the shortest turn of its axis; a vertex
+    whose axis is the bone's, e.g. at the goal rotation, keeps its rotation part bit
+    for bit, so a pure-translation run stays one). A path
+    that winds round the bone out of the plane of its ends (the way a raw 6-D plan
+    often passes it) so loses the detour; its clearance to the bone is unchanged, the
+    robot's conditions are not, so the caller validates the result.
+
+    Returns ``(N, dim)``, or ``None`` in orientation "interpolate", without a bone or
+    a cylinder fragment, when both ends lie on the bone axis, or when no vertex moves.
+    """
+    scene = ctx.problem.scene
+    bone, frag = scene.bone, scene.fragment
+    p = np.asarray(x, dtype=float)
+    if not ctx.planned or bone is None or frag is None or frag.mesh is not None:
+        return None
+    n = p.shape[0]
+    if n < 4:
+        return None
+    centre = np.asarray(bone.center_xy_mm, dtype=float)
+    rel = p[:, :2] - centre
+    rho = np.hypot(rel[:, 0], rel[:, 1])
+    phi = np.arctan2(rel[:, 1], rel[:, 0])
+    if rho[-1] <= AXIS_MM and rho[0] <= AXIS_MM:
+        return None
+    if rho[-1] <= AXIS_MM:
+        target = np.full(p.shape[0], phi[0])
+    elif rho[0] <= AXIS_MM:
+        target = np.full(p.shape[0], phi[-1])
+    else:
+        seg = np.sqrt((np.diff(p, axis=0) ** 2).sum(axis=1))
+        s = np.concatenate([[0.0], np.cumsum(seg)]) / max(float(seg.sum()), 1e-300)
+        turn = (phi[-1] - phi[0] + np.pi) % (2.0 * np.pi) - np.pi
+        target = phi[0] + s * turn
+    idx = np.arange(1, n - 2)
+    idx = idx[rho[idx] > AXIS_MM]
+    turn = (target[idx] - phi[idx] + np.pi) % (2.0 * np.pi) - np.pi
+    idx, turn = idx[turn != 0.0], turn[turn != 0.0]
+    if idx.size == 0:
+        return None
+    c, s_ = np.cos(turn), np.sin(turn)
+    q = np.array(p, dtype=float)
+    q[idx, 0] = centre[0] + c * rel[idx, 0] - s_ * rel[idx, 1]
+    q[idx, 1] = centre[1] + s_ * rel[idx, 0] + c * rel[idx, 1]
+    _, rot = ctx.poses(p[idx])
+    n0 = rot[:, :, 2]
+    n1 = np.stack([c * n0[:, 0] - s_ * n0[:, 1], s_ * n0[:, 0] + c * n0[:, 1], n0[:, 2]], axis=1)
+    # the shortest turn from n0 to n1: about n0 x n1 by their angle
+    axis = np.cross(n0, n1)
+    sin_a = np.linalg.norm(axis, axis=1)
+    ang = np.arctan2(sin_a, (n0 * n1).sum(axis=1))
+    nz = sin_a > 1e-15
+    if nz.any():
+        # an axis along the bone's keeps its rotation bit for bit (e.g. the goal's)
+        vec = axis[nz] / sin_a[nz, None] * ang[nz, None]
+        swung = Rotation.from_rotvec(vec).as_matrix().reshape(-1, 3, 3) @ rot[nz]
+        chart = np.asarray(ctx.problem.start.rotation, dtype=float).T[None] @ swung
+        v = Rotation.from_matrix(chart).as_rotvec().reshape(-1, 3)
+        q[idx[nz], 3:] = ctx.rotation_metric_mm_per_rad * v
+    return q
+
+
+def align_about_bone_axis(ctx: Context, x: FloatArray) -> FloatArray:
+    """:func:`bone_axis_aligned` when it is shorter and every edge is a valid motion
+    (one batch), else ``x``."""
+    q = bone_axis_aligned(ctx, x)
+    if q is None or path_length(q) >= path_length(x):
+        return np.asarray(x, dtype=float)
+    if not bool(ctx.motions_valid(q[:-1], q[1:]).all()):
+        return np.asarray(x, dtype=float)
+    return q
 
 
 def _is_edge_of(a: FloatArray, b: FloatArray, x: FloatArray) -> bool:
