@@ -43,6 +43,7 @@ import numpy as np
 
 from planning.planners.base import Context, bounded
 from planning.planners.sixdof_polish import polish_docked
+from planning.planners.verdicts import motions_valid, remembered
 from planning.units import FloatArray
 from planning.validity import MARGIN_COLUMNS
 
@@ -113,7 +114,7 @@ def shortcut(ctx: Context, p: FloatArray, taut: bool = False) -> FloatArray:
     n = p.shape[0]
     if n <= 2:
         return p
-    two = ctx.motions_valid(p[:-2], p[2:]) if taut else None
+    two = motions_valid(ctx, p[:-2], p[2:]) if taut else None
     keep = [0]
     i = 0
     while i < n - 1:
@@ -126,7 +127,7 @@ def shortcut(ctx: Context, p: FloatArray, taut: bool = False) -> FloatArray:
         else:
             js = np.arange(0)
         if js.size:
-            ok = ctx.motions_valid(np.broadcast_to(p[i], (js.size, p.shape[1])), p[js])
+            ok = motions_valid(ctx, np.broadcast_to(p[i], (js.size, p.shape[1])), p[js])
             if ok.any():
                 j = int(js[int(np.argmax(ok))])
         keep.append(j)
@@ -206,7 +207,8 @@ def relax_many(
                 work.append((k, idx, goal, cand))
             if not work:
                 continue
-            ok_all = ctx.motions_valid(
+            ok_all = motions_valid(
+                ctx,
                 np.concatenate([a for k, idx, _, c in work for a in (out[k][idx - 1], c)]),
                 np.concatenate([b for k, idx, _, c in work for b in (c, out[k][idx + 1])]),
             )
@@ -254,7 +256,7 @@ def straighten_coordinates(ctx: Context, p: FloatArray) -> FloatArray:
         s = np.concatenate([[0.0], np.cumsum(seg)]) / total
         q = np.array(p, dtype=float)
         q[1:-1, c] = p[0, c] + s[1:-1] * (p[-1, c] - p[0, c])
-        if _length(q) < _length(p) - 1e-12 and ctx.motions_valid(q[:-1], q[1:]).all():
+        if _length(q) < _length(p) - 1e-12 and motions_valid(ctx, q[:-1], q[1:]).all():
             p = q
     return p
 
@@ -284,7 +286,7 @@ def _coordinate_moves(
     if idx.size == 0:
         return
     m = idx.size
-    ok = ctx.motions_valid(np.concatenate([p[idx - 1], cand]), np.concatenate([cand, p[idx + 1]]))
+    ok = motions_valid(ctx, np.concatenate([p[idx - 1], cand]), np.concatenate([cand, p[idx + 1]]))
     good = ok[:m] & ok[m:]
     p[idx[good]] = cand[good]
     beta[idx[good], c] = np.minimum(1.0, beta[idx[good], c] * 2.0)
@@ -369,7 +371,7 @@ def with_docking_tail(ctx: Context, x: FloatArray) -> FloatArray:
             w = np.concatenate([ctx.goal_mm + a * normal, ctx.goal_x[3:]])
             starts = np.stack([x[j] for j in joins] + [w])
             ends = np.stack([w] * len(joins) + [x[-1]])
-            ok = ctx.motions_valid(starts, ends)
+            ok = motions_valid(ctx, starts, ends)
             if ok[-1]:
                 for j, good in zip(joins, ok[:-1], strict=True):
                     if good and not np.array_equal(x[j], w):
@@ -382,7 +384,7 @@ def with_docking_tail(ctx: Context, x: FloatArray) -> FloatArray:
     w = np.concatenate([x[-2, :3], ctx.goal_x[3:]])
     if np.array_equal(w, x[-1]) or np.array_equal(w, x[-2]):
         return x
-    ok = ctx.motions_valid(np.stack([x[-2], w]), np.stack([w, x[-1]]))
+    ok = motions_valid(ctx, np.stack([x[-2], w]), np.stack([w, x[-1]]))
     if not ok.all():
         return x
     return np.asarray(np.concatenate([x[:-1], w[None], x[-1:]]), dtype=float)
@@ -444,10 +446,21 @@ def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArr
     a part that shortcuts to one motion is left at that (:func:`_docked_run`). Then
     :func:`~planning.planners.sixdof_polish.polish_docked`, unless the context's
     deadline has passed (:meth:`Context.timed_out`).
+
+    Within one call the motion verdicts are remembered (:func:`~planning.planners.
+    verdicts.remembered`): a motion asked about again is answered without the
+    validator, with the same verdict.
     """
     p = np.asarray(x, dtype=float).reshape(-1, ctx.dim)
     if not cfg.enabled or p.shape[0] < 2:
         return p
+    with remembered(ctx):
+        return _postprocess(ctx, p, cfg)
+
+
+def _postprocess(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> FloatArray:
+    """:func:`postprocess` of ``(N, dim)``, ``N >= 2``, with the motion verdicts
+    remembered (:mod:`planning.planners.verdicts`)."""
     normal = docking_direction(ctx) if ctx.planned else None
     if normal is not None:
         p = with_docking_tail(ctx, p)
@@ -552,7 +565,8 @@ def via_candidates(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> list[
         dirs = np.concatenate([t for t, _ in pairs])
         idx = np.concatenate([order[first[t] + k] for t, k in pairs])
         m = idx.size
-        ok = ctx.motions_valid(
+        ok = motions_valid(
+            ctx,
             np.concatenate([np.broadcast_to(a, (m, a.size)), v[idx]]),
             np.concatenate([v[idx], np.broadcast_to(b, (m, b.size))]),
         )
@@ -627,7 +641,7 @@ def _coupled_candidate(ctx: Context, p: FloatArray) -> FloatArray | None:
     c = ctx.configurations(p[:, :3])
     # the run's own ends (a docked head run ends at the docking tail's start, not the goal)
     c[0], c[-1] = p[0], p[-1]
-    if not ctx.motions_valid(c[:-1], c[1:]).all():
+    if not motions_valid(ctx, c[:-1], c[1:]).all():
         return None
     return np.asarray(c, dtype=float)
 

@@ -46,6 +46,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from planning.planners.base import Context
+from planning.planners.verdicts import motions_valid
 from planning.scene import DOCKING_TAPER
 from planning.units import FloatArray
 
@@ -137,7 +138,7 @@ def _line_search(
         f = FRACTIONS[which]
         c = v[rows] + f[:, None] * (target[rows] - v[rows])
         k = rows.size
-        ok = ctx.motions_valid(np.concatenate([a[rows], c]), np.concatenate([c, b[rows]]))
+        ok = motions_valid(ctx, np.concatenate([a[rows], c]), np.concatenate([c, b[rows]]))
         return np.asarray(ok[:k] & ok[k:] & (_edges(a[rows], c, b[rows]) < two[rows]))
 
     rows = np.repeat(np.arange(m), coarse.size)
@@ -250,7 +251,7 @@ def prune(ctx: Context, x: FloatArray) -> FloatArray:
             idx = np.arange(first, n - 2, 2)
             if idx.size == 0:
                 continue
-            ok = ctx.motions_valid(p[idx - 1], p[idx + 1])
+            ok = motions_valid(ctx, p[idx - 1], p[idx + 1])
             if ok.any():
                 p = np.delete(p, idx[ok], axis=0)
                 removed = True
@@ -293,7 +294,7 @@ def polish_docked(ctx: Context, x: FloatArray) -> FloatArray:
         return p
     # the whole result once more, every edge in one batch: valid (or an edge of the
     # input, unchanged) and shorter, or the input
-    ok = ctx.motions_valid(best[:-1], best[1:])
+    ok = ctx.motions_valid(best[:-1], best[1:])  # the validator itself, not its memory
     if bool(ok.all()) or all(_is_edge_of(best[i], best[i + 1], p) for i in np.flatnonzero(~ok)):
         return best
     return p
@@ -383,7 +384,7 @@ def align_about_bone_axis(ctx: Context, x: FloatArray) -> FloatArray:
     q = bone_axis_aligned(ctx, x)
     if q is None or path_length(q) >= path_length(x):
         return np.asarray(x, dtype=float)
-    if not bool(ctx.motions_valid(q[:-1], q[1:]).all()):
+    if not bool(motions_valid(ctx, q[:-1], q[1:]).all()):
         return np.asarray(x, dtype=float)
     return q
 
@@ -410,7 +411,7 @@ def densify_to(ctx: Context, x: FloatArray, edge_mm: float) -> FloatArray:
             break
         mid = 0.5 * (q[long] + q[long + 1])
         m = long.size
-        ok = ctx.motions_valid(np.concatenate([q[long], mid]), np.concatenate([mid, q[long + 1]]))
+        ok = motions_valid(ctx, np.concatenate([q[long], mid]), np.concatenate([mid, q[long + 1]]))
         good = ok[:m] & ok[m:]
         if not good.any():
             break
