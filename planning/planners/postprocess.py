@@ -42,7 +42,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from planning.planners.base import Context, bounded
-from planning.planners.sixdof_polish import polish_docked
+from planning.planners.sixdof_polish import align_about_bone_axis, polish_docked
 from planning.planners.verdicts import motions_valid, remembered
 from planning.units import FloatArray
 from planning.validity import MARGIN_COLUMNS
@@ -393,57 +393,85 @@ def with_docking_tail(ctx: Context, x: FloatArray) -> FloatArray:
 def docked_run_config(cfg: PostprocessConfig) -> PostprocessConfig:
     """The settings of the head and tail runs of a docked 6-DOF path
     (:func:`postprocess`): ``cfg`` with at most :data:`DOCKED_ALTERNATIVES` other
-    homotopy classes and a relaxation tolerance of at least :data:`DOCKED_TOLERANCE_MM`
-    (the 6-DOF polish follows and takes the path to the contact), and at most
-    :data:`DOCKED_VIA_DIRECTIONS` via-point directions."""
+    homotopy classes, a relaxation tolerance of at least :data:`DOCKED_TOLERANCE_MM`,
+    at most :data:`DOCKED_VIA_DIRECTIONS` via-point directions and no generic polish
+    (:data:`DOCKED_POLISH`): the 6-DOF polish follows and takes the path to the
+    contact."""
     return replace(
         cfg,
         alternatives=min(cfg.alternatives, DOCKED_ALTERNATIVES),
         tolerance_mm=max(cfg.tolerance_mm, DOCKED_TOLERANCE_MM),
         via_directions=min(cfg.via_directions, DOCKED_VIA_DIRECTIONS),
+        polish=cfg.polish and DOCKED_POLISH,
     )
 
 
-DOCKED_ALTERNATIVES = 1
-"""Other homotopy classes (:func:`via_candidates`) a docked 6-DOF run tries: the cheapest
-via point (and the coupled orientation, always). sixdof_dock, seeds 0-19: the second and
-third via classes (rings through the far side, screened at 41-45 mm against the input's
-33-36 mm) never won and cost ~3 500 states per plan."""
+DOCKED_ALTERNATIVES = 0
+"""Other homotopy classes (:func:`via_candidates`, and the coupled orientation) a docked
+6-DOF run tries. None: with the path swung into the plane of its ends first
+(:func:`~planning.planners.sixdof_polish.align_about_bone_axis`) the input's class is
+the short one; sixdof_dock, seeds 0-29: mean 33.032 mm, max 33.414 with none against
+33.146 / 33.507 with one (the cheapest via point and the coupled orientation), at 60 %
+of the validator calls."""
 DOCKED_VIA_DIRECTIONS = 8
-"""Via-point directions (:func:`via_candidates`) of a docked 6-DOF run: with one class
-kept, rings 45 deg apart (sixdof_dock, seeds 0-19: mean 33.3327 mm against 33.3326 with
-16 directions, 13 200 states per plan against 14 500)."""
+"""Via-point directions (:func:`via_candidates`) of a docked 6-DOF run, when it tries
+other classes (:data:`DOCKED_ALTERNATIVES`): rings 45 deg apart."""
 DOCKED_TOLERANCE_MM = 1e-2
 """Relaxation tolerance of a docked 6-DOF run: its sweeps stop when one gains less than
 this; :func:`~planning.planners.sixdof_polish.polish_docked` relaxes on afterwards."""
+DOCKED_POLISH = False
+"""Whether a docked 6-DOF run ends with the generic polish (:class:`PostprocessConfig`
+``polish``: coordinate moves). No: the 6-DOF polish follows; sixdof_dock, seeds 0-29:
+mean 33.067 mm, max 33.416 without, 33.031 / 33.416 with, which costs a quarter of
+the post-processing's validator calls (one per path and coordinate per half-sweep)."""
 
 
 def _docked_run(ctx: Context, q: FloatArray, cfg: PostprocessConfig) -> FloatArray:
-    """:func:`_postprocess_run` of a docked path's head or tail ``(M, dim)`` (same ends),
-    unless it shortcuts to one motion: a straight motion is the shortest path between
-    its ends, no homotopy class or relaxation round can shorten it."""
-    if q.shape[0] <= 2:
-        return q
-    s = shortcut(ctx, q)
-    if s.shape[0] == 2:
-        return s
-    # the part itself, not its shortcut: the run's coupled-orientation candidate is
-    # built on the part's own vertices
-    return _postprocess_run(ctx, q, cfg)
+    """:func:`_docked_runs` of one part."""
+    return _docked_runs(ctx, [q], cfg)[0]
+
+
+def _docked_runs(ctx: Context, parts: list[FloatArray], cfg: PostprocessConfig) -> list[FloatArray]:
+    """:func:`_postprocess_run` of each of a docked path's parts (head, tail; each
+    ``(M, dim)``, the same ends), unless it shortcuts to one motion: a straight motion
+    is the shortest path between its ends, no homotopy class or relaxation round can
+    shorten it. Without other classes and the generic polish (the default
+    :func:`docked_run_config`) the parts' relaxation rounds run in lockstep
+    (:func:`_rounds_many`: one validator call per half-sweep for all of them), which
+    gives each part exactly what :func:`_postprocess_run` gives it alone."""
+    out = list(parts)
+    todo = []
+    for i, q in enumerate(parts):
+        if q.shape[0] > 2:
+            out[i] = shortcut(ctx, q)
+            if out[i].shape[0] > 2:
+                todo.append(i)
+    if cfg.alternatives or cfg.polish:
+        # the part itself, not its shortcut: the run's coupled-orientation candidate is
+        # built on the part's own vertices
+        for i in todo:
+            out[i] = _postprocess_run(ctx, parts[i], cfg)
+        return out
+    relaxed = _rounds_many(ctx, [out[i] for i in todo], cfg, cfg.rounds)
+    for i, r in zip(todo, relaxed, strict=True):
+        out[i] = shortcut(ctx, r, True)
+    return out
 
 
 def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArray:
     """The full post-processing pipeline on configurations ``(N, dim)``; returns
     ``(N', dim)`` with the same ends.
 
-    Orientation "plan" with a docked goal (:func:`docking_direction`): the path's
-    final pure-translation run (the docking tail, :func:`docking_tail_start`; made
-    by :func:`with_docking_tail` when missing) is post-processed apart from the
-    rest, so shortcuts never merge the final approach with the rotation; its last
-    edge, when a translation along the contact normal, is kept as it is. Both parts
-    with :func:`docked_run_config` (fewer homotopy classes and via directions, a coarser
-    tolerance), and
-    a part that shortcuts to one motion is left at that (:func:`_docked_run`). Then
+    Orientation "plan" with a docked goal (:func:`docking_direction`): the path gets
+    its docking tail (:func:`with_docking_tail`) and is swung about the bone axis into
+    the plane of its ends when that is shorter and valid
+    (:func:`~planning.planners.sixdof_polish.align_about_bone_axis`); its final
+    pure-translation run (the docking tail, :func:`docking_tail_start`) is
+    post-processed apart from the rest, so shortcuts never merge the final approach
+    with the rotation; its last edge, when a translation along the contact normal, is
+    kept as it is. Both parts with :func:`docked_run_config` (no other homotopy class,
+    no generic polish, a coarser tolerance), relaxed in lockstep, and a part that
+    shortcuts to one motion is left at that (:func:`_docked_runs`). Then
     :func:`~planning.planners.sixdof_polish.polish_docked`, unless the context's
     deadline has passed (:meth:`Context.timed_out`).
 
@@ -463,18 +491,15 @@ def _postprocess(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> FloatAr
     remembered (:mod:`planning.planners.verdicts`)."""
     normal = docking_direction(ctx) if ctx.planned else None
     if normal is not None:
-        p = with_docking_tail(ctx, p)
+        p = align_about_bone_axis(ctx, with_docking_tail(ctx, p))
         k = docking_tail_start(ctx, p)
         n = p.shape[0]
         if 0 < k < n - 1:
             run_cfg = docked_run_config(cfg)
-            head = _docked_run(ctx, p[: k + 1], run_cfg)
-            if k < n - 2 and _along(p[-2] - p[-1], normal):
-                # the run up to the normal tail's vertex, the tail kept as it is
-                run = _docked_run(ctx, p[k:-1], run_cfg)
-                tail = np.concatenate([run, p[-1:]])
-            else:
-                tail = _docked_run(ctx, p[k:], run_cfg)
+            # the run up to the normal tail's vertex, the tail kept as it is
+            kept = k < n - 2 and _along(p[-2] - p[-1], normal)
+            head, run = _docked_runs(ctx, [p[: k + 1], p[k:-1] if kept else p[k:]], run_cfg)
+            tail = np.concatenate([run, p[-1:]]) if kept else run
             joined = np.asarray(np.concatenate([head, tail[1:]]), dtype=float)
             if ctx.timed_out():
                 return joined

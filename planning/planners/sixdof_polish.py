@@ -15,8 +15,8 @@ works coarse to fine: for each edge length of :data:`EDGE_SCHEDULE_MM` the path 
    :data:`OVER_RELAXATION`, for a vertex whose last move was the full one), and for the
    tail vertex ``w`` the tail of :func:`min_tail_mm` (the two edges only shorten as the tail does,
    see there) -- by the largest fraction of :data:`FRACTIONS` whose two new motions
-   the validator accepts (two batches per half-sweep: the full move, then the smaller
-   fractions of the vertices it failed for), so vertices settle against the contact in
+   the validator accepts (one or two batches per half-sweep, see :func:`_line_search`),
+   so vertices settle against the contact in
    one sweep instead of halving a step size over many;
 3. **pruned** (:func:`prune`): vertices whose removal leaves a valid edge are dropped
    (non-adjacent ones at a time, batched; the tail stays),
@@ -66,8 +66,10 @@ per plan against 1.00058 in 15 400; sixdof_dock 33.333 mm in 14 500 against 33.3
 24 700)."""
 TOLERANCE_MM = 1e-4
 """A sweep must shorten the path by more than this for another to follow."""
-FRACTIONS = 2.0 ** -np.arange(7)
-"""Line-search fractions of a vertex's move towards its target (1 down to 1/64)."""
+FRACTIONS = 4.0 ** -np.arange(4)
+"""Line-search fractions of a vertex's move towards its target (1, 1/4, 1/16, 1/64;
+sixdof_dock, seeds 0-29: the same lengths as the seven powers of 1/2 to within 2e-3 mm
+on average, in 14 % fewer states)."""
 OVER_RELAXATION = 1.5
 """A vertex whose last move was the full one (clear of contact) moves towards ``v +
 OVER_RELAXATION (c - v)``, past the midpoint ``c`` of its neighbours ``a``, ``b``
@@ -110,58 +112,55 @@ def _edges(a: FloatArray, v: FloatArray, b: FloatArray) -> FloatArray:
     )
 
 
-COARSE_STRIDE = int(FRACTIONS.size)
-"""The line search checks every ``COARSE_STRIDE``-th fraction first, then the ones
-between (:func:`_line_search`). All of them: the full move (fraction 1) first, then
-the six smaller ones of the vertices it failed for, in one batch. Far from contact most
-vertices take the full move, so this checks fewer motions than a stride of 3 (1, 1/8,
-1/64 first): sixdof_tilt's polish 10 500 -> 4 800 states, the same path; sixdof_dock
-the same lengths (20 seeds)."""
-
-
 def _line_search(
-    ctx: Context, a: FloatArray, v: FloatArray, target: FloatArray, b: FloatArray
+    ctx: Context,
+    a: FloatArray,
+    v: FloatArray,
+    target: FloatArray,
+    b: FloatArray,
+    free: np.ndarray | None = None,
 ) -> FloatArray:
     """``(M,)`` the largest fraction ``f`` of :data:`FRACTIONS` (0 for none) for which
     ``c = v + f (target - v)`` has both motions ``a -> c -> b`` valid and
-    ``|c - a| + |b - c| < |v - a| + |b - v|``, found in two batches: the coarse
-    fractions (every :data:`COARSE_STRIDE`-th) first, then the ones between the largest
-    valid coarse one and the next coarse one above it. (Validity need not be monotone
-    in ``f``; the result is a valid fraction, not always the largest.)"""
+    ``|c - a| + |b - c| < |v - a| + |b - v|``, in at most two batches.
+
+    ``free`` ``(M,)`` bool (default none): the rows whose last move was the full one,
+    clear of contact, where the full move will most likely pass again. The first batch
+    checks their full move and every fraction of the other rows; the second the smaller
+    fractions of the free rows whose full move failed. A validator call costs about a
+    millisecond however few its motions (about 10 us per further state), so a row near
+    contact gets all its fractions in one call (sixdof_dock, seeds 0-29: 50 against 75
+    margin evaluations per plan with the full move first for every row, the same
+    paths), while a free row costs one motion pair instead of four (sixdof_tilt: 890
+    against 3 030 states in its relaxation)."""
     m = v.shape[0]
     nf = FRACTIONS.size
-    coarse = np.arange(0, nf, COARSE_STRIDE)
-    best = np.full(m, -1)
+    free = np.zeros(m, dtype=bool) if free is None else np.asarray(free, dtype=bool)
+    best = np.full(m, nf)
     two = _edges(a, v, b) - 1e-12
 
-    def check(rows: np.ndarray, which: np.ndarray) -> np.ndarray:
+    def check(rows: np.ndarray, which: np.ndarray) -> None:
+        if rows.size == 0:
+            return
         f = FRACTIONS[which]
         c = v[rows] + f[:, None] * (target[rows] - v[rows])
         k = rows.size
         ok = motions_valid(ctx, np.concatenate([a[rows], c]), np.concatenate([c, b[rows]]))
-        return np.asarray(ok[:k] & ok[k:] & (_edges(a[rows], c, b[rows]) < two[rows]))
+        good = ok[:k] & ok[k:] & (_edges(a[rows], c, b[rows]) < two[rows])
+        # the largest valid fraction of each row: its smallest index
+        np.minimum.at(best, rows[good], which[good])
 
-    rows = np.repeat(np.arange(m), coarse.size)
-    which = np.tile(coarse, m)
-    good = check(rows, which).reshape(m, coarse.size)
-    has = good.any(axis=1)
-    best[has] = coarse[np.argmax(good[has], axis=1)]
-    # between: the fractions above the largest valid coarse one, below the next coarse
-    upper = np.where(has, best, nf + COARSE_STRIDE - 1 - (nf - 1) % COARSE_STRIDE)
-    lower = upper - COARSE_STRIDE + 1
-    rows_l, which_l = [], []
-    for i in np.flatnonzero(upper > 0):
-        between = np.arange(max(lower[i], 0), min(upper[i], nf))
-        rows_l.append(np.full(between.size, i))
-        which_l.append(between)
-    if rows_l:
-        rows2, which2 = np.concatenate(rows_l), np.concatenate(which_l)
-        ok2 = check(rows2, which2)
-        # the largest valid fraction between: the smallest index
-        for i, j in zip(rows2[ok2][::-1], which2[ok2][::-1], strict=True):
-            best[i] = j
+    near = np.flatnonzero(~free)
+    first = np.flatnonzero(free)
+    check(
+        np.concatenate([first, np.repeat(near, nf)]),
+        np.concatenate([np.zeros(first.size, dtype=int), np.tile(np.arange(nf), near.size)]),
+    )
+    again = first[best[first] == nf]
+    check(np.repeat(again, nf - 1), np.tile(np.arange(1, nf), again.size))
     out = np.zeros(m)
-    out[best >= 0] = FRACTIONS[best[best >= 0]]
+    found = best < nf
+    out[found] = FRACTIONS[best[found]]
     return out
 
 
@@ -181,7 +180,7 @@ def relax_line_search(
     part) the target ``a =`` :func:`min_tail_mm` along the tail: its two edges
     ``|x_{N-3} - w| + a`` shrink with ``a`` (their derivative in ``a`` is
     ``1 - cos >= 0``), so the final edge stays a pure translation along the normal. The
-    line search (:func:`_line_search`, two batches) gives each vertex the largest
+    line search (:func:`_line_search`) gives each vertex the largest
     fraction ``f`` of :data:`FRACTIONS` for which ``v + f (c - v)`` has both new motions
     valid and shortens the two edges; by convexity of
     ``|v - a| + |v - b|`` no move lengthens the path. A vertex whose search found no
@@ -221,7 +220,7 @@ def relax_line_search(
             todo = np.flatnonzero(move > MIN_MOVE_MM)
             settled[idx] = True
             if todo.size:
-                f = _line_search(ctx, a[todo], v[todo], target[todo], b[todo])
+                f = _line_search(ctx, a[todo], v[todo], target[todo], b[todo], free[idx[todo]])
                 moved = f > 0.0
                 sel = todo[moved]
                 p[idx[sel]] = v[sel] + f[moved, None] * (target[sel] - v[sel])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -195,8 +196,8 @@ class _Halfspace:
 
 
 @settings(max_examples=60, deadline=None)
-@given(limit=st.floats(-0.5, 1.5), half_mm=st.floats(0.1, 3.0))
-def test_line_search_takes_the_largest_valid_fraction_in_two_batches(limit, half_mm):
+@given(limit=st.floats(-0.5, 1.5), half_mm=st.floats(0.1, 3.0), free=st.booleans())
+def test_line_search_takes_the_largest_valid_fraction_in_two_batches(limit, half_mm, free):
     from planning.planners.sixdof_polish import FRACTIONS, _line_search
 
     # v below the midpoint of a and b: moving up towards it shortens the two edges
@@ -205,11 +206,13 @@ def test_line_search_takes_the_largest_valid_fraction_in_two_batches(limit, half
     v = np.array([[0.0, 0.0, -1.0]])
     target = 0.5 * (a + b)
     ctx = _Halfspace(limit)
-    f = _line_search(ctx, a, v, target, b)  # type: ignore[arg-type]
-    assert ctx.calls <= 2
+    f = _line_search(ctx, a, v, target, b, np.array([free]))  # type: ignore[arg-type]
     candidate_z = -1.0 + FRACTIONS
     fits = FRACTIONS[candidate_z <= limit - 1.0]
     assert f[0] == (float(fits.max()) if fits.size else 0.0)
+    # a row near contact: every fraction in one call; a free row: its full move first,
+    # the smaller fractions in a second call only when the full move fails
+    assert ctx.calls == (2 if free and f[0] < 1.0 else 1)
 
 
 def test_prune_drops_collinear_vertices_keeps_the_tail_and_never_lengthens():
@@ -297,6 +300,7 @@ def test_docked_run_leaves_a_part_that_shortcuts_to_one_motion(monkeypatch):
     assert cfg.alternatives == pp.DOCKED_ALTERNATIVES
     assert cfg.tolerance_mm == pp.DOCKED_TOLERANCE_MM
     assert cfg.via_directions == pp.DOCKED_VIA_DIRECTIONS
+    assert cfg.polish is pp.DOCKED_POLISH
     assert pp.docked_run_config(pp.PostprocessConfig(alternatives=0)).alternatives == 0
     runs: list[int] = []
     real = pp._postprocess_run
@@ -309,17 +313,37 @@ def test_docked_run_leaves_a_part_that_shortcuts_to_one_motion(monkeypatch):
     # the translation run under the bone: collinear enough to be one motion
     part = np.stack([x[4], 0.5 * (x[4] + x[6]), x[6]])
     assert ctx.motions_valid(part[:1], part[-1:]).all()
-    y = pp._docked_run(ctx, part, cfg)
-    assert runs == [] and np.array_equal(y, part[[0, -1]])
-    assert np.array_equal(pp._docked_run(ctx, x[:2], cfg), x[:2])
-    # the turning head does not shortcut to one motion: the full run, same ends, valid
+    for k in (cfg, replace(cfg, alternatives=1, polish=True)):
+        y = pp._docked_run(ctx, part, k)
+        assert runs == [] and np.array_equal(y, part[[0, -1]])
+        assert np.array_equal(pp._docked_run(ctx, x[:2], k), x[:2])
+    # the turning head does not shortcut to one motion: the full run (with other
+    # classes or the generic polish), same ends, valid
     head = x[:5]
     assert not ctx.motions_valid(head[:1], head[-1:]).all()
-    y = pp._docked_run(ctx, head, cfg)
+    y = pp._docked_run(ctx, head, replace(cfg, alternatives=1))
     assert len(runs) == 1
     assert np.array_equal(y[0], head[0]) and np.array_equal(y[-1], head[-1])
     assert ctx.motions_valid(y[:-1], y[1:]).all()
     assert path_length(y) <= path_length(head) + 1e-12
+
+
+def test_docked_runs_in_lockstep_equal_each_part_run_alone():
+    """Without other classes and the generic polish (the docked default) head and tail
+    are relaxed in lockstep: each gets exactly what :func:`_postprocess_run` gives it."""
+    import planning.planners.postprocess as pp
+
+    _, problem = _scenario("sixdof_dock")
+    ctx = Context(problem, CommonConfig(), "plan")
+    x = _dock_path(ctx)
+    cfg = pp.docked_run_config(pp.PostprocessConfig())
+    assert cfg.alternatives == 0 and not cfg.polish
+    parts = [x[:5], x[4:]]
+    together = pp._docked_runs(ctx, parts, cfg)
+    for y, q in zip(together, parts, strict=True):
+        np.testing.assert_array_equal(y, pp._postprocess_run(ctx, q, cfg))
+        assert np.array_equal(y[0], q[0]) and np.array_equal(y[-1], q[-1])
+    assert together[0].shape[0] > 2  # the head was relaxed, not just shortcut
 
 
 def test_tilt_plan_post_processed_within_0_2_percent_of_the_optimum():
