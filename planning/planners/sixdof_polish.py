@@ -189,50 +189,78 @@ def relax_line_search(
     :data:`TOLERANCE_MM`) or at the context's deadline, after at most ``sweeps``
     (default :data:`SWEEPS`). ``(N, dim)`` in and out.
     """
+    return relax_line_search_many(ctx, [x], normal, sweeps, tolerance_mm)[0]
+
+
+def relax_line_search_many(
+    ctx: Context,
+    xs: list[FloatArray],
+    normal: FloatArray,
+    sweeps: int | None = None,
+    tolerance_mm: float | None = None,
+) -> list[FloatArray]:
+    """:func:`relax_line_search` of several paths in lockstep: each half-sweep's line
+    search of every path still relaxing is one :func:`_line_search` (a validator call
+    costs far more than a motion in it). Each path gets exactly what it gets alone (the
+    line search decides each vertex from its own motions; each path stops on its own
+    gain), all stop at the context's deadline."""
     sweeps = SWEEPS if sweeps is None else sweeps
     tolerance_mm = TOLERANCE_MM if tolerance_mm is None else tolerance_mm
-    p = np.array(x, dtype=float)
-    n = p.shape[0]
-    if n <= 2:
-        return p
-    goal = p[-1]
     tail_mm = min_tail_mm(ctx)
-    # settled[i]: vertex i's last line search found no move and neither it nor a
+    out = [np.array(x, dtype=float) for x in xs]
+    live = [k for k, p in enumerate(out) if p.shape[0] > 2]
+    # settled[k][i]: vertex i's last line search found no move and neither it nor a
     # neighbour has moved since -- the same candidates, the same (refused) answer
-    settled = np.zeros(n, dtype=bool)
-    # free[i]: vertex i's last move was the full one (clear of contact): over-relaxed
-    free = np.zeros(n, dtype=bool)
+    settled = {k: np.zeros(out[k].shape[0], dtype=bool) for k in live}
+    # free[k][i]: vertex i's last move was the full one (clear of contact): over-relaxed
+    free = {k: np.zeros(out[k].shape[0], dtype=bool) for k in live}
     for _ in range(sweeps):
-        before = path_length(p)
+        if not live:
+            break
+        before = {k: path_length(out[k]) for k in live}
         for first in (1, 2):
-            idx = np.arange(first, n - 1, 2)
-            idx = idx[~settled[idx]]
-            if idx.size == 0:
+            work = []
+            for k in live:
+                p, n = out[k], out[k].shape[0]
+                idx = np.arange(first, n - 1, 2)
+                idx = idx[~settled[k][idx]]
+                if idx.size == 0:
+                    continue
+                a, v, b = p[idx - 1], p[idx], p[idx + 1]
+                target = 0.5 * (a + b)
+                over = free[k][idx, None]
+                target = np.where(over, v + OVER_RELAXATION * (target - v), target)
+                last = idx == n - 2
+                if last.any():
+                    target[last] = np.concatenate([p[-1, :3] + tail_mm * normal, p[-1, 3:]])
+                move = np.sqrt(((target - v) ** 2).sum(axis=1))
+                todo = np.flatnonzero(move > MIN_MOVE_MM)
+                settled[k][idx] = True
+                work.append((k, idx, todo, a, v, target, b))
+            rows = [(a[t], v[t], g[t], b[t], free[k][i[t]]) for k, i, t, a, v, g, b in work]
+            if not rows or sum(r[0].shape[0] for r in rows) == 0:
                 continue
-            a, v, b = p[idx - 1], p[idx], p[idx + 1]
-            target = 0.5 * (a + b)
-            over = free[idx, None]
-            target = np.where(over, v + OVER_RELAXATION * (target - v), target)
-            last = idx == n - 2
-            if last.any():
-                target[last] = np.concatenate([goal[:3] + tail_mm * normal, goal[3:]])
-            move = np.sqrt(((target - v) ** 2).sum(axis=1))
-            todo = np.flatnonzero(move > MIN_MOVE_MM)
-            settled[idx] = True
-            if todo.size:
-                f = _line_search(ctx, a[todo], v[todo], target[todo], b[todo], free[idx[todo]])
+            f_all = _line_search(ctx, *(np.concatenate(c) for c in zip(*rows, strict=True)))
+            at = 0
+            for k, idx, todo, _, v, target, _ in work:
+                if todo.size == 0:
+                    continue
+                f = f_all[at : at + todo.size]
+                at += todo.size
+                n = out[k].shape[0]
                 moved = f > 0.0
                 sel = todo[moved]
-                p[idx[sel]] = v[sel] + f[moved, None] * (target[sel] - v[sel])
+                out[k][idx[sel]] = v[sel] + f[moved, None] * (target[sel] - v[sel])
                 went = idx[sel]
-                free[idx] = False
-                free[went] = f[moved] == 1.0
-                settled[went] = False
-                settled[went - 1] = False
-                settled[np.minimum(went + 1, n - 1)] = False
-        if before - path_length(p) < tolerance_mm or ctx.timed_out():
+                free[k][idx] = False
+                free[k][went] = f[moved] == 1.0
+                settled[k][went] = False
+                settled[k][went - 1] = False
+                settled[k][np.minimum(went + 1, n - 1)] = False
+        if ctx.timed_out():
             break
-    return p
+        live = [k for k in live if before[k] - path_length(out[k]) >= tolerance_mm]
+    return out
 
 
 def prune(ctx: Context, x: FloatArray) -> FloatArray:
@@ -241,22 +269,38 @@ def prune(ctx: Context, x: FloatArray) -> FloatArray:
     Red-black: the even (then odd) interior vertices of a pass are tried at once (one
     batch, their neighbours fixed), each removal never lengthens the path (triangle
     inequality); passes repeat while a vertex goes. The last interior vertex (the
-    docking tail's start) and the ends stay."""
-    p = np.array(x, dtype=float)
-    while p.shape[0] > 3:
-        removed = False
+    docking tail's start) and the ends stay. :func:`prune_many` of one path."""
+    return prune_many(ctx, [x])[0]
+
+
+def prune_many(ctx: Context, xs: list[FloatArray]) -> list[FloatArray]:
+    """:func:`prune` of several paths in lockstep (one batch per half-pass for all;
+    each path gets what it gets alone)."""
+    out = [np.array(x, dtype=float) for x in xs]
+    live = [k for k, p in enumerate(out) if p.shape[0] > 3]
+    while live:
+        removed = dict.fromkeys(live, False)
         for first in (1, 2):
-            n = p.shape[0]
-            idx = np.arange(first, n - 2, 2)
-            if idx.size == 0:
+            work = [(k, np.arange(first, out[k].shape[0] - 2, 2)) for k in live]
+            work = [(k, idx) for k, idx in work if idx.size]
+            if not work:
                 continue
-            ok = motions_valid(ctx, p[idx - 1], p[idx + 1])
-            if ok.any():
-                p = np.delete(p, idx[ok], axis=0)
-                removed = True
-        if not removed or ctx.timed_out():
+            ok_all = motions_valid(
+                ctx,
+                np.concatenate([out[k][idx - 1] for k, idx in work]),
+                np.concatenate([out[k][idx + 1] for k, idx in work]),
+            )
+            at = 0
+            for k, idx in work:
+                ok = ok_all[at : at + idx.size]
+                at += idx.size
+                if ok.any():
+                    out[k] = np.delete(out[k], idx[ok], axis=0)
+                    removed[k] = True
+        if ctx.timed_out():
             break
-    return p
+        live = [k for k in live if removed[k] and out[k].shape[0] > 3]
+    return out
 
 
 def polish_docked(ctx: Context, x: FloatArray) -> FloatArray:
@@ -280,15 +324,19 @@ def polish_docked(ctx: Context, x: FloatArray) -> FloatArray:
     a = float(d @ normal)
     if a <= 0.0 or np.linalg.norm(d - a * normal) > 1e-9 * max(1.0, a):
         return p
-    best = align_about_bone_axis(ctx, p)
+    if ctx.timed_out():
+        return p
+    bests = rotation_candidates(ctx, align_about_bone_axis(ctx, p))
     for edge_mm in EDGE_SCHEDULE_MM:
         if ctx.timed_out():
             break
-        q = densify_to(ctx, best, edge_mm)
-        q = relax_line_search(ctx, q, normal)
-        q = prune(ctx, q)
-        if path_length(q) < path_length(best):
-            best = q
+        qs = densify_to_many(ctx, bests, edge_mm)
+        qs = relax_line_search_many(ctx, qs, normal)
+        qs = prune_many(ctx, qs)
+        bests = [
+            q if path_length(q) < path_length(b) else b for q, b in zip(qs, bests, strict=True)
+        ]
+    best = min(bests, key=path_length)
     if best is p or path_length(best) >= path_length(p):
         return p
     # the whole result once more, every edge in one batch: valid (or an edge of the
@@ -297,6 +345,44 @@ def polish_docked(ctx: Context, x: FloatArray) -> FloatArray:
     if bool(ok.all()) or all(_is_edge_of(best[i], best[i + 1], p) for i in np.flatnonzero(~ok)):
         return best
     return p
+
+
+def rotation_candidates(ctx: Context, x: FloatArray) -> list[FloatArray]:
+    """``x`` ``(N, dim)`` and the valid ones of two variants of its rotation profile,
+    for :func:`polish_docked` to polish in lockstep and keep the shortest.
+
+    The polish moves vertices locally; where the path's turning happens is a global
+    choice it rarely changes once the vertices rest against the contact (sixdof_dock:
+    paths that turn while passing under the bone's end face dip below it, those that
+    turn beside the bone slide under it flush). The variants give every vertex ``1 ..
+    N - 3`` (the docking tail and the ends stay) the goal's rotation part (*turned
+    first*: the whole turn on the first edge) or the rotation part linear in the
+    position part's arc length (*turned evenly*: the shortest rotation profile over
+    those positions). Their edges are checked in one batch; a variant is kept only when
+    every edge is valid. Each candidate costs motions, not validator calls, in the
+    lockstep polish."""
+    p = np.asarray(x, dtype=float)
+    n = p.shape[0]
+    if n < 4:
+        return [p]
+    seg = np.sqrt((np.diff(p[:, :3], axis=0) ** 2).sum(axis=1))
+    total = float(seg.sum())
+    if total <= 0.0:
+        return [p]
+    arc = np.concatenate([[0.0], np.cumsum(seg)]) / total
+    first = np.array(p)
+    first[1 : n - 2, 3:] = p[-1, 3:]
+    even = np.array(p)
+    even[1 : n - 2, 3:] = p[0, 3:] + arc[1 : n - 2, None] * (p[-1, 3:] - p[0, 3:])
+    variants = [q for q in (first, even) if not np.array_equal(q, p)]
+    if not variants:
+        return [p]
+    ok = motions_valid(
+        ctx,
+        np.concatenate([q[:-1] for q in variants]),
+        np.concatenate([q[1:] for q in variants]),
+    ).reshape(len(variants), n - 1)
+    return [p] + [q for q, good in zip(variants, ok, strict=True) if good.all()]
 
 
 AXIS_MM = 1e-6
@@ -401,18 +487,38 @@ def densify_to(ctx: Context, x: FloatArray, edge_mm: float) -> FloatArray:
     """Halve edges until none is longer than ``edge_mm`` (at most 6 passes), each
     midpoint kept only when both halves are valid motions (one batch per pass): the
     validator's grid on a half differs from the whole's, so a half of a valid motion
-    is not always proven valid."""
-    q = np.asarray(x, dtype=float)
+    is not always proven valid. :func:`densify_to_many` of one path."""
+    return densify_to_many(ctx, [x], edge_mm)[0]
+
+
+def densify_to_many(ctx: Context, xs: list[FloatArray], edge_mm: float) -> list[FloatArray]:
+    """:func:`densify_to` of several paths in lockstep (one batch per pass for all; each
+    path gets what it gets alone)."""
+    out = [np.asarray(x, dtype=float) for x in xs]
+    live = list(range(len(out)))
     for _ in range(6):
-        seg = np.sqrt((np.diff(q, axis=0) ** 2).sum(axis=1))
-        long = np.flatnonzero(seg > edge_mm)
-        if long.size == 0:
+        work = []
+        for k in live:
+            q = out[k]
+            seg = np.sqrt((np.diff(q, axis=0) ** 2).sum(axis=1))
+            long = np.flatnonzero(seg > edge_mm)
+            if long.size:
+                work.append((k, long, 0.5 * (q[long] + q[long + 1])))
+        if not work:
             break
-        mid = 0.5 * (q[long] + q[long + 1])
-        m = long.size
-        ok = motions_valid(ctx, np.concatenate([q[long], mid]), np.concatenate([mid, q[long + 1]]))
-        good = ok[:m] & ok[m:]
-        if not good.any():
-            break
-        q = np.insert(q, long[good] + 1, mid[good], axis=0)
-    return q
+        ok_all = motions_valid(
+            ctx,
+            np.concatenate([a for k, long, mid in work for a in (out[k][long], mid)]),
+            np.concatenate([b for k, long, mid in work for b in (mid, out[k][long + 1])]),
+        )
+        at = 0
+        live = []
+        for k, long, mid in work:
+            m = long.size
+            ok = ok_all[at : at + 2 * m]
+            at += 2 * m
+            good = ok[:m] & ok[m:]
+            if good.any():
+                out[k] = np.insert(out[k], long[good] + 1, mid[good], axis=0)
+                live.append(k)
+    return out

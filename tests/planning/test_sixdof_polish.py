@@ -413,3 +413,65 @@ def test_over_relaxation_straightens_a_free_run_in_fewer_sweeps(monkeypatch):
     straight = float(np.linalg.norm(x[-1] - x[0]))
     # over-relaxed, the same sweeps leave at most half the excess length
     assert lengths[sp.OVER_RELAXATION] - straight < 0.5 * (lengths[1.0] - straight)
+
+
+def _polished_dock_path(ctx: Context) -> np.ndarray:
+    """sixdof_dock, seed 1 after the post-processing: turn beside the bone, pass its rim,
+    slide under the end face, a 0.01 mm docking tail (valid; its turned-first variant
+    is valid too)."""
+    x = np.array(
+        [
+            [23.0, 0.0, 612.0, 0.0, 0.0, 0.0],
+            [20.127403538357385, 0.0, 600.3542311240996, -1.8810840486699199, 0.0, 0.0],
+            [19.96559640202917, 0.0, 599.802641707906, -1.9698068492452898, 0.0, 0.0],
+            [0.0, 0.0, 599.99, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 600.0, 0.0, 0.0, 0.0],
+        ]
+    )
+    x[1, 4:] = [-0.2636085200615817, -2.9320376112676634]
+    x[2, 4:] = [-0.27383253088038373, -3.0710588386179123]
+    x[3:, 3:] = ctx.goal_x[3:]
+    x[-1] = ctx.goal_x
+    return x
+
+
+def test_polish_steps_in_lockstep_equal_each_path_alone():
+    """densify_to_many, relax_line_search_many and prune_many give every path what the
+    one-path step gives it (a docked sixdof_dock path and its rotation variants)."""
+    import planning.planners.sixdof_polish as sp
+
+    _, problem = _scenario("sixdof_dock")
+    ctx = Context(problem, CommonConfig(), "plan")
+    normal = docking_direction(ctx)
+    assert normal is not None
+    x = _polished_dock_path(ctx)
+    paths = sp.rotation_candidates(ctx, x)
+    assert len(paths) >= 2 and np.array_equal(paths[0], x)
+    for q in paths:
+        assert ctx.motions_valid(q[:-1], q[1:]).all()
+        assert np.array_equal(q[-2:], x[-2:]) and np.array_equal(q[0], x[0])
+    dense = sp.densify_to_many(ctx, paths, 2.0)
+    relaxed = sp.relax_line_search_many(ctx, dense, normal, sweeps=3)
+    pruned = sp.prune_many(ctx, relaxed)
+    for q, d, r, pr in zip(paths, dense, relaxed, pruned, strict=True):
+        np.testing.assert_array_equal(d, sp.densify_to(ctx, q, 2.0))
+        np.testing.assert_array_equal(r, sp.relax_line_search(ctx, d, normal, sweeps=3))
+        np.testing.assert_array_equal(pr, sp.prune(ctx, r))
+        assert path_length(pr) <= path_length(r) <= path_length(d) + 1e-12
+
+
+def test_polish_keeps_the_shortest_candidate_and_never_loses_to_the_path_alone(monkeypatch):
+    import planning.planners.sixdof_polish as sp
+
+    _, problem = _scenario("sixdof_dock")
+    ctx = Context(problem, CommonConfig(), "plan")
+    normal = docking_direction(ctx)
+    assert normal is not None
+    x = _polished_dock_path(ctx)
+    monkeypatch.setattr(sp, "SWEEPS", 2)  # fast
+    y = polish_docked(ctx, x)
+    monkeypatch.setattr(sp, "rotation_candidates", lambda c, q: [q])
+    alone = polish_docked(ctx, x)
+    assert path_length(y) <= path_length(alone) <= path_length(x)
+    assert ctx.motions_valid(y[:-1], y[1:]).all()
+    assert np.array_equal(y[-1], x[-1]) and np.array_equal(y[0], x[0])
