@@ -43,7 +43,7 @@ import numpy as np
 
 from planning.planners.base import Context, bounded
 from planning.planners.sixdof_polish import align_about_bone_axis, polish_docked
-from planning.planners.verdicts import motions_valid, remembered
+from planning.planners.verdicts import motions_valid, recalled, remembered
 from planning.units import FloatArray
 from planning.validity import MARGIN_COLUMNS
 
@@ -319,8 +319,13 @@ def docking_direction(ctx: Context) -> FloatArray | None:
     The direction in which the fragment-bone clearance at the goal pose grows
     fastest (central differences of the validator's clearance, 0.05 mm steps,
     base frame); ``None`` when the goal is not docked (see
-    :data:`DOCKED_CLEARANCE_MM`) or there is no bone or fragment.
+    :data:`DOCKED_CLEARANCE_MM`) or there is no bone or fragment. Computed once per
+    :func:`postprocess` call (:func:`~planning.planners.verdicts.recalled`).
     """
+    return recalled(ctx, "docking_direction", lambda: _docking_direction(ctx))
+
+
+def _docking_direction(ctx: Context) -> FloatArray | None:
     scene = ctx.problem.scene
     if scene.bone is None or scene.fragment is None:
         return None

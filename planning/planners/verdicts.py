@@ -15,9 +15,9 @@ counters (``states_checked``, ``motions_checked``) shrink.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -25,6 +25,10 @@ from planning.units import FloatArray
 
 _MEMORY: dict[int, dict[bytes, bool]] = {}
 """Per context (by ``id``, while :func:`remembered` runs): motion key -> verdict."""
+_VALUES: dict[int, dict[str, Any]] = {}
+"""Per context, while :func:`remembered` runs: name -> value (:func:`recalled`)."""
+
+T = TypeVar("T")
 
 
 @contextmanager
@@ -36,10 +40,24 @@ def remembered(ctx: Any) -> Iterator[None]:
         yield
         return
     _MEMORY[key] = {}
+    _VALUES[key] = {}
     try:
         yield
     finally:
         del _MEMORY[key]
+        del _VALUES[key]
+
+
+def recalled(ctx: Any, name: str, compute: Callable[[], T]) -> T:
+    """``compute()``, computed once per ``name`` inside :func:`remembered` on ``ctx``
+    (for a figure of the context alone, e.g. the contact normal at the goal), every
+    time outside it."""
+    values = _VALUES.get(id(ctx))
+    if values is None:
+        return compute()
+    if name not in values:
+        values[name] = compute()
+    return values[name]  # type: ignore[no-any-return]
 
 
 def motions_valid(ctx: Any, x0: FloatArray, x1: FloatArray) -> np.ndarray:

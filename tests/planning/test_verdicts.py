@@ -93,3 +93,19 @@ def test_postprocess_gives_the_same_path_without_the_memory_in_fewer_states(monk
         y = without.path.configurations
         assert x is not None and y is not None and np.array_equal(x, y)
         assert with_memory.states_checked <= without.states_checked
+
+
+def test_recalled_computes_once_inside_the_block_and_every_time_outside():
+    from planning.planners.verdicts import recalled
+
+    ctx = _Counting()
+    calls: list[int] = []
+
+    def compute() -> int:
+        calls.append(1)
+        return len(calls)
+
+    with remembered(ctx):
+        assert [recalled(ctx, "n", compute) for _ in range(3)] == [1, 1, 1]
+        assert recalled(ctx, "m", compute) == 2
+    assert recalled(ctx, "n", compute) == 3 and recalled(ctx, "n", compute) == 4
