@@ -6,7 +6,12 @@ postprocess` ends the path with a pure-translation approach along the contact no
 docking case the shortest motion often turns *while* in near-contact (``sixdof_tilt``:
 the rim of a tilted fragment slides along the bone's end face as it rises), and the
 tail alone can cost several per cent. This module, run after the post-processing,
-works coarse to fine: for each edge length of :data:`EDGE_SCHEDULE_MM` the path is
+first swings the path about the bone axis into the plane of its ends
+(:func:`align_about_bone_axis`, kept when shorter and valid) and adds the valid
+variants of its rotation profile (:func:`rotation_candidates`); all of them are
+polished in lockstep (one validator call per step for all, the ``*_many`` functions)
+and the shortest is kept. The polish works coarse to fine: for each edge length of
+:data:`EDGE_SCHEDULE_MM` each path is
 
 1. **densified** (edges halved until none is longer),
 2. **relaxed with a line search** (:func:`relax_line_search`): red-black sweeps in which
