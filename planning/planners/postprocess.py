@@ -42,7 +42,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from planning.planners.base import Context, bounded
-from planning.planners.sixdof_polish import polish_docked
+from planning.planners.sixdof_polish import align_about_bone_axis, polish_docked
+from planning.planners.verdicts import motions_valid, recalled, remembered
 from planning.units import FloatArray
 from planning.validity import MARGIN_COLUMNS
 
@@ -113,7 +114,7 @@ def shortcut(ctx: Context, p: FloatArray, taut: bool = False) -> FloatArray:
     n = p.shape[0]
     if n <= 2:
         return p
-    two = ctx.motions_valid(p[:-2], p[2:]) if taut else None
+    two = motions_valid(ctx, p[:-2], p[2:]) if taut else None
     keep = [0]
     i = 0
     while i < n - 1:
@@ -126,7 +127,7 @@ def shortcut(ctx: Context, p: FloatArray, taut: bool = False) -> FloatArray:
         else:
             js = np.arange(0)
         if js.size:
-            ok = ctx.motions_valid(np.broadcast_to(p[i], (js.size, p.shape[1])), p[js])
+            ok = motions_valid(ctx, np.broadcast_to(p[i], (js.size, p.shape[1])), p[js])
             if ok.any():
                 j = int(js[int(np.argmax(ok))])
         keep.append(j)
@@ -206,7 +207,8 @@ def relax_many(
                 work.append((k, idx, goal, cand))
             if not work:
                 continue
-            ok_all = ctx.motions_valid(
+            ok_all = motions_valid(
+                ctx,
                 np.concatenate([a for k, idx, _, c in work for a in (out[k][idx - 1], c)]),
                 np.concatenate([b for k, idx, _, c in work for b in (c, out[k][idx + 1])]),
             )
@@ -254,7 +256,7 @@ def straighten_coordinates(ctx: Context, p: FloatArray) -> FloatArray:
         s = np.concatenate([[0.0], np.cumsum(seg)]) / total
         q = np.array(p, dtype=float)
         q[1:-1, c] = p[0, c] + s[1:-1] * (p[-1, c] - p[0, c])
-        if _length(q) < _length(p) - 1e-12 and ctx.motions_valid(q[:-1], q[1:]).all():
+        if _length(q) < _length(p) - 1e-12 and motions_valid(ctx, q[:-1], q[1:]).all():
             p = q
     return p
 
@@ -284,7 +286,7 @@ def _coordinate_moves(
     if idx.size == 0:
         return
     m = idx.size
-    ok = ctx.motions_valid(np.concatenate([p[idx - 1], cand]), np.concatenate([cand, p[idx + 1]]))
+    ok = motions_valid(ctx, np.concatenate([p[idx - 1], cand]), np.concatenate([cand, p[idx + 1]]))
     good = ok[:m] & ok[m:]
     p[idx[good]] = cand[good]
     beta[idx[good], c] = np.minimum(1.0, beta[idx[good], c] * 2.0)
@@ -317,8 +319,13 @@ def docking_direction(ctx: Context) -> FloatArray | None:
     The direction in which the fragment-bone clearance at the goal pose grows
     fastest (central differences of the validator's clearance, 0.05 mm steps,
     base frame); ``None`` when the goal is not docked (see
-    :data:`DOCKED_CLEARANCE_MM`) or there is no bone or fragment.
+    :data:`DOCKED_CLEARANCE_MM`) or there is no bone or fragment. Computed once per
+    :func:`postprocess` call (:func:`~planning.planners.verdicts.recalled`).
     """
+    return recalled(ctx, "docking_direction", lambda: _docking_direction(ctx))
+
+
+def _docking_direction(ctx: Context) -> FloatArray | None:
     scene = ctx.problem.scene
     if scene.bone is None or scene.fragment is None:
         return None
@@ -369,7 +376,7 @@ def with_docking_tail(ctx: Context, x: FloatArray) -> FloatArray:
             w = np.concatenate([ctx.goal_mm + a * normal, ctx.goal_x[3:]])
             starts = np.stack([x[j] for j in joins] + [w])
             ends = np.stack([w] * len(joins) + [x[-1]])
-            ok = ctx.motions_valid(starts, ends)
+            ok = motions_valid(ctx, starts, ends)
             if ok[-1]:
                 for j, good in zip(joins, ok[:-1], strict=True):
                     if good and not np.array_equal(x[j], w):
@@ -382,7 +389,7 @@ def with_docking_tail(ctx: Context, x: FloatArray) -> FloatArray:
     w = np.concatenate([x[-2, :3], ctx.goal_x[3:]])
     if np.array_equal(w, x[-1]) or np.array_equal(w, x[-2]):
         return x
-    ok = ctx.motions_valid(np.stack([x[-2], w]), np.stack([w, x[-1]]))
+    ok = motions_valid(ctx, np.stack([x[-2], w]), np.stack([w, x[-1]]))
     if not ok.all():
         return x
     return np.asarray(np.concatenate([x[:-1], w[None], x[-1:]]), dtype=float)
@@ -391,77 +398,113 @@ def with_docking_tail(ctx: Context, x: FloatArray) -> FloatArray:
 def docked_run_config(cfg: PostprocessConfig) -> PostprocessConfig:
     """The settings of the head and tail runs of a docked 6-DOF path
     (:func:`postprocess`): ``cfg`` with at most :data:`DOCKED_ALTERNATIVES` other
-    homotopy classes and a relaxation tolerance of at least :data:`DOCKED_TOLERANCE_MM`
-    (the 6-DOF polish follows and takes the path to the contact), and at most
-    :data:`DOCKED_VIA_DIRECTIONS` via-point directions."""
+    homotopy classes, a relaxation tolerance of at least :data:`DOCKED_TOLERANCE_MM`,
+    at most :data:`DOCKED_VIA_DIRECTIONS` via-point directions and no generic polish
+    (:data:`DOCKED_POLISH`): the 6-DOF polish follows and takes the path to the
+    contact."""
     return replace(
         cfg,
         alternatives=min(cfg.alternatives, DOCKED_ALTERNATIVES),
         tolerance_mm=max(cfg.tolerance_mm, DOCKED_TOLERANCE_MM),
         via_directions=min(cfg.via_directions, DOCKED_VIA_DIRECTIONS),
+        polish=cfg.polish and DOCKED_POLISH,
     )
 
 
-DOCKED_ALTERNATIVES = 1
-"""Other homotopy classes (:func:`via_candidates`) a docked 6-DOF run tries: the cheapest
-via point (and the coupled orientation, always). sixdof_dock, seeds 0-19: the second and
-third via classes (rings through the far side, screened at 41-45 mm against the input's
-33-36 mm) never won and cost ~3 500 states per plan."""
+DOCKED_ALTERNATIVES = 0
+"""Other homotopy classes (:func:`via_candidates`, and the coupled orientation) a docked
+6-DOF run tries. None: with the path swung into the plane of its ends first
+(:func:`~planning.planners.sixdof_polish.align_about_bone_axis`) the input's class is
+the short one; sixdof_dock, seeds 0-29: mean 33.032 mm, max 33.414 with none against
+33.146 / 33.507 with one (the cheapest via point and the coupled orientation), at 60 %
+of the validator calls."""
 DOCKED_VIA_DIRECTIONS = 8
-"""Via-point directions (:func:`via_candidates`) of a docked 6-DOF run: with one class
-kept, rings 45 deg apart (sixdof_dock, seeds 0-19: mean 33.3327 mm against 33.3326 with
-16 directions, 13 200 states per plan against 14 500)."""
+"""Via-point directions (:func:`via_candidates`) of a docked 6-DOF run, when it tries
+other classes (:data:`DOCKED_ALTERNATIVES`): rings 45 deg apart."""
 DOCKED_TOLERANCE_MM = 1e-2
 """Relaxation tolerance of a docked 6-DOF run: its sweeps stop when one gains less than
 this; :func:`~planning.planners.sixdof_polish.polish_docked` relaxes on afterwards."""
+DOCKED_POLISH = False
+"""Whether a docked 6-DOF run ends with the generic polish (:class:`PostprocessConfig`
+``polish``: coordinate moves). No: the 6-DOF polish follows; sixdof_dock, seeds 0-29:
+mean 33.067 mm, max 33.416 without, 33.031 / 33.416 with, which costs a quarter of
+the post-processing's validator calls (one per path and coordinate per half-sweep)."""
 
 
 def _docked_run(ctx: Context, q: FloatArray, cfg: PostprocessConfig) -> FloatArray:
-    """:func:`_postprocess_run` of a docked path's head or tail ``(M, dim)`` (same ends),
-    unless it shortcuts to one motion: a straight motion is the shortest path between
-    its ends, no homotopy class or relaxation round can shorten it."""
-    if q.shape[0] <= 2:
-        return q
-    s = shortcut(ctx, q)
-    if s.shape[0] == 2:
-        return s
-    # the part itself, not its shortcut: the run's coupled-orientation candidate is
-    # built on the part's own vertices
-    return _postprocess_run(ctx, q, cfg)
+    """:func:`_docked_runs` of one part."""
+    return _docked_runs(ctx, [q], cfg)[0]
+
+
+def _docked_runs(ctx: Context, parts: list[FloatArray], cfg: PostprocessConfig) -> list[FloatArray]:
+    """:func:`_postprocess_run` of each of a docked path's parts (head, tail; each
+    ``(M, dim)``, the same ends), unless it shortcuts to one motion: a straight motion
+    is the shortest path between its ends, no homotopy class or relaxation round can
+    shorten it. Without other classes and the generic polish (the default
+    :func:`docked_run_config`) the parts' relaxation rounds run in lockstep
+    (:func:`_rounds_many`: one validator call per half-sweep for all of them), which
+    gives each part exactly what :func:`_postprocess_run` gives it alone."""
+    out = list(parts)
+    todo = []
+    for i, q in enumerate(parts):
+        if q.shape[0] > 2:
+            out[i] = shortcut(ctx, q)
+            if out[i].shape[0] > 2:
+                todo.append(i)
+    if cfg.alternatives or cfg.polish:
+        # the part itself, not its shortcut: the run's coupled-orientation candidate is
+        # built on the part's own vertices
+        for i in todo:
+            out[i] = _postprocess_run(ctx, parts[i], cfg)
+        return out
+    relaxed = _rounds_many(ctx, [out[i] for i in todo], cfg, cfg.rounds)
+    for i, r in zip(todo, relaxed, strict=True):
+        out[i] = shortcut(ctx, r, True)
+    return out
 
 
 def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArray:
     """The full post-processing pipeline on configurations ``(N, dim)``; returns
     ``(N', dim)`` with the same ends.
 
-    Orientation "plan" with a docked goal (:func:`docking_direction`): the path's
-    final pure-translation run (the docking tail, :func:`docking_tail_start`; made
-    by :func:`with_docking_tail` when missing) is post-processed apart from the
-    rest, so shortcuts never merge the final approach with the rotation; its last
-    edge, when a translation along the contact normal, is kept as it is. Both parts
-    with :func:`docked_run_config` (fewer homotopy classes and via directions, a coarser
-    tolerance), and
-    a part that shortcuts to one motion is left at that (:func:`_docked_run`). Then
+    Orientation "plan" with a docked goal (:func:`docking_direction`): the path gets
+    its docking tail (:func:`with_docking_tail`) and is swung about the bone axis into
+    the plane of its ends when that is shorter and valid
+    (:func:`~planning.planners.sixdof_polish.align_about_bone_axis`); its final
+    pure-translation run (the docking tail, :func:`docking_tail_start`) is
+    post-processed apart from the rest, so shortcuts never merge the final approach
+    with the rotation; its last edge, when a translation along the contact normal, is
+    kept as it is. Both parts with :func:`docked_run_config` (no other homotopy class,
+    no generic polish, a coarser tolerance), relaxed in lockstep, and a part that
+    shortcuts to one motion is left at that (:func:`_docked_runs`). Then
     :func:`~planning.planners.sixdof_polish.polish_docked`, unless the context's
     deadline has passed (:meth:`Context.timed_out`).
+
+    Within one call the motion verdicts are remembered (:func:`~planning.planners.
+    verdicts.remembered`): a motion asked about again is answered without the
+    validator, with the same verdict.
     """
     p = np.asarray(x, dtype=float).reshape(-1, ctx.dim)
     if not cfg.enabled or p.shape[0] < 2:
         return p
+    with remembered(ctx):
+        return _postprocess(ctx, p, cfg)
+
+
+def _postprocess(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> FloatArray:
+    """:func:`postprocess` of ``(N, dim)``, ``N >= 2``, with the motion verdicts
+    remembered (:mod:`planning.planners.verdicts`)."""
     normal = docking_direction(ctx) if ctx.planned else None
     if normal is not None:
-        p = with_docking_tail(ctx, p)
+        p = align_about_bone_axis(ctx, with_docking_tail(ctx, p))
         k = docking_tail_start(ctx, p)
         n = p.shape[0]
         if 0 < k < n - 1:
             run_cfg = docked_run_config(cfg)
-            head = _docked_run(ctx, p[: k + 1], run_cfg)
-            if k < n - 2 and _along(p[-2] - p[-1], normal):
-                # the run up to the normal tail's vertex, the tail kept as it is
-                run = _docked_run(ctx, p[k:-1], run_cfg)
-                tail = np.concatenate([run, p[-1:]])
-            else:
-                tail = _docked_run(ctx, p[k:], run_cfg)
+            # the run up to the normal tail's vertex, the tail kept as it is
+            kept = k < n - 2 and _along(p[-2] - p[-1], normal)
+            head, run = _docked_runs(ctx, [p[: k + 1], p[k:-1] if kept else p[k:]], run_cfg)
+            tail = np.concatenate([run, p[-1:]]) if kept else run
             joined = np.asarray(np.concatenate([head, tail[1:]]), dtype=float)
             if ctx.timed_out():
                 return joined
@@ -552,7 +595,8 @@ def via_candidates(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> list[
         dirs = np.concatenate([t for t, _ in pairs])
         idx = np.concatenate([order[first[t] + k] for t, k in pairs])
         m = idx.size
-        ok = ctx.motions_valid(
+        ok = motions_valid(
+            ctx,
             np.concatenate([np.broadcast_to(a, (m, a.size)), v[idx]]),
             np.concatenate([v[idx], np.broadcast_to(b, (m, b.size))]),
         )
@@ -627,7 +671,7 @@ def _coupled_candidate(ctx: Context, p: FloatArray) -> FloatArray | None:
     c = ctx.configurations(p[:, :3])
     # the run's own ends (a docked head run ends at the docking tail's start, not the goal)
     c[0], c[-1] = p[0], p[-1]
-    if not ctx.motions_valid(c[:-1], c[1:]).all():
+    if not motions_valid(ctx, c[:-1], c[1:]).all():
         return None
     return np.asarray(c, dtype=float)
 

@@ -6,7 +6,12 @@ postprocess` ends the path with a pure-translation approach along the contact no
 docking case the shortest motion often turns *while* in near-contact (``sixdof_tilt``:
 the rim of a tilted fragment slides along the bone's end face as it rises), and the
 tail alone can cost several per cent. This module, run after the post-processing,
-works coarse to fine: for each edge length of :data:`EDGE_SCHEDULE_MM` the path is
+first swings the path about the bone axis into the plane of its ends
+(:func:`align_about_bone_axis`, kept when shorter and valid) and adds the valid
+variants of its rotation profile (:func:`rotation_candidates`); all of them are
+polished in lockstep (one validator call per step for all, the ``*_many`` functions)
+and the shortest is kept. The polish works coarse to fine: for each edge length of
+:data:`EDGE_SCHEDULE_MM` each path is
 
 1. **densified** (edges halved until none is longer),
 2. **relaxed with a line search** (:func:`relax_line_search`): red-black sweeps in which
@@ -15,8 +20,8 @@ works coarse to fine: for each edge length of :data:`EDGE_SCHEDULE_MM` the path 
    :data:`OVER_RELAXATION`, for a vertex whose last move was the full one), and for the
    tail vertex ``w`` the tail of :func:`min_tail_mm` (the two edges only shorten as the tail does,
    see there) -- by the largest fraction of :data:`FRACTIONS` whose two new motions
-   the validator accepts (two batches per half-sweep: the full move, then the smaller
-   fractions of the vertices it failed for), so vertices settle against the contact in
+   the validator accepts (one or two batches per half-sweep, see :func:`_line_search`),
+   so vertices settle against the contact in
    one sweep instead of halving a step size over many;
 3. **pruned** (:func:`prune`): vertices whose removal leaves a valid edge are dropped
    (non-adjacent ones at a time, batched; the tail stays),
@@ -43,8 +48,10 @@ and returns the best valid path so far (never longer than its input).
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from planning.planners.base import Context
+from planning.planners.verdicts import motions_valid
 from planning.scene import DOCKING_TAPER
 from planning.units import FloatArray
 
@@ -64,8 +71,10 @@ per plan against 1.00058 in 15 400; sixdof_dock 33.333 mm in 14 500 against 33.3
 24 700)."""
 TOLERANCE_MM = 1e-4
 """A sweep must shorten the path by more than this for another to follow."""
-FRACTIONS = 2.0 ** -np.arange(7)
-"""Line-search fractions of a vertex's move towards its target (1 down to 1/64)."""
+FRACTIONS = 4.0 ** -np.arange(4)
+"""Line-search fractions of a vertex's move towards its target (1, 1/4, 1/16, 1/64;
+sixdof_dock, seeds 0-29: the same lengths as the seven powers of 1/2 to within 2e-3 mm
+on average, in 14 % fewer states)."""
 OVER_RELAXATION = 1.5
 """A vertex whose last move was the full one (clear of contact) moves towards ``v +
 OVER_RELAXATION (c - v)``, past the midpoint ``c`` of its neighbours ``a``, ``b``
@@ -108,58 +117,55 @@ def _edges(a: FloatArray, v: FloatArray, b: FloatArray) -> FloatArray:
     )
 
 
-COARSE_STRIDE = int(FRACTIONS.size)
-"""The line search checks every ``COARSE_STRIDE``-th fraction first, then the ones
-between (:func:`_line_search`). All of them: the full move (fraction 1) first, then
-the six smaller ones of the vertices it failed for, in one batch. Far from contact most
-vertices take the full move, so this checks fewer motions than a stride of 3 (1, 1/8,
-1/64 first): sixdof_tilt's polish 10 500 -> 4 800 states, the same path; sixdof_dock
-the same lengths (20 seeds)."""
-
-
 def _line_search(
-    ctx: Context, a: FloatArray, v: FloatArray, target: FloatArray, b: FloatArray
+    ctx: Context,
+    a: FloatArray,
+    v: FloatArray,
+    target: FloatArray,
+    b: FloatArray,
+    free: np.ndarray | None = None,
 ) -> FloatArray:
     """``(M,)`` the largest fraction ``f`` of :data:`FRACTIONS` (0 for none) for which
     ``c = v + f (target - v)`` has both motions ``a -> c -> b`` valid and
-    ``|c - a| + |b - c| < |v - a| + |b - v|``, found in two batches: the coarse
-    fractions (every :data:`COARSE_STRIDE`-th) first, then the ones between the largest
-    valid coarse one and the next coarse one above it. (Validity need not be monotone
-    in ``f``; the result is a valid fraction, not always the largest.)"""
+    ``|c - a| + |b - c| < |v - a| + |b - v|``, in at most two batches.
+
+    ``free`` ``(M,)`` bool (default none): the rows whose last move was the full one,
+    clear of contact, where the full move will most likely pass again. The first batch
+    checks their full move and every fraction of the other rows; the second the smaller
+    fractions of the free rows whose full move failed. A validator call costs about a
+    millisecond however few its motions (about 10 us per further state), so a row near
+    contact gets all its fractions in one call (sixdof_dock, seeds 0-29: 50 against 75
+    margin evaluations per plan with the full move first for every row, the same
+    paths), while a free row costs one motion pair instead of four (sixdof_tilt: 890
+    against 3 030 states in its relaxation)."""
     m = v.shape[0]
     nf = FRACTIONS.size
-    coarse = np.arange(0, nf, COARSE_STRIDE)
-    best = np.full(m, -1)
+    free = np.zeros(m, dtype=bool) if free is None else np.asarray(free, dtype=bool)
+    best = np.full(m, nf)
     two = _edges(a, v, b) - 1e-12
 
-    def check(rows: np.ndarray, which: np.ndarray) -> np.ndarray:
+    def check(rows: np.ndarray, which: np.ndarray) -> None:
+        if rows.size == 0:
+            return
         f = FRACTIONS[which]
         c = v[rows] + f[:, None] * (target[rows] - v[rows])
         k = rows.size
-        ok = ctx.motions_valid(np.concatenate([a[rows], c]), np.concatenate([c, b[rows]]))
-        return np.asarray(ok[:k] & ok[k:] & (_edges(a[rows], c, b[rows]) < two[rows]))
+        ok = motions_valid(ctx, np.concatenate([a[rows], c]), np.concatenate([c, b[rows]]))
+        good = ok[:k] & ok[k:] & (_edges(a[rows], c, b[rows]) < two[rows])
+        # the largest valid fraction of each row: its smallest index
+        np.minimum.at(best, rows[good], which[good])
 
-    rows = np.repeat(np.arange(m), coarse.size)
-    which = np.tile(coarse, m)
-    good = check(rows, which).reshape(m, coarse.size)
-    has = good.any(axis=1)
-    best[has] = coarse[np.argmax(good[has], axis=1)]
-    # between: the fractions above the largest valid coarse one, below the next coarse
-    upper = np.where(has, best, nf + COARSE_STRIDE - 1 - (nf - 1) % COARSE_STRIDE)
-    lower = upper - COARSE_STRIDE + 1
-    rows_l, which_l = [], []
-    for i in np.flatnonzero(upper > 0):
-        between = np.arange(max(lower[i], 0), min(upper[i], nf))
-        rows_l.append(np.full(between.size, i))
-        which_l.append(between)
-    if rows_l:
-        rows2, which2 = np.concatenate(rows_l), np.concatenate(which_l)
-        ok2 = check(rows2, which2)
-        # the largest valid fraction between: the smallest index
-        for i, j in zip(rows2[ok2][::-1], which2[ok2][::-1], strict=True):
-            best[i] = j
+    near = np.flatnonzero(~free)
+    first = np.flatnonzero(free)
+    check(
+        np.concatenate([first, np.repeat(near, nf)]),
+        np.concatenate([np.zeros(first.size, dtype=int), np.tile(np.arange(nf), near.size)]),
+    )
+    again = first[best[first] == nf]
+    check(np.repeat(again, nf - 1), np.tile(np.arange(1, nf), again.size))
     out = np.zeros(m)
-    out[best >= 0] = FRACTIONS[best[best >= 0]]
+    found = best < nf
+    out[found] = FRACTIONS[best[found]]
     return out
 
 
@@ -179,7 +185,7 @@ def relax_line_search(
     part) the target ``a =`` :func:`min_tail_mm` along the tail: its two edges
     ``|x_{N-3} - w| + a`` shrink with ``a`` (their derivative in ``a`` is
     ``1 - cos >= 0``), so the final edge stays a pure translation along the normal. The
-    line search (:func:`_line_search`, two batches) gives each vertex the largest
+    line search (:func:`_line_search`) gives each vertex the largest
     fraction ``f`` of :data:`FRACTIONS` for which ``v + f (c - v)`` has both new motions
     valid and shortens the two edges; by convexity of
     ``|v - a| + |v - b|`` no move lengthens the path. A vertex whose search found no
@@ -188,50 +194,78 @@ def relax_line_search(
     :data:`TOLERANCE_MM`) or at the context's deadline, after at most ``sweeps``
     (default :data:`SWEEPS`). ``(N, dim)`` in and out.
     """
+    return relax_line_search_many(ctx, [x], normal, sweeps, tolerance_mm)[0]
+
+
+def relax_line_search_many(
+    ctx: Context,
+    xs: list[FloatArray],
+    normal: FloatArray,
+    sweeps: int | None = None,
+    tolerance_mm: float | None = None,
+) -> list[FloatArray]:
+    """:func:`relax_line_search` of several paths in lockstep: each half-sweep's line
+    search of every path still relaxing is one :func:`_line_search` (a validator call
+    costs far more than a motion in it). Each path gets exactly what it gets alone (the
+    line search decides each vertex from its own motions; each path stops on its own
+    gain), all stop at the context's deadline."""
     sweeps = SWEEPS if sweeps is None else sweeps
     tolerance_mm = TOLERANCE_MM if tolerance_mm is None else tolerance_mm
-    p = np.array(x, dtype=float)
-    n = p.shape[0]
-    if n <= 2:
-        return p
-    goal = p[-1]
     tail_mm = min_tail_mm(ctx)
-    # settled[i]: vertex i's last line search found no move and neither it nor a
+    out = [np.array(x, dtype=float) for x in xs]
+    live = [k for k, p in enumerate(out) if p.shape[0] > 2]
+    # settled[k][i]: vertex i's last line search found no move and neither it nor a
     # neighbour has moved since -- the same candidates, the same (refused) answer
-    settled = np.zeros(n, dtype=bool)
-    # free[i]: vertex i's last move was the full one (clear of contact): over-relaxed
-    free = np.zeros(n, dtype=bool)
+    settled = {k: np.zeros(out[k].shape[0], dtype=bool) for k in live}
+    # free[k][i]: vertex i's last move was the full one (clear of contact): over-relaxed
+    free = {k: np.zeros(out[k].shape[0], dtype=bool) for k in live}
     for _ in range(sweeps):
-        before = path_length(p)
+        if not live:
+            break
+        before = {k: path_length(out[k]) for k in live}
         for first in (1, 2):
-            idx = np.arange(first, n - 1, 2)
-            idx = idx[~settled[idx]]
-            if idx.size == 0:
+            work = []
+            for k in live:
+                p, n = out[k], out[k].shape[0]
+                idx = np.arange(first, n - 1, 2)
+                idx = idx[~settled[k][idx]]
+                if idx.size == 0:
+                    continue
+                a, v, b = p[idx - 1], p[idx], p[idx + 1]
+                target = 0.5 * (a + b)
+                over = free[k][idx, None]
+                target = np.where(over, v + OVER_RELAXATION * (target - v), target)
+                last = idx == n - 2
+                if last.any():
+                    target[last] = np.concatenate([p[-1, :3] + tail_mm * normal, p[-1, 3:]])
+                move = np.sqrt(((target - v) ** 2).sum(axis=1))
+                todo = np.flatnonzero(move > MIN_MOVE_MM)
+                settled[k][idx] = True
+                work.append((k, idx, todo, a, v, target, b))
+            rows = [(a[t], v[t], g[t], b[t], free[k][i[t]]) for k, i, t, a, v, g, b in work]
+            if not rows or sum(r[0].shape[0] for r in rows) == 0:
                 continue
-            a, v, b = p[idx - 1], p[idx], p[idx + 1]
-            target = 0.5 * (a + b)
-            over = free[idx, None]
-            target = np.where(over, v + OVER_RELAXATION * (target - v), target)
-            last = idx == n - 2
-            if last.any():
-                target[last] = np.concatenate([goal[:3] + tail_mm * normal, goal[3:]])
-            move = np.sqrt(((target - v) ** 2).sum(axis=1))
-            todo = np.flatnonzero(move > MIN_MOVE_MM)
-            settled[idx] = True
-            if todo.size:
-                f = _line_search(ctx, a[todo], v[todo], target[todo], b[todo])
+            f_all = _line_search(ctx, *(np.concatenate(c) for c in zip(*rows, strict=True)))
+            at = 0
+            for k, idx, todo, _, v, target, _ in work:
+                if todo.size == 0:
+                    continue
+                f = f_all[at : at + todo.size]
+                at += todo.size
+                n = out[k].shape[0]
                 moved = f > 0.0
                 sel = todo[moved]
-                p[idx[sel]] = v[sel] + f[moved, None] * (target[sel] - v[sel])
+                out[k][idx[sel]] = v[sel] + f[moved, None] * (target[sel] - v[sel])
                 went = idx[sel]
-                free[idx] = False
-                free[went] = f[moved] == 1.0
-                settled[went] = False
-                settled[went - 1] = False
-                settled[np.minimum(went + 1, n - 1)] = False
-        if before - path_length(p) < tolerance_mm or ctx.timed_out():
+                free[k][idx] = False
+                free[k][went] = f[moved] == 1.0
+                settled[k][went] = False
+                settled[k][went - 1] = False
+                settled[k][np.minimum(went + 1, n - 1)] = False
+        if ctx.timed_out():
             break
-    return p
+        live = [k for k in live if before[k] - path_length(out[k]) >= tolerance_mm]
+    return out
 
 
 def prune(ctx: Context, x: FloatArray) -> FloatArray:
@@ -240,22 +274,38 @@ def prune(ctx: Context, x: FloatArray) -> FloatArray:
     Red-black: the even (then odd) interior vertices of a pass are tried at once (one
     batch, their neighbours fixed), each removal never lengthens the path (triangle
     inequality); passes repeat while a vertex goes. The last interior vertex (the
-    docking tail's start) and the ends stay."""
-    p = np.array(x, dtype=float)
-    while p.shape[0] > 3:
-        removed = False
+    docking tail's start) and the ends stay. :func:`prune_many` of one path."""
+    return prune_many(ctx, [x])[0]
+
+
+def prune_many(ctx: Context, xs: list[FloatArray]) -> list[FloatArray]:
+    """:func:`prune` of several paths in lockstep (one batch per half-pass for all;
+    each path gets what it gets alone)."""
+    out = [np.array(x, dtype=float) for x in xs]
+    live = [k for k, p in enumerate(out) if p.shape[0] > 3]
+    while live:
+        removed = dict.fromkeys(live, False)
         for first in (1, 2):
-            n = p.shape[0]
-            idx = np.arange(first, n - 2, 2)
-            if idx.size == 0:
+            work = [(k, np.arange(first, out[k].shape[0] - 2, 2)) for k in live]
+            work = [(k, idx) for k, idx in work if idx.size]
+            if not work:
                 continue
-            ok = ctx.motions_valid(p[idx - 1], p[idx + 1])
-            if ok.any():
-                p = np.delete(p, idx[ok], axis=0)
-                removed = True
-        if not removed or ctx.timed_out():
+            ok_all = motions_valid(
+                ctx,
+                np.concatenate([out[k][idx - 1] for k, idx in work]),
+                np.concatenate([out[k][idx + 1] for k, idx in work]),
+            )
+            at = 0
+            for k, idx in work:
+                ok = ok_all[at : at + idx.size]
+                at += idx.size
+                if ok.any():
+                    out[k] = np.delete(out[k], idx[ok], axis=0)
+                    removed[k] = True
+        if ctx.timed_out():
             break
-    return p
+        live = [k for k in live if removed[k] and out[k].shape[0] > 3]
+    return out
 
 
 def polish_docked(ctx: Context, x: FloatArray) -> FloatArray:
@@ -279,23 +329,154 @@ def polish_docked(ctx: Context, x: FloatArray) -> FloatArray:
     a = float(d @ normal)
     if a <= 0.0 or np.linalg.norm(d - a * normal) > 1e-9 * max(1.0, a):
         return p
-    best = p
+    if ctx.timed_out():
+        return p
+    bests = rotation_candidates(ctx, align_about_bone_axis(ctx, p))
     for edge_mm in EDGE_SCHEDULE_MM:
         if ctx.timed_out():
             break
-        q = densify_to(ctx, best, edge_mm)
-        q = relax_line_search(ctx, q, normal)
-        q = prune(ctx, q)
-        if path_length(q) < path_length(best):
-            best = q
+        qs = densify_to_many(ctx, bests, edge_mm)
+        qs = relax_line_search_many(ctx, qs, normal)
+        qs = prune_many(ctx, qs)
+        bests = [
+            q if path_length(q) < path_length(b) else b for q, b in zip(qs, bests, strict=True)
+        ]
+    best = min(bests, key=path_length)
     if best is p or path_length(best) >= path_length(p):
         return p
     # the whole result once more, every edge in one batch: valid (or an edge of the
     # input, unchanged) and shorter, or the input
-    ok = ctx.motions_valid(best[:-1], best[1:])
+    ok = ctx.motions_valid(best[:-1], best[1:])  # the validator itself, not its memory
     if bool(ok.all()) or all(_is_edge_of(best[i], best[i + 1], p) for i in np.flatnonzero(~ok)):
         return best
     return p
+
+
+def rotation_candidates(ctx: Context, x: FloatArray) -> list[FloatArray]:
+    """``x`` ``(N, dim)`` and the valid ones of two variants of its rotation profile,
+    for :func:`polish_docked` to polish in lockstep and keep the shortest.
+
+    The polish moves vertices locally; where the path's turning happens is a global
+    choice it rarely changes once the vertices rest against the contact (sixdof_dock:
+    paths that turn while passing under the bone's end face dip below it, those that
+    turn beside the bone slide under it flush). The variants give every vertex ``1 ..
+    N - 3`` (the docking tail and the ends stay) the goal's rotation part (*turned
+    first*: the whole turn on the first edge) or the rotation part linear in the
+    position part's arc length (*turned evenly*: the shortest rotation profile over
+    those positions). Their edges are checked in one batch; a variant is kept only when
+    every edge is valid. Each candidate costs motions, not validator calls, in the
+    lockstep polish."""
+    p = np.asarray(x, dtype=float)
+    n = p.shape[0]
+    if n < 4:
+        return [p]
+    seg = np.sqrt((np.diff(p[:, :3], axis=0) ** 2).sum(axis=1))
+    total = float(seg.sum())
+    if total <= 0.0:
+        return [p]
+    arc = np.concatenate([[0.0], np.cumsum(seg)]) / total
+    first = np.array(p)
+    first[1 : n - 2, 3:] = p[-1, 3:]
+    even = np.array(p)
+    even[1 : n - 2, 3:] = p[0, 3:] + arc[1 : n - 2, None] * (p[-1, 3:] - p[0, 3:])
+    variants = [q for q in (first, even) if not np.array_equal(q, p)]
+    if not variants:
+        return [p]
+    ok = motions_valid(
+        ctx,
+        np.concatenate([q[:-1] for q in variants]),
+        np.concatenate([q[1:] for q in variants]),
+    ).reshape(len(variants), n - 1)
+    return [p] + [q for q, good in zip(variants, ok, strict=True) if good.all()]
+
+
+AXIS_MM = 1e-6
+"""A reference point within this distance of the bone axis has no azimuth about it."""
+
+
+def bone_axis_aligned(ctx: Context, x: FloatArray) -> FloatArray | None:
+    """The path's turning vertices swung about the bone axis into the ends' plane.
+
+    The fragment-bone clearance of a solid cylinder fragment (no mesh) depends only on
+    its axis line (reference point and axis direction, platform ``z``): the bone is a
+    cylinder about its own axis, so turning a pose rigidly about the bone axis keeps
+    it, and so does any twist of the fragment about its own axis. Every vertex
+    ``1 .. N - 3`` (the docking tail's vertex ``N - 2`` and the ends stay) whose
+    reference point lies off the bone axis is turned about it to the target azimuth -- the start's
+    when the goal lies on the axis (a docking goal on the end face's centre), the
+    goal's when the start does, else the two interpolated by the vertex's fraction of
+    the path's length -- keeping its distance from the axis and its height; its
+    rotation becomes the one with the turned fragment axis nearest its own (the
+    swing: the original rotation followed by the shortest turn of its axis; a vertex
+    whose axis is the bone's, e.g. at the goal rotation, keeps its rotation part bit
+    for bit, so a pure-translation run stays one). A path
+    that winds round the bone out of the plane of its ends (the way a raw 6-D plan
+    often passes it) so loses the detour; its clearance to the bone is unchanged, the
+    robot's conditions are not, so the caller validates the result.
+
+    Returns ``(N, dim)``, or ``None`` in orientation "interpolate", without a bone or
+    a cylinder fragment, when both ends lie on the bone axis, or when no vertex moves.
+    """
+    scene = ctx.problem.scene
+    bone, frag = scene.bone, scene.fragment
+    p = np.asarray(x, dtype=float)
+    if not ctx.planned or bone is None or frag is None or frag.mesh is not None:
+        return None
+    n = p.shape[0]
+    if n < 4:
+        return None
+    centre = np.asarray(bone.center_xy_mm, dtype=float)
+    rel = p[:, :2] - centre
+    rho = np.hypot(rel[:, 0], rel[:, 1])
+    phi = np.arctan2(rel[:, 1], rel[:, 0])
+    if rho[-1] <= AXIS_MM and rho[0] <= AXIS_MM:
+        return None
+    if rho[-1] <= AXIS_MM:
+        target = np.full(p.shape[0], phi[0])
+    elif rho[0] <= AXIS_MM:
+        target = np.full(p.shape[0], phi[-1])
+    else:
+        seg = np.sqrt((np.diff(p, axis=0) ** 2).sum(axis=1))
+        s = np.concatenate([[0.0], np.cumsum(seg)]) / max(float(seg.sum()), 1e-300)
+        turn = (phi[-1] - phi[0] + np.pi) % (2.0 * np.pi) - np.pi
+        target = phi[0] + s * turn
+    idx = np.arange(1, n - 2)
+    idx = idx[rho[idx] > AXIS_MM]
+    turn = (target[idx] - phi[idx] + np.pi) % (2.0 * np.pi) - np.pi
+    idx, turn = idx[turn != 0.0], turn[turn != 0.0]
+    if idx.size == 0:
+        return None
+    c, s_ = np.cos(turn), np.sin(turn)
+    q = np.array(p, dtype=float)
+    q[idx, 0] = centre[0] + c * rel[idx, 0] - s_ * rel[idx, 1]
+    q[idx, 1] = centre[1] + s_ * rel[idx, 0] + c * rel[idx, 1]
+    _, rot = ctx.poses(p[idx])
+    n0 = rot[:, :, 2]
+    n1 = np.stack([c * n0[:, 0] - s_ * n0[:, 1], s_ * n0[:, 0] + c * n0[:, 1], n0[:, 2]], axis=1)
+    # the shortest turn from n0 to n1: about n0 x n1 by their angle
+    axis = np.cross(n0, n1)
+    sin_a = np.linalg.norm(axis, axis=1)
+    ang = np.arctan2(sin_a, (n0 * n1).sum(axis=1))
+    nz = sin_a > 1e-15
+    if nz.any():
+        # an axis along the bone's keeps its rotation bit for bit (e.g. the goal's)
+        vec = axis[nz] / sin_a[nz, None] * ang[nz, None]
+        swung = Rotation.from_rotvec(vec).as_matrix().reshape(-1, 3, 3) @ rot[nz]
+        chart = np.asarray(ctx.problem.start.rotation, dtype=float).T[None] @ swung
+        v = Rotation.from_matrix(chart).as_rotvec().reshape(-1, 3)
+        q[idx[nz], 3:] = ctx.rotation_metric_mm_per_rad * v
+    return q
+
+
+def align_about_bone_axis(ctx: Context, x: FloatArray) -> FloatArray:
+    """:func:`bone_axis_aligned` when it is shorter and every edge is a valid motion
+    (one batch), else ``x``."""
+    q = bone_axis_aligned(ctx, x)
+    if q is None or path_length(q) >= path_length(x):
+        return np.asarray(x, dtype=float)
+    if not bool(motions_valid(ctx, q[:-1], q[1:]).all()):
+        return np.asarray(x, dtype=float)
+    return q
 
 
 def _is_edge_of(a: FloatArray, b: FloatArray, x: FloatArray) -> bool:
@@ -311,18 +492,38 @@ def densify_to(ctx: Context, x: FloatArray, edge_mm: float) -> FloatArray:
     """Halve edges until none is longer than ``edge_mm`` (at most 6 passes), each
     midpoint kept only when both halves are valid motions (one batch per pass): the
     validator's grid on a half differs from the whole's, so a half of a valid motion
-    is not always proven valid."""
-    q = np.asarray(x, dtype=float)
+    is not always proven valid. :func:`densify_to_many` of one path."""
+    return densify_to_many(ctx, [x], edge_mm)[0]
+
+
+def densify_to_many(ctx: Context, xs: list[FloatArray], edge_mm: float) -> list[FloatArray]:
+    """:func:`densify_to` of several paths in lockstep (one batch per pass for all; each
+    path gets what it gets alone)."""
+    out = [np.asarray(x, dtype=float) for x in xs]
+    live = list(range(len(out)))
     for _ in range(6):
-        seg = np.sqrt((np.diff(q, axis=0) ** 2).sum(axis=1))
-        long = np.flatnonzero(seg > edge_mm)
-        if long.size == 0:
+        work = []
+        for k in live:
+            q = out[k]
+            seg = np.sqrt((np.diff(q, axis=0) ** 2).sum(axis=1))
+            long = np.flatnonzero(seg > edge_mm)
+            if long.size:
+                work.append((k, long, 0.5 * (q[long] + q[long + 1])))
+        if not work:
             break
-        mid = 0.5 * (q[long] + q[long + 1])
-        m = long.size
-        ok = ctx.motions_valid(np.concatenate([q[long], mid]), np.concatenate([mid, q[long + 1]]))
-        good = ok[:m] & ok[m:]
-        if not good.any():
-            break
-        q = np.insert(q, long[good] + 1, mid[good], axis=0)
-    return q
+        ok_all = motions_valid(
+            ctx,
+            np.concatenate([a for k, long, mid in work for a in (out[k][long], mid)]),
+            np.concatenate([b for k, long, mid in work for b in (mid, out[k][long + 1])]),
+        )
+        at = 0
+        live = []
+        for k, long, mid in work:
+            m = long.size
+            ok = ok_all[at : at + 2 * m]
+            at += 2 * m
+            good = ok[:m] & ok[m:]
+            if good.any():
+                out[k] = np.insert(out[k], long[good] + 1, mid[good], axis=0)
+                live.append(k)
+    return out

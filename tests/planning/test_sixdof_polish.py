@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -195,8 +196,8 @@ class _Halfspace:
 
 
 @settings(max_examples=60, deadline=None)
-@given(limit=st.floats(-0.5, 1.5), half_mm=st.floats(0.1, 3.0))
-def test_line_search_takes_the_largest_valid_fraction_in_two_batches(limit, half_mm):
+@given(limit=st.floats(-0.5, 1.5), half_mm=st.floats(0.1, 3.0), free=st.booleans())
+def test_line_search_takes_the_largest_valid_fraction_in_two_batches(limit, half_mm, free):
     from planning.planners.sixdof_polish import FRACTIONS, _line_search
 
     # v below the midpoint of a and b: moving up towards it shortens the two edges
@@ -205,11 +206,13 @@ def test_line_search_takes_the_largest_valid_fraction_in_two_batches(limit, half
     v = np.array([[0.0, 0.0, -1.0]])
     target = 0.5 * (a + b)
     ctx = _Halfspace(limit)
-    f = _line_search(ctx, a, v, target, b)  # type: ignore[arg-type]
-    assert ctx.calls <= 2
+    f = _line_search(ctx, a, v, target, b, np.array([free]))  # type: ignore[arg-type]
     candidate_z = -1.0 + FRACTIONS
     fits = FRACTIONS[candidate_z <= limit - 1.0]
     assert f[0] == (float(fits.max()) if fits.size else 0.0)
+    # a row near contact: every fraction in one call; a free row: its full move first,
+    # the smaller fractions in a second call only when the full move fails
+    assert ctx.calls == (2 if free and f[0] < 1.0 else 1)
 
 
 def test_prune_drops_collinear_vertices_keeps_the_tail_and_never_lengthens():
@@ -297,6 +300,7 @@ def test_docked_run_leaves_a_part_that_shortcuts_to_one_motion(monkeypatch):
     assert cfg.alternatives == pp.DOCKED_ALTERNATIVES
     assert cfg.tolerance_mm == pp.DOCKED_TOLERANCE_MM
     assert cfg.via_directions == pp.DOCKED_VIA_DIRECTIONS
+    assert cfg.polish is pp.DOCKED_POLISH
     assert pp.docked_run_config(pp.PostprocessConfig(alternatives=0)).alternatives == 0
     runs: list[int] = []
     real = pp._postprocess_run
@@ -309,17 +313,37 @@ def test_docked_run_leaves_a_part_that_shortcuts_to_one_motion(monkeypatch):
     # the translation run under the bone: collinear enough to be one motion
     part = np.stack([x[4], 0.5 * (x[4] + x[6]), x[6]])
     assert ctx.motions_valid(part[:1], part[-1:]).all()
-    y = pp._docked_run(ctx, part, cfg)
-    assert runs == [] and np.array_equal(y, part[[0, -1]])
-    assert np.array_equal(pp._docked_run(ctx, x[:2], cfg), x[:2])
-    # the turning head does not shortcut to one motion: the full run, same ends, valid
+    for k in (cfg, replace(cfg, alternatives=1, polish=True)):
+        y = pp._docked_run(ctx, part, k)
+        assert runs == [] and np.array_equal(y, part[[0, -1]])
+        assert np.array_equal(pp._docked_run(ctx, x[:2], k), x[:2])
+    # the turning head does not shortcut to one motion: the full run (with other
+    # classes or the generic polish), same ends, valid
     head = x[:5]
     assert not ctx.motions_valid(head[:1], head[-1:]).all()
-    y = pp._docked_run(ctx, head, cfg)
+    y = pp._docked_run(ctx, head, replace(cfg, alternatives=1))
     assert len(runs) == 1
     assert np.array_equal(y[0], head[0]) and np.array_equal(y[-1], head[-1])
     assert ctx.motions_valid(y[:-1], y[1:]).all()
     assert path_length(y) <= path_length(head) + 1e-12
+
+
+def test_docked_runs_in_lockstep_equal_each_part_run_alone():
+    """Without other classes and the generic polish (the docked default) head and tail
+    are relaxed in lockstep: each gets exactly what :func:`_postprocess_run` gives it."""
+    import planning.planners.postprocess as pp
+
+    _, problem = _scenario("sixdof_dock")
+    ctx = Context(problem, CommonConfig(), "plan")
+    x = _dock_path(ctx)
+    cfg = pp.docked_run_config(pp.PostprocessConfig())
+    assert cfg.alternatives == 0 and not cfg.polish
+    parts = [x[:5], x[4:]]
+    together = pp._docked_runs(ctx, parts, cfg)
+    for y, q in zip(together, parts, strict=True):
+        np.testing.assert_array_equal(y, pp._postprocess_run(ctx, q, cfg))
+        assert np.array_equal(y[0], q[0]) and np.array_equal(y[-1], q[-1])
+    assert together[0].shape[0] > 2  # the head was relaxed, not just shortcut
 
 
 def test_tilt_plan_post_processed_within_0_2_percent_of_the_optimum():
@@ -389,3 +413,65 @@ def test_over_relaxation_straightens_a_free_run_in_fewer_sweeps(monkeypatch):
     straight = float(np.linalg.norm(x[-1] - x[0]))
     # over-relaxed, the same sweeps leave at most half the excess length
     assert lengths[sp.OVER_RELAXATION] - straight < 0.5 * (lengths[1.0] - straight)
+
+
+def _polished_dock_path(ctx: Context) -> np.ndarray:
+    """sixdof_dock, seed 1 after the post-processing: turn beside the bone, pass its rim,
+    slide under the end face, a 0.01 mm docking tail (valid; its turned-first variant
+    is valid too)."""
+    x = np.array(
+        [
+            [23.0, 0.0, 612.0, 0.0, 0.0, 0.0],
+            [20.127403538357385, 0.0, 600.3542311240996, -1.8810840486699199, 0.0, 0.0],
+            [19.96559640202917, 0.0, 599.802641707906, -1.9698068492452898, 0.0, 0.0],
+            [0.0, 0.0, 599.99, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 600.0, 0.0, 0.0, 0.0],
+        ]
+    )
+    x[1, 4:] = [-0.2636085200615817, -2.9320376112676634]
+    x[2, 4:] = [-0.27383253088038373, -3.0710588386179123]
+    x[3:, 3:] = ctx.goal_x[3:]
+    x[-1] = ctx.goal_x
+    return x
+
+
+def test_polish_steps_in_lockstep_equal_each_path_alone():
+    """densify_to_many, relax_line_search_many and prune_many give every path what the
+    one-path step gives it (a docked sixdof_dock path and its rotation variants)."""
+    import planning.planners.sixdof_polish as sp
+
+    _, problem = _scenario("sixdof_dock")
+    ctx = Context(problem, CommonConfig(), "plan")
+    normal = docking_direction(ctx)
+    assert normal is not None
+    x = _polished_dock_path(ctx)
+    paths = sp.rotation_candidates(ctx, x)
+    assert len(paths) >= 2 and np.array_equal(paths[0], x)
+    for q in paths:
+        assert ctx.motions_valid(q[:-1], q[1:]).all()
+        assert np.array_equal(q[-2:], x[-2:]) and np.array_equal(q[0], x[0])
+    dense = sp.densify_to_many(ctx, paths, 2.0)
+    relaxed = sp.relax_line_search_many(ctx, dense, normal, sweeps=3)
+    pruned = sp.prune_many(ctx, relaxed)
+    for q, d, r, pr in zip(paths, dense, relaxed, pruned, strict=True):
+        np.testing.assert_array_equal(d, sp.densify_to(ctx, q, 2.0))
+        np.testing.assert_array_equal(r, sp.relax_line_search(ctx, d, normal, sweeps=3))
+        np.testing.assert_array_equal(pr, sp.prune(ctx, r))
+        assert path_length(pr) <= path_length(r) <= path_length(d) + 1e-12
+
+
+def test_polish_keeps_the_shortest_candidate_and_never_loses_to_the_path_alone(monkeypatch):
+    import planning.planners.sixdof_polish as sp
+
+    _, problem = _scenario("sixdof_dock")
+    ctx = Context(problem, CommonConfig(), "plan")
+    normal = docking_direction(ctx)
+    assert normal is not None
+    x = _polished_dock_path(ctx)
+    monkeypatch.setattr(sp, "SWEEPS", 2)  # fast
+    y = polish_docked(ctx, x)
+    monkeypatch.setattr(sp, "rotation_candidates", lambda c, q: [q])
+    alone = polish_docked(ctx, x)
+    assert path_length(y) <= path_length(alone) <= path_length(x)
+    assert ctx.motions_valid(y[:-1], y[1:]).all()
+    assert np.array_equal(y[-1], x[-1]) and np.array_equal(y[0], x[0])
