@@ -4,8 +4,13 @@ Runs every scenario file ``DIR/*.json`` (``{"case": <case>, "suite": {"orientati
 "lower_mm", "upper_mm", "exact", ...}}``, see ``benchmarks/suite/``) and prints, per
 scenario and planner, mean and max of length / optimum (post-processed and raw),
 success rate, median time, flags any path below a lower bound, and checks issue 7's
-targets. ``OUT.json`` has ``scenarios``, ``rows``, ``targets``, ``skipped`` and every
-run (with ``scenario`` and ``below_lower_bound``); ``OUT.csv`` the rows.
+targets. A scenario whose bracket is open may carry ``best_known_mm``, the length of
+the best valid path known (an upper bound found by optimisation, not certified
+optimal): its ratios against that length are printed beside, and a path shorter than
+it is flagged separately -- not an error, it only shows that the best known path is
+not optimal. ``OUT.json`` has ``scenarios`` (with ``best_known_mm``), ``rows``,
+``best_known_rows``, ``targets``, ``skipped`` and every run (with ``scenario``,
+``below_lower_bound`` and ``below_best_known``); ``OUT.csv`` the rows.
 """
 
 from __future__ import annotations
@@ -22,14 +27,17 @@ from app.commands.common import EXIT_INVALID
 from app.schemas.case import CaseValidationError, validate_case
 from app.services.cases import problem_from_case
 from planning.benchmark import (
+    BELOW_TOLERANCE_MM,
+    RunRecord,
     Scenario,
+    SuiteReport,
     below_lower_bound,
     format_suite,
     run_suite,
     suite_rows_csv,
     target_lines,
 )
-from planning.planners import PostprocessConfig
+from planning.planners import PostprocessConfig, Status
 
 
 def _clean(x: Any) -> Any:
@@ -70,7 +78,7 @@ def load_scenario(path: Path) -> Scenario:
     suite = data["suite"]
     try:
         weight = suite.get("rotation_weight_mm_per_rad")
-        return Scenario(
+        scenario = Scenario(
             name=case.name,
             problem=problem_from_case(case),
             lower_mm=float(suite["lower_mm"]),
@@ -80,10 +88,123 @@ def load_scenario(path: Path) -> Scenario:
             rotation_weight_mm_per_rad=None if weight is None else float(weight),
             metric=str(suite.get("metric", "translational")),
         )
+        best = suite.get("best_known_mm")
+        if best is not None:
+            best_known_mm(scenario, float(best))  # checks it lies in the bracket
+        return scenario
     except KeyError as err:
         raise ScenarioError(f"{path}: suite.{err.args[0]} is missing") from None
     except (TypeError, ValueError) as err:
         raise ScenarioError(f"{path}: suite: {err}") from None
+
+
+def best_known_mm(scenario: Scenario, value_mm: float) -> float:
+    """``value_mm`` checked as ``scenario``'s best known length: finite, in its bracket."""
+    lo, hi = scenario.lower_mm, scenario.upper_mm
+    if not (math.isfinite(value_mm) and lo <= value_mm <= hi):
+        raise ValueError(
+            f"best_known_mm {value_mm} must lie in the bracket [{lo}, {hi}] mm (a valid "
+            "path's length is at least the lower bound; upper_mm is at most it)"
+        )
+    return value_mm
+
+
+def load_best_known(directory: str) -> dict[str, float]:
+    """``{scenario name: best_known_mm}`` of the scenario files in ``directory`` that
+    have one (each checked by :func:`load_scenario`)."""
+    out: dict[str, float] = {}
+    for f in sorted(Path(directory).glob("*.json")):
+        data = json.loads(f.read_text(encoding="utf-8"))
+        best = data["suite"].get("best_known_mm")
+        if best is not None:
+            out[load_scenario(f).name] = float(best)
+    return out
+
+
+def _run_lengths(record: RunRecord, metric: str) -> tuple[float, float]:
+    """``(raw, post-processed)`` length of a run in the scenario's metric."""
+    if metric == "configuration":
+        return record.metric_length_mm, record.postprocessed_metric_length_mm
+    return record.path_length_mm, record.postprocessed_length_mm
+
+
+def below_best_known(scenario: Scenario, best_mm: float, record: RunRecord) -> bool:
+    """Whether a successful run's raw or post-processed path is shorter than the best
+    known length (then the best known path is not optimal; not an error)."""
+    if record.status != Status.EXACT.value:
+        return False
+    return any(
+        math.isfinite(x) and x < best_mm - BELOW_TOLERANCE_MM
+        for x in _run_lengths(record, scenario.metric)
+    )
+
+
+def best_known_rows(
+    report: SuiteReport, scenarios: list[Scenario], best: dict[str, float]
+) -> list[dict[str, Any]]:
+    """Per scenario with a best known length and planner: mean and max of length /
+    best known (post-processed, or raw without post-processing; and raw), over
+    successful runs, and how many runs are below it."""
+    by_name = {s.name: s for s in scenarios}
+    out = []
+    for name, recs in report.records.items():
+        if name not in best:
+            continue
+        sc, ref = by_name[name], best[name]
+        for planner in dict.fromkeys(r.planner for r in recs):
+            mine = [r for r in recs if r.planner == planner]
+            ok = [r for r in mine if r.status == Status.EXACT.value]
+            raw = [_run_lengths(r, sc.metric)[0] / ref for r in ok]
+            post = [
+                (p if math.isfinite(p) else w) / ref
+                for w, p in (_run_lengths(r, sc.metric) for r in ok)
+            ]
+            nan = float("nan")
+            out.append(
+                {
+                    "scenario": name,
+                    "planner": planner,
+                    "best_known_mm": ref,
+                    "runs": len(mine),
+                    "successful": len(ok),
+                    "mean_ratio": sum(post) / len(post) if post else nan,
+                    "max_ratio": max(post) if post else nan,
+                    "mean_raw_ratio": sum(raw) / len(raw) if raw else nan,
+                    "max_raw_ratio": max(raw) if raw else nan,
+                    "below_best_known": sum(below_best_known(sc, ref, r) for r in mine),
+                }
+            )
+    return out
+
+
+def format_best_known(rows: list[dict[str, Any]], report: SuiteReport) -> str:
+    """The ratios against the best known lengths, as lines (empty without any)."""
+    if not rows:
+        return ""
+    labels = {r.planner: r.label for r in report.rows}
+    lines = [
+        "",
+        "Against the best known path (an upper bound found by optimisation, not certified "
+        "optimal; ratio = length / best known):",
+    ]
+    head = f"{'planner':<24}{'mean':>9}{'max':>9}{'mean raw':>10}{'max raw':>9}  flag"
+    for name in dict.fromkeys(r["scenario"] for r in rows):
+        mine = [r for r in rows if r["scenario"] == name]
+        lines += [f"{name}: best known {mine[0]['best_known_mm']:.5f} mm", head]
+        for r in mine:
+            n = r["below_best_known"]
+            flag = f"below best known x{n} (it is not optimal)" if n else ""
+            lines.append(
+                f"{labels.get(r['planner'], r['planner']):<24}{r['mean_ratio']:>9.4f}"
+                f"{r['max_ratio']:>9.4f}{r['mean_raw_ratio']:>10.4f}{r['max_raw_ratio']:>9.4f}"
+                f"  {flag}"
+            )
+    below = sum(r["below_best_known"] for r in rows)
+    lines.append(
+        f"paths below a best known length: {below}"
+        + ("  (not an error: that best known path is not optimal)" if below else "")
+    )
+    return "\n".join(lines)
 
 
 def load_suite(directory: str) -> list[Scenario]:
@@ -118,7 +239,9 @@ def run_suite_command(args: argparse.Namespace, planners: list[str], peers: list
         ompl_peers=peers,
         ompl_budget_s=args.ompl_budget,
     )
-    print(format_suite(report))
+    best = load_best_known(args.suite)
+    best_rows = best_known_rows(report, scenarios, best)
+    print(format_suite(report) + format_best_known(best_rows, report))
     by_name = {s.name: s for s in scenarios}
     if args.json:
         out = {
@@ -136,10 +259,12 @@ def run_suite_command(args: argparse.Namespace, planners: list[str], peers: list
                     "exact": s.exact,
                     "orientation": s.orientation,
                     "metric": s.metric,
+                    "best_known_mm": best.get(s.name),
                 }
                 for s in scenarios
             ],
             "rows": [asdict(r) for r in report.rows],
+            "best_known_rows": best_rows,
             "targets": target_lines(report),
             "skipped": report.skipped,
             "runs": [
@@ -147,6 +272,9 @@ def run_suite_command(args: argparse.Namespace, planners: list[str], peers: list
                     "scenario": name,
                     **asdict(r),
                     "below_lower_bound": below_lower_bound(by_name[name], r),
+                    "below_best_known": (
+                        name in best and below_best_known(by_name[name], best[name], r)
+                    ),
                 }
                 for name, recs in report.records.items()
                 for r in recs
