@@ -27,17 +27,26 @@ sys.path.insert(0, str(HERE))
 
 from optima import (  # noqa: E402
     DockGates,
+    DockPath,
+    chart_of_poses,
+    chart_path_certificate,
+    chart_path_length_mm,
+    chart_path_valid,
+    chart_poses,
     configuration_length_mm,
     coupled_path_valid,
     gate_lower_bound,
     lean_gate_lower_bound,
     minkowski_lower_bound_mm,
+    optimise_dock_path,
     polyline_length_mm,
     polyline_optimum,
     pose_path_valid,
     relax_axis_witness,
+    resample_chart_path,
     rim_lower_bound_mm,
     safe_polygon,
+    shortening_moves,
     sphere_detour,
     tilt_dock_optimum,
     tilt_witness_uz,
@@ -361,21 +370,212 @@ def _gate_how() -> str:
         "certified by its linearisation's minimum over the polytope (gap "
         f"{GATE_LEAN_GAP_MM:g} mm; without the lean, over both gates' tilts, gap "
         f"{GATE_GAP_MM:g} mm: gate_lower_mm); tilts above a cap make a path longer than "
-        "the upper bound. " + _WITNESS_HOW
+        "the upper bound. upper: the best known path (best_known_how), every motion "
+        "accepted by the scene's validator"
     )
 
 
-def gate_method(problem: PlanningProblem, suite: dict[str, Any]) -> dict[str, Any]:
-    """Docking beside the bone: the gate bounds (:func:`optima.gate_lower_bound`, and
-    with gate 1's lean :func:`optima.lean_gate_lower_bound`); the larger is stored."""
-    r = _weight(problem, suite)
-    witness, upper, trans = _dock_witness(problem, suite, r)
+DOCK_EDGES = 30
+"""Motions of each restart of the free 6-DOF optimisation (:func:`free_dock_witness`)."""
+DOCK_MARGINS_MM = (0.05, 0.01, 0.002)
+"""Continuation of the demanded fragment-bone clearance (each restart)."""
+DOCK_REFINE = ((45, 0.002), (60, 0.002), (60, 5e-4))
+"""The best restart refined: ``(motions, margin_mm)`` in turn."""
+DOCK_TAIL_MM = 5e-3
+"""Length of the final pure translation into face contact."""
+DOCK_CERT_STEP_MM = 1.25e-4
+"""Sample spacing (in ``x``) of the certificate's check of the best known path."""
+
+
+def dock_starts(problem: PlanningProblem, r: float) -> dict[str, np.ndarray]:
+    """Qualitatively different initial chart paths ``(M, 6)`` for the free 6-DOF optimisation.
+
+    Way round the rim in the plane of start, goal and bone axis or on either side of it
+    (``+y``, ``-y``), turning early or late, leaning out, twisting beyond the goal's
+    rotation either way about the fragment axis; none needs to be valid.
+    """
+    x_s = chart_of_poses([problem.start], r)[0]
+    x_g = chart_of_poses([problem.start, problem.goal], r)[1]
+    w = x_g[3:]
+    tz = r * np.array([0.0, 0.0, 0.3])  # 17 deg of twist about z
+    lean_out = r * np.array([0.0, -0.35, 0.0])  # top face tilted away from the bone
+
+    def path(*via: tuple[float, float, float, np.ndarray]) -> np.ndarray:
+        pts = [x_s] + [np.concatenate([[a, b, c], v]) for a, b, c, v in via] + [x_g]
+        return np.stack(pts)
+
+    z = float(problem.goal.position_mm[2])
+    zero = np.zeros(3)
     return {
-        **gate_lower_figures(dock_gates(problem, suite), upper),
-        "upper_mm": upper,
+        "pull out, turn low, dock": path((23.0, 0.0, z - 1.0, zero), (11.2, 0.0, z - 4.0, w)),
+        "diagonal below the face": path((11.5, 0.0, z - 3.0, 0.5 * w)),
+        "round the +y side": path((20.0, 8.0, z - 2.0, w / 3), (8.0, 7.0, z - 2.0, 2 * w / 3)),
+        "round the -y side": path((20.0, -8.0, z - 2.0, w / 3), (8.0, -7.0, z - 2.0, 2 * w / 3)),
+        "turn early": path((23.0, 0.0, z + 5.0, w), (10.0, 0.0, z - 3.0, w)),
+        "turn late": path((23.0, 0.0, z - 2.0, zero), (3.0, 0.0, z - 2.0, zero)),
+        "lean out": path((19.0, 0.0, z + 1.0, 0.5 * w + lean_out), (8.0, 0.0, z - 1.0, w)),
+        "twist +z": path((15.0, 0.0, z - 2.0, 0.5 * w + tz)),
+        "twist -z": path((15.0, 0.0, z - 2.0, 0.5 * w - tz)),
+    }
+
+
+def _dock_continuation(
+    problem: PlanningProblem, x0: np.ndarray, r: float, edges: int, margins: tuple[float, ...]
+) -> list[tuple[float, DockPath, bool]]:
+    """Optimise ``x0`` resampled to ``edges`` motions at each margin in turn (warm starts);
+    ``(margin, path, valid)`` per step, valid by :func:`chart_path_valid`."""
+    out = []
+    x = resample_chart_path(x0, edges)
+    for m in margins:
+        res = optimise_dock_path(problem, x, r, m, DOCK_TAIL_MM)
+        out.append((m, res, bool(chart_path_valid(problem, res.x, r).all())))
+        x = res.x
+    return out
+
+
+def dock_path_checks(problem: PlanningProblem, x: np.ndarray, r: float) -> dict[str, Any]:
+    """The checks of a best known docking path ``x`` (chart polyline): every motion valid
+    in 0.005 mm pieces, the independent certificate on samples :data:`DOCK_CERT_STEP_MM`
+    apart, 4000 random waypoint moves (seed 0) judged by the validator."""
+    fine_ok = bool(chart_path_valid(problem, x, r, piece_mm=0.005).all())
+    cert, cert_what, unproven = chart_path_certificate(problem, x, r, DOCK_CERT_STEP_MM)
+    shorter = shortening_moves(problem, x, r, np.random.default_rng(0), trials=4000)
+    return {
+        "valid_pieces_0_005_mm": fine_ok,
+        "certificate_worst_margin": cert,
+        "certificate_worst": cert_what,
+        "certificate_unproven_intervals": unproven,
+        "certificate_step_mm": DOCK_CERT_STEP_MM,
+        "shortening_trials": shorter.trials,
+        "shortening_shorter": shorter.shorter,
+        "shortening_valid": shorter.valid,
+        "shortening_best_mm": shorter.best_mm,
+    }
+
+
+def free_dock_witness(problem: PlanningProblem, r: float, verbose: bool = True) -> dict[str, Any]:
+    """The best known docking path: multi-start optimisation in the full pose space, checked.
+
+    Each restart (:func:`dock_starts`) is optimised with :data:`DOCK_EDGES` motions
+    through the margins :data:`DOCK_MARGINS_MM` (:func:`optima.optimise_dock_path`); the
+    best valid one is refined (:data:`DOCK_REFINE`: more motions, a smaller margin).
+    The best valid path is then checked: the validator on every motion in 0.02 and
+    0.005 mm pieces, the independent certificate on samples :data:`DOCK_CERT_STEP_MM`
+    apart, and 4000 random waypoint moves (:func:`optima.shortening_moves`). Returns
+    the suite figures (``best_known_*``, ``upper_mm``, ``witness``).
+    """
+    import time
+
+    t0 = time.perf_counter()
+    restarts = []
+    best: tuple[float, np.ndarray] | None = None
+    for name, x0 in dock_starts(problem, r).items():
+        steps = _dock_continuation(problem, x0, r, DOCK_EDGES, DOCK_MARGINS_MM)
+        m, res, ok = steps[-1]
+        restarts.append({"start": name, "length_mm": res.length_mm, "valid": ok})
+        if verbose:
+            print(
+                f"  restart {name:<26} "
+                + ", ".join(
+                    f"m {mm:g}: {p.length_mm:.5f}{'' if v else ' INVALID'}" for mm, p, v in steps
+                ),
+                flush=True,
+            )
+        if ok and (best is None or res.length_mm < best[0]):
+            best = (res.length_mm, res.x)
+    if best is None:
+        raise RuntimeError("free 6-DOF optimisation: no restart gave a valid path")
+    refinement = [{"edges": DOCK_EDGES, "margin_mm": DOCK_MARGINS_MM[-1], "length_mm": best[0]}]
+    x = best[1]
+    final: DockPath | None = None
+    for edges, m in DOCK_REFINE:
+        ((_, res, ok),) = _dock_continuation(problem, x, r, edges, (m,))
+        refinement.append({"edges": edges, "margin_mm": m, "length_mm": res.length_mm, "valid": ok})
+        if verbose:
+            print(
+                f"  refine {edges} motions, margin {m:g}: {res.length_mm:.6f} valid {ok}",
+                flush=True,
+            )
+        if not ok:
+            break
+        x, final = res.x, res
+    if final is None:
+        raise RuntimeError("free 6-DOF optimisation: no refinement gave a valid path")
+    length = chart_path_length_mm(x)
+    valid_lengths = [q["length_mm"] for q in restarts if q["valid"]]
+    poses = chart_poses(problem, x, r)
+    poses[0], poses[-1] = problem.start, problem.goal
+    checks = {
+        "edges": int(x.shape[0] - 1),
+        "margin_mm": final.margin_mm,
+        "tail_mm": DOCK_TAIL_MM,
+        "min_sampled_clearance_mm": final.min_sampled_clearance_mm,
+        **dock_path_checks(problem, x, r),
+        "restarts": restarts,
+        "restart_spread_mm": [min(valid_lengths), max(valid_lengths)],
+        "refinement": refinement,
+        "time_s": time.perf_counter() - t0,
+    }
+    return {
+        "upper_mm": length,
+        "best_known_mm": length,
+        "best_known_checks": checks,
+        "witness": _pose_list(poses),
+        "witness_motion": "chart",
+        "translational_upper_mm": polyline_length_mm(x[:, :3]),
+    }
+
+
+def _stored_dock_witness(
+    problem: PlanningProblem, suite: dict[str, Any], r: float
+) -> dict[str, Any]:
+    """The stored best known path re-checked: every chart motion valid (0.02 mm pieces),
+    its configuration and translational lengths recomputed."""
+    poses = [Pose.from_euler_deg(p["position_mm"], p["euler_deg"]) for p in suite["witness"]]
+    x = chart_of_poses(poses, r)
+    if not chart_path_valid(problem, x, r).all():
+        raise RuntimeError("the stored best known path is not valid")
+    length = chart_path_length_mm(x)
+    return {
+        "upper_mm": length,
+        "best_known_mm": length,
+        "translational_upper_mm": polyline_length_mm(x[:, :3]),
+    }
+
+
+BEST_KNOWN_HOW = (
+    "an upper bound found by optimisation, not certified optimal: the configuration length "
+    "of the shortest valid path found in the full pose space (rotation free). A chart "
+    "polyline (the planners' motions: straight in x = [p, r rotvec(R_start^T R)]) with the "
+    "start, the goal and a final pure translation into contact fixed; its waypoints "
+    "minimise the configuration length by SLSQP under the exact fragment-bone distance "
+    ">= a margin at samples of every motion (semi-infinite exchange until a 64-point grid "
+    "of every motion keeps half the margin), from 9 qualitatively different starts (round "
+    "the rim in the plane or on either side, turning early or late, leaning out, twisting "
+    "either way), margins 0.05, 0.01, 0.002 mm, the best refined to more motions and a "
+    "smaller margin. Judged only by the scene's validator (every motion in 0.02 and 0.005 "
+    "mm pieces) and checked by the independent certificate (dense samples), local "
+    "optimality by random waypoint moves (best_known_checks)"
+)
+
+
+def gate_method(
+    problem: PlanningProblem, suite: dict[str, Any], optimise: bool = False
+) -> dict[str, Any]:
+    """Docking beside the bone: the gate bounds (:func:`optima.gate_lower_bound`, and
+    with gate 1's lean :func:`optima.lean_gate_lower_bound`); the larger is stored. The
+    upper bound is the best known path: the stored one re-checked, or with ``optimise``
+    (or none stored) found afresh by :func:`free_dock_witness`."""
+    r = _weight(problem, suite)
+    if optimise or suite.get("witness_motion") != "chart":
+        upper = free_dock_witness(problem, r)
+    else:
+        upper = _stored_dock_witness(problem, suite, r)
+    return {
+        **gate_lower_figures(dock_gates(problem, suite), upper["upper_mm"]),
+        **upper,
         "translational_lower_mm": _rim_mm(problem),
-        "translational_upper_mm": trans,
-        "witness": _pose_list(witness),
+        "best_known_how": BEST_KNOWN_HOW,
         "how": _gate_how(),
     }
 
@@ -491,14 +691,20 @@ METHODS = {
     "gate": gate_method,
     "tilt": tilt_method,
 }
-FIGURES = ("lower_mm", "upper_mm", "optimum_mm", "numeric_mm")
+FIGURES = ("lower_mm", "upper_mm", "optimum_mm", "numeric_mm", "best_known_mm")
+DROPPED = ("witness_x0",)
+"""Keys a recomputation removes (the former geodesic witness' Nelder-Mead start)."""
 
 
-def compute(path: Path) -> tuple[dict[str, Any], dict[str, Any]]:
-    """``(file contents, recomputed suite figures)`` of one scenario file."""
+def compute(path: Path, optimise: bool = False) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(file contents, recomputed suite figures)`` of one scenario file; ``optimise``
+    runs the free 6-DOF optimisation of a ``gate`` scenario instead of re-checking its
+    stored best known path."""
     data = json.loads(path.read_text(encoding="utf-8"))
     problem = problem_from_case(validate_case(data["case"], reachability=False))
     suite = data["suite"]
+    if suite["method"] == "gate":
+        return data, gate_method(problem, suite, optimise=optimise)
     return data, METHODS[suite["method"]](problem, suite)
 
 
@@ -506,11 +712,17 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("files", nargs="*", type=Path, help="scenario files (default: all here)")
     ap.add_argument("--write", action="store_true", help="store the figures in the files")
+    ap.add_argument(
+        "--optimise",
+        action="store_true",
+        help="re-run the free 6-DOF optimisation of gate scenarios (minutes) instead of "
+        "re-checking the stored best known path",
+    )
     args = ap.parse_args(argv)
     files = args.files or sorted(HERE.glob("*.json"))
     status = 0
     for path in files:
-        data, fig = compute(path)
+        data, fig = compute(path, optimise=args.optimise)
         old = data["suite"]
         drift = [
             k
@@ -521,9 +733,11 @@ def main(argv: list[str] | None = None) -> int:
         flag = "" if not drift else f"   CHANGED: {', '.join(drift)}"
         opt = "bracket" if fig["optimum_mm"] is None else f"optimum {fig['optimum_mm']:.6f}"
         num = "" if fig["numeric_mm"] is None else f", numeric {fig['numeric_mm']:.6f}"
+        if fig.get("best_known_mm") is not None:
+            num += f", best known {fig['best_known_mm']:.6f}"
         print(f"{path.stem:<18} [{fig['lower_mm']:.6f}, {fig['upper_mm']:.6f}] {opt}{num}{flag}")
         if args.write:
-            data["suite"] = {**old, **fig}
+            data["suite"] = {k: v for k, v in {**old, **fig}.items() if k not in DROPPED}
             path.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
         elif drift:
             status = 1

@@ -1011,3 +1011,374 @@ def lean_gate_lower_bound(
             push(tuple(child))  # type: ignore[arg-type]
     lower = min(lb, upper_mm)
     return LeanGateBound(float(lower), float(best[0]), best[1], best[2], cells, complete)
+
+
+# ----------------------------------------------------------------------------------
+# ``sixdof_dock``'s best known path: a checked optimisation in the full pose space
+
+
+def chart_rotations(r0: FloatArray, chart_mm: FloatArray, weight_mm_per_rad: float) -> FloatArray:
+    """``(N, 3, 3)`` rotations ``R_0 exp(w / r)`` of chart rotation parts ``w`` ``(N, 3)`` mm."""
+    from scipy.spatial.transform import Rotation
+
+    v = np.asarray(chart_mm, dtype=float).reshape(-1, 3) / weight_mm_per_rad
+    rel = Rotation.from_rotvec(v).as_matrix().reshape(-1, 3, 3)
+    return np.asarray(np.asarray(r0, dtype=float)[None] @ rel, dtype=float)
+
+
+def chart_of_poses(poses: list[Pose], weight_mm_per_rad: float) -> FloatArray:
+    """``(N, 6)`` configurations ``x = [p, r rotvec(R_0^T R)]`` of poses (``R_0`` the first's)."""
+    from scipy.spatial.transform import Rotation
+
+    r0 = poses[0].rotation
+    p = np.stack([q.position_mm for q in poses])
+    v = np.stack([Rotation.from_matrix(r0.T @ q.rotation).as_rotvec() for q in poses])
+    return np.asarray(np.concatenate([p, weight_mm_per_rad * v], axis=1), dtype=float)
+
+
+def chart_poses(problem: PlanningProblem, x: FloatArray, weight_mm_per_rad: float) -> list[Pose]:
+    """The poses of configurations ``x`` ``(N, 6)`` (chart about the start rotation)."""
+    x = np.asarray(x, dtype=float)
+    rot = chart_rotations(problem.start.rotation, x[:, 3:], weight_mm_per_rad)
+    return [Pose(p.copy(), rm) for p, rm in zip(x[:, :3], rot, strict=True)]
+
+
+def chart_path_length_mm(x: FloatArray) -> float:
+    """Configuration length ``sum |x_{i+1} - x_i|`` of a chart polyline ``(N, 6)``."""
+    return float(np.linalg.norm(np.diff(np.asarray(x, dtype=float), axis=0), axis=1).sum())
+
+
+def chart_motions_valid(
+    problem: PlanningProblem,
+    a: FloatArray,
+    b: FloatArray,
+    weight_mm_per_rad: float,
+    piece_mm: float = 0.02,
+) -> np.ndarray:
+    """``(M,)`` bool: which chart motions ``a -> b`` (``(M, 6)`` each) the validator accepts.
+
+    A motion is the chart's straight line (position linear, rotation ``R_0 exp(w(t) /
+    r)``), the planners' motion in orientation "plan", whose length in the
+    configuration metric is ``|b - a|`` exactly. Each is cut into pieces at most
+    ``piece_mm`` long in ``x`` and every piece passed to
+    :meth:`planning.validity.MotionValidator.check_sampled` with its chart rotations
+    and its angle bound ``|dw| / r`` (the chart's exponential Jacobian has norm <= 1).
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape[0] == 0:
+        return np.zeros(0, dtype=bool)
+    mv = make_validators(problem.scene)
+    r0 = problem.start.rotation
+    k = max(int(np.ceil(float(np.linalg.norm(b - a, axis=1).max()) / piece_mm)), 1)
+    f = np.linspace(0.0, 1.0, k + 1)
+    q = a[:, None, :] + f[None, :, None] * (b - a)[:, None, :]
+    q0, q1 = q[:, :-1].reshape(-1, 6), q[:, 1:].reshape(-1, 6)
+    angles = np.linalg.norm(q1[:, 3:] - q0[:, 3:], axis=1) / weight_mm_per_rad
+
+    def at(sub: np.ndarray, owner: np.ndarray, frac: FloatArray) -> FloatArray:
+        s = q0[sub][owner, 3:]
+        w = s + frac[:, None] * (q1[sub][owner, 3:] - s)
+        return chart_rotations(r0, w, weight_mm_per_rad)
+
+    ok = mv.check_sampled(
+        np.ascontiguousarray(q0[:, :3]), np.ascontiguousarray(q1[:, :3]), angles, at
+    )
+    return np.asarray(ok, dtype=bool).reshape(a.shape[0], k).all(axis=1)
+
+
+def chart_path_valid(
+    problem: PlanningProblem, x: FloatArray, weight_mm_per_rad: float, piece_mm: float = 0.02
+) -> np.ndarray:
+    """``(N-1,)`` bool: which motions of a chart polyline ``x`` ``(N, 6)`` are valid
+    (:func:`chart_motions_valid`)."""
+    x = np.asarray(x, dtype=float)
+    return chart_motions_valid(problem, x[:-1], x[1:], weight_mm_per_rad, piece_mm)
+
+
+@dataclass(frozen=True)
+class Shortening:
+    """What random perturbations of a path's waypoints found (:func:`shortening_moves`).
+
+    Attributes
+    ----------
+    trials : int
+    shorter : int
+        Perturbed paths shorter than the path.
+    valid : int
+        Of those, how many the validator accepts.
+    best_mm : float
+        The largest shortening among the valid ones (0 when none).
+    """
+
+    trials: int
+    shorter: int
+    valid: int
+    best_mm: float
+
+
+def shortening_moves(
+    problem: PlanningProblem,
+    x: FloatArray,
+    weight_mm_per_rad: float,
+    rng: np.random.Generator,
+    trials: int = 2000,
+    scales_mm: tuple[float, ...] = (1e-3, 1e-2, 0.1, 0.5),
+    piece_mm: float = 0.02,
+) -> Shortening:
+    """Local-optimality check: random moves of the waypoints, judged by the validator.
+
+    Each trial moves either one inner waypoint (``x[1]`` .. ``x[-2]``) or a window of
+    up to 8 consecutive ones (a sine bump) by a random 6-D direction of one of
+    ``scales_mm``; a perturbed path shorter than ``x`` is kept when every motion it
+    changes passes :func:`chart_motions_valid`.
+    """
+    x = np.asarray(x, dtype=float)
+    n = x.shape[0] - 1
+    base = chart_path_length_mm(x)
+    cands: list[tuple[FloatArray, int, int, float]] = []
+    for _ in range(trials):
+        scale = float(scales_mm[int(rng.integers(len(scales_mm)))])
+        if rng.random() < 0.5:
+            lo = int(rng.integers(1, n))
+            hi = lo + 1
+            w = np.ones(1)
+        else:
+            width = int(rng.integers(2, 9))
+            lo = int(rng.integers(1, max(n - width, 1) + 1))
+            hi = min(lo + width, n)
+            w = np.sin(np.pi * (np.arange(hi - lo) + 1.0) / (hi - lo + 1))
+        d = rng.normal(size=6)
+        y = x.copy()
+        y[lo:hi] += scale * w[:, None] * (d / np.linalg.norm(d))[None]
+        gain = base - chart_path_length_mm(y)
+        if gain > 0.0:
+            cands.append((y, lo - 1, hi + 1, gain))
+    if not cands:
+        return Shortening(trials, 0, 0, 0.0)
+    a = np.concatenate([y[i : j - 1] for y, i, j, _ in cands])
+    b = np.concatenate([y[i + 1 : j] for y, i, j, _ in cands])
+    ok = chart_motions_valid(problem, a, b, weight_mm_per_rad, piece_mm)
+    sizes = np.cumsum([0] + [j - 1 - i for _, i, j, _ in cands])
+    good = [bool(ok[s:e].all()) for s, e in itertools.pairwise(sizes)]
+    gains = [g for (_, _, _, g), v in zip(cands, good, strict=True) if v]
+    return Shortening(trials, len(cands), len(gains), float(max(gains, default=0.0)))
+
+
+def fragment_bone_clearance_mm(
+    problem: PlanningProblem, x: FloatArray, weight_mm_per_rad: float
+) -> FloatArray:
+    """``(N,)`` signed fragment-bone clearance (mm) at configurations ``x`` ``(N, 6)``.
+
+    The smooth constraint of :func:`optimise_dock_path`: the lower end of
+    :func:`planning.collision.cylinder_cylinder_clearance_mm`'s bracket (the distance
+    within 1e-6 mm when apart), fragment from ``p`` along platform ``-z``. Only a
+    guide: the path found is judged by :func:`chart_path_valid`.
+    """
+    from planning.collision import cylinder_cylinder_clearance_mm
+
+    sc = problem.scene
+    bone, frag = sc.bone, sc.fragment
+    assert bone is not None and frag is not None
+    x = np.asarray(x, dtype=float).reshape(-1, 6)
+    p = x[:, :3]
+    axis = chart_rotations(problem.start.rotation, x[:, 3:], weight_mm_per_rad)[:, :, 2]
+    c = np.asarray(bone.center_xy_mm, dtype=float)
+    lower, _ = cylinder_cylinder_clearance_mm(
+        p,
+        p - frag.length_mm * axis,
+        frag.radius_mm,
+        np.array([c[0], c[1], bone.z_min_mm]),
+        np.array([c[0], c[1], bone.z_max_mm]),
+        bone.radius_mm,
+    )
+    return np.asarray(lower, dtype=float)
+
+
+@dataclass(frozen=True)
+class DockPath:
+    """A pose path of :func:`optimise_dock_path`.
+
+    Attributes
+    ----------
+    x : (N + 1, 6) float
+        Configurations ``[p_mm, r rotvec(R_start^T R)]``; ``x[0]`` the start, ``x[-1]``
+        the goal, ``x[-2]`` the goal rotation ``tail_mm`` below the goal (the last motion
+        a pure translation into face contact).
+    length_mm : float
+        Configuration length.
+    margin_mm : float
+        Clearance demanded at every constraint sample.
+    min_sampled_clearance_mm : float
+        Smallest clearance on a fine grid of every motion but the tail (64 per motion).
+    iterations : int
+        SLSQP iterations, summed over the exchange rounds.
+    rounds : int
+        Exchange rounds (a round adds each motion's worst fine-grid point below
+        ``margin_mm / 2`` as a constraint sample).
+    converged : bool
+        The last round added none (every fine-grid point keeps ``margin_mm / 2``).
+    """
+
+    x: FloatArray
+    length_mm: float
+    margin_mm: float
+    min_sampled_clearance_mm: float
+    iterations: int
+    rounds: int
+    converged: bool
+
+
+def resample_chart_path(x: FloatArray, edges: int) -> FloatArray:
+    """The chart polyline ``(M, 6)`` resampled as ``edges`` equal pieces (by arc length)."""
+    x = np.asarray(x, dtype=float)
+    cs = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(x, axis=0), axis=1))])
+    t = np.linspace(0.0, cs[-1], edges + 1)
+    return np.stack([np.interp(t, cs, x[:, j]) for j in range(x.shape[1])], axis=1)
+
+
+def optimise_dock_path(
+    problem: PlanningProblem,
+    x_init: FloatArray,
+    weight_mm_per_rad: float,
+    margin_mm: float,
+    tail_mm: float,
+    samples: int = 4,
+    spacing: float = 0.01,
+    max_rounds: int = 10,
+    max_iterations: int = 1000,
+) -> DockPath:
+    """Shortest chart polyline with its fragment-bone clearance ``>= margin_mm``.
+
+    Minimises the configuration length of ``N`` motions (``N = len(x_init) - 1``;
+    the start and goal fixed, ``x[-2]`` fixed ``tail_mm`` below the goal with the goal
+    rotation) by SLSQP, subject to :func:`fragment_bone_clearance_mm` ``>= margin_mm``
+    at ``samples`` points of each motion (gradients by central differences in ``x``,
+    chained to both ends). The objective adds ``spacing / 2 * (N - 1) * sum |dx_i|^2``
+    over the ``N - 1`` motions before the tail: for a given shape that sum is smallest,
+    ``L^2 / (N - 1)``, at equal spacing, where the objective is ``L + spacing L^2 / 2``,
+    increasing in the length ``L``; so the term only keeps the waypoints evenly spread
+    and does not move the optimal shape. Semi-infinite exchange:
+    after each solve every motion is sampled 64 times, and where the clearance falls
+    below ``margin_mm / 2`` its worst point is added as a constraint sample; repeated
+    until none does (or ``max_rounds``). Not a planner: the result is only a candidate
+    for :func:`chart_path_valid`, which judges it.
+    """
+    from scipy.optimize import minimize
+
+    r = weight_mm_per_rad
+    x_start = chart_of_poses([problem.start], r)[0]
+    x_goal = chart_of_poses([problem.start, problem.goal], r)[1]
+    y = np.array(x_init, dtype=float)
+    n = y.shape[0] - 1
+    if n < 3:
+        raise ValueError(f"optimise_dock_path needs at least 3 motions, got {n}")
+    y[0], y[-1] = x_start, x_goal
+    y[-2] = x_goal - np.array([0.0, 0.0, tail_mm, 0.0, 0.0, 0.0])
+    free = n - 2  # waypoints 1 .. n - 2
+    step = 1e-4
+    eye = np.eye(6) * step
+
+    def full(z: FloatArray) -> FloatArray:
+        out = y.copy()
+        out[1 : n - 1] = z.reshape(free, 6)
+        return out
+
+    def objective(z: FloatArray) -> tuple[float, FloatArray]:
+        q = full(z)[:n]
+        d = np.diff(q, axis=0)
+        length = np.sqrt((d * d).sum(axis=1) + 1e-12)
+        u = d / length[:, None] + spacing * (n - 1) * d
+        g = np.zeros_like(q)
+        g[1:] += u
+        g[:-1] -= u
+        value = float(length.sum() + 0.5 * spacing * (n - 1) * (d * d).sum())
+        return value, g[1 : n - 1].ravel()
+
+    def constraint(e: np.ndarray, f: FloatArray) -> dict[str, object]:
+        """Clearance >= margin at fractions ``f`` of motions ``e`` (SLSQP's form)."""
+
+        def points(z: FloatArray) -> FloatArray:
+            q = full(z)
+            return q[e] + f[:, None] * (q[e + 1] - q[e])
+
+        def cons(z: FloatArray) -> FloatArray:
+            return fragment_bone_clearance_mm(problem, points(z), r) - margin_mm
+
+        def cons_jac(z: FloatArray) -> FloatArray:
+            p = points(z)
+            m = p.shape[0]
+            hi = fragment_bone_clearance_mm(problem, (p[:, None] + eye[None]).reshape(-1, 6), r)
+            lo = fragment_bone_clearance_mm(problem, (p[:, None] - eye[None]).reshape(-1, 6), r)
+            g = ((hi - lo) / (2 * step)).reshape(m, 6)
+            jac = np.zeros((m, n + 1, 6))
+            jac[np.arange(m), e] += (1.0 - f)[:, None] * g
+            jac[np.arange(m), e + 1] += f[:, None] * g
+            return jac[:, 1 : n - 1].reshape(m, -1)
+
+        return {"type": "ineq", "fun": cons, "jac": cons_jac}
+
+    base = np.arange(1, samples + 1) / samples
+    edge = np.repeat(np.arange(n - 1), samples)
+    frac = np.tile(base, n - 1)
+    keep = ~((edge == n - 2) & (frac == 1.0))  # x[-2] is fixed, not constrained
+    edge, frac = edge[keep], frac[keep]
+    fine = np.linspace(0.0, 1.0, 65)[1:-1]
+    iterations = 0
+    rounds = 0
+    worst = -np.inf
+    converged = False
+    for round_no in range(1, max_rounds + 1):
+        rounds = round_no
+        res = minimize(
+            objective,
+            y[1 : n - 1].ravel(),
+            jac=True,
+            method="SLSQP",
+            constraints=[constraint(edge.copy(), frac.copy())],
+            options={"maxiter": max_iterations, "ftol": 1e-10},
+        )
+        iterations += int(res.nit)
+        y = full(res.x)
+        grid = y[: n - 1, None] + fine[None, :, None] * (y[1:n] - y[: n - 1])[:, None]
+        cf = fragment_bone_clearance_mm(problem, grid.reshape(-1, 6), r).reshape(n - 1, -1)
+        at = fragment_bone_clearance_mm(problem, y[1 : n - 1], r)
+        worst = float(min(cf.min(), at.min()))
+        add = np.flatnonzero(cf.min(axis=1) < 0.5 * margin_mm)
+        if add.size == 0:
+            converged = True
+            break
+        edge = np.concatenate([edge, add])
+        frac = np.concatenate([frac, fine[cf[add].argmin(axis=1)]])
+    return DockPath(y, chart_path_length_mm(y), margin_mm, worst, iterations, rounds, converged)
+
+
+def chart_path_certificate(
+    problem: PlanningProblem,
+    x: FloatArray,
+    weight_mm_per_rad: float,
+    step_mm: float,
+    motions_per_call: int = 4,
+) -> tuple[float, str, int]:
+    """The independent certificate's verdict on a chart polyline, densely sampled.
+
+    Every motion is sampled at most ``step_mm`` apart in ``x`` and the samples are
+    passed to :func:`planning.certify.pose_sequence_conditions` (the certificate's own
+    geometry and its between-samples rate bounds), ``motions_per_call`` consecutive
+    motions at a time (each call's first sample is the previous call's last). Returns
+    ``(worst margin, its condition and detail, unproven intervals)``: the worst margin
+    over the state conditions (mm or deg; ``>= 0`` passes), and how many intervals pass
+    at both samples but not by the rate bound in between.
+    """
+    from planning.certify import pose_sequence_conditions
+
+    x = np.asarray(x, dtype=float)
+    worst, what, unproven = np.inf, "", 0
+    for i in range(0, x.shape[0] - 1, motions_per_call):
+        y = subdivided_nd(x[i : i + motions_per_call + 1], step_mm)
+        rot = chart_rotations(problem.start.rotation, y[:, 3:], weight_mm_per_rad)
+        res = pose_sequence_conditions(problem.scene, y[:, :3], rot, np.arange(y.shape[0]))
+        c = min(res.conditions, key=lambda c: c.worst_margin)
+        unproven += int(res.unproven_intervals.size)
+        if c.worst_margin < worst:
+            worst, what = float(c.worst_margin), f"{c.name}: {c.detail}"
+    return worst, what, unproven

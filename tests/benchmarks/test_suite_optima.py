@@ -150,20 +150,138 @@ def test_witness_of_an_exact_optimum_is_valid_and_tight():
     assert 0.0 < gap - other.radius_mm < 3.0
 
 
-def test_sixdof_witness_is_valid_and_the_direct_motion_is_not():
+def _dock_witness_chart(data):
     from planning.pose import Pose
 
-    data, problem = _scenario("sixdof_dock")
     poses = [
         Pose.from_euler_deg(p["position_mm"], p["euler_deg"]) for p in data["suite"]["witness"]
     ]
-    assert optima.pose_path_valid(problem, poses, 200)
-    r = data["suite"]["rotation_weight_mm_per_rad"]
-    length = optima.configuration_length_mm(poses, r)
-    assert length == pytest.approx(data["suite"]["upper_mm"], abs=1e-6)
-    trans = optima.polyline_length_mm(np.stack([p.position_mm for p in poses]))
-    assert trans == pytest.approx(data["suite"]["translational_upper_mm"], abs=1e-6)
+    return optima.chart_of_poses(poses, data["suite"]["rotation_weight_mm_per_rad"])
+
+
+def test_sixdof_dock_best_known_path_is_valid_and_its_length_is_stored():
+    """The stored best known path: every chart motion (the planners' motion) accepted by
+    the validator, its configuration length = upper_mm = best_known_mm, inside the
+    certified bracket; the direct motion is invalid."""
+    data, problem = _scenario("sixdof_dock")
+    suite = data["suite"]
+    assert suite["witness_motion"] == "chart"
+    r = suite["rotation_weight_mm_per_rad"]
+    x = _dock_witness_chart(data)
+    assert optima.chart_path_valid(problem, x, r).all()
+    length = optima.chart_path_length_mm(x)
+    assert length == pytest.approx(suite["upper_mm"], abs=1e-9)
+    assert suite["best_known_mm"] == suite["upper_mm"]
+    assert suite["lower_mm"] < length
+    # the same figure as the planners' metric (configuration_length_mm of the poses)
+    poses = optima.chart_poses(problem, x, r)
+    assert optima.configuration_length_mm(poses, r) == pytest.approx(length, abs=1e-9)
+    trans = optima.polyline_length_mm(x[:, :3])
+    assert trans == pytest.approx(suite["translational_upper_mm"], abs=1e-9)
+    assert np.allclose(x[0], optima.chart_of_poses([problem.start], r)[0])
+    assert np.allclose(x[-1, :3], problem.goal.position_mm, atol=1e-12)
+    # ends in a pure translation into contact, the goal rotation held
+    assert np.allclose(x[-2, 3:], x[-1, 3:], atol=1e-9) and x[-2, 2] < x[-1, 2]
     assert not optima.pose_path_valid(problem, [problem.start, problem.goal])
+    # the stored checks are consistent with the figure
+    checks = suite["best_known_checks"]
+    assert checks["edges"] == x.shape[0] - 1
+    assert checks["valid_pieces_0_005_mm"] and checks["certificate_worst_margin"] >= 0.0
+    assert checks["certificate_unproven_intervals"] == 0
+    lo, hi = checks["restart_spread_mm"]
+    assert length <= lo <= hi
+    assert sum(q["valid"] for q in checks["restarts"]) >= 5
+    assert checks["refinement"][-1]["length_mm"] == pytest.approx(length, abs=1e-9)
+
+
+def test_sixdof_dock_best_known_path_has_no_valid_shortening_move():
+    """Local optimality on the stored path: random waypoint moves that shorten it are
+    rejected by the validator, or shorten it by less than 1e-4 of its length (the slack
+    of the clearance it keeps: its last refinement, 0.002 -> 0.0005 mm, gained more)."""
+    data, problem = _scenario("sixdof_dock")
+    r = data["suite"]["rotation_weight_mm_per_rad"]
+    x = _dock_witness_chart(data)
+    length = optima.chart_path_length_mm(x)
+    rng = np.random.default_rng(11)
+    got = optima.shortening_moves(problem, x, r, rng, trials=400)
+    assert got.shorter > 30  # the moves do test shorter paths
+    assert got.best_mm < 1e-4 * length
+    steps = data["suite"]["best_known_checks"]["refinement"]
+    assert got.best_mm < steps[-2]["length_mm"] - steps[-1]["length_mm"]
+    # ... while the same moves do find the slack of a path that is not taut
+    y = x.copy()
+    y[8:16, 1] += 1.0 * np.sin(np.pi * np.arange(1, 9) / 9)
+    assert optima.chart_path_valid(problem, y, r).all()
+    slack = optima.shortening_moves(problem, y, r, np.random.default_rng(11), trials=200)
+    assert slack.best_mm > 10 * got.best_mm
+
+
+def test_chart_motions_are_the_slerp_motions_on_one_axis():
+    """On one rotation axis through the start the chart's straight line is the slerp:
+    the two motion checks agree (valid and invalid cases)."""
+    data, problem = _scenario("sixdof_dock")
+    r = data["suite"]["rotation_weight_mm_per_rad"]
+    x_s, x_g = optima.chart_of_poses([problem.start, problem.goal], r)
+    below = x_g.copy()
+    below[:3] = [23.0, 0.0, 598.0]
+    out = x_s.copy()
+    out[:3] = [23.0, 0.0, 598.0]
+    for path in ([x_s, x_g], [x_s, out, below, x_g], [x_s, out]):
+        x = np.stack(path)
+        poses = optima.chart_poses(problem, x, r)
+        assert optima.chart_path_valid(problem, x, r).tolist() == [
+            optima.pose_path_valid(problem, poses[i : i + 2], 20) for i in range(len(x) - 1)
+        ]
+
+
+def test_fragment_bone_clearance_agrees_with_the_validity():
+    """The optimiser's smooth constraint against the scene's validity on sampled poses
+    near the bone: the same sign as the validator's fragment-bone clearance, and no
+    valid pose inside by it."""
+    from planning.validity import make_validators
+
+    data, problem = _scenario("sixdof_dock")
+    r = data["suite"]["rotation_weight_mm_per_rad"]
+    rng = np.random.default_rng(3)
+    n = 3000
+    x = np.column_stack(
+        [
+            rng.uniform(-5.0, 25.0, n),
+            rng.uniform(-8.0, 8.0, n),
+            rng.uniform(590.0, 606.0, n),
+            rng.uniform(-5.0, 5.0, (n, 3)),
+        ]
+    )
+    c = optima.fragment_bone_clearance_mm(problem, x, r)
+    poses = optima.chart_poses(problem, x, r)
+    check = make_validators(problem.scene).states.check(
+        x[:, :3], np.stack([p.rotation for p in poses])
+    )
+    assert (c > 1e-3).sum() > 300 and (c < -1e-3).sum() > 300
+    # the validity's own figure has the same sign away from contact, and no valid pose is
+    # inside by the optimiser's
+    theirs = check.fragment_bone_clearance_mm
+    far = np.abs(c) > 1e-5
+    assert np.array_equal(c[far] > 0, theirs[far] > 0)
+    assert check.valid.sum() > 300 and np.all(c[check.valid] >= -1e-5)
+
+
+def test_dock_optimiser_turns_an_invalid_start_into_a_valid_path():
+    """A small run of the free 6-DOF optimiser: from an invalid start (one waypoint
+    below the face, half turned) a path the validator accepts, no shorter than the
+    certified lower bound; the exchange ends with every fine-grid point at half the
+    margin."""
+    data, problem = _scenario("sixdof_dock")
+    r = data["suite"]["rotation_weight_mm_per_rad"]
+    x0 = optima.resample_chart_path(
+        compute_optima.dock_starts(problem, r)["diagonal below the face"], 3
+    )
+    assert not optima.chart_path_valid(problem, x0, r).all()
+    res = optima.optimise_dock_path(problem, x0, r, 0.05, 5e-3, max_rounds=6)
+    assert res.converged and res.min_sampled_clearance_mm >= 0.025
+    assert optima.chart_path_valid(problem, res.x, r).all()
+    assert data["suite"]["lower_mm"] < res.length_mm == optima.chart_path_length_mm(res.x)
+    assert np.allclose(res.x[[0, -1]], optima.chart_of_poses([problem.start, problem.goal], r))
 
 
 def _tilt_start(problem):
