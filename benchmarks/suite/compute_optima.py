@@ -391,14 +391,14 @@ def dock_starts(problem: PlanningProblem, r: float) -> dict[str, np.ndarray]:
     """Qualitatively different initial chart paths ``(M, 6)`` for the free 6-DOF optimisation.
 
     Way round the rim in the plane of start, goal and bone axis or on either side of it
-    (``+y``, ``-y``), turning early or late, leaning out, twisting beyond the goal's
+    (``+y``, ``-y``), turning early or late, leaning towards the bone, twisting beyond the goal's
     rotation either way about the fragment axis; none needs to be valid.
     """
     x_s = chart_of_poses([problem.start], r)[0]
     x_g = chart_of_poses([problem.start, problem.goal], r)[1]
     w = x_g[3:]
     tz = r * np.array([0.0, 0.0, 0.3])  # 17 deg of twist about z
-    lean_out = r * np.array([0.0, -0.35, 0.0])  # top face tilted away from the bone
+    lean_in = r * np.array([0.0, -0.35, 0.0])  # 20 deg about -y: leaning towards the bone
 
     def path(*via: tuple[float, float, float, np.ndarray]) -> np.ndarray:
         pts = [x_s] + [np.concatenate([[a, b, c], v]) for a, b, c, v in via] + [x_g]
@@ -413,7 +413,9 @@ def dock_starts(problem: PlanningProblem, r: float) -> dict[str, np.ndarray]:
         "round the -y side": path((20.0, -8.0, z - 2.0, w / 3), (8.0, -7.0, z - 2.0, 2 * w / 3)),
         "turn early": path((23.0, 0.0, z + 5.0, w), (10.0, 0.0, z - 3.0, w)),
         "turn late": path((23.0, 0.0, z - 2.0, zero), (3.0, 0.0, z - 2.0, zero)),
-        "lean out": path((19.0, 0.0, z + 1.0, 0.5 * w + lean_out), (8.0, 0.0, z - 1.0, w)),
+        "lean towards the bone": path(
+            (19.0, 0.0, z + 1.0, 0.5 * w + lean_in), (8.0, 0.0, z - 1.0, w)
+        ),
         "twist +z": path((15.0, 0.0, z - 2.0, 0.5 * w + tz)),
         "twist -z": path((15.0, 0.0, z - 2.0, 0.5 * w - tz)),
     }
@@ -551,11 +553,11 @@ BEST_KNOWN_HOW = (
     "minimise the configuration length by SLSQP under the exact fragment-bone distance "
     ">= a margin at samples of every motion (semi-infinite exchange until a 64-point grid "
     "of every motion keeps half the margin), from 9 qualitatively different starts (round "
-    "the rim in the plane or on either side, turning early or late, leaning out, twisting "
-    "either way), margins 0.05, 0.01, 0.002 mm, the best refined to more motions and a "
-    "smaller margin. Judged only by the scene's validator (every motion in 0.02 and 0.005 "
-    "mm pieces) and checked by the independent certificate (dense samples), local "
-    "optimality by random waypoint moves (best_known_checks)"
+    "the rim in the plane or on either side, turning early or late, leaning towards the "
+    "bone, twisting either way), margins 0.05, 0.01, 0.002 mm, the best refined to more "
+    "motions and a smaller margin. Judged only by the scene's validator (every motion in "
+    "0.02 and 0.005 mm pieces) and checked by the independent certificate (dense samples), "
+    "local optimality by random waypoint moves (best_known_checks)"
 )
 
 

@@ -44,7 +44,13 @@ How each bound is obtained
     Minkowski's inequality with the angle it turns; branch and bound over the gates
     (:func:`gate_lower_bound` without the lean, :func:`lean_gate_lower_bound` with it),
     each cell a convex program with a certified linearisation bound. A **lower bound**
-    (the README has the argument); the upper bound is ``rim``'s witness.
+    (the README has the argument). The upper bound is the best known path: a chart
+    polyline (rotation free) optimised under the exact fragment-bone distance
+    (:func:`optimise_dock_path`, multi-start in ``compute_optima.py``), judged only by
+    the validator (:func:`chart_path_valid`), checked by the independent certificate
+    (:func:`chart_path_certificate`) and by random waypoint moves
+    (:func:`shortening_moves`): an upper bound found by optimisation, not certified
+    optimal (``best_known_mm``).
 
 ``polyline_optimum`` is the numeric cross-check: a dense polyline optimised by
 SLSQP with every vertex outside the obstacles grown by a margin, then checked with
