@@ -183,14 +183,13 @@ def format_best_known(rows: list[dict[str, Any]], report: SuiteReport) -> str:
         return ""
     labels = {r.planner: r.label for r in report.rows}
     lines = [
-        "",
         "Against the best known path (an upper bound found by optimisation, not certified "
         "optimal; ratio = length / best known):",
     ]
     head = f"{'planner':<24}{'mean':>9}{'max':>9}{'mean raw':>10}{'max raw':>9}  flag"
     for name in dict.fromkeys(r["scenario"] for r in rows):
         mine = [r for r in rows if r["scenario"] == name]
-        lines += [f"{name}: best known {mine[0]['best_known_mm']:.5f} mm", head]
+        lines += ["", f"{name}: best known {mine[0]['best_known_mm']:.5f} mm", head]
         for r in mine:
             n = r["below_best_known"]
             flag = f"below best known x{n} (it is not optimal)" if n else ""
@@ -205,6 +204,19 @@ def format_best_known(rows: list[dict[str, Any]], report: SuiteReport) -> str:
         + ("  (not an error: that best known path is not optimal)" if below else "")
     )
     return "\n".join(lines)
+
+
+TARGETS_HEADING = "\n\nTargets (issue 7"
+"""Where :func:`with_best_known` puts the best-known block in ``format_suite``'s text."""
+
+
+def with_best_known(table: str, block: str) -> str:
+    """The suite table with the best-known block after the per-scenario rows (before the
+    targets; at the end when the table has no targets heading)."""
+    if not block:
+        return table
+    head, sep, tail = table.partition(TARGETS_HEADING)
+    return f"{head}\n\n{block}{sep}{tail}" if sep else f"{table}\n\n{block}"
 
 
 def load_suite(directory: str) -> list[Scenario]:
@@ -241,7 +253,7 @@ def run_suite_command(args: argparse.Namespace, planners: list[str], peers: list
     )
     best = load_best_known(args.suite)
     best_rows = best_known_rows(report, scenarios, best)
-    print(format_suite(report) + format_best_known(best_rows, report))
+    print(with_best_known(format_suite(report), format_best_known(best_rows, report)))
     by_name = {s.name: s for s in scenarios}
     if args.json:
         out = {

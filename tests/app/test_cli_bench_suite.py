@@ -41,8 +41,10 @@ def test_bench_suite_json_and_csv(tmp_path, capsys):
     assert code == 0
     assert "offset_sphere: optimum 40.63248 mm" in text and "narrow_gap: optimum" in text
     assert "paths below a lower bound: 0" in text
+    assert "best known" not in text  # neither file has a best_known_mm
     data = json.loads(out.read_text())
     assert [s["name"] for s in data["scenarios"]] == ["narrow_gap", "offset_sphere"]
+    assert data["best_known_rows"] == [] and not any(r["below_best_known"] for r in data["runs"])
     assert {r["scenario"] for r in data["rows"]} == {"narrow_gap", "offset_sphere"}
     assert len(data["runs"]) == 4 and not any(r["below_lower_bound"] for r in data["runs"])
     for row in data["rows"]:
@@ -87,6 +89,9 @@ def test_bench_suite_ratios_against_a_best_known_length(tmp_path, capsys):
     text = capsys.readouterr().out
     assert code == 0
     assert "Against the best known path" in text
+    # beside the lower bound's rows, before the targets
+    assert text.index("offset_sphere: optimum") < text.index("Against the best known")
+    assert text.index("Against the best known") < text.index("Targets (issue 7")
     assert f"offset_sphere: best known {high:.5f} mm" in text
     assert "below best known x2 (it is not optimal)" in text
     assert "paths below a best known length: 2" in text
