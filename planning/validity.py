@@ -1707,7 +1707,7 @@ class MotionValidator:
 
         The grid is evaluated coarse to fine, with identical outcome: an interval of
         several grid steps whose ends are valid and which passes the whole-interval
-        cone (``contact=True``: no contact or dock-zone exemption) has every margin
+        cone (``contact=True``: no contact exemption) has every margin
         ``>= 0`` throughout, and every grid interval inside it passes its own cone (the
         margins at its ends are bounded below by the Lipschitz bound from the coarse
         ends, the constants scale with the step, and the hinge's rod-length bound only
@@ -2008,9 +2008,8 @@ class MotionValidator:
         if bone_sd > 0.0 and self.scene.dock_points_mm:
             # the distance from the dock points stays >= (d0 + d1 - |dp|) / 2 along the
             # motion; where that is beyond the taper zone the margin is the constant sd
-            rate = DOCKING_TAPER
-            in_zone = (m0[:, 11] + m1[:, 11] - move) / 2.0 < bone_sd / rate
-            taper_rate = np.where(in_zone, rate * move, 0.0)
+            in_zone = (m0[:, 11] + m1[:, 11] - move) / 2.0 < bone_sd / DOCKING_TAPER
+            taper_rate = np.where(in_zone, DOCKING_TAPER * move, 0.0)
         near_reach = move + self._near_part_radius_mm * axis_angle + taper_rate
         bone_ok = (m0[:, 6] + m1[:, 6] >= near_reach) & (
             m0[:, 12] + m1[:, 12] >= reach + taper_rate
@@ -2024,11 +2023,10 @@ class MotionValidator:
             # to 0). A margin of 0 elsewhere (a path pulled taut against the offset or the
             # taper) is not contact and must be proven by the cone, so the planner's
             # paths keep the clearance the certificate's dense samples find.
-            touching = np.minimum(m0[:, 6], m1[:, 6]) <= 2.0 * self.states.contact_tolerance_mm
+            tol = 2.0 * self.states.contact_tolerance_mm
+            touching = np.minimum(m0[:, 6], m1[:, 6]) <= tol
             if bone_sd > 0.0:
-                touching &= (
-                    np.minimum(m0[:, 11], m1[:, 11]) <= 2.0 * self.states.contact_tolerance_mm
-                )
+                touching &= np.minimum(m0[:, 11], m1[:, 11]) <= tol
             bone_ok |= sampled & touching
         solid = bone_ok
         # against the moving fragment the rods' and the fragment's motions add up

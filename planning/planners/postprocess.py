@@ -431,11 +431,6 @@ mean 33.067 mm, max 33.416 without, 33.031 / 33.416 with, which costs a quarter 
 the post-processing's validator calls (one per path and coordinate per half-sweep)."""
 
 
-def _docked_run(ctx: Context, q: FloatArray, cfg: PostprocessConfig) -> FloatArray:
-    """:func:`_docked_runs` of one part."""
-    return _docked_runs(ctx, [q], cfg)[0]
-
-
 def _docked_runs(ctx: Context, parts: list[FloatArray], cfg: PostprocessConfig) -> list[FloatArray]:
     """:func:`_postprocess_run` of each of a docked path's parts (head, tail; each
     ``(M, dim)``, the same ends), unless it shortcuts to one motion: a straight motion

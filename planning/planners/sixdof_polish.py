@@ -91,11 +91,11 @@ def min_tail_mm(ctx: Context) -> float:
 
     :data:`MIN_TAIL_MM`; with a bone safety distance ``s > 0`` (tapered to 0 near the
     dock points, :func:`planning.scene.tapered_margin_mm`) at least ``s /
-    DOCKING_TAPER`` plus one translation grid step: inside that dock zone the motion
-    validator judges the bone at its samples alone (docking makes the clearance tight,
-    :meth:`planning.validity.MotionValidator.certified`), which is sound for the pure
-    translation of the tail but not for a turning motion, so every turning motion ends
-    where the bone is proven by the cones.
+    DOCKING_TAPER`` plus one translation grid step, so every turning motion ends
+    outside that dock zone. (This was needed while the motion validator judged the
+    bone at its samples alone inside the dock zone; it now proves the tapered margin
+    there too, :meth:`planning.validity.MotionValidator.certified`, and the floor is
+    kept only so as not to change the paths.)
     """
     bone = ctx.problem.scene.bone
     sd = 0.0 if bone is None else float(bone.safety_distance_mm)

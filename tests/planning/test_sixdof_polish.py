@@ -314,14 +314,14 @@ def test_docked_run_leaves_a_part_that_shortcuts_to_one_motion(monkeypatch):
     part = np.stack([x[4], 0.5 * (x[4] + x[6]), x[6]])
     assert ctx.motions_valid(part[:1], part[-1:]).all()
     for k in (cfg, replace(cfg, alternatives=1, polish=True)):
-        y = pp._docked_run(ctx, part, k)
+        y = pp._docked_runs(ctx, [part], k)[0]
         assert runs == [] and np.array_equal(y, part[[0, -1]])
-        assert np.array_equal(pp._docked_run(ctx, x[:2], k), x[:2])
+        assert np.array_equal(pp._docked_runs(ctx, [x[:2]], k)[0], x[:2])
     # the turning head does not shortcut to one motion: the full run (with other
     # classes or the generic polish), same ends, valid
     head = x[:5]
     assert not ctx.motions_valid(head[:1], head[-1:]).all()
-    y = pp._docked_run(ctx, head, replace(cfg, alternatives=1))
+    y = pp._docked_runs(ctx, [head], replace(cfg, alternatives=1))[0]
     assert len(runs) == 1
     assert np.array_equal(y[0], head[0]) and np.array_equal(y[-1], head[-1])
     assert ctx.motions_valid(y[:-1], y[1:]).all()
