@@ -42,6 +42,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from planning.planners.base import Context, bounded
+from planning.planners.contact_optimise import optimise_contact
 from planning.planners.sixdof_polish import align_about_bone_axis, polish_docked
 from planning.planners.verdicts import motions_valid, recalled, remembered
 from planning.units import FloatArray
@@ -503,7 +504,7 @@ def _postprocess(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> FloatAr
             joined = np.asarray(np.concatenate([head, tail[1:]]), dtype=float)
             if ctx.timed_out():
                 return joined
-            return polish_docked(ctx, joined)
+            return optimise_contact(ctx, polish_docked(ctx, joined))
     return _postprocess_run(ctx, p, cfg)
 
 
