@@ -1,38 +1,44 @@
 """Contact optimisation of a docked 6-DOF path: the shortest nearby path, judged by the validator.
 
-The post-processing's moves are local and keep each vertex's rotation close to where the
-planner put it (midpoints of neighbours, line searches, shortcuts along chart lines), so a
-docked path whose shortest neighbour *leaves* that rotation profile -- on ``sixdof_dock`` the
-fragment leans further towards the bone while it lowers, its near edge passes under the
-bone's edge, and it slides under with its rim in contact while the lean is taken back --
-stays several per cent longer than it need be. This step, run after
-:func:`~planning.planners.sixdof_polish.polish_docked`, treats the path as a whole:
+The post-processing's local moves (midpoints of neighbours, line searches, shortcuts along
+chart lines) keep each vertex's rotation close to where the planner put it, so a docked
+path whose shortest neighbour *leaves* that rotation profile stays several per cent longer
+than it need be: on ``sixdof_dock`` the short way leans the fragment further towards the
+bone while it lowers (tilt 12 -> 22 deg), passes its near edge under the bone's edge and
+slides under with the rim in contact while the lean is taken back; the polish
+(:mod:`planning.planners.sixdof_polish`) ends every seed 1.06-1.09 x the best known path.
+This step treats the path as a whole. :func:`~planning.planners.postprocess.postprocess`
+runs it on a docked orientation-"plan" path after the docked runs, in place of the polish
+(which runs only when this finds nothing):
 
-1. The path up to its docking tail (the final pure translation into contact, kept as it
-   is) is resampled as :data:`EDGES` motions of equal length in the configuration metric.
+1. The docking tail (the final pure translation into contact) is shortened to ``tail_mm``
+   along the contact normal when that motion is valid, and the run before it is resampled
+   as :data:`EDGES` motions of equal length in the configuration metric.
 2. The interior vertices are moved by SLSQP to minimise the path's configuration length
-   (plus a small spacing term that keeps them evenly spread; it does not move the optimal
-   shape, see :func:`_objective`) subject to the state validator's own margins
-   (:meth:`planning.validity.StateValidator.margins`: every column that is a condition,
-   see :data:`CONSTRAINED_COLUMNS`) ``>= margin`` at :data:`SAMPLES` points of every
-   motion, gradients by central differences in the configuration. Semi-infinite
-   exchange: after each solve every motion is sampled :data:`EXCHANGE_SAMPLES` times and
-   where a margin falls below ``margin / 2`` its worst point becomes a constraint sample
-   too; up to :data:`ROUNDS` solves.
-3. **The validator judges the result**: it is kept only when every motion passes
-   :meth:`Context.motions_valid` (the continuous check, not its memory) and the path is
-   shorter than the input. Otherwise the next margin of :data:`MARGINS_MM` is tried from
-   that result (a motion the validator cannot prove at a small margin usually passes at a
-   larger one), and when none passes the input is returned unchanged.
+   (plus a small spacing term that keeps them evenly spread and does not move the optimal
+   shape, :func:`_objective`) subject to the state validator's own margins
+   (:meth:`planning.validity.StateValidator.margins`, every column that is a condition,
+   :data:`CONSTRAINED_COLUMNS`) ``>= margin`` at :data:`SAMPLES` points of every motion,
+   gradients by central differences in the configuration. Semi-infinite exchange: after
+   each solve every motion is sampled :data:`EXCHANGE_SAMPLES` times and where a margin
+   falls below ``margin / 2`` its worst point becomes a constraint sample too; up to
+   :data:`ROUNDS` solves. A first solve that does not shorten the path by
+   :data:`MIN_GAIN` ends the step (a path the polish would already leave near its optimum).
+3. **The validator judges the result**: it is returned only when every motion passes
+   :meth:`Context.motions_valid` (the continuous check itself, not a remembered verdict)
+   and the path is shorter than the input. Otherwise the next margin of
+   :data:`MARGINS_MM` is tried from that result (a motion the validator cannot prove at a
+   small margin usually passes at a larger one); when none passes, ``None``.
 
-The optimiser is only a proposer: nothing it computes is trusted, so the output is valid
-whenever the input is, has the same ends, and is never longer. It is the planner's; the
-suite's best known path (``benchmarks/suite``) is computed by separate code, and the
-certificate (:mod:`planning.certify`) is independent of both.
+The optimiser only proposes: nothing it computes is trusted, so a returned path is valid,
+has the input's ends and is shorter. It is the planner's code; the suite's best known path
+(``benchmarks/suite/optima.py``) is found by separate code (on the planners' clearance
+function, judged by the validator), the suite's lower bound by a branch and bound, and the
+certificate (:mod:`planning.certify`) is independent of all of them.
 
-**Cost.** Every SLSQP iteration evaluates the margins of ``13 m`` states (``m`` constraint
-samples, each with its 12 central-difference neighbours) in one call; on ``sixdof_dock``
-about 0.5 s per plan. The deadline (:meth:`Context.timed_out`) is polled between solves.
+**Cost.** Each SLSQP iteration evaluates the margins of ``13 m`` states (``m`` constraint
+samples with their 12 central-difference neighbours) in one call. The deadline
+(:meth:`Context.timed_out`) is polled between solves.
 """
 
 from __future__ import annotations
@@ -44,12 +50,14 @@ from planning.units import FloatArray
 from planning.validity import MARGIN_COLUMNS
 
 EDGES = 12
-"""Motions of the resampled path before its docking tail (sixdof_dock, seeds 0-2: 12 motions
-end 30.89-31.01 mm, all valid; 16 end 30.87-30.88 but with motions the validator refuses
-at the smallest margin)."""
+"""Motions of the resampled run before the docking tail (sixdof_dock, seeds 0-7: 10 motions
+end 0.4 % longer on average and take longer; 16 end shorter but with motions the validator
+refuses)."""
 MARGINS_MM = (0.01, 0.03)
 """Demanded margin at the constraint samples (mm; rad for the hinge columns), tried in turn
-until the validator accepts every motion."""
+until the validator accepts every motion (sixdof_dock: at 0.002 mm the validator refused
+every seed's result, which cannot be proven between its samples so close to contact, and
+the second solve at 0.01 doubled the time)."""
 SAMPLES = 4
 """Constraint samples per motion (fractions ``1/4 .. 1``; the fixed tail vertex excluded)."""
 EXCHANGE_SAMPLES = 32
@@ -63,9 +71,9 @@ FTOL = 1e-5
 1e-7 to 2e-5 on average, in 0.7 x the time)."""
 MIN_GAIN = 1e-3
 """The first solve must shorten the path by more than this fraction of its length, else the
-input is kept without further solves or a validator check (sixdof_tilt, whose polished path
-is within 0.04 % of its exact optimum, gains 0.01 %)."""
-FORWARD = False
+step ends without further solves or a validator check (on a path already within 0.1 % of
+a local optimum another solve costs more than it can gain: sixdof_tilt's polished path,
+0.04 % above its exact optimum, gains 0.01 %)."""
 SPACING = 0.01
 """Weight of the spacing term (see :func:`_objective`)."""
 STEP = 1e-4
@@ -150,14 +158,9 @@ class _Problem:
             pts = points(z)
             m = pts.shape[0]
             c = len(self.cols)
-            if FORWARD:
-                probe = np.concatenate([pts[:, None] + self.eye[None], pts[:, None]], axis=1)
-                vals = self.margins(probe.reshape(-1, dim)).reshape(m, dim + 1, c)
-                g = (vals[:, :dim] - vals[:, dim:]) / STEP
-            else:
-                probe = np.concatenate([pts[:, None] + self.eye[None], pts[:, None] - self.eye[None]])
-                vals = self.margins(probe.reshape(-1, dim)).reshape(2, m, dim, c)
-                g = (vals[0] - vals[1]) / (2.0 * STEP)  # (m, dim, c)
+            probe = np.concatenate([pts[:, None] + self.eye[None], pts[:, None] - self.eye[None]])
+            vals = self.margins(probe.reshape(-1, dim)).reshape(2, m, dim, c)
+            g = (vals[0] - vals[1]) / (2.0 * STEP)  # (m, dim, c)
             out = np.zeros((m, c, n + 1, dim))
             rows = np.arange(m)
             out[rows, :, e] += ((1.0 - f)[:, None, None] * g).transpose(0, 2, 1)
@@ -205,34 +208,43 @@ class _Problem:
         return y
 
 
-def optimise_contact(ctx: Context, x: FloatArray) -> FloatArray:
+def optimise_contact(
+    ctx: Context, x: FloatArray, normal: FloatArray, tail_mm: float
+) -> FloatArray | None:
     """The contact optimisation of a docked orientation-"plan" path ``(N, dim)`` (module doc).
 
-    The last motion (the docking tail, a pure translation into contact) is kept; the run
-    before it is optimised. Returns ``(N', dim)`` with the same ends, never longer in the
-    configuration metric, every motion valid; the input when orientation is
-    "interpolate", the path has fewer than three vertices, the deadline has passed, or no
-    optimised path is valid and shorter.
+    ``x`` ends with a pure translation into contact (its docking tail); ``normal`` is the
+    direction out of contact at the goal. The tail is shortened to ``tail_mm`` along
+    ``normal`` when that motion is valid (else kept) and the run before it is optimised.
+    Returns ``(N', dim)`` with the same ends, at least :data:`MIN_GAIN` shorter in the
+    configuration metric and every motion valid; ``None`` (keep ``x``) when orientation is
+    "interpolate", ``x`` has fewer than three vertices or does not end with a pure
+    translation, the deadline has passed, or no optimised path is valid and shorter.
     """
     p = np.asarray(x, dtype=float).reshape(-1, ctx.dim)
     if not ctx.planned or p.shape[0] < 3 or ctx.timed_out():
-        return p
+        return None
+    if not np.array_equal(p[-2, 3:], p[-1, 3:]):
+        return None
     head = p[:-1]
     before = path_length(p)
+    w = np.concatenate([ctx.goal_mm + tail_mm * np.asarray(normal, dtype=float), ctx.goal_x[3:]])
+    if bool(ctx.motions_valid(w[None], p[-1:])[0]):
+        head = np.concatenate([p[:-2], w[None]])
     q = resample(head, EDGES)
-    # the first solve must gain MIN_GAIN of the path against the input's run (not the
-    # resampled one, whose chords may be shorter)
-    give_up = path_length(head) - MIN_GAIN * before
+    # the whole path must end MIN_GAIN shorter than the input (the resampled run's
+    # chords, or the shorter tail, may be shorter than the input without being valid)
+    give_up = before * (1.0 - MIN_GAIN) - float(np.linalg.norm(p[-1] - head[-1]))
     for margin in MARGINS_MM:
         solved = _Problem(ctx, q, margin).solve(give_up)
         if solved is None:
-            return p
+            return None
         q, give_up = solved, np.inf
         cand = np.asarray(np.concatenate([q, p[-1:]]), dtype=float)
-        if path_length(cand) >= before:
-            return p
+        if path_length(cand) > before * (1.0 - MIN_GAIN):
+            return None
         if bool(ctx.motions_valid(cand[:-1], cand[1:]).all()):
             return cand
         if ctx.timed_out():
             break
-    return p
+    return None

@@ -43,7 +43,7 @@ import numpy as np
 
 from planning.planners.base import Context, bounded
 from planning.planners.contact_optimise import optimise_contact
-from planning.planners.sixdof_polish import align_about_bone_axis, polish_docked
+from planning.planners.sixdof_polish import align_about_bone_axis, min_tail_mm, polish_docked
 from planning.planners.verdicts import motions_valid, recalled, remembered
 from planning.units import FloatArray
 from planning.validity import MARGIN_COLUMNS
@@ -76,6 +76,12 @@ class PostprocessConfig:
         (:func:`relax` ``coordinate_moves``): straightens a path taut against a solid
         in the directions that do not approach it (e.g. a height dip beside a vertical
         keep-out). Never lengthens the path.
+    contact : bool
+        Orientation "plan" with a docked goal: the contact optimisation
+        (:func:`~planning.planners.contact_optimise.optimise_contact`: the whole path
+        moved at once against the validator's margins, kept only when the validator
+        accepts it and it is shorter) before the 6-DOF polish, which then runs only
+        when the optimisation finds nothing (``False``: the polish alone).
     """
 
     enabled: bool = True
@@ -86,6 +92,7 @@ class PostprocessConfig:
     alternatives: int = 3
     via_directions: int = 16
     polish: bool = True
+    contact: bool = True
 
     def __post_init__(self) -> None:
         bounded("alternatives", self.alternatives, 0, 50)
@@ -472,9 +479,12 @@ def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArr
     with the rotation; its last edge, when a translation along the contact normal, is
     kept as it is. Both parts with :func:`docked_run_config` (no other homotopy class,
     no generic polish, a coarser tolerance), relaxed in lockstep, and a part that
-    shortcuts to one motion is left at that (:func:`_docked_runs`). Then
-    :func:`~planning.planners.sixdof_polish.polish_docked`, unless the context's
-    deadline has passed (:meth:`Context.timed_out`).
+    shortcuts to one motion is left at that (:func:`_docked_runs`). Then (``cfg.contact``)
+    the contact optimisation (:func:`~planning.planners.contact_optimise.optimise_contact`:
+    the whole path moved at once, its tail shortened to
+    :func:`~planning.planners.sixdof_polish.min_tail_mm`), and when that finds no valid
+    shorter path :func:`~planning.planners.sixdof_polish.polish_docked`; each unless the
+    context's deadline has passed (:meth:`Context.timed_out`).
 
     Within one call the motion verdicts are remembered (:func:`~planning.planners.
     verdicts.remembered`): a motion asked about again is answered without the
@@ -504,7 +514,11 @@ def _postprocess(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> FloatAr
             joined = np.asarray(np.concatenate([head, tail[1:]]), dtype=float)
             if ctx.timed_out():
                 return joined
-            return optimise_contact(ctx, polish_docked(ctx, joined))
+            if cfg.contact:
+                optimised = optimise_contact(ctx, joined, normal, min_tail_mm(ctx))
+                if optimised is not None or ctx.timed_out():
+                    return joined if optimised is None else optimised
+            return polish_docked(ctx, joined)
     return _postprocess_run(ctx, p, cfg)
 
 

@@ -1,0 +1,208 @@
+"""The contact optimisation of docked 6-DOF paths (planning/planners/contact_optimise.py)."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from app.schemas.case import validate_case
+from app.services.cases import problem_from_case
+from planning.planners import PostprocessConfig
+from planning.planners.base import CommonConfig, Context
+from planning.planners.contact_optimise import (
+    _objective,
+    optimise_contact,
+    path_length,
+    resample,
+)
+from planning.planners.postprocess import docking_direction
+from planning.planners.registry import plan
+from planning.planners.sixdof_polish import min_tail_mm
+
+SUITE = Path(__file__).resolve().parents[2] / "benchmarks" / "suite"
+
+
+def _scenario(name: str):
+    data = json.loads((SUITE / f"{name}.json").read_text(encoding="utf-8"))
+    return data["suite"], problem_from_case(validate_case(data["case"], reachability=False))
+
+
+@pytest.fixture(scope="module")
+def polished_dock():
+    """sixdof_dock, seed 0: the post-processed path without the contact optimisation (the
+    6-DOF polish's)."""
+    suite, problem = _scenario("sixdof_dock")
+    res = plan(
+        problem,
+        "improved-rrt-star",
+        0,
+        orientation="plan",
+        postprocessing=PostprocessConfig(contact=False),
+    )
+    assert res.path.configurations is not None
+    return suite, problem, np.asarray(res.path.configurations, dtype=float)
+
+
+def _dense_certificate_margin(problem, ctx: Context, x: np.ndarray, step_mm: float) -> float:
+    """The certificate's worst state margin (its own geometry, independent of the
+    validator) at samples of ``x`` at most ``step_mm`` apart."""
+    from planning.certify import state_margins
+
+    pieces = []
+    for a, b in itertools.pairwise(x):
+        k = max(int(np.ceil(np.linalg.norm(b - a) / step_mm)), 1)
+        pieces.append(a + np.linspace(0.0, 1.0, k + 1)[:-1, None] * (b - a))
+    y = np.concatenate([*pieces, x[-1:]])
+    p, r = ctx.poses(y)
+    return float(min(float(m.min()) for m in state_margins(problem.scene, p, r).values()))
+
+
+def test_contact_optimisation_finds_the_lean_and_stays_valid(polished_dock):
+    """From the polished sixdof_dock path (~33 mm, 1.07 x the best known path) to within
+    1 % of the best known 30.851 mm: same ends, every motion valid (a fresh validator),
+    the certificate's own geometry clear on dense samples, never below the lower bound."""
+    suite, problem, x = polished_dock
+    ctx = Context(problem, CommonConfig(), "plan")
+    assert ctx.motions_valid(x[:-1], x[1:]).all()
+    before = path_length(x)
+    assert before > 1.05 * suite["best_known_mm"]  # the polish alone stays in the long family
+    normal = docking_direction(ctx)
+    y = optimise_contact(ctx, x, normal, min_tail_mm(ctx))
+    assert y is not None
+    assert np.array_equal(y[0], x[0]) and np.array_equal(y[-1], x[-1])
+    # the docking tail: a pure translation along the contact normal, min_tail_mm long
+    assert np.array_equal(y[-2, 3:], y[-1, 3:])
+    assert np.allclose(y[-2, :3] - y[-1, :3], min_tail_mm(ctx) * normal, atol=1e-12)
+    fresh = Context(problem, CommonConfig(), "plan")
+    assert fresh.motions_valid(y[:-1], y[1:]).all()
+    assert _dense_certificate_margin(problem, fresh, y, 0.002) >= -1e-6
+    after = path_length(y)
+    assert suite["lower_mm"] <= after <= 1.01 * suite["best_known_mm"]
+    # the short way leans: the fragment axis tilts further from the bone axis than at the start
+    _, r = fresh.poses(y)
+    tilt_deg = np.rad2deg(np.arccos(np.clip(r[:, 2, 2], -1.0, 1.0)))
+    assert tilt_deg.max() > tilt_deg[0] + 5.0
+
+
+def test_contact_optimisation_returns_the_input_when_the_validator_refuses(
+    polished_dock, monkeypatch
+):
+    """Only a proposer: whatever the optimiser finds, a path the validator refuses is not
+    returned (here the validator refuses every motion of every candidate)."""
+    _, problem, x = polished_dock
+    ctx = Context(problem, CommonConfig(), "plan")
+    calls = []
+
+    def refuse(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        calls.append(a.shape[0])
+        return np.zeros(np.asarray(a).reshape(-1, 6).shape[0], dtype=bool)
+
+    monkeypatch.setattr(ctx, "motions_valid", refuse)
+    assert optimise_contact(ctx, x, docking_direction(ctx), min_tail_mm(ctx)) is None
+    assert len(calls) >= 2  # the shorter tail, then a candidate, were proposed and judged
+
+
+def test_contact_optimisation_gives_up_when_the_first_solve_gains_too_little(
+    polished_dock, monkeypatch
+):
+    import planning.planners.contact_optimise as co
+
+    _, problem, x = polished_dock
+    ctx = Context(problem, CommonConfig(), "plan")
+    monkeypatch.setattr(co, "MIN_GAIN", 0.5)  # no solve shortens the path by half
+    checked = []
+    normal = docking_direction(ctx)
+    valid = ctx.motions_valid
+
+    def counted(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        checked.append(np.asarray(a).reshape(-1, 6).shape[0])
+        return valid(a, b)
+
+    monkeypatch.setattr(ctx, "motions_valid", counted)
+    assert optimise_contact(ctx, x, normal, min_tail_mm(ctx)) is None
+    assert checked == [1]  # the shorter tail only: given up before judging a candidate
+
+
+def test_contact_optimisation_leaves_interpolated_paths_and_stops_at_the_deadline(
+    polished_dock,
+):
+    _, problem, x = polished_dock
+    ctx = Context(problem, CommonConfig(), "interpolate")
+    p = np.array([problem.start.position_mm, [10.0, 0.0, 590.0], problem.goal.position_mm])
+    down = np.array([0.0, 0.0, -1.0])
+    assert optimise_contact(ctx, p, down, 0.01) is None
+    late = Context(problem, CommonConfig(), "plan")
+    late.deadline = late.t0 - 1.0
+    assert optimise_contact(late, x, down, 0.01) is None
+    turning = x.copy()
+    turning[-2, 3:] += 0.1  # the last motion turns: no docking tail to keep
+    assert optimise_contact(Context(problem, CommonConfig(), "plan"), turning, down, 0.01) is None
+
+
+def test_postprocess_optimises_the_contact_and_polishes_when_it_finds_nothing(
+    polished_dock, monkeypatch
+):
+    import planning.planners.postprocess as pp
+
+    _, problem, x = polished_dock
+    cfg = PostprocessConfig()
+    res = plan(problem, "improved-rrt-star", 0, orientation="plan", postprocessing=cfg)
+    assert res.path.configurations is not None
+    assert path_length(np.asarray(res.path.configurations)) < path_length(x) - 1.0
+    # when the optimisation finds nothing, the path is the polish's, as with contact=False
+    monkeypatch.setattr(pp, "optimise_contact", lambda *a: None)
+    res = plan(problem, "improved-rrt-star", 0, orientation="plan", postprocessing=cfg)
+    assert np.array_equal(np.asarray(res.path.configurations), x)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(min_value=3, max_value=9),
+    st.integers(min_value=0, max_value=2**32 - 1),
+    st.floats(min_value=0.0, max_value=0.1),
+)
+def test_objective_gradient_and_spacing_term(n: int, seed: int, spacing: float):
+    """The objective's gradient matches central differences, and the spacing term does not
+    move the optimal shape: for a polyline of length L the objective is at least
+    ``L + spacing (n - 1) L^2 / (2 n)``, with equality when the motions are equally long
+    (the resampled polyline)."""
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(n + 1, 6)) * 5.0
+    value, grad = _objective(q, n - 1, spacing)
+    h = 1e-6
+    num = np.zeros((n - 1, 6))
+    for i in range(1, n):
+        for j in range(6):
+            up, dn = q.copy(), q.copy()
+            up[i, j] += h
+            dn[i, j] -= h
+            num[i - 1, j] = (
+                _objective(up, n - 1, spacing)[0] - _objective(dn, n - 1, spacing)[0]
+            ) / (2 * h)
+    assert np.allclose(grad.reshape(n - 1, 6), num, atol=1e-4)
+    length = path_length(q)
+    floor = length + spacing * (n - 1) * length**2 / (2 * n)
+    assert value >= floor - 1e-9 * max(1.0, floor)
+    u = rng.normal(size=(n, 6))
+    step = float(rng.uniform(0.1, 5.0))
+    even = np.concatenate(
+        [q[:1], q[:1] + np.cumsum(step * u / np.linalg.norm(u, axis=1)[:, None], axis=0)]
+    )
+    ev, _ = _objective(even, n - 1, spacing)
+    le = path_length(even)
+    assert ev == pytest.approx(le + spacing * (n - 1) * le**2 / (2 * n), rel=1e-9)
+
+
+def test_resample_keeps_the_ends_and_spreads_the_vertices_along_the_polyline():
+    rng = np.random.default_rng(3)
+    q = np.cumsum(rng.normal(size=(7, 6)), axis=0)
+    y = resample(q, 12)
+    assert y.shape == (13, 6)
+    assert np.array_equal(y[0], q[0]) and np.array_equal(y[-1], q[-1])
+    assert path_length(y) <= path_length(q) + 1e-9  # chords of the polyline
