@@ -6,6 +6,8 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
+import app  # noqa: F401  (one BLAS thread per process, set before numpy is imported)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 # Seeded, reproducible property tests: same examples on every run and in CI.
