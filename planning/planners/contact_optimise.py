@@ -78,6 +78,8 @@ SPACING = 0.01
 """Weight of the spacing term (see :func:`_objective`)."""
 STEP = 1e-4
 """Central-difference step in the configuration (mm)."""
+BIG = 1e6
+"""Margins are clipped to ``[-BIG, BIG]`` (``inf``: nothing to hit; ``NaN``: violated)."""
 CONSTRAINED_COLUMNS = tuple(
     i
     for i, name in enumerate(MARGIN_COLUMNS)
@@ -142,7 +144,8 @@ class _Problem:
         """``(M, C)`` constrained margins of configurations ``(M, dim)``."""
         p, r = self.ctx.poses(x)
         m = self.ctx.validator.states.margins(p, r)[:, self.cols]
-        return np.asarray(np.where(np.isfinite(m), m, 1e6), dtype=float)
+        # +inf: nothing to hit (a constant the solver may ignore); NaN counts as violated
+        return np.asarray(np.clip(np.where(np.isnan(m), -BIG, m), -BIG, BIG), dtype=float)
 
     def constraint(self, e: np.ndarray, f: FloatArray) -> dict[str, object]:
         n, dim = self.n, self.dim

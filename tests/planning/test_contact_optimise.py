@@ -24,6 +24,7 @@ from planning.planners.contact_optimise import (
 from planning.planners.postprocess import docking_direction
 from planning.planners.registry import plan
 from planning.planners.sixdof_polish import min_tail_mm
+from planning.validity import MARGIN_COLUMNS
 
 SUITE = Path(__file__).resolve().parents[2] / "benchmarks" / "suite"
 
@@ -206,3 +207,23 @@ def test_resample_keeps_the_ends_and_spreads_the_vertices_along_the_polyline():
     assert y.shape == (13, 6)
     assert np.array_equal(y[0], q[0]) and np.array_equal(y[-1], q[-1])
     assert path_length(y) <= path_length(q) + 1e-9  # chords of the polyline
+
+
+def test_margins_count_nan_as_violated_and_clip_nothing_to_hit(polished_dock, monkeypatch):
+    from planning.planners.contact_optimise import BIG, CONSTRAINED_COLUMNS, _Problem
+
+    _, problem, x = polished_dock
+    ctx = Context(problem, CommonConfig(), "plan")
+    prob = _Problem(ctx, resample(x, 4), 0.01)
+    cols = len(MARGIN_COLUMNS)
+    fake = np.full((2, cols), 3.0)
+    fake[0, CONSTRAINED_COLUMNS[0]] = np.nan
+    fake[1, CONSTRAINED_COLUMNS[1]] = np.inf
+    monkeypatch.setattr(ctx.validator.states, "margins", lambda p, r: fake)
+    m = prob.margins(x[:2])
+    assert m.shape == (2, len(CONSTRAINED_COLUMNS))
+    assert m[0, 0] == -BIG and m[1, 1] == BIG and m[0, 1] == 3.0
+    # the shortest rod, the dock distance and the far part's bound are not conditions
+    names = {MARGIN_COLUMNS[i] for i in CONSTRAINED_COLUMNS}
+    assert "bone_clearance_mm" in names and "rod_gap_mm" in names
+    assert not names & {"shortest_rod_mm", "dock_distance_mm", "fragment_far_bone_clearance_mm"}
