@@ -11,24 +11,26 @@ This step treats the path as a whole. :func:`~planning.planners.postprocess.post
 runs it on a docked orientation-"plan" path after the docked runs, in place of the polish
 (which runs only when this finds nothing):
 
-1. The docking tail (the final pure translation into contact) is shortened to ``tail_mm``
-   along the contact normal when that motion is valid, and the run before it is resampled
-   as :data:`EDGES` motions of equal length in the configuration metric.
+1. The docking tail (the final pure translation into contact), when it runs along the
+   contact normal, is shortened to ``tail_mm`` when that motion is valid, and the run before
+   it is resampled as :data:`EDGES` motions of equal length in the configuration metric.
 2. The interior vertices are moved by SLSQP to minimise the path's configuration length
-   (plus a small spacing term that keeps them evenly spread and does not move the optimal
-   shape, :func:`_objective`) subject to the state validator's own margins
-   (:meth:`planning.validity.StateValidator.margins`, every column that is a condition,
-   :data:`CONSTRAINED_COLUMNS`) ``>= margin`` at :data:`SAMPLES` points of every motion,
-   gradients by central differences in the configuration. Semi-infinite exchange: after
-   each solve every motion is sampled :data:`EXCHANGE_SAMPLES` times and where a margin
-   falls below ``margin / 2`` its worst point becomes a constraint sample too; up to
-   :data:`ROUNDS` solves. A first solve that does not shorten the path by
-   :data:`MIN_GAIN` ends the step (a path the polish would already leave near its optimum).
+   (plus a small spacing term that keeps them evenly spread, :func:`_objective`) subject to
+   the state validator's own margins (:meth:`planning.validity.StateValidator.margins`:
+   rods, hinges, rod gaps, fragment against spheres and bone, rods and rings against the
+   obstacles and the fragment, :data:`CONSTRAINED_COLUMNS`) at least :data:`MARGINS_MM`
+   (hinges :data:`HINGE_MARGIN_RAD`) at :data:`SAMPLES` points of every motion, gradients
+   by central differences in the configuration, and the position coordinates that come
+   near a face of the workspace box bounded by it. Semi-infinite exchange: after each solve
+   every motion's fine grid (:data:`EXCHANGE_SAMPLES`) is evaluated, and where a margin
+   falls below half its demand the motion's worst point becomes a constraint sample too;
+   up to :data:`ROUNDS` solves.
+   A first solve that does not make the path :data:`MIN_GAIN` shorter ends the step.
 3. **The validator judges the result**: it is returned only when every motion passes
-   :meth:`Context.motions_valid` (the continuous check itself, not a remembered verdict)
-   and the path is shorter than the input. Otherwise the next margin of
-   :data:`MARGINS_MM` is tried from that result (a motion the validator cannot prove at a
-   small margin usually passes at a larger one); when none passes, ``None``.
+   :meth:`Context.motions_valid` (the continuous check itself, not a remembered verdict;
+   the point model included) and the path is shorter than the input. Otherwise the next
+   margin of :data:`MARGINS_MM` is tried from that result (a motion the validator cannot
+   prove at a small margin usually passes at a larger one); when none passes, ``None``.
 
 The optimiser only proposes: nothing it computes is trusted, so a returned path is valid,
 has the input's ends and is shorter. It is the planner's code; the suite's best known path
@@ -36,9 +38,11 @@ has the input's ends and is shorter. It is the planner's code; the suite's best 
 function, judged by the validator), the suite's lower bound by a branch and bound, and the
 certificate (:mod:`planning.certify`) is independent of all of them.
 
-**Cost.** Each SLSQP iteration evaluates the margins of ``13 m`` states (``m`` constraint
-samples with their 12 central-difference neighbours) in one call. The deadline
-(:meth:`Context.timed_out`) is polled between solves.
+**Cost.** Each SLSQP iteration evaluates the margins of ``m`` states (the constraint
+samples) and of their ``12 m`` central-difference neighbours, in two calls; the margin
+evaluations count in the validator's ``states_checked`` (so a docked 6-DOF plan reports
+far more states than before this step). The deadline (:meth:`Context.timed_out`) is
+polled every SLSQP iteration; the iterate reached is then judged as any other.
 """
 
 from __future__ import annotations
@@ -46,6 +50,8 @@ from __future__ import annotations
 import numpy as np
 
 from planning.planners.base import Context
+from planning.planners.sixdof_polish import path_length
+from planning.planners.verdicts import motions_valid
 from planning.units import FloatArray
 from planning.validity import MARGIN_COLUMNS
 
@@ -54,14 +60,17 @@ EDGES = 12
 end 0.4 % longer on average and take longer; 16 end shorter but with motions the validator
 refuses)."""
 MARGINS_MM = (0.01, 0.03)
-"""Demanded margin at the constraint samples (mm; rad for the hinge columns), tried in turn
-until the validator accepts every motion (sixdof_dock: at 0.002 mm the validator refused
-every seed's result, which cannot be proven between its samples so close to contact, and
-the second solve at 0.01 doubled the time)."""
+"""Demanded clearance margin at the constraint samples (mm; the mm columns of
+:data:`CONSTRAINED_COLUMNS`), tried in turn until the validator accepts every motion
+(sixdof_dock: at 0.002 mm the validator refused every seed's result, which cannot be proven
+between its samples so close to contact, and the second solve at 0.01 doubled the time)."""
+HINGE_MARGIN_RAD = 1e-3
+"""Demanded hinge margin at the constraint samples (rad, 0.06 deg; the two hinge columns)."""
 SAMPLES = 4
 """Constraint samples per motion (fractions ``1/4 .. 1``; the fixed tail vertex excluded)."""
 EXCHANGE_SAMPLES = 32
-"""Fine samples per motion after each solve (where the next constraint samples come from)."""
+"""The fine grid of each motion after a solve: its ``EXCHANGE_SAMPLES - 1`` interior points
+at ``k / EXCHANGE_SAMPLES`` (where the next constraint samples come from)."""
 ROUNDS = 5
 """Most SLSQP solves per margin (exchange rounds)."""
 ITERATIONS = 300
@@ -70,33 +79,39 @@ FTOL = 1e-5
 """SLSQP's tolerance on the objective (mm; sixdof_dock, seeds 0-7: the same lengths as
 1e-7 to 2e-5 on average, in 0.7 x the time)."""
 MIN_GAIN = 1e-3
-"""The first solve must shorten the path by more than this fraction of its length, else the
-step ends without further solves or a validator check (on a path already within 0.1 % of
-a local optimum another solve costs more than it can gain: sixdof_tilt's polished path,
-0.04 % above its exact optimum, gains 0.01 %)."""
+"""The result must be shorter than the input by more than this fraction of its length; a
+first solve that is not ends the step without further solves or a check of the candidate
+(another solve costs more than it can gain)."""
 SPACING = 0.01
 """Weight of the spacing term (see :func:`_objective`)."""
 STEP = 1e-4
 """Central-difference step in the configuration (mm)."""
+WORKSPACE_NEAR_MM = 5.0
+"""A position coordinate is bounded by the workspace box when the run comes this close to
+one of its faces (bounding every coordinate costs sixdof_dock 7 % of the time for nothing)."""
 BIG = 1e6
-"""Margins are clipped to ``[-BIG, BIG]`` (``inf``: nothing to hit; ``NaN``: violated)."""
+"""Margins are clipped to ``[-BIG, BIG]`` (``inf``: nothing to hit; ``NaN``: violated); a
+clipped probe contributes no gradient."""
 CONSTRAINED_COLUMNS = tuple(
     i
     for i, name in enumerate(MARGIN_COLUMNS)
     if name not in ("shortest_rod_mm", "dock_distance_mm", "fragment_far_bone_clearance_mm")
 )
-"""The margin columns that are conditions (a state is valid iff each is ``>= 0``): all but
-the shortest rod, the distance from the dock points and the far part's bound (which holds
-whenever the bone clearance does)."""
-
-
-def path_length(x: FloatArray) -> float:
-    """Configuration length ``sum |x_{i+1} - x_i|`` of ``(N, dim)``."""
-    return float(np.linalg.norm(np.diff(x, axis=0), axis=1).sum())
+"""The state validator's margin columns that are conditions: all but the shortest rod, the
+distance from the dock points and the far part's bound (which holds whenever the bone
+clearance does). The workspace box bounds the positions near its faces; the point model
+(the reference point against spheres and bone,
+:meth:`planning.validity.MotionValidator.point_model_ok`) is left to the validator's
+judgement of the result."""
+HINGE_COLUMNS = tuple(
+    k for k, i in enumerate(CONSTRAINED_COLUMNS) if MARGIN_COLUMNS[i].endswith("_rad")
+)
+"""Positions within :data:`CONSTRAINED_COLUMNS` of the columns in rad (the hinge margins)."""
 
 
 def resample(x: FloatArray, edges: int) -> FloatArray:
-    """The polyline ``(M, dim)`` as ``edges`` motions of equal length (by arc length)."""
+    """The polyline ``(M, dim)`` as ``edges + 1`` vertices equally spaced along its arc
+    length (ends kept exactly)."""
     cs = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(x, axis=0), axis=1))])
     t = np.linspace(0.0, cs[-1], edges + 1)
     out = np.stack([np.interp(t, cs, x[:, j]) for j in range(x.shape[1])], axis=1)
@@ -108,9 +123,11 @@ def _objective(q: FloatArray, n_free: int, spacing: float) -> tuple[float, Float
     """Length of the polyline ``q`` ``(n + 1, dim)`` plus ``spacing / 2 * (n - 1) * sum
     |dq_i|^2``, and its gradient in the interior vertices ``q[1 : 1 + n_free]``.
 
-    For a given shape the sum of squares is smallest, ``L^2 / n``, at equal spacing, where
-    the objective is ``L + spacing (n - 1) L^2 / (2 n)``, increasing in the length ``L``:
-    the term spreads the vertices evenly and does not move the optimal shape.
+    The sum of squares of ``n`` motions of total length ``L`` is at least ``L^2 / n``, with
+    equality at equal motions, where the objective is ``L + spacing (n - 1) L^2 / (2 n)``,
+    increasing in ``L``: the term spreads the vertices evenly and, being small, barely moves
+    the shortest shape (a polyline's vertices are not free to slide along it under the
+    constraints, so "barely", not "not at all").
     """
     n = q.shape[0] - 1
     d = np.diff(q, axis=0)
@@ -123,19 +140,39 @@ def _objective(q: FloatArray, n_free: int, spacing: float) -> tuple[float, Float
     return value, np.asarray(g[1 : 1 + n_free].ravel(), dtype=float)
 
 
+class _Deadline(Exception):
+    """The context's deadline passed during a solve."""
+
+
 class _Problem:
     """The SLSQP problem of one margin: vertices ``0`` and ``n`` fixed (the run's ends)."""
 
-    def __init__(self, ctx: Context, q: FloatArray, margin: float) -> None:
+    def __init__(self, ctx: Context, q: FloatArray, margin_mm: float) -> None:
         self.ctx = ctx
         self.q = np.array(q, dtype=float)
         self.n = self.q.shape[0] - 1
         self.dim = self.q.shape[1]
-        self.margin = margin
         self.cols = list(CONSTRAINED_COLUMNS)
+        self.demand = np.full(len(self.cols), margin_mm)
+        self.demand[list(HINGE_COLUMNS)] = HINGE_MARGIN_RAD
         self.eye = np.eye(self.dim) * STEP
+        # the workspace box bounds the position coordinates the run comes within
+        # WORKSPACE_NEAR_MM of (the box is convex: vertices inside keep the motions inside)
+        ws = ctx.problem.scene.workspace
+        lo, hi = np.asarray(ws.low_mm, dtype=float), np.asarray(ws.high_mm, dtype=float)
+        near = (self.q[:, :3].min(axis=0) - lo < WORKSPACE_NEAR_MM) | (
+            hi - self.q[:, :3].max(axis=0) < WORKSPACE_NEAR_MM
+        )
+        self.bounds: list[tuple[float | None, float | None]] | None = None
+        if near.any():
+            one: list[tuple[float | None, float | None]] = [
+                (float(lo[j]), float(hi[j])) if j < 3 and near[j] else (None, None)
+                for j in range(self.dim)
+            ]
+            self.bounds = one * (self.n - 1)
 
     def full(self, z: FloatArray) -> FloatArray:
+        """The run ``(n + 1, dim)`` with interior vertices ``z`` (flattened)."""
         out = self.q.copy()
         out[1 : self.n] = z.reshape(self.n - 1, self.dim)
         return out
@@ -148,6 +185,9 @@ class _Problem:
         return np.asarray(np.clip(np.where(np.isnan(m), -BIG, m), -BIG, BIG), dtype=float)
 
     def constraint(self, e: np.ndarray, f: FloatArray) -> dict[str, object]:
+        """SLSQP's inequality: the margins less the demand at fractions ``f`` of motions
+        ``e`` (``(m C,)``), with the central-difference Jacobian in the interior vertices
+        (the ``12 m`` probes in one :meth:`margins` call)."""
         n, dim = self.n, self.dim
 
         def points(z: FloatArray) -> FloatArray:
@@ -155,7 +195,7 @@ class _Problem:
             return np.asarray(q[e] + f[:, None] * (q[e + 1] - q[e]), dtype=float)
 
         def cons(z: FloatArray) -> FloatArray:
-            return np.asarray((self.margins(points(z)) - self.margin).ravel(), dtype=float)
+            return np.asarray((self.margins(points(z)) - self.demand).ravel(), dtype=float)
 
         def jac(z: FloatArray) -> FloatArray:
             pts = points(z)
@@ -164,6 +204,7 @@ class _Problem:
             probe = np.concatenate([pts[:, None] + self.eye[None], pts[:, None] - self.eye[None]])
             vals = self.margins(probe.reshape(-1, dim)).reshape(2, m, dim, c)
             g = (vals[0] - vals[1]) / (2.0 * STEP)  # (m, dim, c)
+            g[(np.abs(vals[0]) >= BIG) | (np.abs(vals[1]) >= BIG)] = 0.0
             out = np.zeros((m, c, n + 1, dim))
             rows = np.arange(m)
             out[rows, :, e] += ((1.0 - f)[:, None, None] * g).transpose(0, 2, 1)
@@ -174,41 +215,66 @@ class _Problem:
 
     def solve(self, give_up_above_mm: float = np.inf) -> FloatArray | None:
         """The optimised run, or ``None`` when the first solve's is longer than
-        ``give_up_above_mm``."""
-
+        ``give_up_above_mm``. Stops at the context's deadline, polled every iteration (the
+        iterate then reached is returned)."""
         from scipy.optimize import minimize
 
         n = self.n
         base = np.arange(1, SAMPLES + 1) / SAMPLES
         e = np.repeat(np.arange(n), SAMPLES)
+        k = np.tile(np.arange(1, SAMPLES + 1) * (EXCHANGE_SAMPLES // SAMPLES), n)
         f = np.tile(base, n)
         keep = ~((e == n - 1) & (f == 1.0))  # the run's last vertex is fixed
-        e, f = e[keep], f[keep]
-        fine = np.linspace(0.0, 1.0, EXCHANGE_SAMPLES + 1)[1:-1]
+        e, f, k = e[keep], f[keep], k[keep]
+        fine = np.arange(1, EXCHANGE_SAMPLES) / EXCHANGE_SAMPLES
         y = self.q
+        reached = [y[1:n].ravel()]
+
+        def poll(z: FloatArray) -> None:
+            reached[0] = np.array(z, dtype=float)
+            if self.ctx.timed_out():
+                raise _Deadline
+
         for round_no in range(ROUNDS):
-            res = minimize(
-                lambda z: _objective(self.full(z), n - 1, SPACING),
-                y[1:n].ravel(),
-                jac=True,
-                method="SLSQP",
-                constraints=[self.constraint(e.copy(), f.copy())],
-                options={"maxiter": ITERATIONS, "ftol": FTOL},
-            )
-            y = self.full(np.asarray(res.x, dtype=float))
+            try:
+                res = minimize(
+                    lambda z: _objective(self.full(z), n - 1, SPACING),
+                    y[1:n].ravel(),
+                    jac=True,
+                    method="SLSQP",
+                    bounds=self.bounds,
+                    constraints=[self.constraint(e.copy(), f.copy())],
+                    callback=poll,
+                    options={"maxiter": ITERATIONS, "ftol": FTOL},
+                )
+                z = np.asarray(res.x, dtype=float)
+            except _Deadline:
+                z = reached[0]
+            y = self.full(z)
             self.q = y
             if round_no == 0 and path_length(y) > give_up_above_mm:
                 return None
-            if self.ctx.timed_out():
+            if self.ctx.timed_out() or round_no == ROUNDS - 1:
                 break
             grid = y[:-1, None] + fine[None, :, None] * (y[1:] - y[:-1])[:, None]
-            worst = self.margins(grid.reshape(-1, self.dim)).min(axis=1).reshape(n, -1)
-            add = np.flatnonzero(worst.min(axis=1) < 0.5 * self.margin)
-            if add.size == 0:
+            # each column's margin as a fraction of its demand; below 1/2 is a new sample
+            worst = (self.margins(grid.reshape(-1, self.dim)) / self.demand).min(axis=1)
+            worst = worst.reshape(n, -1)
+            add = np.flatnonzero(worst.min(axis=1) < 0.5)
+            kk = worst[add].argmin(axis=1) + 1  # grid index k of fraction k / EXCHANGE_SAMPLES
+            new = ~np.isin(add * EXCHANGE_SAMPLES + kk, e * EXCHANGE_SAMPLES + k)
+            if not new.any():
                 break
-            e = np.concatenate([e, add])
-            f = np.concatenate([f, fine[worst[add].argmin(axis=1)]])
+            e = np.concatenate([e, add[new]])
+            k = np.concatenate([k, kk[new]])
+            f = np.concatenate([f, kk[new] / EXCHANGE_SAMPLES])
         return y
+
+
+def _along(d: FloatArray, normal: FloatArray) -> bool:
+    """Whether ``d`` ``(3,)`` is a positive multiple of ``normal`` (to 1e-9 relative)."""
+    a = float(d @ normal)
+    return a > 0.0 and float(np.linalg.norm(d - a * normal)) <= 1e-9 * max(1.0, a)
 
 
 def optimise_contact(
@@ -217,12 +283,12 @@ def optimise_contact(
     """The contact optimisation of a docked orientation-"plan" path ``(N, dim)`` (module doc).
 
     ``x`` ends with a pure translation into contact (its docking tail); ``normal`` is the
-    direction out of contact at the goal. The tail is shortened to ``tail_mm`` along
-    ``normal`` when that motion is valid (else kept) and the run before it is optimised.
-    Returns ``(N', dim)`` with the same ends, at least :data:`MIN_GAIN` shorter in the
-    configuration metric and every motion valid; ``None`` (keep ``x``) when orientation is
-    "interpolate", ``x`` has fewer than three vertices or does not end with a pure
-    translation, the deadline has passed, or no optimised path is valid and shorter.
+    direction out of contact at the goal. A tail along ``normal`` is shortened to
+    ``tail_mm`` when that motion is valid (another tail is kept as it is) and the run before
+    it is optimised. Returns ``(N', dim)`` with the same ends, more than :data:`MIN_GAIN`
+    shorter in the configuration metric and every motion valid; ``None`` (keep ``x``) when
+    orientation is "interpolate", ``x`` has fewer than three vertices or does not end with
+    a pure translation, the deadline has passed, or no optimised path is valid and shorter.
     """
     p = np.asarray(x, dtype=float).reshape(-1, ctx.dim)
     if not ctx.planned or p.shape[0] < 3 or ctx.timed_out():
@@ -231,21 +297,25 @@ def optimise_contact(
         return None
     head = p[:-1]
     before = path_length(p)
-    w = np.concatenate([ctx.goal_mm + tail_mm * np.asarray(normal, dtype=float), ctx.goal_x[3:]])
-    if bool(ctx.motions_valid(w[None], p[-1:])[0]):
+    n_hat = np.asarray(normal, dtype=float)
+    w = np.concatenate([ctx.goal_mm + tail_mm * n_hat, ctx.goal_x[3:]])
+    shorter_tail = _along(p[-2, :3] - p[-1, :3], n_hat) and not np.array_equal(w, p[-2])
+    if shorter_tail and bool(motions_valid(ctx, w[None], p[-1:])[0]):
         head = np.concatenate([p[:-2], w[None]])
     q = resample(head, EDGES)
     # the whole path must end MIN_GAIN shorter than the input (the resampled run's
     # chords, or the shorter tail, may be shorter than the input without being valid)
-    give_up = before * (1.0 - MIN_GAIN) - float(np.linalg.norm(p[-1] - head[-1]))
+    goal_length = before * (1.0 - MIN_GAIN)
+    give_up = goal_length - float(np.linalg.norm(p[-1] - head[-1]))
     for margin in MARGINS_MM:
         solved = _Problem(ctx, q, margin).solve(give_up)
         if solved is None:
             return None
         q, give_up = solved, np.inf
         cand = np.asarray(np.concatenate([q, p[-1:]]), dtype=float)
-        if path_length(cand) > before * (1.0 - MIN_GAIN):
+        if path_length(cand) > goal_length:
             return None
+        # the validator itself (not a remembered verdict) judges the candidate
         if bool(ctx.motions_valid(cand[:-1], cand[1:]).all()):
             return cand
         if ctx.timed_out():

@@ -91,9 +91,7 @@ def test_contact_optimisation_finds_the_lean_and_stays_valid(polished_dock):
     assert tilt_deg.max() > tilt_deg[0] + 5.0
 
 
-def test_contact_optimisation_returns_the_input_when_the_validator_refuses(
-    polished_dock, monkeypatch
-):
+def test_contact_optimisation_proposes_nothing_the_validator_refuses(polished_dock, monkeypatch):
     """Only a proposer: whatever the optimiser finds, a path the validator refuses is not
     returned (here the validator refuses every motion of every candidate)."""
     _, problem, x = polished_dock
@@ -106,7 +104,7 @@ def test_contact_optimisation_returns_the_input_when_the_validator_refuses(
 
     monkeypatch.setattr(ctx, "motions_valid", refuse)
     assert optimise_contact(ctx, x, docking_direction(ctx), min_tail_mm(ctx)) is None
-    assert len(calls) >= 2  # the shorter tail, then a candidate, were proposed and judged
+    assert len(calls) == 2  # both margins' candidates were proposed and judged
 
 
 def test_contact_optimisation_gives_up_when_the_first_solve_gains_too_little(
@@ -127,7 +125,7 @@ def test_contact_optimisation_gives_up_when_the_first_solve_gains_too_little(
 
     monkeypatch.setattr(ctx, "motions_valid", counted)
     assert optimise_contact(ctx, x, normal, min_tail_mm(ctx)) is None
-    assert checked == [1]  # the shorter tail only: given up before judging a candidate
+    assert checked == []  # given up before judging a candidate (the tail is already as short)
 
 
 def test_contact_optimisation_leaves_interpolated_paths_and_stops_at_the_deadline(
@@ -207,6 +205,10 @@ def test_resample_keeps_the_ends_and_spreads_the_vertices_along_the_polyline():
     assert y.shape == (13, 6)
     assert np.array_equal(y[0], q[0]) and np.array_equal(y[-1], q[-1])
     assert path_length(y) <= path_length(q) + 1e-9  # chords of the polyline
+    # on a straight polyline with uneven vertices the new ones are equally spaced
+    line = np.outer(np.array([0.0, 0.1, 0.15, 0.7, 1.0]), rng.normal(size=6))
+    d = np.linalg.norm(np.diff(resample(line, 8), axis=0), axis=1)
+    assert np.allclose(d, d.mean(), rtol=1e-12)
 
 
 def test_margins_count_nan_as_violated_and_clip_nothing_to_hit(polished_dock, monkeypatch):
@@ -227,3 +229,84 @@ def test_margins_count_nan_as_violated_and_clip_nothing_to_hit(polished_dock, mo
     names = {MARGIN_COLUMNS[i] for i in CONSTRAINED_COLUMNS}
     assert "bone_clearance_mm" in names and "rod_gap_mm" in names
     assert not names & {"shortest_rod_mm", "dock_distance_mm", "fragment_far_bone_clearance_mm"}
+
+
+def test_contact_optimisation_retries_at_the_larger_margin(polished_dock, monkeypatch):
+    """The validator refuses the first candidate (margin 0.01): the next margin's candidate,
+    which it accepts, is returned."""
+    from planning.planners.contact_optimise import MARGINS_MM
+
+    _, problem, x = polished_dock
+    ctx = Context(problem, CommonConfig(), "plan")
+    valid = ctx.motions_valid
+    candidates = []
+
+    def first_refused(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        ok = valid(a, b)
+        if np.asarray(a).reshape(-1, 6).shape[0] > 1:  # a whole candidate, not the tail
+            candidates.append(np.array(a))
+            if len(candidates) == 1:
+                return np.zeros_like(ok)
+        return ok
+
+    monkeypatch.setattr(ctx, "motions_valid", first_refused)
+    y = optimise_contact(ctx, x, docking_direction(ctx), min_tail_mm(ctx))
+    assert len(MARGINS_MM) >= 2 and len(candidates) == 2
+    assert y is not None and np.array_equal(y[:-1], candidates[1])
+    assert not np.array_equal(candidates[0], candidates[1])
+    assert Context(problem, CommonConfig(), "plan").motions_valid(y[:-1], y[1:]).all()
+
+
+def test_contact_optimisation_is_deterministic_and_keeps_a_sideways_tail(polished_dock):
+    _, problem, x = polished_dock
+    normal = docking_direction(Context(problem, CommonConfig(), "plan"))
+    runs = [
+        optimise_contact(Context(problem, CommonConfig(), "plan"), x, normal, min_tail_mm_)
+        for min_tail_mm_ in (0.01, 0.01)
+    ]
+    assert runs[0] is not None and runs[1] is not None
+    assert np.array_equal(runs[0], runs[1])
+    # a pure-translation tail that is not along the normal is kept as it is
+    side = x.copy()
+    side[-2, :3] = x[-1, :3] + np.array([0.3, 0.0, -0.3])
+    ctx = Context(problem, CommonConfig(), "plan")
+    if not ctx.motions_valid(side[:-1], side[1:]).all():
+        pytest.skip("the sideways tail is not valid on this path")
+    y = optimise_contact(ctx, side, normal, 0.01)
+    assert y is None or np.array_equal(y[-2], side[-2])
+
+
+def test_contact_optimisation_of_a_three_vertex_path_is_valid_or_nothing(polished_dock):
+    _, problem, x = polished_dock
+    ctx = Context(problem, CommonConfig(), "plan")
+    three = np.stack([x[0], x[-2], x[-1]])  # straight through the bone, then the tail
+    y = optimise_contact(ctx, three, docking_direction(ctx), 0.01)
+    if y is not None:
+        assert np.array_equal(y[0], three[0]) and np.array_equal(y[-1], three[-1])
+        assert path_length(y) < path_length(three)
+        assert Context(problem, CommonConfig(), "plan").motions_valid(y[:-1], y[1:]).all()
+
+
+def test_the_workspace_bounds_the_coordinates_near_its_faces():
+    """sixdof_tilt's workspace is 2 mm wide in x and y and ends 1 mm above the goal: the
+    positions are bounded, the rotation is not; sixdof_dock's box is far from the path: no
+    bounds. The plan stays inside the box."""
+    from planning.planners.contact_optimise import _Problem
+
+    _, problem = _scenario("sixdof_tilt")
+    ctx = Context(problem, CommonConfig(), "plan")
+    q = np.linspace(ctx.start_x, ctx.goal_x, 5)
+    prob = _Problem(ctx, q, 0.01)
+    ws = problem.scene.workspace
+    assert prob.bounds is not None and len(prob.bounds) == 6 * (q.shape[0] - 2)
+    one = prob.bounds[:6]
+    assert one[:3] == [(ws.low_mm[j], ws.high_mm[j]) for j in range(3)]
+    assert one[3:] == [(None, None)] * 3
+    _, dock = _scenario("sixdof_dock")
+    far = Context(dock, CommonConfig(), "plan")
+    assert _Problem(far, np.linspace(far.start_x, far.goal_x, 5), 0.01).bounds is None
+    res = plan(
+        problem, "improved-rrt-star", 0, orientation="plan", postprocessing=PostprocessConfig()
+    )
+    pos = np.asarray(res.path.positions_mm)
+    assert (pos >= ws.low_mm - 1e-12).all() and (pos <= ws.high_mm + 1e-12).all()
