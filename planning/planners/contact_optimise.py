@@ -283,12 +283,13 @@ def optimise_contact(
     """The contact optimisation of a docked orientation-"plan" path ``(N, dim)`` (module doc).
 
     ``x`` ends with a pure translation into contact (its docking tail); ``normal`` is the
-    direction out of contact at the goal. A tail along ``normal`` is shortened to
-    ``tail_mm`` when that motion is valid (another tail is kept as it is) and the run before
-    it is optimised. Returns ``(N', dim)`` with the same ends, more than :data:`MIN_GAIN`
-    shorter in the configuration metric and every motion valid; ``None`` (keep ``x``) when
-    orientation is "interpolate", ``x`` has fewer than three vertices or does not end with
-    a pure translation, the deadline has passed, or no optimised path is valid and shorter.
+    direction out of contact at the goal. A tail along ``normal`` longer than ``tail_mm`` is
+    shortened to ``tail_mm`` when that motion is valid (another tail is kept as it is) and
+    the run before it is optimised. Returns ``(N', dim)`` with the same ends, more than
+    :data:`MIN_GAIN` shorter in the configuration metric and every motion valid; ``None``
+    (keep ``x``) when orientation is "interpolate", ``x`` has fewer than three vertices or
+    does not end with a pure translation, the deadline has passed, or no optimised path is
+    valid and shorter.
     """
     p = np.asarray(x, dtype=float).reshape(-1, ctx.dim)
     if not ctx.planned or p.shape[0] < 3 or ctx.timed_out():
@@ -299,7 +300,8 @@ def optimise_contact(
     before = path_length(p)
     n_hat = np.asarray(normal, dtype=float)
     w = np.concatenate([ctx.goal_mm + tail_mm * n_hat, ctx.goal_x[3:]])
-    shorter_tail = _along(p[-2, :3] - p[-1, :3], n_hat) and not np.array_equal(w, p[-2])
+    d = p[-2, :3] - p[-1, :3]
+    shorter_tail = _along(d, n_hat) and float(d @ n_hat) > tail_mm
     if shorter_tail and bool(motions_valid(ctx, w[None], p[-1:])[0]):
         head = np.concatenate([p[:-2], w[None]])
     q = resample(head, EDGES)
