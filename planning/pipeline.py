@@ -314,6 +314,9 @@ class PipelineSettings:
         A registered planner name (:data:`planning.planners.PLANNER_NAMES`).
     postprocess : bool
         Post-process the planner's path (default true).
+    contact : bool
+        With the post-processing, the contact optimisation of docked 6-DOF paths
+        (:attr:`planning.planners.PostprocessConfig.contact`, default true).
     motion : MotionSettings or None
         ``None``: plan only (no smoothing, certificate or schedule, no recovery).
     time_budget_s : float in (0, 3600]
@@ -341,6 +344,7 @@ class PipelineSettings:
 
     planner: str = "improved-rrt-star"
     postprocess: bool = True
+    contact: bool = True
     motion: MotionSettings | None = None
     time_budget_s: float = 60.0
     planner_time_limit_s: float | None = None
@@ -934,7 +938,15 @@ def _plan_key(
     settings: PipelineSettings, motion: MotionSettings | None, seed: int, dock_mm: float
 ) -> tuple[Any, ...]:
     buffer_mm = motion.buffer_mm if motion is not None else 0.0
-    return (settings.planner, settings.orientation, settings.postprocess, seed, buffer_mm, dock_mm)
+    return (
+        settings.planner,
+        settings.orientation,
+        settings.postprocess,
+        settings.contact,
+        seed,
+        buffer_mm,
+        dock_mm,
+    )
 
 
 def _attempt(
@@ -963,7 +975,9 @@ def _attempt(
             settings.planner,
             seed,
             config=_planner_config(settings, time_limit_s),
-            postprocessing=PostprocessConfig(enabled=settings.postprocess),
+            postprocessing=PostprocessConfig(
+                enabled=settings.postprocess, contact=settings.contact
+            ),
             orientation=settings.orientation,
         )
         if dock.approach_mm > 0.0 and result.path is not None and result.solved:

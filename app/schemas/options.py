@@ -57,6 +57,14 @@ class PlanOptions(BaseModel):
         0, description="random seed (same seed, same result); stored with the plan"
     )
     raw: StrictBool = Field(False, description="skip the post-processing (raw planner path)")
+    contact_optimisation: StrictBool = Field(
+        True,
+        description="orientation 'plan' with a docked goal: move the whole path at once to "
+        "the shortest one in the configuration metric (1 rad weighs as the fragment radius, "
+        "so it may add rotation: on sixdof_dock the fragment leans 10 deg further, 52 deg of "
+        "rotation in all against 23); false: the local 6-DOF polish only, the rotation near "
+        "the start-goal turn",
+    )
     edges: StrictBool = Field(False, description="include the tree/roadmap edges")
     orientation: Literal["interpolate", "plan"] = Field(
         "interpolate",
@@ -155,7 +163,7 @@ class PlanOptions(BaseModel):
     def postprocessing(self) -> PostprocessConfig:
         from planning.planners import PostprocessConfig
 
-        return PostprocessConfig(enabled=not self.raw)
+        return PostprocessConfig(enabled=not self.raw, contact=self.contact_optimisation)
 
     def size_problems(self, case: Any) -> list[dict[str, Any]]:
         """Requests that cannot end well, known before planning (empty list: none).

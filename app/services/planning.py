@@ -196,6 +196,7 @@ def plan_case_json(
     settings = PipelineSettings(
         planner=planner,
         postprocess=post.enabled,
+        contact=post.contact,
         motion=motion,
         recovery=DEFAULT_RECOVERY if recovery else (),
         orientation=orientation,

@@ -32,7 +32,13 @@ def test_every_field_has_a_flag_and_every_flag_a_field() -> None:
     plan = _plan_parser()
     group = next(g for g in plan._action_groups if g.title == MODEL_FLAGS_TITLE)
     model_flags = {s for a in group._group_actions for s in a.option_strings}
-    assert model_flags == {flag_name(f) for f in PlanOptions.model_fields}
+    # a boolean that defaults to true is a BooleanOptionalAction: --x and --no-x
+    negated = {
+        "--no-" + flag_name(name)[2:]
+        for name, field in PlanOptions.model_fields.items()
+        if field.default is True
+    }
+    assert model_flags == {flag_name(f) for f in PlanOptions.model_fields} | negated
     all_flags = {s for a in plan._actions for s in a.option_strings}
     assert all_flags - model_flags == NON_MODEL_FLAGS
 
