@@ -50,7 +50,7 @@ from __future__ import annotations
 import numpy as np
 
 from planning.planners.base import Context
-from planning.planners.sixdof_polish import path_length
+from planning.planners.sixdof_polish import path_length, translation_along
 from planning.planners.verdicts import motions_valid
 from planning.units import FloatArray
 from planning.validity import MARGIN_COLUMNS
@@ -271,12 +271,6 @@ class _Problem:
         return y
 
 
-def _along(d: FloatArray, normal: FloatArray) -> bool:
-    """Whether ``d`` ``(3,)`` is a positive multiple of ``normal`` (to 1e-9 relative)."""
-    a = float(d @ normal)
-    return a > 0.0 and float(np.linalg.norm(d - a * normal)) <= 1e-9 * max(1.0, a)
-
-
 def optimise_contact(
     ctx: Context, x: FloatArray, normal: FloatArray, tail_mm: float
 ) -> FloatArray | None:
@@ -300,8 +294,8 @@ def optimise_contact(
     before = path_length(p)
     n_hat = np.asarray(normal, dtype=float)
     w = np.concatenate([ctx.goal_mm + tail_mm * n_hat, ctx.goal_x[3:]])
-    d = p[-2, :3] - p[-1, :3]
-    shorter_tail = _along(d, n_hat) and float(d @ n_hat) > tail_mm
+    d = p[-2] - p[-1]
+    shorter_tail = translation_along(d, n_hat) and float(d[:3] @ n_hat) > tail_mm
     if shorter_tail and bool(motions_valid(ctx, w[None], p[-1:])[0]):
         head = np.concatenate([p[:-2], w[None]])
     q = resample(head, EDGES)

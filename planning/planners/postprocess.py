@@ -43,7 +43,12 @@ import numpy as np
 
 from planning.planners.base import Context, bounded
 from planning.planners.contact_optimise import optimise_contact
-from planning.planners.sixdof_polish import align_about_bone_axis, min_tail_mm, polish_docked
+from planning.planners.sixdof_polish import (
+    align_about_bone_axis,
+    min_tail_mm,
+    polish_docked,
+    translation_along,
+)
 from planning.planners.verdicts import motions_valid, recalled, remembered
 from planning.units import FloatArray
 from planning.validity import MARGIN_COLUMNS
@@ -508,7 +513,7 @@ def _postprocess(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> FloatAr
         if 0 < k < n - 1:
             run_cfg = docked_run_config(cfg)
             # the run up to the normal tail's vertex, the tail kept as it is
-            kept = k < n - 2 and _along(p[-2] - p[-1], normal)
+            kept = k < n - 2 and translation_along(p[-2] - p[-1], normal)
             head, run = _docked_runs(ctx, [p[: k + 1], p[k:-1] if kept else p[k:]], run_cfg)
             tail = np.concatenate([run, p[-1:]]) if kept else run
             joined = np.asarray(np.concatenate([head, tail[1:]]), dtype=float)
@@ -520,17 +525,6 @@ def _postprocess(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> FloatAr
                     return joined if optimised is None else optimised
             return polish_docked(ctx, joined)
     return _postprocess_run(ctx, p, cfg)
-
-
-def _along(d: FloatArray, normal: FloatArray) -> bool:
-    """Whether configuration difference ``d`` (dim,) is a pure translation by a positive
-    multiple of ``normal`` (3,)."""
-    a = float(d[:3] @ normal)
-    return bool(
-        a > 0.0
-        and np.all(d[3:] == 0.0)
-        and np.linalg.norm(d[:3] - a * normal) <= 1e-9 * max(1.0, a)
-    )
 
 
 POLISH_ROUNDS = 2

@@ -104,6 +104,18 @@ def min_tail_mm(ctx: Context) -> float:
     return max(MIN_TAIL_MM, sd / DOCKING_TAPER + ctx.validator.resolution.translation_mm)
 
 
+def translation_along(d: FloatArray, normal: FloatArray) -> bool:
+    """Whether configuration difference ``d`` ``(dim,)`` is a pure translation by a positive
+    multiple of ``normal`` ``(3,)`` (the rotation part exactly 0, the position part along
+    ``normal`` to 1e-9 relative)."""
+    a = float(d[:3] @ normal)
+    return bool(
+        a > 0.0
+        and np.all(d[3:] == 0.0)
+        and np.linalg.norm(d[:3] - a * normal) <= 1e-9 * max(1.0, a)
+    )
+
+
 def path_length(x: FloatArray) -> float:
     """Configuration-metric length of ``(N, dim)`` configurations (mm)."""
     return float(np.sqrt((np.diff(x, axis=0) ** 2).sum(axis=1)).sum())
@@ -323,11 +335,7 @@ def polish_docked(ctx: Context, x: FloatArray) -> FloatArray:
     if not ctx.planned or p.shape[0] < 3:
         return p
     normal = docking_direction(ctx)
-    if normal is None or not np.array_equal(p[-2, 3:], p[-1, 3:]):
-        return p
-    d = p[-2, :3] - p[-1, :3]
-    a = float(d @ normal)
-    if a <= 0.0 or np.linalg.norm(d - a * normal) > 1e-9 * max(1.0, a):
+    if normal is None or not translation_along(p[-2] - p[-1], normal):
         return p
     if ctx.timed_out():
         return p
