@@ -5,8 +5,9 @@ postprocess` ends the path with a pure-translation approach along the contact no
 (:func:`~planning.planners.postprocess.with_docking_tail`) and relaxes the rest. On a
 docking case the shortest motion often turns *while* in near-contact (``sixdof_tilt``:
 the rim of a tilted fragment slides along the bone's end face as it rises), and the
-tail alone can cost several per cent. This module, run after the post-processing,
-first swings the path about the bone axis into the plane of its ends
+tail alone can cost several per cent. This module, run after the post-processing (when
+the contact optimisation, :mod:`planning.planners.contact_optimise`, finds nothing or is
+switched off), first swings the path about the bone axis into the plane of its ends
 (:func:`align_about_bone_axis`, kept when shorter and valid) and adds the valid
 variants of its rotation profile (:func:`rotation_candidates`); all of them are
 polished in lockstep (one validator call per step for all, the ``*_many`` functions)
