@@ -315,3 +315,29 @@ def test_a_job_that_cannot_be_queued_is_503_and_stored_failed(
         (plan,) = client.get(f"{API}/cases/{case_id}/plans").json()["items"]
         assert plan["job"]["state"] == "failed"
         assert "could not be queued" in plan["job"]["error"]
+
+
+def test_contact_optimisation_is_a_plan_option_stored_with_the_plan(
+    api: tuple[TestClient, Recorder],
+) -> None:
+    """A hospital system can ask for the local polish only (``"contact_optimisation":
+    false``): the path then turns near the start-goal turn; the default leans (more
+    rotation, less translation). The option is stored with the plan."""
+    client, jobs = api
+    suite = Path(__file__).resolve().parents[3] / "benchmarks" / "suite" / "sixdof_dock.json"
+    case_id = new_case(client, json.loads(suite.read_text(encoding="utf-8"))["case"])
+    ids = [
+        client.post(f"{API}/cases/{case_id}/plans", json={"orientation": "plan", **extra}).json()[
+            "id"
+        ]
+        for extra in ({}, {"contact_optimisation": False})
+    ]
+    assert jobs.run() == ["done", "done"]
+    on, off = (client.get(f"{API}/plans/{i}").json() for i in ids)
+    assert on["options"]["contact_optimisation"] is True
+    assert off["options"]["contact_optimisation"] is False
+    assert on["status"] == off["status"] == "exact"
+    assert off["rotation_deg"] < 25.0 < 40.0 < on["rotation_deg"]
+    assert on["path_length_mm"] < off["path_length_mm"]
+    r = client.post(f"{API}/cases/{case_id}/plans", json={"contact_optimisation": "no"})
+    assert r.status_code == 422
