@@ -310,3 +310,22 @@ def test_the_workspace_bounds_the_coordinates_near_its_faces():
     )
     pos = np.asarray(res.path.positions_mm)
     assert (pos >= ws.low_mm - 1e-12).all() and (pos <= ws.high_mm + 1e-12).all()
+
+
+def test_sixdof_dock_default_plans_are_within_one_percent_of_the_best_known_path():
+    """Golden quality figure of the suite's sixdof_dock (the issue's length target, 1.005 x
+    on average over 100 seeds, measured by ``bench --suite``): four seeds of the default
+    planner and post-processing all within 1 % of the best known path, none below the
+    certified lower bound, every motion valid for a fresh validator."""
+    suite, problem = _scenario("sixdof_dock")
+    for seed in range(4):
+        res = plan(
+            problem,
+            "improved-rrt-star",
+            seed,
+            orientation="plan",
+            postprocessing=PostprocessConfig(),
+        )
+        x = np.asarray(res.path.configurations)
+        assert suite["lower_mm"] <= path_length(x) <= 1.01 * suite["best_known_mm"], seed
+        assert Context(problem, CommonConfig(), "plan").motions_valid(x[:-1], x[1:]).all()
