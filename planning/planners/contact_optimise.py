@@ -220,12 +220,11 @@ class _Problem:
         from scipy.optimize import minimize
 
         n = self.n
-        base = np.arange(1, SAMPLES + 1) / SAMPLES
+        # constraint samples: motion e at fraction k / EXCHANGE_SAMPLES of the fine grid
         e = np.repeat(np.arange(n), SAMPLES)
         k = np.tile(np.arange(1, SAMPLES + 1) * (EXCHANGE_SAMPLES // SAMPLES), n)
-        f = np.tile(base, n)
-        keep = ~((e == n - 1) & (f == 1.0))  # the run's last vertex is fixed
-        e, f, k = e[keep], f[keep], k[keep]
+        keep = ~((e == n - 1) & (k == EXCHANGE_SAMPLES))  # the run's last vertex is fixed
+        e, k = e[keep], k[keep]
         fine = np.arange(1, EXCHANGE_SAMPLES) / EXCHANGE_SAMPLES
         y = self.q
         reached = [y[1:n].ravel()]
@@ -243,7 +242,7 @@ class _Problem:
                     jac=True,
                     method="SLSQP",
                     bounds=self.bounds,
-                    constraints=[self.constraint(e.copy(), f.copy())],
+                    constraints=[self.constraint(e.copy(), k / EXCHANGE_SAMPLES)],
                     callback=poll,
                     options={"maxiter": ITERATIONS, "ftol": FTOL},
                 )
@@ -267,7 +266,6 @@ class _Problem:
                 break
             e = np.concatenate([e, add[new]])
             k = np.concatenate([k, kk[new]])
-            f = np.concatenate([f, kk[new] / EXCHANGE_SAMPLES])
         return y
 
 
