@@ -398,22 +398,83 @@ def cylinder_cylinder_clearance_mm(
         The least distance from a witness point of one solid to the other (``0``
         when one lies inside): an upper bound of the distance.
     """
+    lower, upper, _ = _cylinder_cylinder_clearance(
+        a0_mm, a1_mm, radius_a_mm, b0_mm, b1_mm, radius_b_mm, refine_below_mm, track=False
+    )
+    return lower, upper
+
+
+WITNESS_TIGHT_MM = 1e-6
+"""A pair's witness is returned only when its bracket is this tight (and positive)."""
+
+
+def cylinder_cylinder_clearance_witness_mm(
+    a0_mm: ArrayLike,
+    a1_mm: ArrayLike,
+    radius_a_mm: float,
+    b0_mm: ArrayLike,
+    b1_mm: ArrayLike,
+    radius_b_mm: float,
+    refine_below_mm: float = np.inf,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`cylinder_cylinder_clearance_mm` with, per pair, the closest direction and point.
+
+    Returns ``(lower, upper, d, w)`` (the bracket's values, to the last bit). Where the
+    pair is apart and its bracket tight (``lower > 0``, ``upper - lower <=``
+    :data:`WITNESS_TIGHT_MM`), ``d`` ``(N, 3)`` is the unit direction from the first
+    cylinder to the second whose separation is ``lower`` and ``w`` ``(N, 3)`` the first
+    cylinder's closest point; elsewhere both are ``NaN`` (overlap, a loose bracket or
+    the unrefined axes bound).
+
+    For the second cylinder held fixed, the clearance's derivative in the first's
+    placement is ``-d . (velocity of w)`` (the closest point moving with the body;
+    the minimax envelope of the distance): what an optimiser's finite differences need
+    without a bracket per probe (:meth:`planning.validity.StateValidator.margins_for_gradient`).
+    """
+    lower, upper, tracked = _cylinder_cylinder_clearance(
+        a0_mm, a1_mm, radius_a_mm, b0_mm, b1_mm, radius_b_mm, refine_below_mm, track=True
+    )
+    assert tracked is not None
+    d, w = tracked
+    loose = ~((lower > 0.0) & (upper - lower <= WITNESS_TIGHT_MM))
+    d[loose] = np.nan
+    w[loose] = np.nan
+    return lower, upper, d, w
+
+
+def _cylinder_cylinder_clearance(
+    a0_mm: ArrayLike,
+    a1_mm: ArrayLike,
+    radius_a_mm: float,
+    b0_mm: ArrayLike,
+    b1_mm: ArrayLike,
+    radius_b_mm: float,
+    refine_below_mm: float,
+    track: bool,
+) -> tuple[FloatArray, FloatArray, tuple[FloatArray, FloatArray] | None]:
+    """The bracket of :func:`cylinder_cylinder_clearance_mm`, with the directions and
+    points of :func:`_cylinder_cylinder_bracket_mm` when ``track`` (``NaN`` rows: the
+    axes bound)."""
     a0 = np.asarray(a0_mm, dtype=float).reshape(-1, 3)
     a1 = np.asarray(a1_mm, dtype=float).reshape(-1, 3)
     n = a0.shape[0]
     b0 = np.broadcast_to(np.asarray(b0_mm, dtype=float).reshape(-1, 3), (n, 3))
     b1 = np.broadcast_to(np.asarray(b1_mm, dtype=float).reshape(-1, 3), (n, 3))
     if not np.isfinite(refine_below_mm):
-        return _cylinder_cylinder_bracket_mm(a0, a1, radius_a_mm, b0, b1, radius_b_mm)
+        return _cylinder_cylinder_bracket_mm(a0, a1, radius_a_mm, b0, b1, radius_b_mm, track)
     axes_mm = segment_segment_distance_mm(a0, a1, b0, b1)
     lower = np.asarray(axes_mm - radius_a_mm - radius_b_mm, dtype=float)
     upper = np.asarray(axes_mm, dtype=float).copy()
+    tracked = (np.full((n, 3), np.nan), np.full((n, 3), np.nan)) if track else None
     near = np.flatnonzero(~(lower >= refine_below_mm))
     if near.size:
-        lower[near], upper[near] = _cylinder_cylinder_bracket_mm(
-            a0[near], a1[near], radius_a_mm, b0[near], b1[near], radius_b_mm
+        lower[near], upper[near], t_near = _cylinder_cylinder_bracket_mm(
+            a0[near], a1[near], radius_a_mm, b0[near], b1[near], radius_b_mm, track
         )
-    return lower, upper
+        if tracked is not None and t_near is not None:
+            tracked[0][near] = t_near[0]
+            tracked[1][near] = t_near[1]
+    return lower, upper, tracked
 
 
 def cylinder_zcylinder_separation_lower_mm(
@@ -609,8 +670,12 @@ def _cylinder_cylinder_bracket_mm(
     b0: FloatArray,
     b1: FloatArray,
     radius_b_mm: float,
-) -> tuple[FloatArray, FloatArray]:
-    """The exact bracket of :func:`cylinder_cylinder_clearance_mm` (``(N, 3)`` ends).
+    track: bool = False,
+) -> tuple[FloatArray, FloatArray, tuple[FloatArray, FloatArray] | None]:
+    """The exact bracket of :func:`cylinder_cylinder_clearance_mm` (``(N, 3)`` ends), and
+    when ``track`` ``(d, w)`` (else ``None``): the unit direction whose separation is
+    ``lower`` and the point of the first cylinder nearest the witness that gives
+    ``upper`` (the witness itself when it lies on the first cylinder).
 
     ``lower`` is the best separation ``min_B d.x - max_A d.x`` (a proven lower bound
     for every unit ``d``) over candidate directions that hold the true one in every
@@ -651,20 +716,28 @@ def _cylinder_cylinder_bracket_mm(
     frame = np.stack([a0, a1, ua, b0, b1, ub], axis=1)
     # 1. B's face normals, and A's support points along them as witnesses
     faces_b = np.stack([ub, -ub], axis=1)
-    lower = np.max(_separations_along(faces_b, frame, radius_a_mm, radius_b_mm, unit=True), axis=1)
-    sdf_sup_a = _cylinder_sdf_mm(
-        _support_points(faces_b, a0, a1, ua, radius_a_mm), b0, ub, lb, radius_b_mm
-    )
+    sep_b = _separations_along(faces_b, frame, radius_a_mm, radius_b_mm, unit=True)
+    lower = np.max(sep_b, axis=1)
+    best: FloatArray | None = None
+    if track:
+        best = np.asarray(faces_b[np.arange(la.size), np.argmax(sep_b, axis=1)], dtype=float)
+    sup_a = _support_points(faces_b, a0, a1, ua, radius_a_mm)
+    sdf_sup_a = _cylinder_sdf_mm(sup_a, b0, ub, lb, radius_b_mm)
     upper = np.min(sdf_sup_a, axis=1)
+    wit: FloatArray | None = None
+    if track:
+        wit = np.asarray(sup_a[np.arange(la.size), np.argmin(sdf_sup_a, axis=1)], dtype=float)
     done = (lower > 0.0) & (upper - lower <= _DONE_MM)
     if done.all():
-        return lower, np.maximum(upper, 0.0)
+        return lower, np.maximum(upper, 0.0), _tracked(best, wit)
     # 2. the others: every other candidate and witness
     rest = np.flatnonzero(~done)
     if rest.size < done.size:
         a0, a1, b0, b1, va, vb = a0[rest], a1[rest], b0[rest], b1[rest], va[rest], vb[rest]
         la, lb, ua, ub, frame = la[rest], lb[rest], ua[rest], ub[rest], frame[rest]
     lo, up = lower[rest], upper[rest]
+    d_lo = best[rest] if best is not None else None
+    w_up = wit[rest] if wit is not None else None
     s, t = _segment_closest_parameters(a0, va, b0, vb)
     ca = a0 + s[:, None] * va
     cb = b0 + t[:, None] * vb
@@ -681,13 +754,17 @@ def _cylinder_cylinder_bracket_mm(
     k_par = shrink[:, None] * gp + z[:, None] * ua
     cr = _cross3(ua, ub)
     cands = np.stack([ua, -ua, cr, -cr, gp, g, k_par], axis=1)
-    lo = np.maximum(lo, np.max(_separations_along(cands, frame, radius_a_mm, radius_b_mm), axis=1))
+    sep_c = _separations_along(cands, frame, radius_a_mm, radius_b_mm)
+    if d_lo is not None:
+        _keep_best(lo, d_lo, sep_c, cands)
+    lo = np.maximum(lo, np.max(sep_c, axis=1))
     # witnesses: the rim points on the axes' closest-point line (side by side, these
     # realise the common normal), the end centres
     gq = g - _dot(g, ub)[:, None] * ub
     side_a = (radius_a_mm / np.maximum(gn, 1e-300))[:, None] * gp
     side_b = (radius_b_mm / np.maximum(np.sqrt(_dot(gq, gq)), 1e-300))[:, None] * gq
-    sdf_a = _cylinder_sdf_mm(np.stack([ca + side_a, a0, a1], axis=1), b0, ub, lb, radius_b_mm)
+    on_a = np.stack([ca + side_a, a0, a1], axis=1)
+    sdf_a = _cylinder_sdf_mm(on_a, b0, ub, lb, radius_b_mm)
     on_b = np.concatenate(
         [
             _support_points(np.stack([ua, -ua], axis=1), b0, b1, ub, radius_b_mm),
@@ -696,6 +773,14 @@ def _cylinder_cylinder_bracket_mm(
         axis=1,
     )
     sdf_b = _cylinder_sdf_mm(on_b, a0, ua, la, radius_a_mm)
+    if w_up is not None:
+        both = np.concatenate([sdf_a, sdf_b], axis=1)
+        i = np.argmin(both, axis=1)
+        rows = np.flatnonzero(both[np.arange(up.size), i] < up)
+        if rows.size:
+            pts = np.concatenate([on_a, on_b], axis=1)[rows, i[rows]]
+            near = _closest_on_cylinder(pts, a0[rows], ua[rows], la[rows], radius_a_mm)
+            w_up[rows] = np.where((i[rows] < on_a.shape[1])[:, None], pts, near)
     up = np.minimum(up, np.minimum(np.min(sdf_a, axis=1), np.min(sdf_b, axis=1)))
     todo = np.flatnonzero((up > 0.0) & (up - lo > _DONE_MM))
     if todo.size:
@@ -704,21 +789,63 @@ def _cylinder_cylinder_bracket_mm(
         centre_sdf = np.concatenate([sdf_a[todo, 1:], sdf_b[todo, 3:]], axis=1)
         radii = np.array([radius_a_mm, radius_a_mm, radius_b_mm, radius_b_mm])
         rims = centre_sdf - radii <= up[todo, None] + 1e-9
-        lo_rim, up_rim = _rim_search(
-            frame[todo], la[todo], lb[todo], radius_a_mm, radius_b_mm, rims
+        lo_rim, up_rim, rim_tracked = _rim_search(
+            frame[todo], la[todo], lb[todo], radius_a_mm, radius_b_mm, rims, track
         )
+        if d_lo is not None and w_up is not None and rim_tracked is not None:
+            better = lo_rim > lo[todo]
+            d_lo[todo[better]] = rim_tracked[0][better]
+            better = up_rim < up[todo]
+            w_up[todo[better]] = rim_tracked[1][better]
         lo[todo] = np.maximum(lo[todo], lo_rim)
         up[todo] = np.minimum(up[todo], up_rim)
     touch = np.flatnonzero(~(lo > 0.0))
     if touch.size:
-        sat = np.max(
-            _separations_along(_DIRECTIONS, frame[touch], radius_a_mm, radius_b_mm, unit=True),
-            axis=1,
-        )
+        sep_t = _separations_along(_DIRECTIONS, frame[touch], radius_a_mm, radius_b_mm, unit=True)
+        sat = np.max(sep_t, axis=1)
+        if d_lo is not None:
+            better = sat > lo[touch]
+            d_lo[touch[better]] = _DIRECTIONS[np.argmax(sep_t[better], axis=1)]
         lo[touch] = np.maximum(lo[touch], sat)
     lower[rest] = lo
     upper[rest] = up
-    return lower, np.maximum(upper, 0.0)
+    if best is not None and d_lo is not None and wit is not None and w_up is not None:
+        best[rest] = d_lo
+        wit[rest] = w_up
+    return lower, np.maximum(upper, 0.0), _tracked(best, wit)
+
+
+def _tracked(d: FloatArray | None, w: FloatArray | None) -> tuple[FloatArray, FloatArray] | None:
+    """``(d, w)`` when both are tracked, else ``None``."""
+    return None if d is None or w is None else (d, w)
+
+
+def _closest_on_cylinder(
+    x: FloatArray, e0: FloatArray, u: FloatArray, length: FloatArray, radius_mm: float
+) -> FloatArray:
+    """``(M, 3)`` points of solid cylinders ``(M, 3)``/``(M,)`` nearest points ``x``
+    ``(M, 3)`` (the point itself when inside): the axial coordinate clamped to the
+    cylinder's length, the radial offset to its radius."""
+    rel = x - e0
+    ax = _dot(rel, u)
+    radial = rel - ax[:, None] * u
+    rho = np.sqrt(_dot(radial, radial))
+    on_axis = e0 + np.minimum(np.maximum(ax, 0.0), length)[:, None] * u
+    return np.asarray(
+        on_axis + np.minimum(1.0, radius_mm / np.maximum(rho, 1e-300))[:, None] * radial,
+        dtype=float,
+    )
+
+
+def _keep_best(lo: FloatArray, d_lo: FloatArray, sep: FloatArray, dirs: FloatArray) -> None:
+    """Where the best of ``sep`` ``(M, C)`` beats ``lo`` ``(M,)``, put its direction (of
+    ``dirs`` ``(M, C, 3)``, normalised) in ``d_lo`` (in place; ``lo`` is left to the
+    caller)."""
+    i = np.argmax(sep, axis=1)
+    rows = np.flatnonzero(sep[np.arange(lo.size), i] > lo)
+    if rows.size:
+        d = dirs[rows, i[rows]]
+        d_lo[rows] = d / np.sqrt(_dot(d, d))[:, None]
 
 
 def _rim_search(
@@ -728,8 +855,12 @@ def _rim_search(
     radius_a_mm: float,
     radius_b_mm: float,
     rims: FloatArray,
-) -> tuple[FloatArray, FloatArray]:
-    """Rims of each solid against the other: ``(lower, upper)`` ``(K,)`` (see the bracket).
+    track: bool = False,
+) -> tuple[FloatArray, FloatArray, tuple[FloatArray, FloatArray] | None]:
+    """Rims of each solid against the other: ``(lower, upper)`` ``(K,)`` (see the bracket),
+    and when ``track`` ``(d, w)`` ``(K, 3)`` each (else ``None``): the unit direction of
+    each ``lower`` and the point of ``A`` of each ``upper`` (a rim point of ``A``, or the
+    point of ``A`` nearest a rim point of ``B``).
 
     ``rims`` (K, 4) bool selects the rims searched (``a0``, ``a1``, ``b0``, ``b1``; the
     others are too far to hold the closest point). The exact signed distance from the
@@ -811,12 +942,27 @@ def _rim_search(
     d_proj = np.where(of_a, -1.0, 1.0)[:, None, None] * gap  # directions point from A to B
     d_tan = _cross3(_cross3(normal[:, None], x - centre[:, None]), _cross3(ou_, y - on_axis))
     d_tan *= np.where(_dot(d_tan, d_proj) < 0.0, -1.0, 1.0)[..., None]
-    sep = _separations_along(np.concatenate([d_proj, d_tan], axis=1), f, radius_a_mm, radius_b_mm)
+    dirs = np.concatenate([d_proj, d_tan], axis=1)
+    sep = _separations_along(dirs, f, radius_a_mm, radius_b_mm)
     lower = np.full((k, 4), -np.inf)
     upper = np.full((k, 4), np.inf)
     lower[lane, j] = np.max(sep, axis=1)
     upper[lane, j] = np.min(dist, axis=1)
-    return np.max(lower, axis=1), np.min(upper, axis=1)
+    tracked: tuple[FloatArray, FloatArray] | None = None
+    if track:
+        d_t = dirs[rows, np.argmax(sep, axis=1)]
+        d_t = d_t / np.maximum(np.sqrt(_dot(d_t, d_t)), 1e-300)[:, None]
+        w_t = np.where(of_a[:, None, None], x, y)[rows, np.argmin(dist, axis=1)]
+        per_d = np.full((k, 4, 3), np.nan)
+        per_w = np.full((k, 4, 3), np.nan)
+        per_d[lane, j] = d_t
+        per_w[lane, j] = w_t
+        lanes = np.arange(k)
+        tracked = (
+            np.asarray(per_d[lanes, np.argmax(lower, axis=1)], dtype=float),
+            np.asarray(per_w[lanes, np.argmin(upper, axis=1)], dtype=float),
+        )
+    return np.max(lower, axis=1), np.min(upper, axis=1), tracked
 
 
 # -------------------------------------------------------------------------- capsules

@@ -86,6 +86,7 @@ from planning.collision import (
     ROD_PAIRS,
     capsule_cylinder_clearance_mm,
     cylinder_cylinder_clearance_mm,
+    cylinder_cylinder_clearance_witness_mm,
     cylinder_sphere_clearance_mm,
     cylinder_zcylinder_separation_lower_mm,
     point_cylinder_clearance_mm,
@@ -253,6 +254,11 @@ def _rod_point_distance_mm(q: FloatArray, w: FloatArray) -> FloatArray:
     t = wq / np.maximum(qq, 1e-300)
     _clip01(t)
     return np.asarray(np.sqrt(np.maximum(ww - t * (2.0 * wq - t * qq), 0.0)), dtype=float)
+
+
+def _dot3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Row-wise dot product of ``(N, 3)`` arrays."""
+    return np.asarray(_add(a * b, axis=1), dtype=float)
 
 
 def _clip01(x: FloatArray) -> FloatArray:
@@ -830,6 +836,39 @@ class StateValidator:
             return self._margins_recalled(p, r)
         return self._margins_fast(p, r)
 
+    def margins_for_gradient(
+        self, p: FloatArray, r: FloatArray, bone_linearisation: FloatArray | None = None
+    ) -> tuple[FloatArray, FloatArray | None]:
+        """:meth:`margins` for an optimiser's finite differences.
+
+        Without ``bone_linearisation``: the margins (the same values as :meth:`margins`)
+        and ``(N, 7)`` each state's linearisation of the fragment-bone clearance
+        (:func:`~planning.collision.cylinder_cylinder_clearance_witness_mm`): the unit
+        direction ``d`` from the fragment to the bone, the fragment's closest point ``w``
+        in the fragment's frame (``r^T (w - p)``), and ``c = lower + d . w``; a row is
+        ``NaN`` where there is none (overlap, a loose bracket, the cheap far bound).
+        ``None`` when the scene has no fragment or no bone, or has meshes.
+
+        With ``bone_linearisation`` ``(N, 7)`` (returned for nearby states): on its rows
+        that are not ``NaN`` the fragment's bone clearance is ``c - d . (p + r w)``, the
+        tangent of the clearance at the state it came from (equal there; the bone is
+        fixed, so the clearance's derivative is minus ``d`` dotted with the closest
+        point's velocity). The probes of a central difference then need no bracket of
+        their own, which is most of a margins call near the bone; ``NaN`` rows are
+        computed as in :meth:`margins`, as is every other column. Mesh scenes ignore it.
+        """
+        if self._frag_mesh is not None or self._bone_mesh is not None:
+            return self.margins(p, r), None
+        self.states_checked += p.shape[0]
+        holder: list[FloatArray] = []
+        out = self._margins_fast(
+            np.asarray(p, dtype=float),
+            np.asarray(r, dtype=float),
+            bone_linearisation=bone_linearisation,
+            linearisation_out=holder,
+        )
+        return out, (holder[0] if holder else None)
+
     def recall_next(self, on: bool = True) -> None:
         """Let the next :meth:`margins` call look up the states it has seen (``on``), or
         not (``False``: e.g. when that call did not happen).
@@ -981,8 +1020,18 @@ class StateValidator:
         out[:, 10] = c.ring_fragment
         return out
 
-    def _margins_fast(self, p: FloatArray, r: FloatArray) -> FloatArray:
+    def _margins_fast(
+        self,
+        p: FloatArray,
+        r: FloatArray,
+        bone_linearisation: FloatArray | None = None,
+        linearisation_out: list[FloatArray] | None = None,
+    ) -> FloatArray:
         """:meth:`margins` of a scene without meshes, fused (no state counting).
+
+        ``bone_linearisation`` and ``linearisation_out`` serve
+        :meth:`margins_for_gradient`: the fragment-bone clearance from a given
+        linearisation, or the bracket's linearisation appended to ``linearisation_out``.
 
         The formulas of :func:`~planning.robot.inverse_kinematics`,
         :func:`~planning.collision.rod_capsule_gaps_from_rods_mm` and
@@ -1072,15 +1121,31 @@ class StateValidator:
                 far_mm = (
                     self._margins_solid_far_mm + self._frag_sd + float(np.max(taper, initial=0.0))
                 )
-                lower, _ = cylinder_cylinder_clearance_mm(
-                    e0,
-                    e1,
-                    f.radius_mm,
-                    self._bone_b0,
-                    self._bone_b1,
-                    s.bone.radius_mm,
-                    refine_below_mm=far_mm,
-                )
+                if bone_linearisation is not None:
+                    lower = self._bone_linearised(p, r, e1, far_mm, bone_linearisation)
+                elif linearisation_out is not None:
+                    lower, _, bone_d, bone_w = cylinder_cylinder_clearance_witness_mm(
+                        e0,
+                        e1,
+                        f.radius_mm,
+                        self._bone_b0,
+                        self._bone_b1,
+                        s.bone.radius_mm,
+                        refine_below_mm=far_mm,
+                    )
+                    w_body = np.matmul((bone_w - p)[:, None, :], r)[:, 0]  # r^T (w - p)
+                    c_lin = lower + _dot3(bone_d, bone_w)
+                    linearisation_out.append(np.concatenate([bone_d, w_body, c_lin[:, None]], 1))
+                else:
+                    lower, _ = cylinder_cylinder_clearance_mm(
+                        e0,
+                        e1,
+                        f.radius_mm,
+                        self._bone_b0,
+                        self._bone_b1,
+                        s.bone.radius_mm,
+                        refine_below_mm=far_mm,
+                    )
                 frag_bone = lower - taper - self._frag_sd
                 bone_col = frag_bone if bone_col is None else np.minimum(frag_bone, bone_col)
                 out[:, 12] = self._far_bone_column(p, r, frag_bone, taper)
@@ -1139,6 +1204,32 @@ class StateValidator:
                     )
                     - self._frag_sd
                 )
+        return out
+
+    def _bone_linearised(
+        self, p: FloatArray, r: FloatArray, e1: FloatArray, far_mm: float, lin: FloatArray
+    ) -> FloatArray:
+        """The fragment-bone ``lower`` of :meth:`_margins_fast` from a linearisation
+        ``(N, 7)`` (:meth:`margins_for_gradient`); its ``NaN`` rows by the bracket."""
+        f, b = self.scene.fragment, self.scene.bone
+        assert f is not None and b is not None
+        out = np.empty(p.shape[0])
+        held = ~np.isnan(lin[:, 0])
+        if held.any():
+            d = lin[held, 0:3]
+            w = p[held] + np.matmul(r[held], lin[held, 3:6, None])[..., 0]
+            out[held] = lin[held, 6] - _dot3(d, w)
+        free = ~held
+        if free.any():
+            out[free], _ = cylinder_cylinder_clearance_mm(
+                p[free],
+                e1[free],
+                f.radius_mm,
+                self._bone_b0,
+                self._bone_b1,
+                b.radius_mm,
+                refine_below_mm=far_mm,
+            )
         return out
 
     def _zcylinder_bound(self, e0: FloatArray, e1: FloatArray) -> FloatArray:

@@ -39,7 +39,10 @@ function, judged by the validator), the suite's lower bound by a branch and boun
 certificate (:mod:`planning.certify`) is independent of all of them.
 
 **Cost.** Each SLSQP iteration evaluates the margins of ``m`` states (the constraint
-samples) and of their ``12 m`` central-difference neighbours, in two calls; the margin
+samples) and of their ``12 m`` central-difference neighbours, in two calls. The
+neighbours' fragment-bone clearance is the tangent at their sample (the closest point
+moving with the fragment: :meth:`~planning.validity.StateValidator.margins_for_gradient`),
+not a bracket of its own (sixdof_dock: the step ~20 % faster, paths as short); the margin
 evaluations count in the validator's ``states_checked`` (so a docked 6-DOF plan reports
 far more states than before this step). The deadline (:meth:`Context.timed_out`) is
 polled every SLSQP iteration; the iterate reached is then judged as any other.
@@ -177,32 +180,47 @@ class _Problem:
         out[1 : self.n] = z.reshape(self.n - 1, self.dim)
         return out
 
-    def margins(self, x: FloatArray) -> FloatArray:
-        """``(M, C)`` constrained margins of configurations ``(M, dim)``."""
+    def margins(
+        self, x: FloatArray, bone_linearisation: FloatArray | None = None
+    ) -> tuple[FloatArray, FloatArray | None]:
+        """``(M, C)`` constrained margins of configurations ``(M, dim)``, and the bone
+        clearance's linearisation (:meth:`~planning.validity.StateValidator.margins_for_gradient`:
+        exact margins without ``bone_linearisation``, its tangent where given)."""
         p, r = self.ctx.poses(x)
-        m = self.ctx.validator.states.margins(p, r)[:, self.cols]
+        m, lin = self.ctx.validator.states.margins_for_gradient(p, r, bone_linearisation)
+        m = m[:, self.cols]
         # +inf: nothing to hit (a constant the solver may ignore); NaN counts as violated
-        return np.asarray(np.clip(np.where(np.isnan(m), -BIG, m), -BIG, BIG), dtype=float)
+        return np.asarray(np.clip(np.where(np.isnan(m), -BIG, m), -BIG, BIG), dtype=float), lin
 
     def constraint(self, e: np.ndarray, f: FloatArray) -> dict[str, object]:
         """SLSQP's inequality: the margins less the demand at fractions ``f`` of motions
         ``e`` (``(m C,)``), with the central-difference Jacobian in the interior vertices
-        (the ``12 m`` probes in one :meth:`margins` call)."""
+        (the ``12 m`` probes in one :meth:`margins` call; their bone clearance is the
+        tangent at their sample, from the linearisation the values at the same ``z``
+        returned, so the probes need no bracket of their own)."""
         n, dim = self.n, self.dim
+        seen: dict[bytes, FloatArray | None] = {}  # z -> its samples' bone linearisation
 
         def points(z: FloatArray) -> FloatArray:
             q = self.full(z)
             return np.asarray(q[e] + f[:, None] * (q[e + 1] - q[e]), dtype=float)
 
         def cons(z: FloatArray) -> FloatArray:
-            return np.asarray((self.margins(points(z)) - self.demand).ravel(), dtype=float)
+            m, lin = self.margins(points(z))
+            seen.clear()
+            seen[z.tobytes()] = lin
+            return np.asarray((m - self.demand).ravel(), dtype=float)
 
         def jac(z: FloatArray) -> FloatArray:
             pts = points(z)
             m = pts.shape[0]
             c = len(self.cols)
+            key = z.tobytes()
+            lin = seen[key] if key in seen else self.margins(pts)[1]
             probe = np.concatenate([pts[:, None] + self.eye[None], pts[:, None] - self.eye[None]])
-            vals = self.margins(probe.reshape(-1, dim)).reshape(2, m, dim, c)
+            # probe row (s, i, j) belongs to sample i
+            lin_probe = None if lin is None else np.tile(np.repeat(lin, dim, axis=0), (2, 1))
+            vals = self.margins(probe.reshape(-1, dim), lin_probe)[0].reshape(2, m, dim, c)
             g = (vals[0] - vals[1]) / (2.0 * STEP)  # (m, dim, c)
             g[(np.abs(vals[0]) >= BIG) | (np.abs(vals[1]) >= BIG)] = 0.0
             out = np.zeros((m, c, n + 1, dim))
@@ -257,7 +275,7 @@ class _Problem:
                 break
             grid = y[:-1, None] + fine[None, :, None] * (y[1:] - y[:-1])[:, None]
             # each column's margin as a fraction of its demand; below 1/2 is a new sample
-            worst = (self.margins(grid.reshape(-1, self.dim)) / self.demand).min(axis=1)
+            worst = (self.margins(grid.reshape(-1, self.dim))[0] / self.demand).min(axis=1)
             worst = worst.reshape(n, -1)
             add = np.flatnonzero(worst.min(axis=1) < 0.5)
             kk = worst[add].argmin(axis=1) + 1  # grid index k of fraction k / EXCHANGE_SAMPLES

@@ -221,8 +221,10 @@ def test_margins_count_nan_as_violated_and_clip_nothing_to_hit(polished_dock, mo
     fake = np.full((2, cols), 3.0)
     fake[0, CONSTRAINED_COLUMNS[0]] = np.nan
     fake[1, CONSTRAINED_COLUMNS[1]] = np.inf
-    monkeypatch.setattr(ctx.validator.states, "margins", lambda p, r: fake)
-    m = prob.margins(x[:2])
+    monkeypatch.setattr(
+        ctx.validator.states, "margins_for_gradient", lambda p, r, lin=None: (fake, None)
+    )
+    m, _ = prob.margins(x[:2])
     assert m.shape == (2, len(CONSTRAINED_COLUMNS))
     assert m[0, 0] == -BIG and m[1, 1] == BIG and m[0, 1] == 3.0
     # the shortest rod, the dock distance and the far part's bound are not conditions
