@@ -28,9 +28,13 @@ runs it on a docked orientation-"plan" path after the docked runs, in place of t
    A first solve that does not make the path :data:`MIN_GAIN` shorter ends the step.
 3. **The validator judges the result**: it is returned only when every motion passes
    :meth:`Context.motions_valid` (the continuous check itself, not a remembered verdict;
-   the point model included) and the path is shorter than the input. Otherwise the next
-   margin of :data:`MARGINS_MM` is tried from that result (a motion the validator cannot
-   prove at a small margin usually passes at a larger one); when none passes, ``None``.
+   the point model included) and the path is shorter than the input. Otherwise the
+   motions it refused get constraint samples at every :data:`DENSE_STEP`-th point of their
+   fine grid and the problem is solved again at the same margin (:data:`DENSE_RETRIES`);
+   then the next margin of :data:`MARGINS_MM` is tried from that result (a motion the
+   validator cannot prove at a small margin usually passes at a larger one); when none
+   passes, ``None``. (sixdof_dock, 100 seeds: one seed was refused at 0.01 mm and, without
+   the densified re-solve, ended 0.2 % longer at 0.03 mm.)
 
 The optimiser only proposes: nothing it computes is trusted, so a returned path is valid,
 has the input's ends and is shorter. It is the planner's code; the suite's best known path
@@ -75,6 +79,11 @@ EXCHANGE_SAMPLES = 32
 """The fine grid of each motion after a solve: its ``EXCHANGE_SAMPLES - 1`` interior points
 at ``k / EXCHANGE_SAMPLES`` (where the next constraint samples come from)."""
 ROUNDS = 5
+DENSE_RETRIES = 1
+"""Solves more at the same margin when the validator refuses motions of the result, with
+those motions' constraint samples densified (:data:`DENSE_STEP`), before the next margin."""
+DENSE_STEP = 4
+"""A refused motion's constraint samples are every this-th point of its fine grid."""
 """Most SLSQP solves per margin (exchange rounds)."""
 ITERATIONS = 300
 """Most SLSQP iterations per solve."""
@@ -173,6 +182,12 @@ class _Problem:
                 for j in range(self.dim)
             ]
             self.bounds = one * (self.n - 1)
+        # constraint samples: motion e at fraction k / EXCHANGE_SAMPLES of the fine grid
+        n = self.n
+        e = np.repeat(np.arange(n), SAMPLES)
+        k = np.tile(np.arange(1, SAMPLES + 1) * (EXCHANGE_SAMPLES // SAMPLES), n)
+        keep = ~((e == n - 1) & (k == EXCHANGE_SAMPLES))  # the run's last vertex is fixed
+        self.e, self.k = e[keep], k[keep]
 
     def full(self, z: FloatArray) -> FloatArray:
         """The run ``(n + 1, dim)`` with interior vertices ``z`` (flattened)."""
@@ -238,11 +253,7 @@ class _Problem:
         from scipy.optimize import minimize
 
         n = self.n
-        # constraint samples: motion e at fraction k / EXCHANGE_SAMPLES of the fine grid
-        e = np.repeat(np.arange(n), SAMPLES)
-        k = np.tile(np.arange(1, SAMPLES + 1) * (EXCHANGE_SAMPLES // SAMPLES), n)
-        keep = ~((e == n - 1) & (k == EXCHANGE_SAMPLES))  # the run's last vertex is fixed
-        e, k = e[keep], k[keep]
+        e, k = self.e, self.k
         fine = np.arange(1, EXCHANGE_SAMPLES) / EXCHANGE_SAMPLES
         y = self.q
         reached = [y[1:n].ravel()]
@@ -284,7 +295,18 @@ class _Problem:
                 break
             e = np.concatenate([e, add[new]])
             k = np.concatenate([k, kk[new]])
+        self.e, self.k = e, k
         return y
+
+    def densify(self, motions: np.ndarray) -> None:
+        """Constraint samples at every :data:`DENSE_STEP`-th point of the fine grid of the
+        run's ``motions`` (those the validator refused), besides those they have."""
+        kk = np.arange(DENSE_STEP, EXCHANGE_SAMPLES, DENSE_STEP)
+        e = np.repeat(np.asarray(motions, dtype=int), kk.size)
+        k = np.tile(kk, len(motions))
+        new = ~np.isin(e * EXCHANGE_SAMPLES + k, self.e * EXCHANGE_SAMPLES + self.k)
+        self.e = np.concatenate([self.e, e[new]])
+        self.k = np.concatenate([self.k, k[new]])
 
 
 def optimise_contact(
@@ -320,16 +342,23 @@ def optimise_contact(
     goal_length = before * (1.0 - MIN_GAIN)
     give_up = goal_length - float(np.linalg.norm(p[-1] - head[-1]))
     for margin in MARGINS_MM:
-        solved = _Problem(ctx, q, margin).solve(give_up)
-        if solved is None:
-            return None
-        q, give_up = solved, np.inf
-        cand = np.asarray(np.concatenate([q, p[-1:]]), dtype=float)
-        if path_length(cand) > goal_length:
-            return None
-        # the validator itself (not a remembered verdict) judges the candidate
-        if bool(ctx.motions_valid(cand[:-1], cand[1:]).all()):
-            return cand
+        problem = _Problem(ctx, q, margin)
+        for attempt in range(1 + DENSE_RETRIES):
+            solved = problem.solve(give_up)
+            if solved is None:
+                return None
+            q, give_up = solved, np.inf
+            cand = np.asarray(np.concatenate([q, p[-1:]]), dtype=float)
+            if path_length(cand) > goal_length:
+                return None
+            # the validator itself (not a remembered verdict) judges the candidate
+            ok = np.asarray(ctx.motions_valid(cand[:-1], cand[1:]), dtype=bool)
+            if ok.all():
+                return cand
+            refused = np.flatnonzero(~ok[:-1])  # the run's motions (the tail is fixed)
+            if ctx.timed_out() or refused.size == 0 or attempt == DENSE_RETRIES:
+                break
+            problem.densify(refused)
         if ctx.timed_out():
             break
     return None

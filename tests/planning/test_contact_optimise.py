@@ -16,6 +16,8 @@ from app.services.cases import problem_from_case
 from planning.planners import PostprocessConfig
 from planning.planners.base import CommonConfig, Context
 from planning.planners.contact_optimise import (
+    DENSE_RETRIES,
+    MARGINS_MM,
     _objective,
     optimise_contact,
     path_length,
@@ -104,7 +106,8 @@ def test_contact_optimisation_proposes_nothing_the_validator_refuses(polished_do
 
     monkeypatch.setattr(ctx, "motions_valid", refuse)
     assert optimise_contact(ctx, x, docking_direction(ctx), min_tail_mm(ctx)) is None
-    assert len(calls) == 2  # both margins' candidates were proposed and judged
+    # every margin's candidates (the first and the densified re-solve) proposed and judged
+    assert len(calls) == len(MARGINS_MM) * (1 + DENSE_RETRIES) == 4
 
 
 def test_contact_optimisation_gives_up_when_the_first_solve_gains_too_little(
@@ -233,29 +236,70 @@ def test_margins_count_nan_as_violated_and_clip_nothing_to_hit(polished_dock, mo
     assert not names & {"shortest_rod_mm", "dock_distance_mm", "fragment_far_bone_clearance_mm"}
 
 
-def test_contact_optimisation_retries_at_the_larger_margin(polished_dock, monkeypatch):
-    """The validator refuses the first candidate (margin 0.01): the next margin's candidate,
-    which it accepts, is returned."""
-    from planning.planners.contact_optimise import MARGINS_MM
-
-    _, problem, x = polished_dock
-    ctx = Context(problem, CommonConfig(), "plan")
+def _judged(ctx, refuse_first: int, refused_motion: int):
+    """Wrap ``ctx.motions_valid``: the first ``refuse_first`` whole candidates are refused on
+    motion ``refused_motion`` only; returns the candidates judged."""
     valid = ctx.motions_valid
     candidates = []
 
-    def first_refused(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        ok = valid(a, b)
+    def judge(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        ok = np.array(valid(a, b))
         if np.asarray(a).reshape(-1, 6).shape[0] > 1:  # a whole candidate, not the tail
             candidates.append(np.array(a))
-            if len(candidates) == 1:
-                return np.zeros_like(ok)
+            if len(candidates) <= refuse_first:
+                ok[refused_motion] = False
         return ok
 
-    monkeypatch.setattr(ctx, "motions_valid", first_refused)
+    return judge, candidates
+
+
+def test_a_refused_motion_is_densified_at_the_same_margin(polished_dock, monkeypatch):
+    """The validator refuses motion 3 of the first candidate (margin 0.01): that motion's
+    constraint samples are densified and the problem re-solved at the same margin; that
+    candidate, which it accepts, is returned."""
+    from planning.planners import contact_optimise as co
+
+    _, problem, x = polished_dock
+    ctx = Context(problem, CommonConfig(), "plan")
+    judge, candidates = _judged(ctx, 1, 3)
+    monkeypatch.setattr(ctx, "motions_valid", judge)
+    margins, densified = [], []
+    init, densify = co._Problem.__init__, co._Problem.densify
+
+    def spy_init(self, ctx_, q, margin_mm):
+        margins.append(margin_mm)
+        init(self, ctx_, q, margin_mm)
+
+    def spy_densify(self, motions):
+        before = self.e.size
+        densify(self, motions)
+        densified.append((list(motions), self.e[before:].tolist(), self.k[before:].tolist()))
+
+    monkeypatch.setattr(co._Problem, "__init__", spy_init)
+    monkeypatch.setattr(co._Problem, "densify", spy_densify)
     y = optimise_contact(ctx, x, docking_direction(ctx), min_tail_mm(ctx))
-    assert len(MARGINS_MM) >= 2 and len(candidates) == 2
+    assert margins == [MARGINS_MM[0]] and len(candidates) == 2
+    [(motions, new_e, new_k)] = densified
+    assert motions == [3] and set(new_e) == {3}
+    # every DENSE_STEP-th point of its fine grid it did not have (8, 16, 24 it had)
+    assert sorted(new_k) == sorted(
+        set(range(co.DENSE_STEP, co.EXCHANGE_SAMPLES, co.DENSE_STEP)) - {8, 16, 24}
+    )
     assert y is not None and np.array_equal(y[:-1], candidates[1])
-    assert not np.array_equal(candidates[0], candidates[1])
+    assert Context(problem, CommonConfig(), "plan").motions_valid(y[:-1], y[1:]).all()
+
+
+def test_contact_optimisation_retries_at_the_larger_margin(polished_dock, monkeypatch):
+    """The validator refuses the first margin's candidates (the first and the densified
+    re-solve): the next margin's candidate, which it accepts, is returned."""
+    _, problem, x = polished_dock
+    ctx = Context(problem, CommonConfig(), "plan")
+    judge, candidates = _judged(ctx, 1 + DENSE_RETRIES, 2)
+    monkeypatch.setattr(ctx, "motions_valid", judge)
+    y = optimise_contact(ctx, x, docking_direction(ctx), min_tail_mm(ctx))
+    assert len(MARGINS_MM) >= 2 and len(candidates) == 2 + DENSE_RETRIES
+    assert y is not None and np.array_equal(y[:-1], candidates[-1])
+    assert not np.array_equal(candidates[0], candidates[-1])
     assert Context(problem, CommonConfig(), "plan").motions_valid(y[:-1], y[1:]).all()
 
 
