@@ -24,7 +24,8 @@ runs it on a docked orientation-"plan" path after the docked runs, in place of t
    near a face of the workspace box bounded by it. Semi-infinite exchange: after each solve
    every motion's fine grid (:data:`EXCHANGE_SAMPLES`) is evaluated, and where a margin
    falls below half its demand the motion's worst point becomes a constraint sample too;
-   up to :data:`ROUNDS` solves.
+   up to :data:`ROUNDS` solves, at the looser :data:`FTOL_EXCHANGE` while the exchange adds
+   samples and at :data:`FTOL` for the last.
    A first solve that does not make the path :data:`MIN_GAIN` shorter ends the step.
 3. **The validator judges the result**: it is returned only when every motion passes
    :meth:`Context.motions_valid` (the continuous check itself, not a remembered verdict;
@@ -88,8 +89,14 @@ DENSE_STEP = 4
 ITERATIONS = 300
 """Most SLSQP iterations per solve."""
 FTOL = 1e-5
-"""SLSQP's tolerance on the objective (mm; sixdof_dock, seeds 0-7: the same lengths as
-1e-7 to 2e-5 on average, in 0.7 x the time)."""
+"""SLSQP's tolerance on the objective (mm) of the last solve (sixdof_dock, seeds 0-7: the
+same lengths as 1e-7 to 2e-5 on average, in 0.7 x the time)."""
+FTOL_EXCHANGE = 1e-3
+"""SLSQP's tolerance (mm) of the solves while the exchange is still adding samples: their
+results only seed the next solve, and once the exchange adds none one more solve at
+:data:`FTOL` ends the step (sixdof_dock, 100 seeds: mean 1.00281 -> 1.00254 x the best known
+path, max 1.00473 -> 1.00435, in ~0.75 x the time; all solves at FTOL: the first of them
+~30 iterations, each later one 6-33)."""
 MIN_GAIN = 1e-3
 """The result must be shorter than the input by more than this fraction of its length; a
 first solve that is not ends the step without further solves or a check of the candidate
@@ -263,7 +270,9 @@ class _Problem:
             if self.ctx.timed_out():
                 raise _Deadline
 
+        exchanging = True  # the exchange is adding samples: the looser tolerance
         for round_no in range(ROUNDS):
+            last = not exchanging or round_no == ROUNDS - 1
             try:
                 res = minimize(
                     lambda z: _objective(self.full(z), n - 1, SPACING),
@@ -273,7 +282,7 @@ class _Problem:
                     bounds=self.bounds,
                     constraints=[self.constraint(e.copy(), k / EXCHANGE_SAMPLES)],
                     callback=poll,
-                    options={"maxiter": ITERATIONS, "ftol": FTOL},
+                    options={"maxiter": ITERATIONS, "ftol": FTOL if last else FTOL_EXCHANGE},
                 )
                 z = np.asarray(res.x, dtype=float)
             except _Deadline:
@@ -282,7 +291,7 @@ class _Problem:
             self.q = y
             if round_no == 0 and path_length(y) > give_up_above_mm:
                 return None
-            if self.ctx.timed_out() or round_no == ROUNDS - 1:
+            if self.ctx.timed_out() or last:
                 break
             grid = y[:-1, None] + fine[None, :, None] * (y[1:] - y[:-1])[:, None]
             # each column's margin as a fraction of its demand; below 1/2 is a new sample
@@ -292,7 +301,8 @@ class _Problem:
             kk = worst[add].argmin(axis=1) + 1  # grid index k of fraction k / EXCHANGE_SAMPLES
             new = ~np.isin(add * EXCHANGE_SAMPLES + kk, e * EXCHANGE_SAMPLES + k)
             if not new.any():
-                break
+                exchanging = False  # one more solve, at FTOL, on these samples
+                continue
             e = np.concatenate([e, add[new]])
             k = np.concatenate([k, kk[new]])
         self.e, self.k = e, k

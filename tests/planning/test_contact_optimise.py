@@ -375,3 +375,33 @@ def test_sixdof_dock_default_plans_are_within_one_percent_of_the_best_known_path
         x = np.asarray(res.path.configurations)
         assert suite["lower_mm"] <= path_length(x) <= 1.01 * suite["best_known_mm"], seed
         assert Context(problem, CommonConfig(), "plan").motions_valid(x[:-1], x[1:]).all()
+
+
+def test_the_exchange_solves_are_loose_and_the_last_tight(polished_dock, monkeypatch):
+    """While the exchange adds samples SLSQP runs at FTOL_EXCHANGE; the solve that ends the
+    step (the exchange added none) at FTOL."""
+    import itertools
+
+    import scipy.optimize
+
+    from planning.planners import contact_optimise as co
+
+    _, problem, x = polished_dock
+    ctx = Context(problem, CommonConfig(), "plan")
+    calls = []
+    minimize = scipy.optimize.minimize
+
+    def spy(*args, **kwargs):
+        res = minimize(*args, **kwargs)
+        calls.append((kwargs["options"]["ftol"], len(kwargs["constraints"][0]["fun"](res.x))))
+        return res
+
+    monkeypatch.setattr(scipy.optimize, "minimize", spy)
+    y = optimise_contact(ctx, x, docking_direction(ctx), min_tail_mm(ctx))
+    assert y is not None and 2 <= len(calls) <= co.ROUNDS
+    assert co.FTOL_EXCHANGE > co.FTOL
+    assert [tol for tol, _ in calls] == [co.FTOL_EXCHANGE] * (len(calls) - 1) + [co.FTOL]
+    # the last solve has the samples of the one before it (the exchange added none)
+    if len(calls) < co.ROUNDS:
+        assert calls[-1][1] == calls[-2][1]
+    assert all(a[1] <= b[1] for a, b in itertools.pairwise(calls))
