@@ -43,17 +43,19 @@ Two more additions, orientation "plan" only (6-DOF; "interpolate" is the paper's
   the tree's iterations went from a median 186 to 80 (20 seeds) and a whole plan
   takes about 0.7 x the time, at post-processed lengths 1.0885 vs 1.0867 x the
   lower bound (mean, 60 seeds; max 1.105 vs 1.098).
-* **Goal connect** (off by default). A goal-biased node goes on towards the goal (the
-  docking approach pose) in up to ``goal_connect_steps`` more rotation-first steps,
-  the chain checked in one validator call and its valid prefix added as a chain
-  (:func:`planning.planners.rrt_star._connect`), as RRT-Connect's CONNECT does: the
-  last stretch, once clear, costs one iteration instead of one per step. With 8
+* **Goal connect** (8 steps by default). A goal-biased node goes on towards the goal
+  (the docking approach pose) in up to ``goal_connect_steps`` more rotation-first
+  steps, the chain checked in one validator call and its valid prefix added as a
+  chain (:func:`planning.planners.rrt_star._connect`), as RRT-Connect's CONNECT does:
+  the last stretch, once clear, costs one iteration instead of one per step. With 8
   steps and the blocked goal weight the dock's iterations are a median 28 (the
-  states checked 4000 -> 1030) and a whole plan takes about 0.55 x the time, but its
-  raw paths finish their turn early and the post-processing leaves more of them in
-  a longer local minimum (60 seeds: post-processed mean 1.0919 vs 1.0885 x the lower
-  bound, max 1.125 vs 1.105), so it is not the default; the tilt's paths are the
-  same either way.
+  states checked 4000 -> 1030). It was off by default while the local post-processing
+  left more of its raw paths (which finish their turn early) in a longer local minimum
+  (60 seeds: 1.0919 vs 1.0885 x the lower bound); the contact optimisation now finds
+  the same short path from either (sixdof_dock, 100 seeds: mean 1.00244 vs 1.00254 x
+  the best known path, max 1.00435 both), with the plan about 0.8 x the time; the
+  docking cases certify as often (72 % without recovery, 100 % with, 20 seeds each)
+  and the tilt's paths are as short.
 
 Orientation "plan" (6-DOF, :mod:`planning.planners.base`): configurations are
 ``[position, r rotvec]``; the sampling constraint applies to the position part as
@@ -115,9 +117,9 @@ class ImprovedRRTStarConfig:
         the contact normal, then dock straight (module docstring); 0 disables.
     goal_connect_steps : int in [0, 1000]
         Orientation "plan": a goal-biased node goes on towards the goal in up to this
-        many more steps, one validator call (module docstring, "Goal connect"); 0
-        (the default) disables. Orientation "interpolate" is the paper's loop whatever
-        the value.
+        many more steps, one validator call (module docstring, "Goal connect"); 8 by
+        default, 0 disables. Orientation "interpolate" is the paper's loop whatever the
+        value.
     blocked_xi_factor : float in (0, 1]
         Orientation "plan": each iteration that adds no node also multiplies the goal
         weight ``xi`` by this (module docstring, "Blocked goal weight"); 1 disables.
@@ -133,7 +135,7 @@ class ImprovedRRTStarConfig:
     max_resample_batches: int = 1000
     stall_reset_iterations: int = 25
     dock_approach_mm: float = 4.0
-    goal_connect_steps: int = 0
+    goal_connect_steps: int = 8
     blocked_xi_factor: float = 0.5
     common: CommonConfig = field(default_factory=CommonConfig)
 

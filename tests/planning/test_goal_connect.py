@@ -18,6 +18,7 @@ from planning.planners.rrt_star import _connect
 SUITE = Path(__file__).resolve().parents[2] / "benchmarks" / "suite"
 DEFAULT = ImprovedRRTStarConfig()
 LITERAL = dataclasses.replace(DEFAULT, goal_connect_steps=0, blocked_xi_factor=1.0)
+BLOCKED_ONLY = dataclasses.replace(DEFAULT, goal_connect_steps=0)
 
 
 @pytest.fixture(scope="module")
@@ -74,22 +75,22 @@ def test_interpolate_mode_is_the_papers_loop_whatever_the_settings():
 
 def test_the_jammed_dock_needs_fewer_iterations_and_stays_valid(dock):
     """Seeds 0-3 of sixdof_dock: the literal loop needs 150-200 iterations to leave the
-    start beside the bone; the blocked goal weight (the default) fewer, with goal
-    connect a few dozen; every plan exact and valid."""
-    connect = dataclasses.replace(DEFAULT, goal_connect_steps=8)
+    start beside the bone; the blocked goal weight fewer, with goal connect too (the
+    default: 8 steps) a few dozen; every plan exact and valid."""
+    assert DEFAULT.goal_connect_steps == 8 and DEFAULT.blocked_xi_factor == 0.5
     ctx = Context(dock.problem, CommonConfig(), "plan")
     for seed in range(4):
         runs = [
             plan(dock.problem, "improved-rrt-star", seed, config=c, orientation="plan")
-            for c in (LITERAL, DEFAULT, connect)
+            for c in (LITERAL, BLOCKED_ONLY, DEFAULT)
         ]
         for r in runs:
             assert r.status is Status.EXACT
             x = np.asarray(r.path.configurations)
             assert np.array_equal(x[0], ctx.start_x) and np.array_equal(x[-1], ctx.goal_x)
             assert ctx.motions_valid(x[:-1], x[1:]).all()
-        literal, default, connected = (r.iterations for r in runs)
-        assert default < 0.8 * literal
+        literal, blocked, connected = (r.iterations for r in runs)
+        assert blocked < 0.8 * literal
         assert connected < 0.5 * literal
 
 
