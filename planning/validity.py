@@ -1121,31 +1121,18 @@ class StateValidator:
                 far_mm = (
                     self._margins_solid_far_mm + self._frag_sd + float(np.max(taper, initial=0.0))
                 )
+                pair = (e0, e1, f.radius_mm, self._bone_b0, self._bone_b1, s.bone.radius_mm)
                 if bone_linearisation is not None:
                     lower = self._bone_linearised(p, r, e1, far_mm, bone_linearisation)
                 elif linearisation_out is not None:
                     lower, _, bone_d, bone_w = cylinder_cylinder_clearance_witness_mm(
-                        e0,
-                        e1,
-                        f.radius_mm,
-                        self._bone_b0,
-                        self._bone_b1,
-                        s.bone.radius_mm,
-                        refine_below_mm=far_mm,
+                        *pair, refine_below_mm=far_mm
                     )
                     w_body = np.matmul((bone_w - p)[:, None, :], r)[:, 0]  # r^T (w - p)
                     c_lin = lower + _dot3(bone_d, bone_w)
                     linearisation_out.append(np.concatenate([bone_d, w_body, c_lin[:, None]], 1))
                 else:
-                    lower, _ = cylinder_cylinder_clearance_mm(
-                        e0,
-                        e1,
-                        f.radius_mm,
-                        self._bone_b0,
-                        self._bone_b1,
-                        s.bone.radius_mm,
-                        refine_below_mm=far_mm,
-                    )
+                    lower, _ = cylinder_cylinder_clearance_mm(*pair, refine_below_mm=far_mm)
                 frag_bone = lower - taper - self._frag_sd
                 bone_col = frag_bone if bone_col is None else np.minimum(frag_bone, bone_col)
                 out[:, 12] = self._far_bone_column(p, r, frag_bone, taper)
