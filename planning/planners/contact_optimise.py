@@ -24,7 +24,7 @@ runs it on a docked orientation-"plan" path after the docked runs, in place of t
    near a face of the workspace box bounded by it. Semi-infinite exchange: after each solve
    every motion's fine grid (:data:`EXCHANGE_SAMPLES`) is evaluated, and where a margin
    falls below half its demand the motion's worst point becomes a constraint sample too;
-   up to :data:`ROUNDS` solves, at the looser :data:`FTOL_EXCHANGE` while the exchange adds
+   up to :data:`ROUNDS` solves (per margin and re-solve), at the looser :data:`FTOL_EXCHANGE` while the exchange adds
    samples and at :data:`FTOL` for the last.
    A first solve that does not make the path :data:`MIN_GAIN` shorter ends the step.
 3. **The validator judges the result**: it is returned only when every motion passes
@@ -80,12 +80,12 @@ EXCHANGE_SAMPLES = 32
 """The fine grid of each motion after a solve: its ``EXCHANGE_SAMPLES - 1`` interior points
 at ``k / EXCHANGE_SAMPLES`` (where the next constraint samples come from)."""
 ROUNDS = 5
+"""Most SLSQP solves per margin (exchange rounds)."""
 DENSE_RETRIES = 1
 """Solves more at the same margin when the validator refuses motions of the result, with
 those motions' constraint samples densified (:data:`DENSE_STEP`), before the next margin."""
 DENSE_STEP = 4
 """A refused motion's constraint samples are every this-th point of its fine grid."""
-"""Most SLSQP solves per margin (exchange rounds)."""
 ITERATIONS = 300
 """Most SLSQP iterations per solve."""
 FTOL = 1e-5
