@@ -24,8 +24,8 @@ runs it on a docked orientation-"plan" path after the docked runs, in place of t
    near a face of the workspace box bounded by it. Semi-infinite exchange: after each solve
    every motion's fine grid (:data:`EXCHANGE_SAMPLES`) is evaluated, and where a margin
    falls below half its demand the motion's worst point becomes a constraint sample too;
-   up to :data:`ROUNDS` solves (per margin and re-solve), at the looser :data:`FTOL_EXCHANGE` while the exchange adds
-   samples and at :data:`FTOL` for the last.
+   up to :data:`ROUNDS` solves (per margin and re-solve), at the looser
+   :data:`FTOL_EXCHANGE` while the exchange adds samples and at :data:`FTOL` for the last.
    A first solve that does not make the path :data:`MIN_GAIN` shorter ends the step.
 3. **The validator judges the result**: it is returned only when every motion passes
    :meth:`Context.motions_valid` (the continuous check itself, not a remembered verdict;

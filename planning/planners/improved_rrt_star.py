@@ -55,7 +55,8 @@ Two more additions, orientation "plan" only (6-DOF; "interpolate" is the paper's
   the same short path from either (sixdof_dock, 100 seeds: mean 1.00244 vs 1.00254 x
   the best known path, max 1.00435 both), with the plan about 0.8 x the time; the
   docking cases certify as often (72 % without recovery, 100 % with, 20 seeds each)
-  and the tilt's paths are as short.
+  and the tilt's paths are as short. Without the contact optimisation the polished
+  dock paths stay a little longer (five dock variants: -0.2 to +0.6 %).
 
 Orientation "plan" (6-DOF, :mod:`planning.planners.base`): configurations are
 ``[position, r rotvec]``; the sampling constraint applies to the position part as

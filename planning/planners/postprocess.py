@@ -444,14 +444,17 @@ mean 33.067 mm, max 33.416 without, 33.031 / 33.416 with, which costs a quarter 
 the post-processing's validator calls (one per path and coordinate per half-sweep)."""
 
 
-def _docked_runs(ctx: Context, parts: list[FloatArray], cfg: PostprocessConfig) -> list[FloatArray]:
+def _docked_runs(
+    ctx: Context, parts: list[FloatArray], cfg: PostprocessConfig, relax: bool = True
+) -> list[FloatArray]:
     """:func:`_postprocess_run` of each of a docked path's parts (head, tail; each
     ``(M, dim)``, the same ends), unless it shortcuts to one motion: a straight motion
     is the shortest path between its ends, no homotopy class or relaxation round can
     shorten it. Without other classes and the generic polish (the default
     :func:`docked_run_config`) the parts' relaxation rounds run in lockstep
     (:func:`_rounds_many`: one validator call per half-sweep for all of them), which
-    gives each part exactly what :func:`_postprocess_run` gives it alone."""
+    gives each part exactly what :func:`_postprocess_run` gives it alone. ``relax=False``:
+    the shortcuts only (what the contact optimisation starts from)."""
     out = list(parts)
     todo = []
     for i, q in enumerate(parts):
@@ -459,6 +462,8 @@ def _docked_runs(ctx: Context, parts: list[FloatArray], cfg: PostprocessConfig) 
             out[i] = shortcut(ctx, q)
             if out[i].shape[0] > 2:
                 todo.append(i)
+    if not relax:
+        return out
     if cfg.alternatives or cfg.polish:
         # the part itself, not its shortcut: the run's coupled-orientation candidate is
         # built on the part's own vertices
@@ -482,14 +487,17 @@ def postprocess(ctx: Context, x: FloatArray, cfg: PostprocessConfig) -> FloatArr
     pure-translation run (the docking tail, :func:`docking_tail_start`) is
     post-processed apart from the rest, so shortcuts never merge the final approach
     with the rotation; its last edge, when a translation along the contact normal, is
-    kept as it is. Both parts with :func:`docked_run_config` (no other homotopy class,
-    no generic polish, a coarser tolerance), relaxed in lockstep, and a part that
-    shortcuts to one motion is left at that (:func:`_docked_runs`). Then (``cfg.contact``)
-    the contact optimisation (:func:`~planning.planners.contact_optimise.optimise_contact`:
-    the whole path moved at once, its tail shortened to
-    :func:`~planning.planners.sixdof_polish.min_tail_mm`), and when that finds no valid
-    shorter path :func:`~planning.planners.sixdof_polish.polish_docked`; each unless the
-    context's deadline has passed (:meth:`Context.timed_out`).
+    kept as it is. Both parts are shortcut; then (``cfg.contact``) the contact
+    optimisation (:func:`~planning.planners.contact_optimise.optimise_contact`: the whole
+    path moved at once, its tail shortened to
+    :func:`~planning.planners.sixdof_polish.min_tail_mm`) starts from the shortcut parts.
+    When it finds no valid shorter path (or is off) the parts get
+    :func:`docked_run_config`'s relaxation (no other homotopy class, no generic polish, a
+    coarser tolerance), in lockstep, a part that shortcuts to one motion left at that
+    (:func:`_docked_runs`), and :func:`~planning.planners.sixdof_polish.polish_docked`
+    follows; each unless the context's deadline has passed (:meth:`Context.timed_out`).
+    (Relaxing the parts before the contact optimisation as well, sixdof_dock, 100 seeds:
+    mean 1.00244 vs 1.00257 x the best known path, max 1.00435 both, ~1.2 x the time.)
 
     Within one call the motion verdicts are remembered (:func:`~planning.planners.
     verdicts.remembered`): a motion asked about again is answered without the
@@ -514,15 +522,25 @@ def _postprocess(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> FloatAr
             run_cfg = docked_run_config(cfg)
             # the run up to the normal tail's vertex, the tail kept as it is
             kept = k < n - 2 and translation_along(p[-2] - p[-1], normal)
-            head, run = _docked_runs(ctx, [p[: k + 1], p[k:-1] if kept else p[k:]], run_cfg)
-            tail = np.concatenate([run, p[-1:]]) if kept else run
-            joined = np.asarray(np.concatenate([head, tail[1:]]), dtype=float)
+            parts = [p[: k + 1], p[k:-1] if kept else p[k:]]
+
+            def docked(relax: bool) -> FloatArray:
+                head, run = _docked_runs(ctx, parts, run_cfg, relax)
+                tail = np.concatenate([run, p[-1:]]) if kept else run
+                return np.asarray(np.concatenate([head, tail[1:]]), dtype=float)
+
+            if cfg.contact:
+                # the contact optimisation moves every vertex at once: it starts from the
+                # shortcut parts, and the relaxation rounds run only for the polish
+                shortcut_only = docked(False)
+                if ctx.timed_out():
+                    return shortcut_only
+                optimised = optimise_contact(ctx, shortcut_only, normal, min_tail_mm(ctx))
+                if optimised is not None or ctx.timed_out():
+                    return shortcut_only if optimised is None else optimised
+            joined = docked(True)
             if ctx.timed_out():
                 return joined
-            if cfg.contact:
-                optimised = optimise_contact(ctx, joined, normal, min_tail_mm(ctx))
-                if optimised is not None or ctx.timed_out():
-                    return joined if optimised is None else optimised
             return polish_docked(ctx, joined)
     return _postprocess_run(ctx, p, cfg)
 

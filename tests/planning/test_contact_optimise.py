@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from app.schemas.case import validate_case
 from app.services.cases import problem_from_case
-from planning.planners import PostprocessConfig
+from planning.planners import PostprocessConfig, Status
 from planning.planners.base import CommonConfig, Context
 from planning.planners.contact_optimise import (
     DENSE_RETRIES,
@@ -161,6 +161,39 @@ def test_postprocess_optimises_the_contact_and_polishes_when_it_finds_nothing(
     monkeypatch.setattr(pp, "optimise_contact", lambda *a: None)
     res = plan(problem, "improved-rrt-star", 0, orientation="plan", postprocessing=cfg)
     assert np.array_equal(np.asarray(res.path.configurations), x)
+
+
+def test_the_contact_optimisation_starts_from_the_shortcuts_and_only_the_polish_is_relaxed(
+    monkeypatch,
+):
+    """The docked parts' relaxation rounds run only when the polish follows (the contact
+    optimisation moves every vertex itself): not at all when it finds a path, and on the
+    same parts when it finds none."""
+    import planning.planners.postprocess as pp
+
+    _, problem = _scenario("sixdof_dock")
+    rounds, handed = [], []
+    many, optimise = pp._rounds_many, pp.optimise_contact
+
+    def spy_rounds(ctx, parts, cfg, n):
+        rounds.append(len(parts))
+        return many(ctx, parts, cfg, n)
+
+    def spy_optimise(ctx, x, normal, tail_mm):
+        handed.append(np.array(x))
+        return optimise(ctx, x, normal, tail_mm)
+
+    monkeypatch.setattr(pp, "_rounds_many", spy_rounds)
+    monkeypatch.setattr(pp, "optimise_contact", spy_optimise)
+    cfg = PostprocessConfig()
+    res = plan(problem, "improved-rrt-star", 1, orientation="plan", postprocessing=cfg)
+    assert res.status is Status.EXACT and len(handed) == 1 and rounds == []
+    # the optimisation's input: the aligned raw path's shortcut parts, valid motions
+    ctx = Context(problem, CommonConfig(), "plan")
+    assert ctx.motions_valid(handed[0][:-1], handed[0][1:]).all()
+    monkeypatch.setattr(pp, "optimise_contact", lambda *a: None)
+    plan(problem, "improved-rrt-star", 1, orientation="plan", postprocessing=cfg)
+    assert rounds and rounds[0] >= 1
 
 
 @settings(max_examples=60, deadline=None)
