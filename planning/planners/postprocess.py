@@ -444,8 +444,18 @@ mean 33.067 mm, max 33.416 without, 33.031 / 33.416 with, which costs a quarter 
 the post-processing's validator calls (one per path and coordinate per half-sweep)."""
 
 
+def _docked_shortcuts(ctx: Context, parts: list[FloatArray]) -> list[FloatArray]:
+    """The shortcut of each of a docked path's parts (head, tail; each ``(M, dim)``) that
+    has more than one motion (the others as they are): what the contact optimisation
+    starts from, and the first step of :func:`_docked_runs`."""
+    return [shortcut(ctx, q) if q.shape[0] > 2 else q for q in parts]
+
+
 def _docked_runs(
-    ctx: Context, parts: list[FloatArray], cfg: PostprocessConfig, relax: bool = True
+    ctx: Context,
+    parts: list[FloatArray],
+    cfg: PostprocessConfig,
+    shortcuts: list[FloatArray] | None = None,
 ) -> list[FloatArray]:
     """:func:`_postprocess_run` of each of a docked path's parts (head, tail; each
     ``(M, dim)``, the same ends), unless it shortcuts to one motion: a straight motion
@@ -453,17 +463,10 @@ def _docked_runs(
     shorten it. Without other classes and the generic polish (the default
     :func:`docked_run_config`) the parts' relaxation rounds run in lockstep
     (:func:`_rounds_many`: one validator call per half-sweep for all of them), which
-    gives each part exactly what :func:`_postprocess_run` gives it alone. ``relax=False``:
-    the shortcuts only (what the contact optimisation starts from)."""
-    out = list(parts)
-    todo = []
-    for i, q in enumerate(parts):
-        if q.shape[0] > 2:
-            out[i] = shortcut(ctx, q)
-            if out[i].shape[0] > 2:
-                todo.append(i)
-    if not relax:
-        return out
+    gives each part exactly what :func:`_postprocess_run` gives it alone. ``shortcuts``:
+    the parts' :func:`_docked_shortcuts`, when already computed."""
+    out = list(_docked_shortcuts(ctx, parts) if shortcuts is None else shortcuts)
+    todo = [i for i, q in enumerate(parts) if q.shape[0] > 2 and out[i].shape[0] > 2]
     if cfg.alternatives or cfg.polish:
         # the part itself, not its shortcut: the run's coupled-orientation candidate is
         # built on the part's own vertices
@@ -524,24 +527,25 @@ def _postprocess(ctx: Context, p: FloatArray, cfg: PostprocessConfig) -> FloatAr
             kept = k < n - 2 and translation_along(p[-2] - p[-1], normal)
             parts = [p[: k + 1], p[k:-1] if kept else p[k:]]
 
-            def docked(relax: bool) -> FloatArray:
-                head, run = _docked_runs(ctx, parts, run_cfg, relax)
+            def joined(head_run: list[FloatArray]) -> FloatArray:
+                head, run = head_run
                 tail = np.concatenate([run, p[-1:]]) if kept else run
                 return np.asarray(np.concatenate([head, tail[1:]]), dtype=float)
 
+            cuts = _docked_shortcuts(ctx, parts)
             if cfg.contact:
                 # the contact optimisation moves every vertex at once: it starts from the
                 # shortcut parts, and the relaxation rounds run only for the polish
-                shortcut_only = docked(False)
+                shortcut_only = joined(cuts)
                 if ctx.timed_out():
                     return shortcut_only
                 optimised = optimise_contact(ctx, shortcut_only, normal, min_tail_mm(ctx))
                 if optimised is not None or ctx.timed_out():
                     return shortcut_only if optimised is None else optimised
-            joined = docked(True)
+            relaxed = joined(_docked_runs(ctx, parts, run_cfg, cuts))
             if ctx.timed_out():
-                return joined
-            return polish_docked(ctx, joined)
+                return relaxed
+            return polish_docked(ctx, relaxed)
     return _postprocess_run(ctx, p, cfg)
 
 
