@@ -779,7 +779,7 @@ def _cylinder_cylinder_bracket_mm(
         rows = np.flatnonzero(both[np.arange(up.size), i] < up)
         if rows.size:
             pts = np.concatenate([on_a, on_b], axis=1)[rows, i[rows]]
-            near = _closest_on_cylinder(pts, a0[rows], ua[rows], la[rows], radius_a_mm)
+            near = _cylinder_projection(pts, a0[rows], ua[rows], la[rows], radius_a_mm)[0]
             w_up[rows] = np.where((i[rows] < on_a.shape[1])[:, None], pts, near)
     up = np.minimum(up, np.minimum(np.min(sdf_a, axis=1), np.min(sdf_b, axis=1)))
     todo = np.flatnonzero((up > 0.0) & (up - lo > _DONE_MM))
@@ -820,21 +820,24 @@ def _tracked(d: FloatArray | None, w: FloatArray | None) -> tuple[FloatArray, Fl
     return None if d is None or w is None else (d, w)
 
 
-def _closest_on_cylinder(
-    x: FloatArray, e0: FloatArray, u: FloatArray, length: FloatArray, radius_mm: float
-) -> FloatArray:
-    """``(M, 3)`` points of solid cylinders ``(M, 3)``/``(M,)`` nearest points ``x``
-    ``(M, 3)`` (the point itself when inside): the axial coordinate clamped to the
-    cylinder's length, the radial offset to its radius."""
+def _cylinder_projection(
+    x: FloatArray, e0: FloatArray, u: FloatArray, length: ArrayLike, radius_mm: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The points of solid cylinders nearest points ``x`` (the point itself when inside):
+    the axial coordinate clamped to the cylinder's length, the radial offset to its radius.
+
+    ``x`` ``(..., 3)``; ``e0``, ``u`` (unit axis) broadcast against it, ``length`` and
+    ``radius_mm`` against ``x``'s leading shape. Returns ``(y, on_axis, ax, rho)``: the
+    nearest points, their foot on the axis, ``x``'s axial coordinate and its distance from
+    the axis line.
+    """
     rel = x - e0
     ax = _dot(rel, u)
-    radial = rel - ax[:, None] * u
+    radial = rel - ax[..., None] * u
     rho = np.sqrt(_dot(radial, radial))
-    on_axis = e0 + np.minimum(np.maximum(ax, 0.0), length)[:, None] * u
-    return np.asarray(
-        on_axis + np.minimum(1.0, radius_mm / np.maximum(rho, 1e-300))[:, None] * radial,
-        dtype=float,
-    )
+    on_axis = e0 + np.minimum(np.maximum(ax, 0.0), length)[..., None] * u
+    y = on_axis + np.minimum(1.0, radius_mm / np.maximum(rho, 1e-300))[..., None] * radial
+    return np.asarray(y, dtype=float), np.asarray(on_axis, dtype=float), ax, rho
 
 
 def _keep_best(lo: FloatArray, d_lo: FloatArray, sep: FloatArray, dirs: FloatArray) -> None:
@@ -930,12 +933,7 @@ def _rim_search(
     )
     # projection onto the other cylinder (on its rim when both clamps act)
     o0_, ou_ = o0[:, None], ou[:, None]
-    rel = x - o0_
-    ax = _dot(rel, ou_)
-    radial = rel - ax[..., None] * ou_
-    rho = np.sqrt(_dot(radial, radial))
-    on_axis = o0_ + np.minimum(np.maximum(ax, 0.0), o_len[:, None])[..., None] * ou_
-    y = on_axis + np.minimum(1.0, o_rad[:, None] / np.maximum(rho, 1e-300))[..., None] * radial
+    y, on_axis, ax, rho = _cylinder_projection(x, o0_, ou_, o_len[:, None], o_rad[:, None])
     gap = x - y
     inside = (rho <= o_rad[:, None]) & (ax >= 0.0) & (ax <= o_len[:, None])
     dist = np.where(inside, 0.0, np.sqrt(_dot(gap, gap)))
