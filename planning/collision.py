@@ -442,6 +442,71 @@ def cylinder_cylinder_clearance_witness_mm(
     return lower, upper, d, w
 
 
+def cylinder_cylinder_clearance_tangent_mm(
+    a0_mm: ArrayLike,
+    a1_mm: ArrayLike,
+    radius_a_mm: float,
+    b0_mm: ArrayLike,
+    b1_mm: ArrayLike,
+    radius_b_mm: float,
+    refine_below_mm: float = np.inf,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`cylinder_cylinder_clearance_witness_mm` with a direction and a point on every row.
+
+    Returns ``(lower, upper, d, w)``, the bracket's values to the last bit. Where the
+    witness function gives ``d`` and ``w`` (apart, tight), those. Elsewhere the pair of
+    the tangent of the ``lower`` returned, so that for the second cylinder held fixed
+    ``lower``'s derivative in the first's placement is again ``-d . (velocity of w)``:
+
+    * the unrefined axes bound (``|c_b - c_a| - r_a - r_b``, ``c_a``, ``c_b`` the axes'
+      closest points): ``d`` the unit vector from ``c_a`` to ``c_b``, ``w = c_a`` (the
+      closest-point parameters are stationary: the envelope of the axes' distance);
+    * a loose bracket of a pair apart (``lower`` the separation ``min_B d.x - max_A d.x``
+      along its direction ``d``): ``w`` the first cylinder's support point along ``d``
+      (the rim point farthest along it), the derivative with ``d`` held fixed.
+
+    ``NaN`` rows where the pair overlaps or touches (``lower <= 0``: the best of many
+    directions, some fixed, some moving with the pair, whose fixed-``d`` slope misled
+    SLSQP: sixdof_dock seed 59's first solve ran out of its 300 iterations, 5.4 s) and
+    where the axes meet. An optimiser's probes near a state apart then need no bracket
+    (:meth:`planning.validity.StateValidator.margins_for_gradient`); the values it is
+    judged by stay the bracket's.
+    """
+    lower, upper, tracked = _cylinder_cylinder_clearance(
+        a0_mm, a1_mm, radius_a_mm, b0_mm, b1_mm, radius_b_mm, refine_below_mm, track=True
+    )
+    assert tracked is not None
+    d, w = tracked
+    a0 = np.asarray(a0_mm, dtype=float).reshape(-1, 3)
+    a1 = np.asarray(a1_mm, dtype=float).reshape(-1, 3)
+    n = a0.shape[0]
+    b0 = np.broadcast_to(np.asarray(b0_mm, dtype=float).reshape(-1, 3), (n, 3))
+    b1 = np.broadcast_to(np.asarray(b1_mm, dtype=float).reshape(-1, 3), (n, 3))
+    tight = (lower > 0.0) & (upper - lower <= WITNESS_TIGHT_MM)
+    axes = np.flatnonzero(np.isnan(d[:, 0]))
+    if axes.size:
+        va = a1[axes] - a0[axes]
+        s, t = _segment_closest_parameters(a0[axes], va, b0[axes], b1[axes] - b0[axes])
+        ca = a0[axes] + s[:, None] * va
+        g = b0[axes] + t[:, None] * (b1[axes] - b0[axes]) - ca
+        gn = np.sqrt(_dot(g, g))
+        ok = gn > 1e-12
+        d[axes] = np.where(ok[:, None], g / np.where(ok, gn, 1.0)[:, None], np.nan)
+        w[axes] = np.where(ok[:, None], ca, np.nan)
+    loose = ~tight & (lower > 0.0)
+    loose[axes] = False
+    over = ~tight & ~(lower > 0.0)
+    over[axes] = False
+    d[over] = np.nan
+    w[over] = np.nan
+    rows = np.flatnonzero(loose)
+    if rows.size:
+        va = a1[rows] - a0[rows]
+        ua = va / np.maximum(np.sqrt(_dot(va, va)), _EPS)[:, None]
+        w[rows] = _support_points(d[rows][:, None], a0[rows], a1[rows], ua, radius_a_mm)[:, 0]
+    return lower, upper, d, w
+
+
 def _cylinder_cylinder_clearance(
     a0_mm: ArrayLike,
     a1_mm: ArrayLike,

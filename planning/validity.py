@@ -86,7 +86,7 @@ from planning.collision import (
     ROD_PAIRS,
     capsule_cylinder_clearance_mm,
     cylinder_cylinder_clearance_mm,
-    cylinder_cylinder_clearance_witness_mm,
+    cylinder_cylinder_clearance_tangent_mm,
     cylinder_sphere_clearance_mm,
     cylinder_zcylinder_separation_lower_mm,
     point_cylinder_clearance_mm,
@@ -837,25 +837,36 @@ class StateValidator:
         return self._margins_fast(p, r)
 
     def margins_for_gradient(
-        self, p: FloatArray, r: FloatArray, bone_linearisation: FloatArray | None = None
+        self,
+        p: FloatArray,
+        r: FloatArray,
+        bone_linearisation: FloatArray | None = None,
+        columns: frozenset[int] | None = None,
     ) -> tuple[FloatArray, FloatArray | None]:
         """:meth:`margins` for an optimiser's finite differences.
 
         Without ``bone_linearisation``: the margins (the same values as :meth:`margins`)
         and ``(N, 7)`` each state's linearisation of the fragment-bone clearance
-        (:func:`~planning.collision.cylinder_cylinder_clearance_witness_mm`): the unit
-        direction ``d`` from the fragment to the bone, the fragment's closest point ``w``
-        in the fragment's frame (``r^T (w - p)``), and ``c = lower + d . w``; a row is
-        ``NaN`` where there is none (overlap, a loose bracket, the cheap far bound).
-        ``None`` when the scene has no fragment or no bone, or has meshes.
+        (:func:`~planning.collision.cylinder_cylinder_clearance_tangent_mm`): the unit
+        direction ``d`` from the fragment to the bone, the fragment's point ``w`` in the
+        fragment's frame (``r^T (w - p)``; the closest point where the bracket is tight,
+        else the point whose motion moves the lower bound), and ``c = lower + d . w``; a
+        row is ``NaN`` only where there is none (the axes meet). ``None`` when the scene
+        has no fragment or no bone, or has meshes.
 
         With ``bone_linearisation`` ``(N, 7)`` (returned for nearby states): on its rows
         that are not ``NaN`` the fragment's bone clearance is ``c - d . (p + r w)``, the
-        tangent of the clearance at the state it came from (equal there; the bone is
-        fixed, so the clearance's derivative is minus ``d`` dotted with the closest
+        tangent of the clearance (or of its bound) at the state it came from (equal
+        there; the bone is fixed, so the derivative is minus ``d`` dotted with the
         point's velocity). The probes of a central difference then need no bracket of
         their own, which is most of a margins call near the bone; ``NaN`` rows are
         computed as in :meth:`margins`, as is every other column. Mesh scenes ignore it.
+
+        ``columns`` (indices of :data:`MARGIN_COLUMNS`; ``None``: all) computes what those
+        columns need (6 and 12 together, with the linearisation) and leaves the others
+        ``inf`` (or, computed alongside, their values): an optimiser whose active
+        conditions are a few columns pays for those alone (the values are the same;
+        mesh scenes compute every column).
         """
         if self._frag_mesh is not None or self._bone_mesh is not None:
             return self.margins(p, r), None
@@ -866,6 +877,7 @@ class StateValidator:
             np.asarray(r, dtype=float),
             bone_linearisation=bone_linearisation,
             linearisation_out=holder,
+            columns=columns,
         )
         return out, (holder[0] if holder else None)
 
@@ -1026,12 +1038,16 @@ class StateValidator:
         r: FloatArray,
         bone_linearisation: FloatArray | None = None,
         linearisation_out: list[FloatArray] | None = None,
+        columns: frozenset[int] | None = None,
     ) -> FloatArray:
         """:meth:`margins` of a scene without meshes, fused (no state counting).
 
         ``bone_linearisation`` and ``linearisation_out`` serve
         :meth:`margins_for_gradient`: the fragment-bone clearance from a given
         linearisation, or the bracket's linearisation appended to ``linearisation_out``.
+        ``columns`` (``None``: all) limits the work to what those columns need; the
+        others are left ``inf`` or, computed alongside, hold their values (columns 6
+        and 12 come together).
 
         The formulas of :func:`~planning.robot.inverse_kinematics`,
         :func:`~planning.collision.rod_capsule_gaps_from_rods_mm` and
@@ -1046,27 +1062,38 @@ class StateValidator:
         out = np.full((n, len(MARGIN_COLUMNS)), np.inf)
         if n == 0:
             return out
-        # inverse kinematics (planning.robot.inverse_kinematics): rods in (N, 3, 6)
-        rc = np.ascontiguousarray(r).reshape(3 * n, 3)
-        q = (rc @ g.platform_joints_mm.T).reshape(n, 3, 6)
-        q += p[:, :, None]
-        q -= self._base_t
-        lengths = np.sqrt(_add(q * q, axis=1))
-        q /= lengths[:, None, :]
-        cos = np.empty((n, 12))
-        cos[:, :6] = _add(q * self._base_axes_t, axis=1)
-        cos[:, 6:] = _add(q * (rc @ g.platform_neutral_axes.T).reshape(n, 3, 6), axis=1)
-        np.maximum(cos, -1.0, out=cos)
-        np.minimum(cos, 1.0, out=cos)
-        hinge = np.maximum.reduce(np.arccos(cos).reshape(n, 2, 6), axis=2)
-        out[:, 0] = _min(np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths))
-        out[:, 1] = _min(lengths)
-        out[:, 2:4] = g.hinge_max_rad - hinge
-        rods = q * lengths[:, None, :]  # (N, 3, 6): the rod vectors of the margins
-        rods_t = rods.transpose(0, 2, 1)
-        out[:, 4] = self._rod_gap_min(rods, rods_t)
-        tips = g.base_joints_mm[None, :, :] + rods_t
-        if self._docks is not None:
+
+        def want(*cols: int) -> bool:
+            return columns is None or not columns.isdisjoint(cols)
+
+        tips: FloatArray | None = None
+        if want(0, 1, 2, 3, 4, 7, 8):
+            # inverse kinematics (planning.robot.inverse_kinematics): rods in (N, 3, 6)
+            rc = np.ascontiguousarray(r).reshape(3 * n, 3)
+            q = (rc @ g.platform_joints_mm.T).reshape(n, 3, 6)
+            q += p[:, :, None]
+            q -= self._base_t
+            lengths = np.sqrt(_add(q * q, axis=1))
+            q /= lengths[:, None, :]
+            if want(2, 3):
+                cos = np.empty((n, 12))
+                cos[:, :6] = _add(q * self._base_axes_t, axis=1)
+                cos[:, 6:] = _add(q * (rc @ g.platform_neutral_axes.T).reshape(n, 3, 6), axis=1)
+                np.maximum(cos, -1.0, out=cos)
+                np.minimum(cos, 1.0, out=cos)
+                hinge = np.maximum.reduce(np.arccos(cos).reshape(n, 2, 6), axis=2)
+                out[:, 2:4] = g.hinge_max_rad - hinge
+            out[:, 0] = _min(
+                np.minimum(lengths - g.rod_length_min_mm, g.rod_length_max_mm - lengths)
+            )
+            out[:, 1] = _min(lengths)
+            rods = q * lengths[:, None, :]  # (N, 3, 6): the rod vectors of the margins
+            rods_t = rods.transpose(0, 2, 1)
+            if want(4):
+                out[:, 4] = self._rod_gap_min(rods, rods_t)
+            tips = g.base_joints_mm[None, :, :] + rods_t
+        bone_cols = want(6, 12)
+        if self._docks is not None and (bone_cols or want(11)):
             dock_d = np.linalg.norm(p[:, None, :] - self._docks[None], axis=-1).min(axis=1)
             out[:, 11] = dock_d
         f = s.fragment
@@ -1075,14 +1102,17 @@ class StateValidator:
         if f is not None:
             e1 = p - f.length_mm * r[:, :, 2]
             frag_mid = 0.5 * (p + e1)
-        if self._k and frag_mid is not None:
-            # the rods against the spheres and their screen against the fragment's
-            # ball: one segment-point kernel over the K centres and the ball's centre
-            rod_sph_all, rod_mid_mm = self._rod_points(tips, frag_mid)
-            out[:, 7] = np.minimum(_min(rod_sph_all.reshape(n, -1)), self._base_ring_sphere_min)
-        elif self._k:
-            rod_sph = _min(self._rod_sphere(tips).reshape(n, -1))
-            out[:, 7] = np.minimum(rod_sph, self._base_ring_sphere_min)
+        if self._k and want(7, 8):
+            assert tips is not None
+            if frag_mid is not None:
+                # the rods against the spheres and their screen against the fragment's
+                # ball: one segment-point kernel over the K centres and the ball's centre
+                rod_sph_all, rod_mid_mm = self._rod_points(tips, frag_mid)
+                rod_sph = _min(rod_sph_all.reshape(n, -1))
+            else:
+                rod_sph = _min(self._rod_sphere(tips).reshape(n, -1))
+            if want(7):
+                out[:, 7] = np.minimum(rod_sph, self._base_ring_sphere_min)
         if s.bone is None and s.fragment is None and not g.rings_modelled:
             return out
         taper: FloatArray | None = None
@@ -1091,32 +1121,37 @@ class StateValidator:
             b = s.bone
             if self._docks is None:
                 taper = np.full(n, self._bone_sd)
-            else:
+            elif bone_cols:
                 taper = np.minimum(self._bone_sd, DOCKING_TAPER * dock_d)
-            if self._bone_sd > 0.0:
+            if self._bone_sd > 0.0 and bone_cols:
+                assert taper is not None
                 bone_col = (
                     point_cylinder_clearance_mm(p, self._bone_b0, self._bone_b1, b.radius_mm)
                     - taper
                 )
-            q_xy = tips[:, :, :2] - g.base_joints_mm[None, :, :2]
-            cheap = (
-                _rod_point_distance_mm(q_xy, self._bone_w_xy[None]) - b.radius_mm - self._rod_radius
-            )
-            rod_bone = (
-                self._refine_rods_fast(cheap, tips, self._bone_b0, self._bone_b1, b.radius_mm)
-                - self._bone_sd
-            )
-            out[:, 7] = np.minimum(out[:, 7], _min(rod_bone))
+            if want(7):
+                assert tips is not None
+                q_xy = tips[:, :, :2] - g.base_joints_mm[None, :, :2]
+                cheap = (
+                    _rod_point_distance_mm(q_xy, self._bone_w_xy[None])
+                    - b.radius_mm
+                    - self._rod_radius
+                )
+                rod_bone = (
+                    self._refine_rods_fast(cheap, tips, self._bone_b0, self._bone_b1, b.radius_mm)
+                    - self._bone_sd
+                )
+                out[:, 7] = np.minimum(out[:, 7], _min(rod_bone))
         if f is not None:
             assert frag_mid is not None
             e0 = p
-            if self._k:
+            if self._k and want(5):
                 frag_sph = (
                     cylinder_sphere_clearance_mm(e0, e1, f.radius_mm, self._centers, self._radii)
                     - self._frag_sd
                 )
                 out[:, 5] = _min(frag_sph)
-            if s.bone is not None:
+            if s.bone is not None and bone_cols:
                 assert taper is not None
                 far_mm = (
                     self._margins_solid_far_mm + self._frag_sd + float(np.max(taper, initial=0.0))
@@ -1125,7 +1160,7 @@ class StateValidator:
                 if bone_linearisation is not None:
                     lower = self._bone_linearised(p, r, e1, far_mm, bone_linearisation)
                 elif linearisation_out is not None:
-                    lower, _, bone_d, bone_w = cylinder_cylinder_clearance_witness_mm(
+                    lower, _, bone_d, bone_w = cylinder_cylinder_clearance_tangent_mm(
                         *pair, refine_below_mm=far_mm
                     )
                     w_body = np.matmul((bone_w - p)[:, None, :], r)[:, 0]  # r^T (w - p)
@@ -1136,19 +1171,22 @@ class StateValidator:
                 frag_bone = lower - taper - self._frag_sd
                 bone_col = frag_bone if bone_col is None else np.minimum(frag_bone, bone_col)
                 out[:, 12] = self._far_bone_column(p, r, frag_bone, taper)
-            if rod_mid_mm is None:
-                rod_mid_mm = _rod_point_distance_mm(
-                    tips - g.base_joints_mm[None], frag_mid[:, None, :] - g.base_joints_mm[None]
-                )
-            cheap = rod_mid_mm - self._frag_ball_mm - self._rod_radius
-            rod_frag = self._refine_rods_fast(cheap, tips, e0, e1, f.radius_mm) - self._frag_sd
-            out[:, 8] = _min(rod_frag)
+            if want(8):
+                assert tips is not None
+                if rod_mid_mm is None:
+                    rod_mid_mm = _rod_point_distance_mm(
+                        tips - g.base_joints_mm[None],
+                        frag_mid[:, None, :] - g.base_joints_mm[None],
+                    )
+                cheap = rod_mid_mm - self._frag_ball_mm - self._rod_radius
+                rod_frag = self._refine_rods_fast(cheap, tips, e0, e1, f.radius_mm) - self._frag_sd
+                out[:, 8] = _min(rod_frag)
         if bone_col is not None:
             # contact within the tolerance counts as clear
             out[:, 6] = bone_col + self.contact_tolerance_mm
         if g.rings_modelled:
             tube = g.ring_tube_radius_mm
-            if self._k:
+            if self._k and want(9):
                 moving = (
                     point_torus_clearance_mm(
                         self._centers[None, :, :],
@@ -1160,7 +1198,7 @@ class StateValidator:
                     - self._radii[None, :]
                 )
                 out[:, 9] = _min(moving)
-            if s.bone is not None:
+            if s.bone is not None and want(9):
                 ring_bone = (
                     torus_cylinder_clearance_mm(
                         p,
@@ -1176,7 +1214,7 @@ class StateValidator:
                     - self._bone_sd
                 )
                 out[:, 9] = np.minimum(out[:, 9], ring_bone)
-            if f is not None:
+            if f is not None and want(10):
                 out[:, 10] = (
                     torus_cylinder_clearance_mm(
                         np.zeros((n, 3)),

@@ -22,6 +22,7 @@ from scipy.spatial.transform import Rotation
 from planning.collision import (
     WITNESS_TIGHT_MM,
     cylinder_cylinder_clearance_mm,
+    cylinder_cylinder_clearance_tangent_mm,
     cylinder_cylinder_clearance_witness_mm,
     point_cylinder_clearance_mm,
     segment_segment_distance_mm,
@@ -124,6 +125,118 @@ def test_tangent_slope_is_the_clearances(seed: int) -> None:
     np.testing.assert_allclose(slope_tangent[smooth], slopes[0][smooth], atol=1e-3)
 
 
+def _near_pairs(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_pairs` and the same pairs apart, moved along their closest direction to
+    within 0.001-0.3 mm of the bone (where a quarter of the brackets are looser than
+    :data:`WITNESS_TIGHT_MM`)."""
+    a0, a1 = _pairs(n, seed)
+    lo, _, d, _ = cylinder_cylinder_clearance_witness_mm(a0, a1, RA, B0, B1, RB)
+    ok = ~np.isnan(d[:, 0])
+    gap = np.random.default_rng(seed).uniform(0.001, 0.3, int(ok.sum()))
+    shift = (lo[ok] - gap)[:, None] * d[ok]
+    return np.concatenate([a0, a0[ok] + shift]), np.concatenate([a1, a1[ok] + shift])
+
+
+def _separation_along(d: np.ndarray, a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
+    """``min_B d.x - max_A d.x`` for the bone ``B`` and cylinders ``a0 -> a1`` of radius
+    ``RA``, along unit directions ``d`` (the support functions of capped cylinders,
+    written here independently of planning.collision)."""
+    ub = (B1 - B0) / np.linalg.norm(B1 - B0)
+    low_b = np.minimum(d @ B0, d @ B1) - RB * np.sqrt(np.maximum(1.0 - (d @ ub) ** 2, 0.0))
+    return np.asarray(low_b - _support_a(d, a0, a1))
+
+
+def _support_a(d: np.ndarray, a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
+    """``max_A d.x`` over cylinders ``a0 -> a1`` of radius ``RA``."""
+    ua = (a1 - a0) / np.linalg.norm(a1 - a0, axis=1)[:, None]
+    top = np.maximum(np.sum(d * a0, 1), np.sum(d * a1, 1))
+    return np.asarray(top + RA * np.sqrt(np.maximum(1.0 - np.sum(d * ua, 1) ** 2, 0.0)))
+
+
+@pytest.mark.parametrize("refine_below_mm", [np.inf, 4.0])
+def test_the_tangent_function_has_one_on_every_row(refine_below_mm: float) -> None:
+    """The bracket's values; the witness function's direction and point where it gives
+    them; elsewhere, for pairs apart, a unit direction and a point of the first cylinder
+    (on the axis for the axes bound, on a rim for a loose bracket); none for overlaps."""
+    a0, a1 = _near_pairs(3000, seed=3)
+    lo, up = cylinder_cylinder_clearance_mm(a0, a1, RA, B0, B1, RB, refine_below_mm=refine_below_mm)
+    lo2, up2, d, w = cylinder_cylinder_clearance_tangent_mm(
+        a0, a1, RA, B0, B1, RB, refine_below_mm=refine_below_mm
+    )
+    np.testing.assert_array_equal(lo2, lo)
+    np.testing.assert_array_equal(up2, up)
+    _, _, wd, ww = cylinder_cylinder_clearance_witness_mm(
+        a0, a1, RA, B0, B1, RB, refine_below_mm=refine_below_mm
+    )
+    tight = ~np.isnan(wd[:, 0])
+    np.testing.assert_array_equal(d[tight], wd[tight])
+    np.testing.assert_array_equal(w[tight], ww[tight])
+    # none where the pair overlaps or touches; one on every other row
+    held = ~np.isnan(d[:, 0])
+    assert (lo <= 0.0).sum() > 50 and np.array_equal(held, lo > 0.0)
+    assert np.array_equal(np.isnan(w[:, 0]), ~held)
+    np.testing.assert_allclose(np.linalg.norm(d[held], axis=1), 1.0, atol=1e-12)
+    assert np.all(point_cylinder_clearance_mm(w[held], a0[held], a1[held], RA) <= 1e-9)  # on A
+    rest = ~tight & held
+    assert rest.sum() > 500
+    if np.isfinite(refine_below_mm):
+        cheap = segment_segment_distance_mm(a0, a1, B0, B1) - RA - RB
+        axes = cheap >= refine_below_mm
+        assert axes.sum() > 100
+        # the axes bound's direction joins the axes' closest points: w on A's axis
+        on_axis = point_cylinder_clearance_mm(w[axes], a0[axes], a1[axes], 1e-9)
+        assert np.all(on_axis <= 1e-6)
+        rest &= ~axes
+    # a loose bracket's lower is the separation along d, w A's support
+    # point (d . w = max_A d . x); near d parallel to A's axis the rim term's square root
+    # amplifies rounding to ~1e-7 mm
+    sep = _separation_along(d[rest], a0[rest], a1[rest])
+    np.testing.assert_allclose(sep, lo[rest], atol=1e-6)
+    top_a = np.sum(d[rest] * w[rest], 1)
+    np.testing.assert_allclose(top_a, _support_a(d[rest], a0[rest], a1[rest]), atol=1e-6)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_the_tangent_slope_is_its_bounds(seed: int) -> None:
+    """Off the tight rows the tangent has the slope of the bound it stands for: the axes'
+    distance (less the radii) for the unrefined rows, the separation along the (fixed)
+    direction ``d`` for a loose bracket of a pair apart."""
+    rng = np.random.default_rng(seed)
+    a0, a1 = _near_pairs(400, seed=seed % 1000)
+    lo, _, d, w = cylinder_cylinder_clearance_tangent_mm(
+        a0, a1, RA, B0, B1, RB, refine_below_mm=4.0
+    )
+    _, _, wd, _ = cylinder_cylinder_clearance_witness_mm(a0, a1, RA, B0, B1, RB, 4.0)
+    rows = np.flatnonzero(np.isnan(wd[:, 0]) & ~np.isnan(d[:, 0]))
+    cheap = segment_segment_distance_mm(a0, a1, B0, B1) - RA - RB
+    axes = cheap[rows] >= 4.0
+    twist = np.concatenate([rng.normal(size=3) * 0.01, rng.normal(size=3)])
+    c = lo[rows] + np.sum(d[rows] * w[rows], axis=1)
+    rel = w[rows] - a0[rows]
+    h = 1e-5
+    bound, tangent = [], []
+    for t in (h, -h):
+        p0, p1 = _moved(a0[rows], a1[rows], twist, t)
+        bound.append(
+            np.where(
+                axes,
+                segment_segment_distance_mm(p0, p1, B0, B1) - RA - RB,
+                _separation_along(d[rows], p0, p1),
+            )
+        )
+        rot = Rotation.from_rotvec(t * twist[:3]).as_matrix()
+        tangent.append(c - np.sum(d[rows] * (a0[rows] + t * twist[3:] + rel @ rot.T), axis=1))
+    slope_bound = (bound[0] - bound[1]) / (2.0 * h)
+    slope_tangent = (tangent[0] - tangent[1]) / (2.0 * h)
+    # where the bound is smooth (a kink, e.g. an end face square to d, whose support point
+    # is not unique, shows in the second difference at first order)
+    at = np.where(axes, cheap[rows], _separation_along(d[rows], a0[rows], a1[rows]))
+    smooth = np.abs(bound[0] + bound[1] - 2.0 * at) < 1e-8
+    assert smooth.mean() > 0.5 and (smooth & ~axes).sum() > 20
+    np.testing.assert_allclose(slope_tangent[smooth], slope_bound[smooth], atol=1e-3)
+
+
 BONE_COLUMNS = (
     MARGIN_COLUMNS.index("bone_clearance_mm"),
     MARGIN_COLUMNS.index("fragment_far_bone_clearance_mm"),
@@ -148,7 +261,19 @@ def test_margins_for_gradient(name: str) -> None:
     np.testing.assert_array_equal(got, want)  # the same values
     assert lin is not None and lin.shape == (p.shape[0], 7)
     held = ~np.isnan(lin[:, 0])
-    assert held.sum() > 20
+    # every state apart has one (the closest pair's, or its bound's)
+    frag_bone = want[:, BONE_COLUMNS[0]] - sv.contact_tolerance_mm
+    assert held[frag_bone > 1e-9].all() and held.sum() > 200
+    # the states whose bracket is tight (the witness function's): the closest pair's
+    b = scene.bone
+    assert b is not None and scene.fragment is not None
+    ends = [np.array([*b.center_xy_mm, z]) for z in (b.z_min_mm, b.z_max_mm)]
+    e1 = p - scene.fragment.length_mm * r[:, :, 2]
+    _, _, wd, _ = cylinder_cylinder_clearance_witness_mm(
+        p, e1, scene.fragment.radius_mm, ends[0], ends[1], b.radius_mm
+    )
+    tight = ~np.isnan(wd[:, 0])
+    assert tight.sum() > 20
     # at its own states the tangent gives the same margins (to rounding)
     at, _ = sv.margins_for_gradient(p, r, lin)
     np.testing.assert_allclose(at, want, atol=1e-9, rtol=0)
@@ -169,7 +294,7 @@ def test_margins_for_gradient(name: str) -> None:
         np.testing.assert_array_equal(probe[~held], exact[~held])
         change.append(exact[:, BONE_COLUMNS[0]] - want[:, BONE_COLUMNS[0]])
         change_probe.append(probe[:, BONE_COLUMNS[0]] - want[:, BONE_COLUMNS[0]])
-    smooth = held & (np.abs(change[0] + change[1]) < 1e-8)
+    smooth = tight & (np.abs(change[0] + change[1]) < 1e-8)
     assert smooth.sum() > 10
     slope = 0.5 * (change[0] - change[1])
     slope_probe = 0.5 * (change_probe[0] - change_probe[1])

@@ -107,6 +107,40 @@ def test_fused_margins_equal_the_general_path_bit_for_bit(name: str) -> None:
     assert sv.margins(p[:0], r[:0]).shape == (0, len(MARGIN_COLUMNS))
 
 
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_a_subset_of_columns_has_the_same_values(name: str) -> None:
+    """``columns`` computes those columns exactly as without it and leaves the rest
+    ``inf``, for every single column and random subsets, with and without the bone's
+    linearisation."""
+    scene, problem = SCENES[name]
+    sv = StateValidator(scene)
+    p, r = _states(problem, 150, seed=13)
+    full, lin = sv.margins_for_gradient(p, r)
+    rng = np.random.default_rng(2)
+    subsets = [{k} for k in range(len(MARGIN_COLUMNS))]
+    subsets += [set(rng.choice(len(MARGIN_COLUMNS), size=4, replace=False)) for _ in range(6)]
+    for cols in subsets:
+        need = frozenset(int(k) for k in cols)
+        if need & {6, 12}:
+            need |= {6, 12}  # the bone's columns come together
+        got, got_lin = sv.margins_for_gradient(p, r, columns=need)
+        held = sorted(need)
+        rest = [k for k in range(len(MARGIN_COLUMNS)) if k not in need]
+        np.testing.assert_array_equal(got[:, held], full[:, held], err_msg=str(held))
+        # the others are skipped (inf) or, computed alongside, the same values
+        np.testing.assert_array_equal(np.where(np.isinf(got), full, got)[:, rest], full[:, rest])
+        if lin is not None and 6 in need:
+            assert got_lin is not None
+            np.testing.assert_array_equal(got_lin, lin)
+            probe, _ = sv.margins_for_gradient(p, r, lin, columns=need)
+            want, _ = sv.margins_for_gradient(p, r, lin)
+            np.testing.assert_array_equal(probe[:, held], want[:, held])
+    # the bone's columns alone skip the robot (inverse kinematics, rods, rings)
+    if scene.bone is not None and scene.fragment is not None:
+        got, _ = sv.margins_for_gradient(p, r, columns=frozenset({6, 12}))
+        assert np.isinf(got[:, [0, 1, 2, 3, 4, 5, 7, 8, 9, 10]]).all()
+
+
 @pytest.mark.parametrize("name", ["paper", "solid_fragment rings", "sixdof_dock"])
 def test_kinematic_margins_match_the_robot_module(name: str) -> None:
     scene, problem = SCENES[name]
