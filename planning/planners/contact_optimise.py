@@ -32,8 +32,9 @@ runs it on a docked orientation-"plan" path after the docked runs, in place of t
    the point model included) and the path is shorter than the input. Otherwise the
    motions it refused get constraint samples at every :data:`DENSE_STEP`-th point of their
    fine grid and the problem is solved again at the same margin (:data:`DENSE_RETRIES`);
-   then the next margin of :data:`MARGINS_MM` is tried from that result (a motion the
-   validator cannot prove at a small margin usually passes at a larger one); when none
+   then the next margin of :data:`MARGINS_MM` is tried from that result, with the samples
+   the smaller margin's solves had (a motion the validator cannot prove at a small margin
+   usually passes at a larger one); when none
    passes, ``None``. (sixdof_dock, 100 seeds: one seed was refused at 0.01 mm and, without
    the densified re-solve, ended 0.2 % longer at 0.03 mm.)
 
@@ -44,13 +45,18 @@ function, judged by the validator), the suite's lower bound by a branch and boun
 certificate (:mod:`planning.certify`) is independent of all of them.
 
 **Cost.** Each SLSQP iteration evaluates the margins of ``m`` states (the constraint
-samples) and of their ``12 m`` central-difference neighbours, in two calls. The
-neighbours' fragment-bone clearance is the tangent at their sample (the closest point
-moving with the fragment: :meth:`~planning.validity.StateValidator.margins_for_gradient`),
-not a bracket of its own (sixdof_dock: the step ~20 % faster, paths as short); the margin
-evaluations count in the validator's ``states_checked`` (so a docked 6-DOF plan reports
-far more states than before this step). The deadline (:meth:`Context.timed_out`) is
-polled every SLSQP iteration; the iterate reached is then judged as any other.
+samples) and of their ``12 m`` central-difference neighbours, in two calls, in the
+*active* columns only (:data:`ACTIVE_MM`: those near their limit somewhere along the run;
+on the suite's docking and tilt cases the bone clearance alone). The neighbours'
+fragment-bone clearance is the tangent at their sample
+(:meth:`~planning.validity.StateValidator.margins_for_gradient`: the closest point moving
+with the fragment, or the point that moves the bound where the bracket is loose or only
+the axes bound is computed), not a bracket of its own. With both, sixdof_dock's plans take
+~0.65 x the time at the same lengths (100 seeds: mean 1.00246 x the best known path, was
+1.00257; max 1.00434). The margin evaluations count in the validator's ``states_checked``
+(so a docked 6-DOF plan reports far more states than before this step). The deadline
+(:meth:`Context.timed_out`) is polled every SLSQP iteration; the iterate reached is then
+judged as any other.
 """
 
 from __future__ import annotations
@@ -122,10 +128,17 @@ clearance does). The workspace box bounds the positions near its faces; the poin
 (the reference point against spheres and bone,
 :meth:`planning.validity.MotionValidator.point_model_ok`) is left to the validator's
 judgement of the result."""
-HINGE_COLUMNS = tuple(
-    k for k, i in enumerate(CONSTRAINED_COLUMNS) if MARGIN_COLUMNS[i].endswith("_rad")
-)
-"""Positions within :data:`CONSTRAINED_COLUMNS` of the columns in rad (the hinge margins)."""
+ACTIVE_MM = 5.0
+"""A column in mm of :data:`CONSTRAINED_COLUMNS` is a constraint of a solve when its smallest
+margin along the run (every motion's fine grid) is below this (see :data:`ACTIVE_RAD`)."""
+ACTIVE_RAD = 0.1
+"""The same for the hinge columns (rad, 5.7 deg). The others are far from their limits and
+are neither evaluated nor differentiated in the solve (on sixdof_dock and sixdof_tilt only
+the bone clearance is near: the probes then need no inverse kinematics, and SLSQP's problem
+has one constraint per sample, not ten); after every solve the whole grid is evaluated in
+every column and a column that came near joins the constraints for the next solve, and the
+validator judges the result in all of them. The same paths as constraining every column
+(tests/planning/test_contact_optimise.py)."""
 
 
 def resample(x: FloatArray, edges: int) -> FloatArray:
@@ -171,9 +184,11 @@ class _Problem:
         self.q = np.array(q, dtype=float)
         self.n = self.q.shape[0] - 1
         self.dim = self.q.shape[1]
-        self.cols = list(CONSTRAINED_COLUMNS)
-        self.demand = np.full(len(self.cols), margin_mm)
-        self.demand[list(HINGE_COLUMNS)] = HINGE_MARGIN_RAD
+        self.margin_mm = margin_mm
+        # the constrained columns: those near their limit somewhere along the run
+        # (:meth:`activate`, before every solve)
+        self.cols: list[int] = []
+        self.demand = np.zeros(0)
         self.eye = np.eye(self.dim) * STEP
         # the workspace box bounds the position coordinates the run comes within
         # WORKSPACE_NEAR_MM of (the box is convex: vertices inside keep the motions inside)
@@ -202,15 +217,52 @@ class _Problem:
         out[1 : self.n] = z.reshape(self.n - 1, self.dim)
         return out
 
+    def activate(self, grid_margins: FloatArray) -> bool:
+        """Add the columns whose smallest value in ``grid_margins`` ``(M, len(
+        CONSTRAINED_COLUMNS))`` (the run's fine grid, :meth:`grid_margins`) is below
+        :data:`ACTIVE_MM` (hinges :data:`ACTIVE_RAD`) to the constraints; whether any was
+        added. A column once constrained stays so for the problem's later solves."""
+        low = grid_margins.min(axis=0, initial=np.inf)
+        added = False
+        for k, i in enumerate(CONSTRAINED_COLUMNS):
+            rad = MARGIN_COLUMNS[i].endswith("_rad")
+            if i not in self.cols and low[k] < (ACTIVE_RAD if rad else ACTIVE_MM):
+                self.cols.append(i)
+                added = True
+        if added:
+            self.cols.sort()
+            self.demand = np.array(
+                [
+                    HINGE_MARGIN_RAD if MARGIN_COLUMNS[i].endswith("_rad") else self.margin_mm
+                    for i in self.cols
+                ]
+            )
+        return added
+
+    def grid_margins(self, y: FloatArray) -> FloatArray:
+        """``(n, EXCHANGE_SAMPLES - 1, len(CONSTRAINED_COLUMNS))``: every constrained column
+        (active or not) at the interior points of every motion's fine grid of the run ``y``."""
+        fine = np.arange(1, EXCHANGE_SAMPLES) / EXCHANGE_SAMPLES
+        grid = y[:-1, None] + fine[None, :, None] * (y[1:] - y[:-1])[:, None]
+        m, _ = self.margins(grid.reshape(-1, self.dim), all_columns=True)
+        return m.reshape(self.n, fine.size, -1)
+
     def margins(
-        self, x: FloatArray, bone_linearisation: FloatArray | None = None
+        self,
+        x: FloatArray,
+        bone_linearisation: FloatArray | None = None,
+        all_columns: bool = False,
     ) -> tuple[FloatArray, FloatArray | None]:
-        """``(M, C)`` constrained margins of configurations ``(M, dim)``, and the bone
+        """``(M, C)`` constrained margins of configurations ``(M, dim)`` (the active columns,
+        or with ``all_columns`` every one of :data:`CONSTRAINED_COLUMNS`), and the bone
         clearance's linearisation (:meth:`~planning.validity.StateValidator.margins_for_gradient`:
         exact margins without ``bone_linearisation``, its tangent where given)."""
+        cols = list(CONSTRAINED_COLUMNS) if all_columns else self.cols
         p, r = self.ctx.poses(x)
-        m, lin = self.ctx.validator.states.margins_for_gradient(p, r, bone_linearisation)
-        m = m[:, self.cols]
+        m, lin = self.ctx.validator.states.margins_for_gradient(
+            p, r, bone_linearisation, columns=None if all_columns else frozenset(cols)
+        )
+        m = m[:, cols]
         # +inf: nothing to hit (a constant the solver may ignore); NaN counts as violated
         return np.asarray(np.clip(np.where(np.isnan(m), -BIG, m), -BIG, BIG), dtype=float), lin
 
@@ -261,9 +313,9 @@ class _Problem:
 
         n = self.n
         e, k = self.e, self.k
-        fine = np.arange(1, EXCHANGE_SAMPLES) / EXCHANGE_SAMPLES
         y = self.q
         reached = [y[1:n].ravel()]
+        self.activate(self.grid_margins(y).reshape(-1, len(CONSTRAINED_COLUMNS)))
 
         def poll(z: FloatArray) -> None:
             reached[0] = np.array(z, dtype=float)
@@ -280,7 +332,9 @@ class _Problem:
                     jac=True,
                     method="SLSQP",
                     bounds=self.bounds,
-                    constraints=[self.constraint(e.copy(), k / EXCHANGE_SAMPLES)],
+                    constraints=(
+                        [self.constraint(e.copy(), k / EXCHANGE_SAMPLES)] if self.cols else []
+                    ),
                     callback=poll,
                     options={"maxiter": ITERATIONS, "ftol": FTOL if last else FTOL_EXCHANGE},
                 )
@@ -291,18 +345,23 @@ class _Problem:
             self.q = y
             if round_no == 0 and path_length(y) > give_up_above_mm:
                 return None
-            if self.ctx.timed_out() or last:
+            if self.ctx.timed_out() or round_no == ROUNDS - 1:
                 break
-            grid = y[:-1, None] + fine[None, :, None] * (y[1:] - y[:-1])[:, None]
+            every = self.grid_margins(y)
+            # a column that came near its limit is a constraint from the next solve on
+            joined = self.activate(every.reshape(-1, every.shape[-1]))
+            if last and not joined:
+                break
             # each column's margin as a fraction of its demand; below 1/2 is a new sample
-            worst = (self.margins(grid.reshape(-1, self.dim))[0] / self.demand).min(axis=1)
-            worst = worst.reshape(n, -1)
+            at = [CONSTRAINED_COLUMNS.index(i) for i in self.cols]
+            worst = (every[:, :, at] / self.demand).min(axis=2, initial=np.inf)
             add = np.flatnonzero(worst.min(axis=1) < 0.5)
             kk = worst[add].argmin(axis=1) + 1  # grid index k of fraction k / EXCHANGE_SAMPLES
             new = ~np.isin(add * EXCHANGE_SAMPLES + kk, e * EXCHANGE_SAMPLES + k)
-            if not new.any():
+            if not new.any() and not joined:
                 exchanging = False  # one more solve, at FTOL, on these samples
                 continue
+            exchanging = True
             e = np.concatenate([e, add[new]])
             k = np.concatenate([k, kk[new]])
         self.e, self.k = e, k
@@ -351,8 +410,13 @@ def optimise_contact(
     # chords, or the shorter tail, may be shorter than the input without being valid)
     goal_length = before * (1.0 - MIN_GAIN)
     give_up = goal_length - float(np.linalg.norm(p[-1] - head[-1]))
+    problem: _Problem | None = None
     for margin in MARGINS_MM:
+        smaller = problem
         problem = _Problem(ctx, q, margin)
+        if smaller is not None:
+            # the samples the smaller margin's exchange and densification found needed
+            problem.e, problem.k = smaller.e, smaller.k
         for attempt in range(1 + DENSE_RETRIES):
             solved = problem.solve(give_up)
             if solved is None:

@@ -258,15 +258,67 @@ def test_margins_count_nan_as_violated_and_clip_nothing_to_hit(polished_dock, mo
     fake[0, CONSTRAINED_COLUMNS[0]] = np.nan
     fake[1, CONSTRAINED_COLUMNS[1]] = np.inf
     monkeypatch.setattr(
-        ctx.validator.states, "margins_for_gradient", lambda p, r, lin=None: (fake, None)
+        ctx.validator.states,
+        "margins_for_gradient",
+        lambda p, r, lin=None, columns=None: (fake, None),
     )
-    m, _ = prob.margins(x[:2])
+    m, _ = prob.margins(x[:2], all_columns=True)
     assert m.shape == (2, len(CONSTRAINED_COLUMNS))
     assert m[0, 0] == -BIG and m[1, 1] == BIG and m[0, 1] == 3.0
     # the shortest rod, the dock distance and the far part's bound are not conditions
     names = {MARGIN_COLUMNS[i] for i in CONSTRAINED_COLUMNS}
     assert "bone_clearance_mm" in names and "rod_gap_mm" in names
     assert not names & {"shortest_rod_mm", "dock_distance_mm", "fragment_far_bone_clearance_mm"}
+
+
+def test_only_the_columns_near_their_limits_are_constraints(polished_dock):
+    """sixdof_dock: along the run only the bone clearance is within ACTIVE_MM (the rods,
+    hinges and gaps are tens of mm or degrees from their limits), so it alone is
+    constrained; a column that comes near joins, with its own demand, and stays."""
+    from planning.planners import contact_optimise as co
+
+    _, problem, x = polished_dock
+    ctx = Context(problem, CommonConfig(), "plan")
+    prob = co._Problem(ctx, resample(x, co.EDGES), 0.01)
+    assert prob.cols == []
+    grid = prob.grid_margins(prob.q)
+    assert grid.shape == (co.EDGES, co.EXCHANGE_SAMPLES - 1, len(co.CONSTRAINED_COLUMNS))
+    flat = grid.reshape(-1, grid.shape[-1])
+    assert prob.activate(flat) and not prob.activate(flat)
+    bone = MARGIN_COLUMNS.index("bone_clearance_mm")
+    assert prob.cols == [bone] and prob.demand.tolist() == [0.01]
+    # the active columns' values are those of every column
+    m, _ = prob.margins(x)
+    every, _ = prob.margins(x, all_columns=True)
+    np.testing.assert_array_equal(m, every[:, [co.CONSTRAINED_COLUMNS.index(bone)]])
+    # a hinge 0.05 rad from its limit joins, with the hinge demand; a rod 6 mm does not
+    hinge = MARGIN_COLUMNS.index("platform_hinge_margin_rad")
+    rods = MARGIN_COLUMNS.index("rod_gap_mm")
+    near = flat.copy()
+    near[0, co.CONSTRAINED_COLUMNS.index(hinge)] = 0.05
+    near[0, co.CONSTRAINED_COLUMNS.index(rods)] = co.ACTIVE_MM + 1.0
+    assert prob.activate(near)
+    assert prob.cols == sorted([bone, hinge])
+    assert prob.demand.tolist() == [0.01 if i == bone else co.HINGE_MARGIN_RAD for i in prob.cols]
+
+
+def test_constraining_every_column_finds_the_same_path(polished_dock, monkeypatch):
+    """The columns far from their limits change nothing: with every column constrained the
+    optimised sixdof_dock path is as long (within 0.01 %), and both are valid."""
+    from planning.planners import contact_optimise as co
+
+    _, problem, x = polished_dock
+    runs = []
+    for active in (None, np.inf):
+        if active is not None:
+            monkeypatch.setattr(co, "ACTIVE_MM", active)
+            monkeypatch.setattr(co, "ACTIVE_RAD", active)
+        ctx = Context(problem, CommonConfig(), "plan")
+        y = optimise_contact(ctx, x, docking_direction(ctx), min_tail_mm(ctx))
+        assert y is not None
+        assert Context(problem, CommonConfig(), "plan").motions_valid(y[:-1], y[1:]).all()
+        runs.append(path_length(y))
+    assert runs[1] == pytest.approx(runs[0], rel=1e-4)
 
 
 def _judged(ctx, refuse_first: int, refused_motion: int):
@@ -324,13 +376,32 @@ def test_a_refused_motion_is_densified_at_the_same_margin(polished_dock, monkeyp
 
 def test_contact_optimisation_retries_at_the_larger_margin(polished_dock, monkeypatch):
     """The validator refuses the first margin's candidates (the first and the densified
-    re-solve): the next margin's candidate, which it accepts, is returned."""
+    re-solve): the next margin's candidate, which it accepts, is returned; its problem
+    keeps the constraint samples the first margin's exchange and densification added."""
+    from planning.planners import contact_optimise as co
+
     _, problem, x = polished_dock
     ctx = Context(problem, CommonConfig(), "plan")
     judge, candidates = _judged(ctx, 1 + DENSE_RETRIES, 2)
     monkeypatch.setattr(ctx, "motions_valid", judge)
+    samples = []  # per solve: its margin, its samples at the start and at the end
+    solve = co._Problem.solve
+
+    def spy_solve(self, give_up_above_mm=np.inf):
+        def now():
+            return set(zip(self.e.tolist(), self.k.tolist(), strict=True))
+
+        start = now()
+        out = solve(self, give_up_above_mm)
+        samples.append((self.margin_mm, start, now()))
+        return out
+
+    monkeypatch.setattr(co._Problem, "solve", spy_solve)
     y = optimise_contact(ctx, x, docking_direction(ctx), min_tail_mm(ctx))
     assert len(MARGINS_MM) >= 2 and len(candidates) == 2 + DENSE_RETRIES
+    # the larger margin starts from every sample the smaller one's solves ended with
+    first = next(s for s in samples if s[0] == MARGINS_MM[1])
+    assert samples[DENSE_RETRIES][2] <= first[1]
     assert y is not None and np.array_equal(y[:-1], candidates[-1])
     assert not np.array_equal(candidates[0], candidates[-1])
     assert Context(problem, CommonConfig(), "plan").motions_valid(y[:-1], y[1:]).all()
