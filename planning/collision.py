@@ -343,14 +343,15 @@ def cylinder_sphere_clearance_mm(
     return np.asarray(point_cylinder_clearance_mm(c, e0, e1, cylinder_radius_mm) - r, dtype=float)
 
 
-def _fibonacci_directions(n: int) -> FloatArray:
+def fibonacci_directions(n: int) -> FloatArray:
+    """``(n, 3)`` unit vectors spread evenly over the sphere (the Fibonacci lattice)."""
     k = np.arange(n) + 0.5
     phi = np.arccos(1.0 - 2.0 * k / n)
     theta = np.pi * (1.0 + 5.0**0.5) * k
     return np.stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)], axis=1)
 
 
-_DIRECTIONS = _fibonacci_directions(96)
+_DIRECTIONS = fibonacci_directions(96)
 
 
 def cylinder_cylinder_clearance_mm(

@@ -88,6 +88,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 from scipy.special import gamma as gamma_fn
 
+from planning.collision import fibonacci_directions
 from planning.errors import InvalidInputError
 from planning.pose import Pose, rotation_angle_rad
 from planning.scene import PlanningProblem
@@ -299,6 +300,13 @@ DEFAULT_ORIENTATION = "interpolate"
 the paper case in :mod:`planning.planners.registry`)."""
 DEFAULT_ROTATION_METRIC_MM_PER_RAD = 10.0
 """Rotation weight ``r`` in orientation "plan" without a fragment (mm per rad)."""
+BLOCKED_SPHERE_MM = 0.1
+"""Radius of the spheres about the start and the goal of :meth:`Context.blocked_end` (mm;
+below every planner's step and goal tolerance)."""
+BLOCKED_DIRECTIONS = 400
+"""Positions checked on each sphere of :meth:`Context.blocked_end` (~10 deg apart)."""
+_BLOCKED_SPHERE = fibonacci_directions(BLOCKED_DIRECTIONS)
+_BLOCKED_COARSE = fibonacci_directions(BLOCKED_DIRECTIONS // 8)
 
 
 def unit_ball_volume(d: int) -> float:
@@ -687,6 +695,47 @@ class Context:
                 return status, "; ".join(why)
         return None
 
+    def blocked_end(self) -> str | None:
+        """Orientation "interpolate": why the start or the goal cannot be left or reached, or
+        ``None``.
+
+        Every path from the start to the goal leaves the start's and enters the goal's
+        sphere of radius :data:`BLOCKED_SPHERE_MM` through a valid state. Here the
+        rotation is a function of the position (slerped by progress), so those spheres
+        are sets of positions: :data:`BLOCKED_DIRECTIONS` positions evenly on each
+        (:func:`~planning.collision.fibonacci_directions`) are checked at once, and when
+        none is valid the end is reported blocked (e.g. ``examples/docking_6dof_case.json``:
+        the rotation that comes with the last millimetres of the approach lifts the
+        fragment's rim into the bone at every one of them, where the planners used to
+        search for 4-9 s before answering "approximate"). A sampled test, not a proof: a
+        valid cap narrower than the directions' spacing (~10 deg) is missed, and a
+        planner would have to find it. ``None`` in orientation "plan" (its rotation is
+        free) and when start and goal positions coincide."""
+        if self.planned or self.span2 <= 1e-18:
+            return None
+        ends = (("start", self.start_mm), ("goal", self.goal_mm))
+        # first a coarse sphere about both ends in one call (mostly enough to find a
+        # valid state), then the fine one about an end without
+        coarse = np.concatenate([c[None, :] + BLOCKED_SPHERE_MM * _BLOCKED_COARSE for _, c in ends])
+        valid = np.asarray(self.states_valid(self.configurations(coarse)), dtype=bool)
+        half = valid.size // 2
+        found = [bool(valid[:half].any()), bool(valid[half:].any())]
+        for (where, centre), seen in zip(ends, found, strict=True):
+            if bool(seen):
+                continue
+            x = self.configurations(centre[None, :] + BLOCKED_SPHERE_MM * _BLOCKED_SPHERE)
+            if bool(self.states_valid(x).any()):
+                continue
+            p, r = self.poses(x[:1])
+            why = self.validator.states.reasons(Pose(p[0], r[0]))
+            return (
+                f"the {where} is blocked in orientation 'interpolate': none of "
+                f"{BLOCKED_DIRECTIONS} positions {BLOCKED_SPHERE_MM:g} mm from it, each "
+                f"with its interpolated rotation, is valid (e.g. {'; '.join(why)}); "
+                f"orientation 'plan' or a docking approach can reach it"
+            )
+        return None
+
     def summary(self, x: FloatArray) -> PathSummary:
         """Path figures of configurations ``(N, dim)`` (ends pinned exactly)."""
         x = np.asarray(x, dtype=float).reshape(-1, self.dim)
@@ -737,6 +786,22 @@ def trivial_result(
         iterations=0,
         edges_mm=np.zeros((0, 2, 3)),
         resolution=ctx.validator.resolution,
+    )
+
+
+def blocked_result(ctx: Context, name: str, seed: int | None, reason: str) -> PlanResult:
+    """APPROXIMATE at once, the path the start alone: an end is blocked
+    (:meth:`Context.blocked_end`, whose reason this is)."""
+    return finish(
+        ctx,
+        name,
+        seed,
+        Status.APPROXIMATE,
+        reason,
+        ctx.summary(ctx.start_x[None]),
+        total_nodes=1,
+        iterations=0,
+        edges_mm=np.zeros((0, 2, 3)),
     )
 
 

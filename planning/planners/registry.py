@@ -24,6 +24,7 @@ from planning.planners.base import (
     Context,
     PlanResult,
     Status,
+    blocked_result,
     pure_rotation_result,
     trivial_result,
 )
@@ -126,8 +127,11 @@ def plan(
     bad = ctx.end_problems()
     if bad is not None:
         return trivial_result(ctx, planner, seed, bad[0], bad[1])
+    blocked = ctx.blocked_end()
     if ctx.span2 <= 1e-18:
         result = pure_rotation_result(ctx, planner, seed)
+    elif blocked is not None:
+        result = blocked_result(ctx, planner, seed, blocked)
     else:
         result = spec.run(ctx, gen, cfg, planner, seed)
     if (

@@ -46,7 +46,14 @@ def test_interpolated_orientation_has_no_valid_state_near_the_goal(problem):
 
 
 @pytest.mark.parametrize("name", ["improved-rrt-star", "rrt-connect"])
-def test_interpolated_orientation_finds_nothing(problem, name):
+def test_interpolated_orientation_finds_nothing(problem, name, monkeypatch):
+    # at once: the goal's blocked neighbourhood is found before any search
+    for seed in (0, 1):
+        r = plan(problem, name, seed, orientation="interpolate")
+        assert r.status is Status.APPROXIMATE and r.iterations == 0, (name, seed)
+        assert r.reason.startswith("the goal is blocked in orientation 'interpolate'")
+    # and the search itself, let run, finds nothing either
+    monkeypatch.setattr(Context, "blocked_end", lambda self: None)
     cfg = dataclasses.replace(PLANNERS[name].config, common=CommonConfig(time_limit_s=1.0))
     for seed in (0, 1):
         r = plan(problem, name, seed, config=cfg, orientation="interpolate")

@@ -273,6 +273,21 @@ def test_docking_case_certifies_with_the_straight_dock() -> None:
     np.testing.assert_allclose(r.plan.raw.positions_mm[-1], [0.0, 0.0, 597.0], atol=1.0)
 
 
+def test_a_blocked_goal_goes_to_the_ladder_at_once() -> None:
+    # examples/docking_6dof_case.json asked in the default (interpolated) orientation: the
+    # requested attempt is answered without a search (its goal is blocked) and the
+    # ladder's straight dock certifies; the record says why the first attempt failed
+    case = problem_from_case(load_case(EXAMPLES / "docking_6dof_case.json"))
+    p = docking_problem(case.scene, case.start, case.goal)
+    settings = PipelineSettings(motion=ROBOT, planner_time_limit_s=120.0)
+    r = run_pipeline(p, settings, 0)
+    assert r.verdict is Verdict.CERTIFIED, r.reason
+    first, second = r.attempts[:2]
+    assert first.status is Status.APPROXIMATE and "the goal is blocked" in first.reason
+    assert first.failed == ("planner",)
+    assert second.step == "straight dock" and second.certified
+
+
 def test_the_fixator_stage_keeps_to_the_time_budget() -> None:
     # a fixator prescription is hundreds of sessions of checked strut moves: the pipeline's
     # budget bounds it (before, only the planner and the attempts were bounded)
