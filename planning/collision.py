@@ -406,41 +406,9 @@ def cylinder_cylinder_clearance_mm(
 
 
 WITNESS_TIGHT_MM = 1e-6
-"""A pair's witness is returned only when its bracket is this tight (and positive)."""
-
-
-def cylinder_cylinder_clearance_witness_mm(
-    a0_mm: ArrayLike,
-    a1_mm: ArrayLike,
-    radius_a_mm: float,
-    b0_mm: ArrayLike,
-    b1_mm: ArrayLike,
-    radius_b_mm: float,
-    refine_below_mm: float = np.inf,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """:func:`cylinder_cylinder_clearance_mm` with, per pair, the closest direction and point.
-
-    Returns ``(lower, upper, d, w)`` (the bracket's values, to the last bit). Where the
-    pair is apart and its bracket tight (``lower > 0``, ``upper - lower <=``
-    :data:`WITNESS_TIGHT_MM`), ``d`` ``(N, 3)`` is the unit direction from the first
-    cylinder to the second whose separation is ``lower`` and ``w`` ``(N, 3)`` the first
-    cylinder's closest point; elsewhere both are ``NaN`` (overlap, a loose bracket or
-    the unrefined axes bound).
-
-    For the second cylinder held fixed, the clearance's derivative in the first's
-    placement is ``-d . (velocity of w)`` (the closest point moving with the body;
-    the minimax envelope of the distance): what an optimiser's finite differences need
-    without a bracket per probe (:meth:`planning.validity.StateValidator.margins_for_gradient`).
-    """
-    lower, upper, tracked = _cylinder_cylinder_clearance(
-        a0_mm, a1_mm, radius_a_mm, b0_mm, b1_mm, radius_b_mm, refine_below_mm, track=True
-    )
-    assert tracked is not None
-    d, w = tracked
-    loose = ~((lower > 0.0) & (upper - lower <= WITNESS_TIGHT_MM))
-    d[loose] = np.nan
-    w[loose] = np.nan
-    return lower, upper, d, w
+"""A pair's closest direction and point (its witness) are returned where its bracket is this
+tight (and positive); elsewhere the tangent of the bound
+(:func:`cylinder_cylinder_clearance_tangent_mm`)."""
 
 
 def cylinder_cylinder_clearance_tangent_mm(
@@ -452,13 +420,19 @@ def cylinder_cylinder_clearance_tangent_mm(
     radius_b_mm: float,
     refine_below_mm: float = np.inf,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """:func:`cylinder_cylinder_clearance_witness_mm` with a direction and a point on every row.
+    """:func:`cylinder_cylinder_clearance_mm` with, per pair, a direction and a point whose
+    tangent is the clearance's (or its bound's).
 
-    Returns ``(lower, upper, d, w)``, the bracket's values to the last bit. Where the
-    witness function gives ``d`` and ``w`` (apart, tight), those. Elsewhere the pair of
-    the tangent of the ``lower`` returned, so that for the second cylinder held fixed
-    ``lower``'s derivative in the first's placement is again ``-d . (velocity of w)``:
+    Returns ``(lower, upper, d, w)``, the bracket's values to the last bit. For the second
+    cylinder held fixed, ``lower``'s derivative in the first's placement is
+    ``-d . (velocity of w)`` (``w`` moving with the first cylinder): what an optimiser's
+    finite differences need without a bracket per probe
+    (:meth:`planning.validity.StateValidator.margins_for_gradient`).
 
+    * Apart and tight (``lower > 0``, ``upper - lower <=`` :data:`WITNESS_TIGHT_MM`):
+      ``d`` the unit direction from the first cylinder to the second whose separation is
+      ``lower``, ``w`` the first cylinder's closest point (the envelope of the minimax
+      distance);
     * the unrefined axes bound (``|c_b - c_a| - r_a - r_b``, ``c_a``, ``c_b`` the axes'
       closest points): ``d`` the unit vector from ``c_a`` to ``c_b``, ``w = c_a`` (the
       closest-point parameters are stationary: the envelope of the axes' distance);
@@ -469,9 +443,7 @@ def cylinder_cylinder_clearance_tangent_mm(
     ``NaN`` rows where the pair overlaps or touches (``lower <= 0``: the best of many
     directions, some fixed, some moving with the pair, whose fixed-``d`` slope misled
     SLSQP: sixdof_dock seed 59's first solve ran out of its 300 iterations, 5.4 s) and
-    where the axes meet. An optimiser's probes near a state apart then need no bracket
-    (:meth:`planning.validity.StateValidator.margins_for_gradient`); the values it is
-    judged by stay the bracket's.
+    where the axes meet. The values an optimiser is judged by stay the bracket's.
     """
     lower, upper, tracked = _cylinder_cylinder_clearance(
         a0_mm, a1_mm, radius_a_mm, b0_mm, b1_mm, radius_b_mm, refine_below_mm, track=True

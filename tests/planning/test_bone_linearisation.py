@@ -1,14 +1,16 @@
 """The fragment-bone clearance's closest direction and point, and its tangent.
 
 The contact optimisation's central differences take the fragment's bone clearance at a
-probe from the tangent at its sample (the closest point moving with the fragment,
+probe from the tangent at its sample
+(:func:`planning.collision.cylinder_cylinder_clearance_tangent_mm`,
 :meth:`planning.validity.StateValidator.margins_for_gradient`) instead of a bracket of
-its own. These tests hold what that rests on: the witness function returns the
-bracket's values bit for bit; where it gives a direction and a point they are the
-closest pair's (the point on the first cylinder, the distance along the direction the
-bound); the tangent's derivative under a rigid motion equals the finite difference of
-the exact bracket wherever the latter is smooth; and the validator's margins are
-unchanged, the probes' differing only in the bone columns and matching their slope.
+its own. These tests hold what that rests on: the tangent function returns the bracket's
+values bit for bit; where the bracket is tight its direction and point are the closest
+pair's (the point on the first cylinder, the distance along the direction the bound), and
+the tangent's derivative under a rigid motion equals the finite difference of the exact
+bracket wherever the latter is smooth; elsewhere (the axes bound, a loose bracket) it has
+the slope of that bound; overlaps have none; and the validator's margins are unchanged,
+the probes' differing only in the bone columns and matching their slope.
 """
 
 from __future__ import annotations
@@ -23,7 +25,6 @@ from planning.collision import (
     WITNESS_TIGHT_MM,
     cylinder_cylinder_clearance_mm,
     cylinder_cylinder_clearance_tangent_mm,
-    cylinder_cylinder_clearance_witness_mm,
     point_cylinder_clearance_mm,
     segment_segment_distance_mm,
 )
@@ -34,6 +35,26 @@ B0 = np.array([0.0, 0.0, -120.0])
 B1 = np.array([0.0, 0.0, 0.0])
 RA, RB = 10.0, 11.0
 LENGTH_MM = 60.0
+
+
+def _witness(
+    a0: np.ndarray,
+    a1: np.ndarray,
+    ra: float = RA,
+    b0: np.ndarray = B0,
+    b1: np.ndarray = B1,
+    rb: float = RB,
+    refine_below_mm: float = np.inf,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The tangent function's rows where the pair is apart and its bracket tight (the
+    closest pair's direction and point), the others ``NaN``."""
+    lo, up, d, w = cylinder_cylinder_clearance_tangent_mm(
+        a0, a1, ra, b0, b1, rb, refine_below_mm=refine_below_mm
+    )
+    loose = ~((lo > 0.0) & (up - lo <= WITNESS_TIGHT_MM))
+    d[loose] = np.nan
+    w[loose] = np.nan
+    return lo, up, d, w
 
 
 def _pairs(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -49,9 +70,7 @@ def _pairs(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
 def test_witness_values_are_the_brackets(refine_below_mm: float) -> None:
     a0, a1 = _pairs(4000, seed=3)
     lo, up = cylinder_cylinder_clearance_mm(a0, a1, RA, B0, B1, RB, refine_below_mm=refine_below_mm)
-    lo2, up2, d, w = cylinder_cylinder_clearance_witness_mm(
-        a0, a1, RA, B0, B1, RB, refine_below_mm=refine_below_mm
-    )
+    lo2, up2, d, w = _witness(a0, a1, refine_below_mm=refine_below_mm)
     np.testing.assert_array_equal(lo2, lo)
     np.testing.assert_array_equal(up2, up)
     held = ~np.isnan(d[:, 0])
@@ -95,7 +114,7 @@ def test_tangent_slope_is_the_clearances(seed: int) -> None:
     # agree): the envelope of the minimax distance
     rng = np.random.default_rng(seed)
     a0, a1 = _pairs(400, seed=seed % 1000)
-    lo, _, d, w = cylinder_cylinder_clearance_witness_mm(a0, a1, RA, B0, B1, RB)
+    lo, _, d, w = _witness(a0, a1)
     held = np.flatnonzero(~np.isnan(d[:, 0]))
     twist = np.concatenate([rng.normal(size=3) * 0.01, rng.normal(size=3)])
     slopes = []
@@ -130,7 +149,7 @@ def _near_pairs(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     within 0.001-0.3 mm of the bone (where a quarter of the brackets are looser than
     :data:`WITNESS_TIGHT_MM`)."""
     a0, a1 = _pairs(n, seed)
-    lo, _, d, _ = cylinder_cylinder_clearance_witness_mm(a0, a1, RA, B0, B1, RB)
+    lo, _, d, _ = _witness(a0, a1)
     ok = ~np.isnan(d[:, 0])
     gap = np.random.default_rng(seed).uniform(0.001, 0.3, int(ok.sum()))
     shift = (lo[ok] - gap)[:, None] * d[ok]
@@ -155,8 +174,8 @@ def _support_a(d: np.ndarray, a0: np.ndarray, a1: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("refine_below_mm", [np.inf, 4.0])
 def test_the_tangent_function_has_one_on_every_row(refine_below_mm: float) -> None:
-    """The bracket's values; the witness function's direction and point where it gives
-    them; elsewhere, for pairs apart, a unit direction and a point of the first cylinder
+    """The bracket's values; where it is tight the closest pair (the witness tests above);
+    elsewhere, for pairs apart, a unit direction and a point of the first cylinder
     (on the axis for the axes bound, on a rim for a loose bracket); none for overlaps."""
     a0, a1 = _near_pairs(3000, seed=3)
     lo, up = cylinder_cylinder_clearance_mm(a0, a1, RA, B0, B1, RB, refine_below_mm=refine_below_mm)
@@ -165,12 +184,7 @@ def test_the_tangent_function_has_one_on_every_row(refine_below_mm: float) -> No
     )
     np.testing.assert_array_equal(lo2, lo)
     np.testing.assert_array_equal(up2, up)
-    _, _, wd, ww = cylinder_cylinder_clearance_witness_mm(
-        a0, a1, RA, B0, B1, RB, refine_below_mm=refine_below_mm
-    )
-    tight = ~np.isnan(wd[:, 0])
-    np.testing.assert_array_equal(d[tight], wd[tight])
-    np.testing.assert_array_equal(w[tight], ww[tight])
+    tight = (lo > 0.0) & (up - lo <= WITNESS_TIGHT_MM)
     # none where the pair overlaps or touches; one on every other row
     held = ~np.isnan(d[:, 0])
     assert (lo <= 0.0).sum() > 50 and np.array_equal(held, lo > 0.0)
@@ -207,7 +221,7 @@ def test_the_tangent_slope_is_its_bounds(seed: int) -> None:
     lo, _, d, w = cylinder_cylinder_clearance_tangent_mm(
         a0, a1, RA, B0, B1, RB, refine_below_mm=4.0
     )
-    _, _, wd, _ = cylinder_cylinder_clearance_witness_mm(a0, a1, RA, B0, B1, RB, 4.0)
+    _, _, wd, _ = _witness(a0, a1, refine_below_mm=4.0)
     rows = np.flatnonzero(np.isnan(wd[:, 0]) & ~np.isnan(d[:, 0]))
     cheap = segment_segment_distance_mm(a0, a1, B0, B1) - RA - RB
     axes = cheap[rows] >= 4.0
@@ -264,14 +278,12 @@ def test_margins_for_gradient(name: str) -> None:
     # every state apart has one (the closest pair's, or its bound's)
     frag_bone = want[:, BONE_COLUMNS[0]] - sv.contact_tolerance_mm
     assert held[frag_bone > 1e-9].all() and held.sum() > 200
-    # the states whose bracket is tight (the witness function's): the closest pair's
+    # the states whose bracket is tight: the closest pair's
     b = scene.bone
     assert b is not None and scene.fragment is not None
     ends = [np.array([*b.center_xy_mm, z]) for z in (b.z_min_mm, b.z_max_mm)]
     e1 = p - scene.fragment.length_mm * r[:, :, 2]
-    _, _, wd, _ = cylinder_cylinder_clearance_witness_mm(
-        p, e1, scene.fragment.radius_mm, ends[0], ends[1], b.radius_mm
-    )
+    _, _, wd, _ = _witness(p, e1, scene.fragment.radius_mm, ends[0], ends[1], b.radius_mm)
     tight = ~np.isnan(wd[:, 0])
     assert tight.sum() > 20
     # at its own states the tangent gives the same margins (to rounding)
