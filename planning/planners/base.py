@@ -305,8 +305,20 @@ BLOCKED_SPHERE_MM = 0.1
 below every planner's step and goal tolerance)."""
 BLOCKED_DIRECTIONS = 400
 """Positions checked on each sphere of :meth:`Context.blocked_end` (~10 deg apart)."""
+BLOCKED_DENSE = 2000
+"""Lattice points of :meth:`Context.blocked_end`'s last round, before an end is reported
+blocked (~4.5 deg apart), besides its rings (:data:`BLOCKED_RING_ELEVATIONS_DEG`)."""
+BLOCKED_RING_ELEVATIONS_DEG = (0.25, 1.0, 3.0, -0.25, -1.0, -3.0)
+"""Elevations (deg) from the plane through the end normal to the start-goal axis of the
+last round's rings of 360 directions. Beyond an end its rotation is held, so a thin valid
+wedge can begin at that plane (e.g. a docking approach just steeper than the bone margin's
+taper); the plane itself is left out: a fragment in contact with a face in the end's
+rotation slides in it (contact counts as clear), a set without volume that no sampling
+planner's step lands in (``docking_6dof_case`` and ``sixdof_tilt``: valid in the plane at
+0.1-1 mm, invalid 0.1 deg above or below it)."""
 _BLOCKED_SPHERE = fibonacci_directions(BLOCKED_DIRECTIONS)
 _BLOCKED_COARSE = fibonacci_directions(BLOCKED_DIRECTIONS // 8)
+_BLOCKED_DENSE = fibonacci_directions(BLOCKED_DENSE)
 
 
 def unit_ball_volume(d: int) -> float:
@@ -700,41 +712,72 @@ class Context:
         ``None``.
 
         Every path from the start to the goal leaves the start's and enters the goal's
-        sphere of radius :data:`BLOCKED_SPHERE_MM` through a valid state. Here the
-        rotation is a function of the position (slerped by progress), so those spheres
-        are sets of positions: :data:`BLOCKED_DIRECTIONS` positions evenly on each
-        (:func:`~planning.collision.fibonacci_directions`) are checked at once, and when
-        none is valid the end is reported blocked (e.g. ``examples/docking_6dof_case.json``:
-        the rotation that comes with the last millimetres of the approach lifts the
-        fragment's rim into the bone at every one of them, where the planners used to
-        search for 4-9 s before answering "approximate"). A sampled test, not a proof: a
-        valid cap narrower than the directions' spacing (~10 deg) is missed, and a
-        planner would have to find it. ``None`` in orientation "plan" (its rotation is
-        free) and when start and goal positions coincide."""
-        if self.planned or self.span2 <= 1e-18:
+        sphere of radius :data:`BLOCKED_SPHERE_MM` through a valid state (the ends are
+        more than twice that apart). Here the rotation is a function of the position
+        (slerped by progress, held beyond the ends), so those spheres are sets of
+        positions, checked in three rounds that stop at the first valid one: a coarse
+        lattice about both ends, :data:`BLOCKED_DIRECTIONS` lattice points
+        (:func:`~planning.collision.fibonacci_directions`, ~10 deg apart), then before an
+        end is reported blocked :data:`BLOCKED_DENSE` lattice points (~4.5 deg) and rings
+        just off the plane normal to the start-goal axis
+        (:data:`BLOCKED_RING_ELEVATIONS_DEG`, where a thin valid wedge beyond the end, its
+        rotation held, would begin); and the direct motion, when valid, is never blocked.
+        ``examples/docking_6dof_case.json``: the rotation that comes with the last
+        millimetres of the approach lifts the fragment's rim into the bone at every point
+        (but in the face's plane, where it slides in contact: left out, see
+        :data:`BLOCKED_RING_ELEVATIONS_DEG`), where the planners searched for 4-9 s before
+        answering "approximate". A sampled test, not a proof (a valid region narrower than
+        the samples' spacing is missed, and a planner would have to find it). ``None`` in
+        orientation "plan" (its rotation is free) and for ends closer than twice the radius."""
+        if self.planned or self.span2 <= (2.0 * BLOCKED_SPHERE_MM) ** 2:
             return None
         ends = (("start", self.start_mm), ("goal", self.goal_mm))
-        # first a coarse sphere about both ends in one call (mostly enough to find a
-        # valid state), then the fine one about an end without
+        # a coarse sphere about both ends in one call (mostly enough to find a valid
+        # state), then finer ones about an end without
         coarse = np.concatenate([c[None, :] + BLOCKED_SPHERE_MM * _BLOCKED_COARSE for _, c in ends])
         valid = np.asarray(self.states_valid(self.configurations(coarse)), dtype=bool)
         half = valid.size // 2
         found = [bool(valid[:half].any()), bool(valid[half:].any())]
         for (where, centre), seen in zip(ends, found, strict=True):
-            if bool(seen):
+            if seen:
                 continue
-            x = self.configurations(centre[None, :] + BLOCKED_SPHERE_MM * _BLOCKED_SPHERE)
-            if bool(self.states_valid(x).any()):
+            blocked = True
+            for dirs in (_BLOCKED_SPHERE, self._blocked_dense()):
+                x = self.configurations(centre[None, :] + BLOCKED_SPHERE_MM * dirs)
+                if bool(self.states_valid(x).any()):
+                    blocked = False
+                    break
+            if not blocked:
                 continue
-            p, r = self.poses(x[:1])
+            if bool(self.motions_valid(self.start_x, self.goal_x)[0]):
+                return None
+            p, r = self.poses(self.configurations(centre[None, :] + BLOCKED_SPHERE_MM * dirs[:1]))
             why = self.validator.states.reasons(Pose(p[0], r[0]))
             return (
                 f"the {where} is blocked in orientation 'interpolate': none of "
-                f"{BLOCKED_DIRECTIONS} positions {BLOCKED_SPHERE_MM:g} mm from it, each "
-                f"with its interpolated rotation, is valid (e.g. {'; '.join(why)}); "
+                f"{len(_BLOCKED_COARSE) + BLOCKED_DIRECTIONS + len(dirs)} positions "
+                f"{BLOCKED_SPHERE_MM:g} mm from it, "
+                f"each with its interpolated rotation, is valid (e.g. {'; '.join(why)}); "
                 f"orientation 'plan' or a docking approach can reach it"
             )
         return None
+
+    def _blocked_dense(self) -> FloatArray:
+        """The last round of :meth:`blocked_end`: :data:`BLOCKED_DENSE` lattice directions and
+        rings of 360 (1 deg apart) at :data:`BLOCKED_RING_ELEVATIONS_DEG` from the plane normal
+        to the start-goal axis."""
+        axis = (self.goal_mm - self.start_mm) / math.sqrt(self.span2)
+        helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        e1 = np.cross(axis, helper)
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(axis, e1)
+        t = np.deg2rad(np.arange(360.0))
+        ring = np.cos(t)[:, None] * e1[None, :] + np.sin(t)[:, None] * e2[None, :]
+        rings = [
+            math.cos(math.radians(el)) * ring + math.sin(math.radians(el)) * axis[None, :]
+            for el in BLOCKED_RING_ELEVATIONS_DEG
+        ]
+        return np.asarray(np.concatenate([_BLOCKED_DENSE, *rings]), dtype=float)
 
     def summary(self, x: FloatArray) -> PathSummary:
         """Path figures of configurations ``(N, dim)`` (ends pinned exactly)."""

@@ -104,3 +104,55 @@ def test_a_blocked_start_is_named() -> None:
     assert why is not None and why.startswith("the start is blocked")
     r = plan(back, "improved-rrt-star", 0)
     assert r.status is Status.APPROXIMATE and r.reason == why
+
+
+def test_ends_closer_than_the_sphere_are_never_blocked() -> None:
+    p = PROBLEMS["docking_6dof_case"]
+    near = dataclasses.replace(
+        p,
+        goal=dataclasses.replace(
+            p.start, position_mm=p.start.position_mm + np.array([0.0, 0.0, 0.15])
+        ),
+    )
+    assert Context(near, CommonConfig(), "interpolate").blocked_end() is None
+
+
+def test_the_last_round_and_the_direct_motion_keep_an_end_open(monkeypatch) -> None:
+    """Only a wedge 0.5 deg thick beyond the start's plane normal to the axis valid (a thin
+    region the lattices miss): the last round's rings find it; the plane itself (the
+    sliding contact of the docked cases) is not sampled; nothing valid but the direct
+    motion: not blocked either; nothing at all: blocked."""
+    p = PROBLEMS["suite paper"]
+    ctx = Context(p, CommonConfig(), "interpolate")
+    axis = (ctx.goal_mm - ctx.start_mm) / np.linalg.norm(ctx.goal_mm - ctx.start_mm)
+    dense = ctx._blocked_dense()
+    np.testing.assert_allclose(np.linalg.norm(dense, axis=1), 1.0, atol=1e-12)
+    from planning.planners.base import BLOCKED_DENSE, BLOCKED_RING_ELEVATIONS_DEG
+
+    rings = dense[BLOCKED_DENSE:].reshape(len(BLOCKED_RING_ELEVATIONS_DEG), 360, 3)
+    elevation = np.degrees(np.arcsin(np.clip(rings @ axis, -1.0, 1.0)))
+    want = np.broadcast_to(np.array(BLOCKED_RING_ELEVATIONS_DEG)[:, None], elevation.shape)
+    np.testing.assert_allclose(elevation, want, atol=1e-9)
+    assert min(abs(e) for e in BLOCKED_RING_ELEVATIONS_DEG) >= 0.25  # the plane left out
+
+    def wedge(lo_deg: float, hi_deg: float):
+        def valid(self, x):
+            # the goal's sphere is free; about the start only the wedge
+            u = np.asarray(x, dtype=float) - ctx.start_mm
+            far = np.linalg.norm(u, axis=1) > 1.0
+            u /= np.linalg.norm(u, axis=1)[:, None]
+            el = -np.degrees(np.arcsin(np.clip(u @ axis, -1.0, 1.0)))  # beyond the start
+            return far | ((el > lo_deg) & (el < hi_deg))
+
+        return valid
+
+    monkeypatch.setattr(Context, "motions_valid", lambda self, a, b: np.array([False]))
+    monkeypatch.setattr(Context, "states_valid", wedge(0.0, 0.5))
+    assert ctx.blocked_end() is None
+    monkeypatch.setattr(Context, "states_valid", wedge(-1e-4, 1e-4))  # only the plane
+    why = ctx.blocked_end()
+    assert why is not None and why.startswith("the start is blocked")
+    assert f"{50 + 400 + 2000 + 6 * 360} positions" in why
+    monkeypatch.setattr(Context, "states_valid", lambda self, x: np.zeros(len(x), dtype=bool))
+    monkeypatch.setattr(Context, "motions_valid", lambda self, a, b: np.array([True]))
+    assert ctx.blocked_end() is None
