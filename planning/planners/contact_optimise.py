@@ -259,9 +259,12 @@ class _Problem:
         exact margins without ``bone_linearisation``, its tangent where given)."""
         cols = list(CONSTRAINED_COLUMNS) if all_columns else self.cols
         p, r = self.ctx.poses(x)
-        m, lin = self.ctx.validator.states.margins_for_gradient(
-            p, r, bone_linearisation, columns=None if all_columns else frozenset(cols)
-        )
+        states = self.ctx.validator.states
+        lin: FloatArray | None = None
+        if all_columns:  # the grid's check: no linearisation wanted
+            m = states.margins(p, r)
+        else:
+            m, lin = states.margins_for_gradient(p, r, bone_linearisation, frozenset(cols))
         m = m[:, cols]
         # +inf: nothing to hit (a constant the solver may ignore); NaN counts as violated
         return np.asarray(np.clip(np.where(np.isnan(m), -BIG, m), -BIG, BIG), dtype=float), lin

@@ -262,9 +262,12 @@ def test_margins_count_nan_as_violated_and_clip_nothing_to_hit(polished_dock, mo
         "margins_for_gradient",
         lambda p, r, lin=None, columns=None: (fake, None),
     )
-    m, _ = prob.margins(x[:2], all_columns=True)
-    assert m.shape == (2, len(CONSTRAINED_COLUMNS))
-    assert m[0, 0] == -BIG and m[1, 1] == BIG and m[0, 1] == 3.0
+    monkeypatch.setattr(ctx.validator.states, "margins", lambda p, r: fake)
+    prob.activate(np.zeros((1, len(CONSTRAINED_COLUMNS))))  # every column constrained
+    for every in (False, True):
+        m, _ = prob.margins(x[:2], all_columns=every)
+        assert m.shape == (2, len(CONSTRAINED_COLUMNS))
+        assert m[0, 0] == -BIG and m[1, 1] == BIG and m[0, 1] == 3.0
     # the shortest rod, the dock distance and the far part's bound are not conditions
     names = {MARGIN_COLUMNS[i] for i in CONSTRAINED_COLUMNS}
     assert "bone_clearance_mm" in names and "rod_gap_mm" in names
@@ -300,6 +303,42 @@ def test_only_the_columns_near_their_limits_are_constraints(polished_dock):
     assert prob.activate(near)
     assert prob.cols == sorted([bone, hinge])
     assert prob.demand.tolist() == [0.01 if i == bone else co.HINGE_MARGIN_RAD for i in prob.cols]
+
+
+def test_a_column_that_comes_near_joins_the_next_solve(polished_dock, monkeypatch):
+    """After the first solve the grid reports a hinge 0.05 rad from its limit (made up):
+    the hinge joins the constraints, another solve runs with both columns, and the result is
+    still the validator's to judge (valid, or nothing)."""
+    from planning.planners import contact_optimise as co
+
+    _, problem, x = polished_dock
+    ctx = Context(problem, CommonConfig(), "plan")
+    hinge = MARGIN_COLUMNS.index("platform_hinge_margin_rad")
+    grid = co._Problem.grid_margins
+    calls = []
+
+    def near_hinge(self, y):
+        out = grid(self, y)
+        calls.append(len(calls))
+        if len(calls) >= 2:  # the grids after the first solve
+            out[0, 0, co.CONSTRAINED_COLUMNS.index(hinge)] = 0.05
+        return out
+
+    columns_per_solve = []
+    constraint = co._Problem.constraint
+
+    def spy(self, e, f):
+        columns_per_solve.append(list(self.cols))
+        return constraint(self, e, f)
+
+    monkeypatch.setattr(co._Problem, "grid_margins", near_hinge)
+    monkeypatch.setattr(co._Problem, "constraint", spy)
+    y = optimise_contact(ctx, x, docking_direction(ctx), min_tail_mm(ctx))
+    bone = MARGIN_COLUMNS.index("bone_clearance_mm")
+    assert columns_per_solve[0] == [bone]
+    assert sorted([bone, hinge]) in columns_per_solve[1:]
+    if y is not None:
+        assert Context(problem, CommonConfig(), "plan").motions_valid(y[:-1], y[1:]).all()
 
 
 def test_constraining_every_column_finds_the_same_path(polished_dock, monkeypatch):
