@@ -450,11 +450,7 @@ def cylinder_cylinder_clearance_tangent_mm(
     )
     assert tracked is not None
     d, w = tracked
-    a0 = np.asarray(a0_mm, dtype=float).reshape(-1, 3)
-    a1 = np.asarray(a1_mm, dtype=float).reshape(-1, 3)
-    n = a0.shape[0]
-    b0 = np.broadcast_to(np.asarray(b0_mm, dtype=float).reshape(-1, 3), (n, 3))
-    b1 = np.broadcast_to(np.asarray(b1_mm, dtype=float).reshape(-1, 3), (n, 3))
+    a0, a1, b0, b1 = _cylinder_pairs(a0_mm, a1_mm, b0_mm, b1_mm)
     tight = (lower > 0.0) & (upper - lower <= WITNESS_TIGHT_MM)
     axes = np.flatnonzero(np.isnan(d[:, 0]))
     if axes.size:
@@ -480,6 +476,18 @@ def cylinder_cylinder_clearance_tangent_mm(
     return lower, upper, d, w
 
 
+def _cylinder_pairs(
+    a0_mm: ArrayLike, a1_mm: ArrayLike, b0_mm: ArrayLike, b1_mm: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The ends of ``N`` cylinder pairs as ``(N, 3)`` arrays (the second's broadcast)."""
+    a0 = np.asarray(a0_mm, dtype=float).reshape(-1, 3)
+    a1 = np.asarray(a1_mm, dtype=float).reshape(-1, 3)
+    n = a0.shape[0]
+    b0 = np.broadcast_to(np.asarray(b0_mm, dtype=float).reshape(-1, 3), (n, 3))
+    b1 = np.broadcast_to(np.asarray(b1_mm, dtype=float).reshape(-1, 3), (n, 3))
+    return a0, a1, b0, b1
+
+
 def _cylinder_cylinder_clearance(
     a0_mm: ArrayLike,
     a1_mm: ArrayLike,
@@ -493,11 +501,8 @@ def _cylinder_cylinder_clearance(
     """The bracket of :func:`cylinder_cylinder_clearance_mm`, with the directions and
     points of :func:`_cylinder_cylinder_bracket_mm` when ``track`` (``NaN`` rows: the
     axes bound)."""
-    a0 = np.asarray(a0_mm, dtype=float).reshape(-1, 3)
-    a1 = np.asarray(a1_mm, dtype=float).reshape(-1, 3)
+    a0, a1, b0, b1 = _cylinder_pairs(a0_mm, a1_mm, b0_mm, b1_mm)
     n = a0.shape[0]
-    b0 = np.broadcast_to(np.asarray(b0_mm, dtype=float).reshape(-1, 3), (n, 3))
-    b1 = np.broadcast_to(np.asarray(b1_mm, dtype=float).reshape(-1, 3), (n, 3))
     if not np.isfinite(refine_below_mm):
         return _cylinder_cylinder_bracket_mm(a0, a1, radius_a_mm, b0, b1, radius_b_mm, track)
     axes_mm = segment_segment_distance_mm(a0, a1, b0, b1)
