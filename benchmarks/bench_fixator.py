@@ -1,6 +1,11 @@
 """Fixator prescriptions on the paper case, executed strut by strut: prints figures.
 
     python benchmarks/bench_fixator.py [--seeds 0 1 2 3 4] [--sessions 1 2 4]
+        [--graduation-mm 0.5] [--extra-sphere X Y Z R]
+
+``--graduation-mm 0`` (no rounding: every strut changes every session, 192 single-strut
+moves a session) with ``--extra-sphere 8.6683 6.7591 586.8956 5.064`` (a second sphere
+near the path) is the order search's heavy case: its moves are checked in one batch.
 
 For each seed the default pipeline's path (improved RRT* in the scene grown by one
 graduation, post-processed, smoothed there, as ``app.services.motion.run_motion``
@@ -17,6 +22,7 @@ FK, sampled, no between-sample bound).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -28,10 +34,14 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from motion_paths import paper_problem  # noqa: E402
 
-from planning.certify import scene_state_margins, state_margins  # noqa: E402
+from planning.certify import (  # noqa: E402
+    DEFAULT_FK_TOLERANCE_MM,
+    scene_state_margins,
+    state_margins,
+)
 from planning.planners import PostprocessConfig, plan  # noqa: E402
 from planning.robot import forward_kinematics_path  # noqa: E402
-from planning.scene import PlanningProblem, inflated, inflated_problem  # noqa: E402
+from planning.scene import PlanningProblem, Sphere, inflated, inflated_problem  # noqa: E402
 from planning.schedule import (  # noqa: E402
     DEFAULT_GRADUATION_MM,
     FixatorSchedule,
@@ -41,8 +51,7 @@ from planning.schedule import (  # noqa: E402
 from planning.smoothing import SmoothingSettings, SmoothPath, smooth_path  # noqa: E402
 
 
-def smoothed_path(problem: PlanningProblem, seed: int) -> SmoothPath | None:
-    buffer_mm = DEFAULT_GRADUATION_MM
+def smoothed_path(problem: PlanningProblem, seed: int, buffer_mm: float) -> SmoothPath | None:
     res = plan(
         inflated_problem(problem, buffer_mm), "improved-rrt-star", seed, None, PostprocessConfig()
     )
@@ -86,21 +95,32 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--sessions", type=int, nargs="+", default=[1, 2, 4])
+    ap.add_argument("--graduation-mm", type=float, default=DEFAULT_GRADUATION_MM)
+    ap.add_argument("--extra-sphere", type=float, nargs=4, metavar=("X", "Y", "Z", "R"))
     args = ap.parse_args()
     problem = paper_problem()
+    if args.extra_sphere is not None:
+        x, y, z, radius = args.extra_sphere
+        extra = Sphere(np.array([x, y, z]), radius, "extra")
+        scene = dataclasses.replace(problem.scene, spheres=(*problem.scene.spheres, extra))
+        problem = dataclasses.replace(problem, scene=scene)
+    # the pipeline's execution buffer: one graduation, at least the FK tolerance
+    buffer_mm = max(args.graduation_mm, DEFAULT_FK_TOLERANCE_MM)
+    settings = {"graduation_mm": args.graduation_mm}
     print(
         f"{'seed':>4} {'k/day':>5} {'days':>5} {'sessions':>8} {'held':>5} {'moves':>6} "
         f"{'time_s':>7} {'cpu_s':>6} {'clear_mm':>8} {'travel_mm':>9} {'rot_deg':>7} "
         f"{'final_mm':>8} {'passed':>6} {'1..6 clear_mm':>13} {'1..6 bad days':>13}"
     )
     for seed in args.seeds:
-        path = smoothed_path(problem, seed)
+        path = smoothed_path(problem, seed, buffer_mm)
         if path is None:
             print(f"{seed:>4} no certified path")
             continue
         for k in args.sessions:
             t0, c0 = time.perf_counter(), time.process_time()
-            sch = fixator_schedule(problem.scene, path, FixatorSettings(adjustments_per_day=k))
+            cfg = FixatorSettings(adjustments_per_day=k, **settings)
+            sch = fixator_schedule(problem.scene, path, cfg)
             dt, cpu = time.perf_counter() - t0, time.process_time() - c0
             naive, bad = fixed_order_clearance(problem, sch)
             print(

@@ -765,6 +765,43 @@ def pose_sequence_conditions(
     return _judge_sequence(scene, comps, pos, rot, t, ok)
 
 
+def pose_sequences_conditions(
+    scene: Scene,
+    positions_mm: ArrayLike,
+    rotations: ArrayLike,
+    t: ArrayLike,
+    starts: ArrayLike,
+    condition_number_max: float = DEFAULT_CONDITION_NUMBER_MAX,
+    valid: ArrayLike | None = None,
+) -> list[SequenceConditions]:
+    """:func:`pose_sequence_conditions` of many motions at once: the same results.
+
+    The motions' samples are given one after the other (``positions_mm`` ``(N, 3)``,
+    ``rotations`` ``(N, 3, 3)``, labels ``t`` and ``valid`` ``(N,)``); motion ``i`` is
+    rows ``starts[i]`` to ``starts[i + 1]`` (the last to ``N``). The state conditions of
+    all samples are computed in one batch (they are row by row, so each motion's are
+    those of its own call) and each motion is judged on its own rows, between-samples
+    bounds included (never across two motions): what the fixator's order search asks
+    of the 192 one-strut moves of a session, where a call per move costs ~1 ms of
+    per-call overhead.
+    """
+    pos, rot = _as_poses(positions_mm, rotations)
+    t = np.asarray(t, dtype=float).reshape(-1)
+    n = pos.shape[0]
+    at = np.asarray(starts, dtype=int).reshape(-1)
+    if t.shape[0] != n or n < 1 or at.size < 1:
+        raise InvalidInputError(
+            f"pose sequences need matching positions, rotations and labels and at least one "
+            f"motion, got {n}, {rot.shape[0]}, {t.shape[0]} and {at.size} motions"
+        )
+    ends = np.append(at[1:], n)
+    if at[0] != 0 or np.any(ends <= at):
+        raise InvalidInputError("pose sequences: starts must begin at 0 and increase")
+    ok = np.ones(n, dtype=bool) if valid is None else np.asarray(valid, dtype=bool).reshape(-1)
+    comps = _state_components(scene, np.nan_to_num(pos, nan=1e6), rot, condition_number_max)
+    return _judge_sequences(scene, comps, pos, rot, t, ok, at)
+
+
 def _judge_sequence(
     scene: Scene,
     comps: dict[str, list[_Component]],
@@ -774,53 +811,142 @@ def _judge_sequence(
     ok: np.ndarray,
 ) -> SequenceConditions:
     """Sampled and between-samples verdict of every condition from its components."""
+    return _judge_sequences(scene, comps, pos, rot, t, ok, np.zeros(1, dtype=int))[0]
+
+
+def _segment_worst(v: FloatArray, seg: np.ndarray, n_seg: int) -> tuple[FloatArray, np.ndarray]:
+    """Per segment, what :func:`_worst` finds in its values: ``(worst, index)``.
+
+    ``v`` holds the values of segments ``seg`` (non-decreasing ids in ``[0, n_seg)``).
+    ``worst`` is the smallest value (``-inf`` where the segment has a NaN), ``index`` the
+    position in ``v`` of its first occurrence (of the first NaN); segments without values
+    get ``+inf`` and ``-1``."""
+    worst = np.full(n_seg, np.inf)
+    index = np.full(n_seg, -1, dtype=int)
+    if v.size == 0:
+        return worst, index
+    present, first = np.unique(seg, return_index=True)
+    mins = np.minimum.reduceat(v, first)
+    worst[present] = mins
+    rank = np.searchsorted(present, seg)
+    hit = np.flatnonzero(v == mins[rank])  # NaN equals nothing
+    got, at = np.unique(seg[hit], return_index=True)
+    index[got] = hit[at]
+    nan = np.flatnonzero(np.isnan(v))
+    if nan.size:
+        got, at = np.unique(seg[nan], return_index=True)
+        worst[got] = -np.inf
+        index[got] = nan[at]
+    return worst, index
+
+
+def _judge_sequences(
+    scene: Scene,
+    comps: dict[str, list[_Component]],
+    pos: FloatArray,
+    rot: FloatArray,
+    t: FloatArray,
+    ok: np.ndarray,
+    starts: np.ndarray,
+) -> list[SequenceConditions]:
+    """The verdict of every condition for each of the motions (segments of the samples,
+    motion ``i`` from row ``starts[i]``): sampled, and between consecutive samples of the
+    same motion by the rate bound (never across two motions).
+
+    Each condition's worst figure is its components' smallest (the first among equals),
+    each component's the smaller of its worst sample and, when it has a rate and the
+    motion two samples, its worst interval (the sample's among equals); a NaN margin is a
+    failure at its first occurrence. All motions are evaluated in array operations over
+    the whole batch (the fixator's order search judges a session's 192 moves at once).
+    """
     g = scene.geometry
     n = pos.shape[0]
-    out: list[ConditionResult] = []
+    at = np.asarray(starts, dtype=int)
+    n_seg = at.size
+    ends = np.append(at[1:], n)
+    seg = np.repeat(np.arange(n_seg), ends - at)
     # resolution: a bound on how far any point of the moving body (platform joints,
     # fragment, moving ring, every point of a rod) travels between consecutive
     # samples: |dp| + rho * dtheta
     rho = body_radius_mm(scene)
     dp = np.linalg.norm(np.diff(pos, axis=0), axis=1)
-    dth = rotation_angle_rad(rot[:-1], rot[1:])
+    dth = rotation_angle_rad(rot[:-1], rot[1:]) if n > 1 else np.zeros(0)
+    iv = np.flatnonzero(seg[:-1] == seg[1:])  # the intervals inside a motion
+    iseg = seg[iv]
+    dp, dth = dp[iv], dth[iv]
     delta = dp + rho * dth
-    max_step = float(np.nanmax(delta)) if n > 1 else 0.0
-
-    l_min = max(float(np.min(g.rod_length_limits_mm[0])) - max_step, 1e-9)
-    t_mid = 0.5 * (t[:-1] + t[1:])
-    unproven = np.zeros(max(n - 1, 0), dtype=bool)
+    # each motion's largest step: NaN when all its steps are (FK failed throughout)
+    max_step = np.zeros(n_seg)
+    if iv.size:
+        finite = ~np.isnan(delta)
+        max_step[np.unique(iseg)] = np.nan
+        if finite.any():
+            got, first = np.unique(iseg[finite], return_index=True)
+            max_step[got] = np.maximum.reduceat(delta[finite], first)
+    length_min = float(np.min(g.rod_length_limits_mm[0]))
+    with np.errstate(invalid="ignore"):
+        l_min = np.where(np.isnan(max_step), np.nan, np.maximum(length_min - max_step, 1e-9))
+    t_mid = (0.5 * (t[:-1] + t[1:]))[iv] if n > 1 else np.zeros(0)
+    unproven = np.zeros(iv.size, dtype=bool)
+    results: list[list[ConditionResult]] = [[] for _ in range(n_seg)]
     for name in STATE_CONDITIONS:
         unit = STATE_UNITS[name]
-        worst: ConditionResult | None = None
+        worst = np.full(n_seg, np.nan)  # NaN: no component yet
+        when = np.zeros(n_seg)
+        detail = np.full(n_seg, -1, dtype=int)  # index into labels
+        labels: list[str] = []
         for c in comps[name]:
             m = np.where(ok, c.margin, -np.inf)
-            res = _worst(name, m, t, unit, c.label)
-            if c.rate != "none" and n >= 2:
+            w, k = _segment_worst(m, seg, n_seg)
+            nan_s = np.isin(np.arange(n_seg), seg[np.isnan(m)])
+            cw, ct = w, t[k]
+            cd = np.where(nan_s, len(labels), len(labels) + 1)
+            labels += ["not a number", c.label]
+            if c.rate != "none" and iv.size:
+                m0, m1 = m[iv], m[iv + 1]
                 step = dp + c.rho_mm * dth  # how far the component's points move
                 if c.rate == "hinge":
-                    drop = deg_from_rad(step / l_min + dth)
+                    drop = deg_from_rad(step / l_min[iseg] + dth)
                 else:
                     drop = c.lip * step + c.taper * dp
                 with np.errstate(invalid="ignore"):  # inf - inf where nothing is near
                     between = np.where(
-                        np.isinf(m[:-1]) & np.isinf(m[1:]) & (m[:-1] > 0),
-                        np.inf,
-                        0.5 * (m[:-1] + m[1:] - drop),
+                        np.isinf(m0) & np.isinf(m1) & (m0 > 0), np.inf, 0.5 * (m0 + m1 - drop)
                     )
                 if name == "bone_clearance":  # docking: contact intervals judged at samples
-                    contact = np.minimum(m[:-1], m[1:]) <= CONTACT_TOLERANCE_MM
+                    contact = np.minimum(m0, m1) <= CONTACT_TOLERANCE_MM
                     between = np.where(contact, np.inf, between)
-                unproven |= (between < 0.0) & (m[:-1] >= 0.0) & (m[1:] >= 0.0)
+                unproven |= (between < 0.0) & (m0 >= 0.0) & (m1 >= 0.0)
+                bw, bk = _segment_worst(between, iseg, n_seg)
+                nan_b = np.isin(np.arange(n_seg), iseg[np.isnan(between)])
                 label = f"{c.label}, between samples" if c.label else "between samples"
-                interval = _worst(name, between, t_mid, unit, label)
-                if interval.worst_margin < res.worst_margin:
-                    res = interval
-            if worst is None or res.worst_margin < worst.worst_margin:
-                worst = res
-        if worst is None:  # nothing to hit (e.g. rings not modelled, no obstacle)
-            worst = ConditionResult(name, True, float("inf"), unit, float(t[0]), "nothing to check")
-        out.append(worst)
-    return SequenceConditions(tuple(out), max_step, np.flatnonzero(unproven))
+                labels += [label]
+                worse = bw < cw
+                cw = np.where(worse, bw, cw)
+                ct = np.where(worse, t_mid[np.maximum(bk, 0)], ct)
+                cd = np.where(worse, np.where(nan_b, len(labels) - 3, len(labels) - 1), cd)
+            better = np.isnan(worst) | (cw < worst)
+            worst = np.where(better, cw, worst)
+            when = np.where(better, ct, when)
+            detail = np.where(better, cd, detail)
+        for i in range(n_seg):
+            if np.isnan(worst[i]):  # nothing to hit (e.g. rings not modelled, no obstacle)
+                results[i].append(
+                    ConditionResult(
+                        name, True, float("inf"), unit, float(t[at[i]]), "nothing to check"
+                    )
+                )
+            else:
+                wi = float(worst[i])
+                results[i].append(
+                    ConditionResult(name, wi >= 0.0, wi, unit, float(when[i]), labels[detail[i]])
+                )
+    out: list[SequenceConditions] = []
+    for i in range(n_seg):
+        mine = iseg == i
+        local = iv[mine & unproven] - at[i]
+        out.append(SequenceConditions(tuple(results[i]), float(max_step[i]), local))
+    return out
 
 
 def body_radius_mm(scene: Scene) -> float:

@@ -25,7 +25,12 @@ Model
 * Every move is checked as a continuous motion by
   :func:`planning.certify.pose_sequence_conditions`: every state condition of the
   robot certificate at the samples and, between samples, its rate bound. Whatever
-  conditions it returns are used; none is named here.
+  conditions it returns are used; none is named here. A session's moves are checked
+  in one batch (:func:`planning.certify.pose_sequences_conditions`, the same results
+  as one call per move): with every strut changing (graduation 0) a session is 192
+  moves, and one call each took the paper case with a second sphere near the path
+  61 s for its 218 sessions (now 14 s, the same prescription;
+  ``python benchmarks/bench_fixator.py --graduation-mm 0 --extra-sphere ...``).
 * Travel of a move: ``sum |dp| + rho * dtheta`` over its consecutive samples.
   Each term bounds how far any fragment point moves between two samples
   (``rho``: farthest fragment point from the reference point; 0 without a
@@ -63,7 +68,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planning.certify import DEFAULT_CONDITION_NUMBER_MAX, pose_sequence_conditions
+from planning.certify import (
+    DEFAULT_CONDITION_NUMBER_MAX,
+    SequenceConditions,
+    pose_sequence_conditions,
+    pose_sequences_conditions,
+)
 from planning.errors import InvalidInputError
 from planning.pose import rotation_angle_rad
 from planning.robot import forward_kinematics, forward_kinematics_path, jacobian
@@ -253,11 +263,14 @@ def _move_result(
     condition_number_max: float,
     rho_mm: float,
     points: TrackedPoints = NO_POINTS,
+    seq: SequenceConditions | None = None,
 ) -> tuple[MoveCheck, float]:
-    """Check one sampled move; also return its largest body-point step (mm)."""
-    seq = pose_sequence_conditions(
-        scene, positions_mm, rotations, frac, condition_number_max, converged
-    )
+    """Check one sampled move; also return its largest body-point step (mm). ``seq``:
+    its conditions when already computed (:func:`pose_sequences_conditions`)."""
+    if seq is None:
+        seq = pose_sequence_conditions(
+            scene, positions_mm, rotations, frac, condition_number_max, converged
+        )
     dp = np.linalg.norm(np.diff(positions_mm, axis=0), axis=1)
     dth = rotation_angle_rad(rotations[:-1], rotations[1:])
     worst = {c.name: c.worst_margin for c in seq.conditions}
@@ -462,9 +475,20 @@ def plan_session(
         gp.append(np.repeat(state_p[mask][None, :], n, axis=0))
         gr.append(np.repeat(state_r[mask][None, :, :], n, axis=0))
     fk_all = forward_kinematics(g, np.concatenate(q_all), np.concatenate(gp), np.concatenate(gr))
+    # every move's conditions in one batch (the same results as one call per move)
+    starts = np.cumsum([0] + [len(f) for f in fracs[:-1]])
+    seqs = pose_sequences_conditions(
+        scene,
+        fk_all.position_mm,
+        fk_all.rotation,
+        np.concatenate(fracs),
+        starts,
+        condition_number_max,
+        fk_all.converged,
+    )
     moves: dict[tuple[int, int], MoveCheck] = {}
     at = 0
-    for (mask, j), frac in zip(keys, fracs, strict=True):
+    for (mask, j), frac, conditions in zip(keys, fracs, seqs, strict=True):
         sl = slice(at, at + len(frac))
         at += len(frac)
         move, step = _move_result(
@@ -478,6 +502,7 @@ def plan_session(
             condition_number_max,
             rho,
             points,
+            conditions,
         )
         if step > resolution_mm or (not move.passed and "forward_kinematics" in move.failed):
             move = _check_move(  # refine (and re-solve along the move, warm-started)

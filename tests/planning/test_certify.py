@@ -415,3 +415,56 @@ def test_rings_count_when_modelled(paper_motion) -> None:  # type: ignore[no-unt
     c = cert.condition("ring_clearance")
     assert c.detail.startswith("moving ring vs sphere 2 'cuff'")
     assert c.worst_margin == pytest.approx(-12.0, abs=0.05)
+
+
+@pytest.mark.filterwarnings("ignore:All-NaN slice:RuntimeWarning")
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    lengths=st.lists(st.integers(1, 9), min_size=1, max_size=6),
+    docked=st.booleans(),
+)
+def test_batched_sequences_equal_one_call_each(seed: int, lengths: list[int], docked: bool) -> None:
+    """:func:`pose_sequences_conditions` gives every motion the result of its own
+    :func:`pose_sequence_conditions` call, to the last bit (the fixator's order search
+    checks a session's 192 moves in one batch): every condition's verdict, worst margin,
+    time and detail, the largest step and the unproven intervals; a NaN sample (failed
+    FK) and a sample flagged invalid stay in their own motion."""
+    from planning.certify import pose_sequence_conditions, pose_sequences_conditions
+
+    rng = np.random.default_rng(seed)
+    scene = dataclasses.replace(
+        PROBLEM.scene,
+        spheres=(Sphere(np.array([4.0, 3.0, 575.0]), 6.0, "nerve"),),
+        bone=BoneCylinder(np.array([0.0, 0.0]), 9.0, 601.0, 700.0),
+        fragment=FragmentCylinder(radius_mm=9.0, length_mm=30.0),
+        dock_points_mm=(np.array([0.0, 0.0, 600.0]),) if docked else (),
+    )
+    n = sum(lengths)
+    p = np.array([0.0, 0.0, 590.0]) + rng.normal(0.0, 6.0, (n, 3))
+    rot = Rotation.from_rotvec(rng.normal(0.0, 0.1, (n, 3))).as_matrix()
+    t = rng.random(n).cumsum()
+    valid = rng.random(n) > 0.1
+    p[rng.integers(n)] = np.nan
+    starts = np.cumsum([0, *lengths[:-1]])
+    batched = pose_sequences_conditions(scene, p, rot, t, starts, 10.0, valid)
+    assert len(batched) == len(lengths)
+    for a, k, got in zip(starts, lengths, batched, strict=True):
+        sl = slice(a, a + k)
+        one = pose_sequence_conditions(scene, p[sl], rot[sl], t[sl], 10.0, valid[sl])
+        assert got.conditions == one.conditions
+        assert got.max_point_step_mm == one.max_point_step_mm or (
+            np.isnan(got.max_point_step_mm) and np.isnan(one.max_point_step_mm)
+        )
+        assert np.array_equal(got.unproven_intervals, one.unproven_intervals)
+
+
+def test_batched_sequences_refuse_bad_starts() -> None:
+    from planning.certify import pose_sequences_conditions
+    from planning.errors import InvalidInputError
+
+    p = np.zeros((4, 3)) + np.array([0.0, 0.0, 600.0])
+    rot = np.broadcast_to(np.eye(3), (4, 3, 3))
+    for starts in ([1, 2], [0, 2, 2], [0, 4]):
+        with pytest.raises(InvalidInputError):
+            pose_sequences_conditions(PROBLEM.scene, p, rot, np.arange(4.0), starts)
