@@ -218,12 +218,18 @@ class MotionSettings:
         default a robot plan keeps ``fk_tolerance_mm`` of extra clearance. A manual
         fixator's struts are set to a graduation, which moves the fragment off the
         planned path by up to about one graduation, so by default the fixator plan
-        keeps one graduation. The certificate and the prescription check the real
+        keeps one graduation -- and at least ``fk_tolerance_mm``, since its motion must
+        pass the same certificate (with graduation 0, "no rounding", a buffer of 0 left
+        the smoothed path touching the keep-out zones, the certificate refused it by
+        ~5e-3 mm between samples and the prescription of that attempt alone could take
+        the whole time budget). The certificate and the prescription check the real
         zones.
         """
         if self.clearance_buffer_mm is not None:
             return self.clearance_buffer_mm
-        return self.graduation_mm if self.schedule == "fixator" else self.fk_tolerance_mm
+        if self.schedule == "fixator":
+            return max(self.graduation_mm, self.fk_tolerance_mm)
+        return self.fk_tolerance_mm
 
     def certificate_limits(self) -> CertificateLimits:
         return CertificateLimits(
@@ -445,7 +451,8 @@ class MotionOutcome:
     robot : RobotSchedule or None
         Only for a certified trajectory with ``schedule="robot"``.
     fixator : FixatorSchedule or None
-        With ``schedule="fixator"`` and a smoothed path that passed.
+        With ``schedule="fixator"``, a certified trajectory and a smoothed path that
+        passed.
     settings : MotionSettings
         The settings used (buffer included).
     """
@@ -466,7 +473,10 @@ class MotionOutcome:
         if not self.smoothing.passed:
             out.append("smoothed_path")
         sched = self.settings.schedule
-        if sched == "fixator" and (self.fixator is None or not self.fixator.passed):
+        if sched == "fixator" and (
+            (self.fixator is None and not out)
+            or (self.fixator is not None and not self.fixator.passed)
+        ):
             out.append("schedule")
         if sched == "robot" and self.robot is None and not out:
             out.append("schedule")
@@ -806,7 +816,10 @@ def run_motion(
     fixator = None
     if opts.schedule == "robot" and certificate.passed and smoothing.passed:
         robot = robot_schedule(trajectory, opts.sample_rate_hz)
-    if opts.schedule == "fixator" and smoothing.passed:
+    if opts.schedule == "fixator" and certificate.passed and smoothing.passed:
+        # as the robot's: a prescription only for a certified motion (an uncertified
+        # one is refused whatever its prescription; the order search near the keep-out
+        # zones can take tens of seconds the recovery ladder then lacks)
         deadline = fixator_deadline_s
 
         def fixator_stop() -> bool:

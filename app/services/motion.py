@@ -180,7 +180,8 @@ def motion_result_json(
             schedule = {
                 "kind": "fixator",
                 "usable": False,
-                "reason": "the smoothed path did not pass its validity check",
+                "reason": "no prescription for a motion that did not pass the certificate: "
+                + ", ".join(certificate["failed"]),  # type: ignore[arg-type]
             }
         elif fx.passed:
             schedule = {"usable": True, **fx.as_dict()}

@@ -137,6 +137,34 @@ def test_sample_lower_bound_is_below_the_real_count_and_exact_check_refuses() ->
         run_motion(PROBLEM, pts, rots, ROBOT, max_samples=20)
 
 
+def test_the_fixator_buffer_is_one_graduation_and_at_least_the_fk_tolerance() -> None:
+    """Graduation 0 ("no rounding") must not leave the fixator's motion unbuffered: it
+    passes the same certificate as a robot's (FK within ``fk_tolerance_mm``)."""
+    assert MotionSettings(schedule="fixator").buffer_mm == pytest.approx(0.5)
+    assert MotionSettings(schedule="fixator", graduation_mm=1.0).buffer_mm == pytest.approx(1.0)
+    assert MotionSettings(schedule="fixator", graduation_mm=0.0).buffer_mm == pytest.approx(0.1)
+    tight = MotionSettings(schedule="fixator", graduation_mm=0.0, fk_tolerance_mm=0.3)
+    assert tight.buffer_mm == pytest.approx(0.3)
+    given_mm = MotionSettings(schedule="fixator", graduation_mm=0.0, clearance_buffer_mm=0.0)
+    assert given_mm.buffer_mm == 0.0  # an explicit buffer is kept
+
+
+def test_no_prescription_for_a_motion_the_certificate_refuses() -> None:
+    """As the robot's schedule: a fixator prescription is made only for a certified motion
+    (an uncertified one was given a usable prescription, and its order search could use
+    up the time the recovery needed)."""
+    pts, rots = detour(PROBLEM, 9.5)
+    fixator = MotionSettings(schedule="fixator", compare_fits=False)
+    ok = run_motion(PROBLEM, pts, rots, fixator)
+    assert ok is not None and ok.certificate.passed and ok.fixator is not None
+    # an FK tolerance no fit meets: the certificate refuses, no prescription is made
+    strict = dataclasses.replace(fixator, fk_tolerance_mm=1e-9, clearance_buffer_mm=0.5)
+    out = run_motion(PROBLEM, pts, rots, strict)
+    assert out is not None and not out.certificate.passed
+    assert out.fixator is None and not out.passed
+    assert "fk_position_deviation" in out.failed and "schedule" not in out.failed
+
+
 # ---------------------------------------------------------------------- pipeline
 
 
