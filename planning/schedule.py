@@ -1253,6 +1253,61 @@ def _tracked_points(scene: Scene, path: SmoothPath) -> TrackedPoints:
     )
 
 
+def _stuck_reason(
+    scene: Scene,
+    readings_mm: FloatArray,
+    j_cur: int,
+    cur_mm: FloatArray,
+    costs: _Costs,
+    cfg: FixatorSettings,
+    point_rates: FloatArray,
+) -> str:
+    """Why no setting fits a fresh day: of the struts the next setting along the path
+    changes, the one whose change alone comes closest to fitting, and the rate it still
+    exceeds (first-order estimate, as the candidates are judged)."""
+    ahead = readings_mm[min(j_cur + 1, len(readings_mm) - 1) :]
+    moving = np.max(np.abs(ahead - cur_mm[None, :]), axis=1) > 1e-12
+    if not moving.any():
+        return "the path ahead holds no other setting"
+    nxt = ahead[int(np.argmax(moving))]
+    best: tuple[float, str] | None = None
+    for i in np.flatnonzero(np.abs(nxt - cur_mm) > 1e-12):
+        d = float(abs(nxt[i] - cur_mm[i]))
+        items = [
+            (d * costs.travel[i], cfg.rate_mm_per_day, "the fragment", "mm"),
+            (
+                float(deg_from_rad(d * costs.turn[i])),
+                cfg.rotation_rate_deg_per_day,
+                "its rotation",
+                "deg",
+            ),
+        ]
+        for k, st in enumerate(scene.treatment.structures_at_risk):
+            items.append(
+                (d * costs.points[k, i], float(point_rates[k]), f"structure '{st.name}'", "mm")
+            )
+        cost, limit, what, unit = max(items, key=lambda it: it[0] / it[1])
+        ratio = cost / limit
+        text = (
+            f"the next setting along the path changes strut {i + 1} by {d:g} mm, which alone "
+            f"moves {what} about {cost:.2f} {unit} (its limit {limit:g} {unit} a day)"
+        )
+        if best is None or ratio < best[0]:
+            best = (ratio, text)
+    assert best is not None
+    if best[0] <= 1.0:  # within the estimate: the candidates were refused otherwise
+        return best[1] + "; every setting within the rate returns to one already passed"
+    return best[1] + "; a finer graduation or a higher rate would let it move"
+
+
+def _unvisited(
+    cands: list[tuple[int, FloatArray]], visited: set[bytes], j_cur: int
+) -> list[tuple[int, FloatArray]]:
+    """The candidates that progress along the path (index beyond ``j_cur``) or go to a
+    setting not passed before: progress bounds the loop, so only the others could cycle."""
+    return [c for c in cands if c[0] > j_cur or c[1].tobytes() not in visited]
+
+
 def _round_columns(x: FloatArray, grads_mm: FloatArray) -> FloatArray:
     """Each column of ``x`` ``(D, 6)`` rounded to its own graduation (0: not rounded)."""
     out = np.array(x, dtype=float)
@@ -1283,7 +1338,11 @@ def _prescribe(
     start_mm = target_mm[0].copy()
     start_sizes = g.strut_active_sizes
     cur_mm = start_mm.copy()
-    visited = {cur_mm.tobytes()}  # settings already passed: a candidate never returns to one
+    # settings already passed: a candidate that makes no progress along the path never
+    # returns to one (no cycles); one that does may (a strut whose length along the path
+    # turns back rounds to a setting passed before: clinical_risk, day 17, was refused
+    # with "no setting change fits the day's rate" though its moves fitted it)
+    visited = {cur_mm.tobytes()}
     cur_p, cur_r = path.start.position_mm.copy(), path.start.rotation.copy()
     rate_rad = float(rad_from_deg(cfg.rotation_rate_deg_per_day))
     j_cur = 0
@@ -1360,7 +1419,7 @@ def _prescribe(
         cands = _candidates(
             target_mm, readings, j_cur, cur_mm, costs, budget, k_day - sess_no + 1, cfg, grads
         )
-        cands = [c for c in cands if c[1].tobytes() not in visited]  # never back to a setting
+        cands = _unvisited(cands, visited, j_cur)
         att = _attempt_session(
             scene,
             cur_mm,
@@ -1381,7 +1440,7 @@ def _prescribe(
             cands = _candidates(
                 target_mm, readings, j_cur, cur_mm, costs, budget, k_day, full, grads
             )
-            cands = [c for c in cands if c[1].tobytes() not in visited]
+            cands = _unvisited(cands, visited, j_cur)
             retry = _attempt_session(
                 scene,
                 cur_mm,
@@ -1413,21 +1472,12 @@ def _prescribe(
                 )
                 break
             if fresh:
-                i = int(np.argmin(costs.travel * grads))
-                step = float(grads[i])
-                extra = ""
-                if len(points):
-                    k = int(np.argmax(costs.points[:, i] / point_rates))
-                    st = scene.treatment.structures_at_risk[k]
-                    extra = f" and {st.label} {costs.points[k, i] * step:.2f} mm"
                 notes.append(
                     f"day {day_no}: no setting change fits the day's rate "
                     f"({cfg.rate_mm_per_day:g} mm, {cfg.rotation_rate_deg_per_day:g} deg"
                     + "".join(f", {s.label}" for s in scene.treatment.structures_at_risk)
-                    + f"): the cheapest one-graduation move (strut {i + 1}, "
-                    f"{step:g} mm) moves the fragment about "
-                    f"{costs.travel[i] * step:.2f} mm{extra} and turns it "
-                    f"{float(deg_from_rad(costs.turn[i])) * step:.2f} deg"
+                    + "): "
+                    + _stuck_reason(scene, readings, j_cur, cur_mm, costs, cfg, point_rates)
                 )
                 break
             record((), (), None)  # hold: nothing fits what is left of today

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import re
 
 import numpy as np
 import pytest
@@ -287,7 +288,14 @@ def test_a_rate_below_one_graduation_move_is_refused_saying_why() -> None:
     assert not sch.passed and sch.failure is None
     (note,) = sch.notes
     assert "no setting change fits the day's rate (0.3 mm" in note
-    assert "cheapest one-graduation move (strut" in note
+    # it names the strut the path needs next and what its one move alone exceeds
+    m = re.search(
+        r"the next setting along the path changes strut (\d) by 0.5 mm, which alone moves "
+        r"the fragment about ([0-9.]+) mm \(its limit 0.3 mm a day\)",
+        note,
+    )
+    assert m is not None, note
+    assert float(m.group(2)) > 0.3
     assert sch.max_day_travel_mm <= 0.3  # what was prescribed before it stopped held the rate
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -181,3 +182,34 @@ def test_structures_are_validated() -> None:
         Treatment(structures_at_risk=(NERVE, NERVE))
     with pytest.raises(InvalidInputError, match="six"):
         Treatment(strut_colours=("red",))
+
+
+def test_a_structure_slower_than_one_graduation_is_named_as_what_stops_the_schedule() -> None:
+    """A structure whose rate is below what one graduation of the strut the path needs
+    moves it: the refusal names that strut and that structure (it named the cheapest
+    strut's figures, all within the limits, on clinical_risk)."""
+    path = straight_path(2.0, 1.0)
+    crawl = StructureAtRisk("peroneal nerve", [40.0, 0.0, -30.0], 0.05)
+    sch = fixator_schedule(with_structures(crawl), path, FixatorSettings())
+    assert not sch.passed
+    (note,) = sch.notes
+    m = re.search(
+        r"changes strut (\d) by ([0-9.]+) mm, which alone moves structure 'peroneal nerve' "
+        r"about ([0-9.]+) mm \(its limit 0.05 mm a day\); a finer graduation",
+        note,
+    )
+    assert m is not None, note
+    assert float(m.group(3)) > 0.05
+
+
+def test_progress_along_the_path_may_return_to_a_setting_passed_before() -> None:
+    """No cycles: only a candidate that makes no progress is kept from settings passed
+    before (a strut whose length along the path turns back rounds to an earlier one)."""
+    from planning.schedule import _unvisited
+
+    a, b = np.full(6, 600.0), np.full(6, 600.5)
+    visited = {a.tobytes(), b.tobytes()}
+    fresh = np.full(6, 601.0)
+    kept = _unvisited([(5, a), (3, b), (3, fresh), (4, b)], visited, 3)
+    assert [j for j, _ in kept] == [5, 3, 4]
+    assert kept[1][1] is fresh
