@@ -109,7 +109,7 @@ from planning.fixator import (
     plan_passes,
     plan_session,
 )
-from planning.pose import euler_deg_from_matrix, rotation_angle_rad
+from planning.pose import Pose, euler_deg_from_matrix, rotation_angle_rad
 from planning.robot import HexapodGeometry, StrutSize, jacobian, rod_lengths_mm
 from planning.scene import Scene
 from planning.smoothing import SmoothPath
@@ -1300,12 +1300,49 @@ def _stuck_reason(
     return best[1] + "; a finer graduation or a higher rate would let it move"
 
 
-def _unvisited(
-    cands: list[tuple[int, FloatArray]], visited: set[bytes], j_cur: int
-) -> list[tuple[int, FloatArray]]:
-    """The candidates that progress along the path (index beyond ``j_cur``) or go to a
-    setting not passed before: progress bounds the loop, so only the others could cycle."""
-    return [c for c in cands if c[0] > j_cur or c[1].tobytes() not in visited]
+def _clear_final_setting(
+    scene: Scene,
+    goal_mm: FloatArray,
+    nearest_mm: FloatArray,
+    grads_mm: FloatArray,
+    goal: Pose,
+    rho_mm: float,
+    condition_number_max: float,
+) -> FloatArray:
+    """The final readings: the nearest rounding of the goal's strut lengths when its pose
+    satisfies every state condition, else the valid one of the 64 roundings (each strut
+    down or up to its scale) whose pose is nearest the goal (``|dp| + rho * dtheta``).
+
+    A docked goal sits in contact: rounding every strut to the nearest graduation can put
+    the fragment into the bone (docking_shortening: all six struts 691.82 -> 692.0 mm,
+    0.31 mm deep), a setting no order of turns reaches safely; struts 2, 4, 6 rounded up
+    and 1, 3, 5 down leave it 0.04 mm clear, 0.08 mm from the goal. When no rounding is
+    valid the nearest is kept (the prescription then fails, naming the condition)."""
+    from planning.certify import state_margins
+    from planning.robot import forward_kinematics
+
+    g = scene.geometry
+    if not np.any(grads_mm > 0):
+        return nearest_mm
+    lo = np.where(grads_mm > 0, np.floor(goal_mm / np.where(grads_mm > 0, grads_mm, 1.0)), 0.0)
+    bits = np.array(list(itertools.product((0.0, 1.0), repeat=6)))
+    combos = np.where(grads_mm > 0, (lo + bits) * grads_mm, goal_mm)
+    combos = np.concatenate([nearest_mm[None], np.unique(combos, axis=0)])
+    n = combos.shape[0]
+    fk = forward_kinematics(
+        g, combos, np.repeat(goal.position_mm[None], n, 0), np.repeat(goal.rotation[None], n, 0)
+    )
+    m = state_margins(scene, fk.position_mm, fk.rotation, condition_number_max)
+    valid = np.asarray(fk.converged, dtype=bool).copy()
+    for v in m.values():
+        valid &= np.asarray(v) >= 0.0
+    if valid[0] or not valid.any():
+        return nearest_mm
+    err = np.linalg.norm(fk.position_mm - goal.position_mm, axis=1) + rho_mm * rotation_angle_rad(
+        fk.rotation, np.repeat(goal.rotation[None], n, 0)
+    )
+    err[~valid] = np.inf
+    return np.asarray(combos[int(np.argmin(err))], dtype=float)
 
 
 def _round_columns(x: FloatArray, grads_mm: FloatArray) -> FloatArray:
@@ -1334,14 +1371,16 @@ def _prescribe(
     target_mm = rod_lengths_mm(g, dense.positions_mm, dense.rotations)  # (D, 6)
     grads = _graduations(g, cfg.graduation_mm)
     readings = _round_columns(target_mm, grads)
+    readings[-1] = _clear_final_setting(
+        scene, target_mm[-1], readings[-1], grads, path.goal, rho, condition_number_max
+    )
     final_mm = readings[-1].copy()
     start_mm = target_mm[0].copy()
     start_sizes = g.strut_active_sizes
     cur_mm = start_mm.copy()
-    # settings already passed: a candidate that makes no progress along the path never
-    # returns to one (no cycles); one that does may (a strut whose length along the path
-    # turns back rounds to a setting passed before: clinical_risk, day 17, was refused
-    # with "no setting change fits the day's rate" though its moves fitted it)
+    # settings already passed: a candidate never returns to one (no cycles; letting
+    # progress along the path return to one made rounding chatter turn a strut up and
+    # down on alternate days near a docked goal)
     visited = {cur_mm.tobytes()}
     cur_p, cur_r = path.start.position_mm.copy(), path.start.rotation.copy()
     rate_rad = float(rad_from_deg(cfg.rotation_rate_deg_per_day))
@@ -1419,7 +1458,7 @@ def _prescribe(
         cands = _candidates(
             target_mm, readings, j_cur, cur_mm, costs, budget, k_day - sess_no + 1, cfg, grads
         )
-        cands = _unvisited(cands, visited, j_cur)
+        cands = [c for c in cands if c[1].tobytes() not in visited]  # never back to a setting
         att = _attempt_session(
             scene,
             cur_mm,
@@ -1440,7 +1479,7 @@ def _prescribe(
             cands = _candidates(
                 target_mm, readings, j_cur, cur_mm, costs, budget, k_day, full, grads
             )
-            cands = _unvisited(cands, visited, j_cur)
+            cands = [c for c in cands if c[1].tobytes() not in visited]
             retry = _attempt_session(
                 scene,
                 cur_mm,

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,6 +26,7 @@ from planning.certify import scene_state_margins
 from planning.errors import InvalidInputError
 from planning.fixator import max_min_order, plan_passes, plan_session
 from planning.planners import PostprocessConfig, plan
+from planning.pose import Pose
 from planning.robot import forward_kinematics_path, rod_lengths_mm
 from planning.scene import FragmentCylinder, Sphere, inflated, inflated_problem
 from planning.schedule import (
@@ -312,3 +314,45 @@ def test_a_stop_ends_the_prescription_unusable_saying_where() -> None:
     assert not sch.passed and sch.failure is None  # unsafe nowhere, only unfinished
     assert len(sch.sessions) == 5
     assert any("stopped on day 6, session 1" in n for n in sch.notes)
+
+
+def test_the_final_setting_of_a_docked_goal_is_a_valid_rounding() -> None:
+    """Rounding every strut of a docked goal to its nearest graduation can put the fragment
+    into the bone (docking_shortening: 691.82 -> 692.0 mm each, 0.31 mm deep); the final
+    readings are then the valid rounding nearest the goal, and the nearest one where it is
+    valid (the paper case)."""
+    from app.schemas.case import load_case
+    from app.services.cases import problem_from_case
+    from planning.certify import state_margins
+    from planning.robot import forward_kinematics
+    from planning.schedule import _clear_final_setting
+
+    examples = Path(__file__).resolve().parents[2] / "examples"
+    dock = problem_from_case(load_case(examples / "docking_shortening.json"))
+    grads = np.full(6, 0.5)
+
+    def pose_of(q: np.ndarray, goal: Pose) -> tuple[np.ndarray, np.ndarray, bool]:
+        fk = forward_kinematics(
+            dock.scene.geometry, q[None], goal.position_mm[None], goal.rotation[None]
+        )
+        return fk.position_mm, fk.rotation, bool(fk.converged[0])
+
+    goal = dock.goal
+    q = rod_lengths_mm(dock.scene.geometry, goal.position_mm, goal.rotation)[0]
+    nearest = np.round(q / 0.5) * 0.5
+    p, r, _ = pose_of(nearest, goal)
+    assert state_margins(dock.scene, p, r)["bone_clearance"][0] < -0.1  # into the bone
+    chosen = _clear_final_setting(dock.scene, q, nearest, grads, goal, 10.0, 10.0)
+    assert not np.array_equal(chosen, nearest)
+    assert np.all(np.abs(chosen - q) < 0.5)  # each strut down or up to its scale
+    assert np.allclose(chosen / 0.5, np.round(chosen / 0.5))  # on the scale
+    p, r, ok = pose_of(chosen, goal)
+    m = state_margins(dock.scene, p, r)
+    assert ok and all(float(v[0]) >= 0.0 for v in m.values())
+    assert np.linalg.norm(p[0] - goal.position_mm) < 0.1
+    # a goal whose nearest rounding is valid keeps it
+    paper = PROBLEM
+    qp = rod_lengths_mm(paper.scene.geometry, paper.goal.position_mm, paper.goal.rotation)[0]
+    near_p = np.round(qp / 0.5) * 0.5
+    kept = _clear_final_setting(paper.scene, qp, near_p, grads, paper.goal, 0.0, 10.0)
+    assert np.array_equal(kept, near_p)

@@ -200,16 +200,3 @@ def test_a_structure_slower_than_one_graduation_is_named_as_what_stops_the_sched
     )
     assert m is not None, note
     assert float(m.group(3)) > 0.05
-
-
-def test_progress_along_the_path_may_return_to_a_setting_passed_before() -> None:
-    """No cycles: only a candidate that makes no progress is kept from settings passed
-    before (a strut whose length along the path turns back rounds to an earlier one)."""
-    from planning.schedule import _unvisited
-
-    a, b = np.full(6, 600.0), np.full(6, 600.5)
-    visited = {a.tobytes(), b.tobytes()}
-    fresh = np.full(6, 601.0)
-    kept = _unvisited([(5, a), (3, b), (3, fresh), (4, b)], visited, 3)
-    assert [j for j, _ in kept] == [5, 3, 4]
-    assert kept[1][1] is fresh
