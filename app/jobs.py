@@ -145,7 +145,21 @@ def compute_smoothing(
     from app.services.clinical import clinical_blocks
 
     data.update(clinical_blocks(case, data))  # the track follows the new motion
-    return data, motion_ok(m)
+    # the verdict is this motion's own (the parent's said "certified" for a re-smoothing
+    # that failed, and the page showed it); the parent's attempts planned the waypoints
+    ok = motion_ok(m)
+    failed = list(dict.fromkeys(m["certificate"].get("failed") or []))
+    sched = m.get("schedule")
+    if sched is not None and not sched.get("usable") and "schedule" not in failed:
+        failed.append("schedule")
+    data["verdict"] = "certified" if ok else "not_certified"
+    data["verdict_reason"] = (
+        f"certified (re-smoothed the waypoints of plan seed {parent.get('seed')})"
+        if ok
+        else "motion refused: " + ", ".join(failed)
+    )
+    data["attempts"] = []
+    return data, ok
 
 
 def compute_benchmark(

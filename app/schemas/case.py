@@ -57,7 +57,7 @@ from pydantic import (
     model_validator,
 )
 
-from app.schemas.clinical import ClinicalEntry, DerivationError, derive
+from app.schemas.clinical import MIN_SIZE_MM, ClinicalEntry, DerivationError, derive
 from app.schemas.limits import UntrustedInputError, load_json_bytes, read_bounded
 from planning.errors import PlanningError
 from planning.mesh import MESH_FORMATS, MeshError, TriangleMesh, pose_flag
@@ -79,6 +79,10 @@ from planning.treatment import MAX_STRUCTURES, StructureAtRisk, Treatment
 from planning.validity import StateCheck, StateValidator
 
 MAX_OBSTACLES = 200
+START_DATE_MIN = datetime.date(1900, 1, 1)
+"""Earliest ``start_date`` of a fixator case."""
+START_DATE_MAX = datetime.date(2199, 12, 31)
+"""Latest ``start_date``: every day of the longest prescription (36 500 days) has a date."""
 CONDITION_NUMBER_SINGULAR = 1.0e6
 """A start or goal pose whose Jacobian condition number exceeds this (or is not
 finite) is singular and rejected; it equals the largest ``condition_number_max``
@@ -87,7 +91,7 @@ COORD_LIMIT_MM = 1.0e4  # |coordinate| bound: a case is a few hundred mm across
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Coord = Annotated[float, Field(allow_inf_nan=False, ge=-COORD_LIMIT_MM, le=COORD_LIMIT_MM)]
-PositiveMm = Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=COORD_LIMIT_MM)]
+PositiveMm = Annotated[float, Field(allow_inf_nan=False, ge=MIN_SIZE_MM, le=COORD_LIMIT_MM)]
 NonNegMm = Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=COORD_LIMIT_MM)]
 Vec3 = Annotated[list[Coord], Field(min_length=3, max_length=3)]
 Angle = Annotated[float, Field(allow_inf_nan=False, ge=-360.0, le=360.0)]
@@ -105,8 +109,10 @@ def _above_min(v: float, info: ValidationInfo) -> float:
     assert info.field_name is not None
     lo_name = info.field_name.replace("max", "min")
     lo = info.data.get(lo_name)
-    if lo is not None and not lo < v:
-        raise ValueError(f"{info.field_name} {v} must be above {lo_name} {lo}")
+    if lo is not None and not v - lo >= MIN_SIZE_MM:
+        raise ValueError(
+            f"{info.field_name} {v} must be above {lo_name} {lo} (by at least {MIN_SIZE_MM:g} mm)"
+        )
     return v
 
 
@@ -465,6 +471,19 @@ class CaseSpec(_Strict):
                 return datetime.date.fromisoformat(v)
             except ValueError:
                 raise ValueError(f"start_date {v!r} is not an ISO date (YYYY-MM-DD)") from None
+        return v
+
+    @field_validator("start_date")
+    @classmethod
+    def _plausible_date(cls, v: datetime.date | None) -> datetime.date | None:
+        # every prescription day must have a date (up to 36 500 days after day 0): a
+        # start_date of 9999-12-31 passed and the fixator job then failed with an
+        # OverflowError
+        if v is not None and not START_DATE_MIN <= v <= START_DATE_MAX:
+            raise ValueError(
+                f"start_date {v.isoformat()} is outside [{START_DATE_MIN.isoformat()}, "
+                f"{START_DATE_MAX.isoformat()}]"
+            )
         return v
 
     @field_validator("structures_at_risk")

@@ -47,7 +47,12 @@ Angle90 = Annotated[float, Field(allow_inf_nan=False, gt=-90.0, lt=90.0)]
 Mm = Annotated[float, Field(allow_inf_nan=False, ge=-LIMIT_MM, le=LIMIT_MM)]
 AbsAngle90 = Annotated[float, Field(allow_inf_nan=False, ge=0.0, lt=90.0)]
 AbsMm = Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=LIMIT_MM)]
-PositiveMm = Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=LIMIT_MM)]
+MIN_SIZE_MM = 0.01
+"""Smallest size (radius, length, diameter, rod limit) and extent (max above min) a case may
+give, mm (here and in :mod:`app.schemas.case`): nothing in a reduction is smaller, and a
+fragment or bone of 1e-300 mm passed and made the certificate's geometry divide by zero
+(NaN margins, a full recovery ladder of refusals)."""
+PositiveMm = Annotated[float, Field(allow_inf_nan=False, ge=MIN_SIZE_MM, le=LIMIT_MM)]
 
 
 class _Strict(BaseModel):

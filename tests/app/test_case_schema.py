@@ -64,7 +64,10 @@ def _mutated(path: list[Any], value: Any) -> dict[str, Any]:
 @pytest.mark.parametrize(
     ("path", "value", "field", "limit"),
     [
-        (["obstacles", 0, "radius_mm"], -1.0, "obstacles[0].radius_mm", 0.0),
+        (["obstacles", 0, "radius_mm"], -1.0, "obstacles[0].radius_mm", 0.01),
+        # sizes below 0.01 mm (1e-300 passed and made the certificate divide by zero)
+        (["obstacles", 0, "radius_mm"], 1e-300, "obstacles[0].radius_mm", 0.01),
+        (["robot", "platform_radius_mm"], 1e-300, "robot.platform_radius_mm", 0.01),
         (["obstacles", 0, "safety_margin_mm"], -0.5, "obstacles[0].safety_margin_mm", 0.0),
         (["start", "position_mm"], [1.0, 2.0], "start.position_mm", 3),
         (["goal_tolerance_mm"], 0.0, "goal_tolerance_mm", 0.0),
@@ -80,6 +83,33 @@ def test_out_of_range_values_name_field_value_and_limit(
     match = [p for p in problems if p.field == field]
     assert match, [p.field for p in problems]
     assert match[0].limit == limit
+
+
+def test_a_fragment_or_bone_below_the_smallest_size_is_refused() -> None:
+    """A 1e-300 mm fragment or a bone 1e-300 mm long was stored and its plans ended in NaN
+    margins after a whole recovery ladder: refused at the edge, naming the field."""
+    tiny = _mutated(["fragment"], {"radius_mm": 1e-300, "length_mm": 1e-300})
+    fields = {p.field for p in _problems(tiny)}
+    assert {"fragment.radius_mm", "fragment.length_mm"} <= fields, fields
+    flat = copy.deepcopy(PAPER)
+    flat["bone_cylinder"] = {
+        "center_xy_mm": [0.0, 0.0],
+        "radius_mm": 8.0,
+        "z_min_mm": 0.0,
+        "z_max_mm": 1e-300,
+    }
+    (p,) = [p for p in _problems(flat) if p.field == "bone_cylinder.z_max_mm"]
+    assert "at least 0.01 mm" in p.message
+
+
+@pytest.mark.parametrize("day0", ["9999-12-31", "1800-01-01"])
+def test_a_start_date_without_room_for_a_prescription_is_refused(day0: str) -> None:
+    """Every prescription day must have a date: 9999-12-31 was stored and the fixator job
+    failed with an OverflowError."""
+    problems = _problems({**PAPER, "start_date": day0})
+    (p,) = [p for p in problems if p.field == "start_date"]
+    assert day0 in p.message and "outside" in p.message
+    assert validate_case({**PAPER, "start_date": "2027-03-01"}) is not None
 
 
 def test_non_finite_numbers_are_rejected() -> None:

@@ -135,7 +135,7 @@ def test_a_negative_ring_diameter_is_refused() -> None:
     data = radiographic_case()
     data["clinical"]["frame"]["proximal_ring_diameter_mm"] = -300
     p = _field(problems(data), "clinical.frame.proximal_ring_diameter_mm")
-    assert p["value"] == -300 and p["limit"] == 0.0
+    assert p["value"] == -300 and p["limit"] == 0.01  # MIN_SIZE_MM
 
 
 def test_both_forms_of_one_value_and_an_empty_frame_are_refused() -> None:

@@ -65,5 +65,5 @@ def test_impossible_clinical_entries_are_422_with_field_value_and_limit(
     assert r.status_code == 422
     found = {p["field"]: p for p in r.json()["problems"]}
     assert found["clinical.frame.distal_ring_diameter_mm"]["value"] == -300
-    assert found["clinical.frame.distal_ring_diameter_mm"]["limit"] == 0.0
+    assert found["clinical.frame.distal_ring_diameter_mm"]["limit"] == 0.01
     assert found["clinical.deformity.ap_angulation.deg"]["limit"] == 90.0

@@ -133,7 +133,18 @@ def test_smoothing_is_a_new_derived_certified_record(
     assert derived["schedule"]["usable"] is True
     slower = derived["trajectory"]["t_s"][-1] > parent["trajectory"]["t_s"][-1]
     assert slower  # re-timed at 1.5 mm/s instead of 2
+    assert derived["verdict"] == "certified" and derived["attempts"] == []
     assert client.get(f"{API}/plans/{plan_id}").json() == parent  # the parent is unchanged
+    # the verdict is the re-smoothing's own: a fixator's buffer (one graduation, 0.5 mm)
+    # around a path planned with 0.1 mm fails, and the record said "certified" (the
+    # parent's verdict), which the page showed
+    r = client.post(f"{API}/plans/{plan_id}/smoothing", json={"schedule": "fixator"})
+    jobs.run()
+    failed = client.get(f"{API}/plans/{r.json()['id']}").json()
+    assert failed["ok"] is False and failed["certificate"]["passed"] is False
+    assert failed["verdict"] == "not_certified"
+    assert failed["verdict_reason"].startswith("motion refused: ")
+    assert failed["schedule"]["usable"] is False
 
 
 def test_invalid_options_are_422_and_store_nothing(
