@@ -216,8 +216,13 @@ def run_plan(
     *,
     sessions: sessionmaker[Session],
     time_budget_s: float | None = None,
+    past_deadline: ShouldStop | None = None,
 ) -> str:
     """Claim, run and store one job (plan, smoothing or benchmark); its final state.
+
+    ``past_deadline()`` says the time budget is spent: a pipeline that then stopped
+    itself (verdict ``stopped``) fails the job, retryable, as the budget's alarm does;
+    stopped otherwise (an abort), the job is done and its answer says it stopped.
 
     Returns ``"skipped"`` when the job was not ``queued`` (done elsewhere, or gone):
     that is what makes a job run exactly once among several workers.
@@ -248,6 +253,15 @@ def run_plan(
                 result, ok = compute_smoothing(case_data, parent, options, meshes)
             else:
                 result, ok = compute_benchmark(case_data, options, progress, meshes)
+            if result.get("verdict") == "stopped" and past_deadline is not None and past_deadline():
+                # the pipeline stopped itself at the deadline (a motion was being made):
+                # the job fails and can be retried, as when the alarm ends it (it was
+                # stored "done" with verdict "stopped", and a retry was refused)
+                budget = "" if time_budget_s is None else f" of {time_budget_s:g} s"
+                raise JobTimeout(
+                    f"the job exceeded the planning time budget{budget}: "
+                    f"{result.get('verdict_reason')}"
+                )
     except JobTimeout as err:
         with sessions.begin() as s:
             repo.fail_job(s, job_id=plan_id, error=str(err))
@@ -329,6 +343,7 @@ def execute(
         _Throttled(sessions, job_id),
         sessions=sessions,
         time_budget_s=time_budget_s,
+        past_deadline=lambda: time.monotonic() > deadline,
     )
 
 

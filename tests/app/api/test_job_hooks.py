@@ -59,6 +59,32 @@ def test_run_plan_passes_should_stop_to_the_pipeline(tmp_path: Path, paper: dict
         assert r.status_code == 409
 
 
+def test_a_pipeline_stopped_by_the_time_budget_fails_the_job_retryably(
+    tmp_path: Path, paper: dict[str, Any]
+) -> None:
+    """Past the budget the job fails and says so (README), also when the pipeline stopped
+    itself at the deadline during a motion: it was stored done, verdict "stopped", and
+    its retry was refused (only a failed plan can be retried)."""
+    client, jobs = make_client(tmp_path)
+    with client:
+        plan_id = _queued_plan(client, paper, {"seed": 0, "schedule": "robot"})
+        jobs.ids.clear()
+        sessions = session_factory(make_engine(jobs.url))
+        state = run_plan(
+            plan_id,
+            lambda: True,
+            lambda _f: None,
+            sessions=sessions,
+            time_budget_s=2.0,
+            past_deadline=lambda: True,
+        )
+        assert state == "failed"
+        job = client.get(f"{API}/plans/{plan_id}").json()["job"]
+        assert job["state"] == "failed"
+        assert "exceeded the planning time budget of 2 s" in job["error"]
+        assert client.post(f"{API}/plans/{plan_id}/retry").status_code == 202
+
+
 def test_stored_progress_is_bounded_monotone_and_keeps_stage_reports(
     tmp_path: Path, paper: dict[str, Any]
 ) -> None:
