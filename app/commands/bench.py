@@ -76,17 +76,16 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_INVALID
     planners = args.planners.split(",") if args.planners else list(PLANNER_NAMES)
     unknown = [p for p in planners if p not in PLANNER_NAMES]
-    if unknown:
+    twice = len(set(planners)) != len(planners)  # as the REST body: each planner once
+    if unknown or twice:
+        message = (
+            f"unknown planner(s) {', '.join(unknown)}; expected a subset of "
+            + ",".join(PLANNER_NAMES)
+            if unknown
+            else f"planners must be distinct, got {args.planners}"
+        )
         return report_problems(
-            [
-                {
-                    "field": "--planners",
-                    "message": f"unknown planner(s) {', '.join(unknown)}; expected a subset of "
-                    + ",".join(PLANNER_NAMES),
-                    "value": args.planners,
-                    "limit": None,
-                }
-            ],
+            [{"field": "--planners", "message": message, "value": args.planners, "limit": None}],
             False,
         )
     peers: list[str] = []

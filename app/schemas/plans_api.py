@@ -10,7 +10,15 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, create_model
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    StrictInt,
+    create_model,
+    field_validator,
+)
 
 from app.schemas.api_common import JobState
 from app.schemas.options import PlannerName, PlanOptions
@@ -106,6 +114,14 @@ class BenchmarkRequest(BaseModel):
     repetitions: StrictInt = Field(10, ge=1, le=10_000)
     seed0: StrictInt = Field(0, ge=0, le=2**62)
     raw: StrictBool = Field(False, description="skip the post-processing")
+
+    @field_validator("planners")
+    @classmethod
+    def _distinct(cls, v: list[str] | None) -> list[str] | None:
+        # ["prm", "prm"] ran every seed twice and printed two identical rows
+        if v is not None and len(set(v)) != len(v):
+            raise ValueError(f"planners must be distinct, got {v}")
+        return v
 
 
 class BenchmarkPublic(BaseModel):

@@ -132,3 +132,11 @@ def test_bench_json_and_csv(tmp_path, paper_case_path, capsys):
             assert key in row
         assert 0 <= row["success_rate"] <= 1
     assert out.with_suffix(".csv").read_text().startswith("planner,")
+
+
+def test_bench_refuses_a_planner_named_twice(paper_case_path, capsys):
+    # as the REST body: a planner named twice ran every seed twice (two identical rows)
+    code = main(["bench", str(paper_case_path), "--planners", "prm,prm", "--no-ompl"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "--planners" in err and "distinct" in err and "prm,prm" in err

@@ -268,6 +268,11 @@ def test_benchmark_job_tables(api: tuple[TestClient, Recorder], paper: dict[str,
     assert text.splitlines()[0].startswith("planner")
     big = client.post(f"{API}/cases/{case_id}/benchmarks", json={"repetitions": 101})
     assert big.status_code == 422 and big.json()["problems"][0]["limit"] == 100
+    # a planner named twice ran every seed twice and printed two identical rows
+    twice = client.post(f"{API}/cases/{case_id}/benchmarks", json={"planners": ["prm", "prm"]})
+    assert twice.status_code == 422
+    (problem,) = twice.json()["problems"]
+    assert problem["field"] == "planners" and "distinct" in problem["message"]
 
 
 def test_local_pool_survives_a_killed_worker(tmp_path: Path, paper: dict[str, Any]) -> None:
