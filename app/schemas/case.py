@@ -605,6 +605,10 @@ def _with_clinical_derivation(data: dict[str, Any]) -> dict[str, Any]:
             "low_mm": [float(x) for x in ends.min(axis=0) - DERIVED_WORKSPACE_MARGIN_MM],
             "high_mm": [float(x) for x in ends.max(axis=0) + DERIVED_WORKSPACE_MARGIN_MM],
         }
+    elif "workspace" not in out:
+        # no derivation: the clinical entry's (or the robot's) own problem says why; a
+        # "workspace: Field required" beside it named a field the clinician never types
+        out["workspace"] = {"low_mm": [-1.0, -1.0, -1.0], "high_mm": [1.0, 1.0, 1.0]}
     return out
 
 

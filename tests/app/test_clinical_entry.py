@@ -136,6 +136,8 @@ def test_a_negative_ring_diameter_is_refused() -> None:
     data["clinical"]["frame"]["proximal_ring_diameter_mm"] = -300
     p = _field(problems(data), "clinical.frame.proximal_ring_diameter_mm")
     assert p["value"] == -300 and p["limit"] == 0.01  # MIN_SIZE_MM
+    # only the clinician's own field: the workspace (derived, never typed) is not named
+    assert [q["field"] for q in problems(data)] == ["clinical.frame.proximal_ring_diameter_mm"]
 
 
 def test_both_forms_of_one_value_and_an_empty_frame_are_refused() -> None:
