@@ -58,6 +58,8 @@ MAX_MESH_BYTES = 10_000_000
 """Largest mesh file accepted (bytes)."""
 MAX_MESH_TRIANGLES = 100_000
 """Most triangles accepted in one mesh."""
+MAX_MESH_COORD_MM = 1.0e4
+"""Largest ``|coordinate|`` of a mesh vertex, mm (a case's coordinates have the same bound)."""
 MIN_VOLUME_MM3 = 1e-3
 """A mesh must enclose more than this volume (mm^3)."""
 MESH_FORMATS = ("stl", "ply", "obj")
@@ -248,6 +250,16 @@ def load_mesh(
     if not np.all(np.isfinite(v)):
         bad = int(np.count_nonzero(~np.isfinite(v).all(axis=1)))
         raise MeshError(field_name, f"{bad} mesh vertices are NaN or infinite", bad, 0)
+    far = float(np.max(np.abs(v), initial=0.0))
+    if far > MAX_MESH_COORD_MM:
+        # 1e308 passed as finite and overflowed in the geometry ("degenerate geometry")
+        raise MeshError(
+            field_name,
+            f"a mesh vertex coordinate is {far:.6g} mm, beyond the {MAX_MESH_COORD_MM:g} mm "
+            "allowed (coordinates are mm in the base frame)",
+            far,
+            MAX_MESH_COORD_MM,
+        )
     tm.merge_vertices()
     tri = np.asarray(tm.triangles, dtype=float)
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)

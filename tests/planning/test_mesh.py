@@ -80,6 +80,20 @@ def test_open_degenerate_and_nan_meshes_are_refused() -> None:
     assert "NaN" in e.message or "cannot be read" in e.message
 
 
+def test_a_mesh_beyond_the_coordinate_bound_is_refused_naming_it() -> None:
+    """1e308 mm coordinates are finite: they passed and overflowed in the geometry
+    ("degenerate geometry", no limit named); the coordinate bound is a case's."""
+    far = CYL.copy()
+    far.vertices = far.vertices * 1e300
+    e = _refusal(far.export(file_type="obj").encode(), "obj")
+    assert e.limit == M.MAX_MESH_COORD_MM and e.value > M.MAX_MESH_COORD_MM
+    assert "beyond" in e.message
+    # within the bound: a 5 m tall cylinder loads
+    tall = CYL.copy()
+    tall.vertices = tall.vertices * 50.0
+    assert M.load_mesh(tall.export(file_type="stl"), "stl").bounds_mm is not None
+
+
 def test_inward_winding_is_turned_out_and_pose_flag() -> None:
     inv = CYL.copy()
     inv.invert()
