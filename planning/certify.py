@@ -752,17 +752,9 @@ def pose_sequence_conditions(
         component (e.g. ``"rod 1 vs sphere 2 'nerve'"``) and says ``"between samples"``
         when the interval bound is the worse figure.
     """
-    pos, rot = _as_poses(positions_mm, rotations)
-    t = np.asarray(t, dtype=float).reshape(-1)
-    n = pos.shape[0]
-    if t.shape[0] != n or n < 1:
-        raise InvalidInputError(
-            f"pose sequence needs matching positions, rotations and labels, got {n}, "
-            f"{rot.shape[0]}, {t.shape[0]}"
-        )
-    ok = np.ones(n, dtype=bool) if valid is None else np.asarray(valid, dtype=bool).reshape(-1)
-    comps = _state_components(scene, np.nan_to_num(pos, nan=1e6), rot, condition_number_max)
-    return _judge_sequence(scene, comps, pos, rot, t, ok)
+    return pose_sequences_conditions(
+        scene, positions_mm, rotations, t, np.zeros(1, dtype=int), condition_number_max, valid
+    )[0]
 
 
 def pose_sequences_conditions(
