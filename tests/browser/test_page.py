@@ -109,7 +109,10 @@ def test_refused_entries_shown_at_their_fields(open_page: Any, server: Server) -
     page.click("#plan-button")
     radius_error = page.locator('.field-error[data-for-field="obstacles[0].radius_mm"]')
     radius_error.wait_for()
-    assert "greater than 0" in radius_error.inner_text() and "value -1" in radius_error.inner_text()
+    assert (
+        "greater than or equal to 0.01" in radius_error.inner_text()
+        and "value -1" in radius_error.inner_text()
+    )
     radius = page.locator('[data-field="obstacles[0].radius_mm"]')
     assert radius.get_attribute("aria-invalid") == "true"
     assert radius_error.get_attribute("id") in radius.get_attribute("aria-describedby")
