@@ -26,6 +26,8 @@ from app.routes import api_router, followups, pages
 from app.routes import health as health_routes
 from app.schemas.case import CaseSpec
 from app.schemas.kinematics_api import ForwardRequest, InverseRequest
+from app.schemas.options import PlanOptions
+from app.schemas.plans_api import BenchmarkRequest
 from planning.mesh import MAX_MESH_BYTES
 
 log = logging.getLogger("hexaplan.api")
@@ -195,7 +197,10 @@ def create_app(settings: Settings, dispatcher: Dispatcher | None = None) -> Fast
                 routes=app.routes,
             )
             components = schema.setdefault("components", {}).setdefault("schemas", {})
-            for model in (CaseSpec, InverseRequest, ForwardRequest):  # strictly parsed bodies
+            # strictly parsed bodies, and those whose integer bounds FastAPI's OpenAPI model
+            # turns into floats (seed <= 2**63 - 1 printed as 9.223372036854776e18, which
+            # reads as 2**63: a value the schema allowed was refused)
+            for model in (CaseSpec, InverseRequest, ForwardRequest, PlanOptions, BenchmarkRequest):
                 body = model.model_json_schema(ref_template="#/components/schemas/{model}")
                 components.update(body.pop("$defs", {}))
                 components[model.__name__] = body

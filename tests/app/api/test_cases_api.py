@@ -170,6 +170,11 @@ def test_openapi_documents_the_paper_case(api: tuple[TestClient, Recorder]) -> N
     assert example["start"]["euler_deg"] == [12.0, 15.0, 10.0]
     assert "CaseSpec" in spec["components"]["schemas"]
     assert {"201", "422", "413", "401"} <= set(post["responses"])
+    # integer bounds stay exact integers (2**63 - 1 was printed as a float, 2**63)
+    schemas = spec["components"]["schemas"]
+    seed = schemas["PlanOptions"]["properties"]["seed"]
+    assert seed["maximum"] == 2**63 - 1 and isinstance(seed["maximum"], int)
+    assert schemas["BenchmarkRequest"]["properties"]["seed0"]["maximum"] == 2**62
 
 
 def test_degenerate_robots_are_422_not_500(
