@@ -127,6 +127,7 @@ def compute_smoothing(
     from app.services.cases import problem_from_case
     from app.services.motion import motion_json, motion_ok
     from app.services.planning import failed_motion_json
+    from planning.pipeline import Verdict
     from planning.pose import matrix_from_euler_deg
 
     case = _case(case_data, meshes)
@@ -152,7 +153,7 @@ def compute_smoothing(
     sched = m.get("schedule")
     if sched is not None and not sched.get("usable") and "schedule" not in failed:
         failed.append("schedule")
-    data["verdict"] = "certified" if ok else "not_certified"
+    data["verdict"] = (Verdict.CERTIFIED if ok else Verdict.NOT_CERTIFIED).value
     data["verdict_reason"] = (
         f"certified (re-smoothed the waypoints of plan seed {parent.get('seed')})"
         if ok

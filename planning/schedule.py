@@ -96,7 +96,7 @@ from typing import Any
 
 import numpy as np
 
-from planning.certify import DEFAULT_CONDITION_NUMBER_MAX, StateMargins
+from planning.certify import DEFAULT_CONDITION_NUMBER_MAX, StateMargins, state_margins
 from planning.errors import InvalidInputError
 from planning.fixator import (
     DEFAULT_RESOLUTION_MM,
@@ -110,7 +110,13 @@ from planning.fixator import (
     plan_session,
 )
 from planning.pose import Pose, euler_deg_from_matrix, rotation_angle_rad
-from planning.robot import HexapodGeometry, StrutSize, jacobian, rod_lengths_mm
+from planning.robot import (
+    HexapodGeometry,
+    StrutSize,
+    forward_kinematics,
+    jacobian,
+    rod_lengths_mm,
+)
 from planning.scene import Scene
 from planning.smoothing import SmoothPath
 from planning.trajectory import RodTrajectory
@@ -1318,15 +1324,11 @@ def _clear_final_setting(
     0.31 mm deep), a setting no order of turns reaches safely; struts 2, 4, 6 rounded up
     and 1, 3, 5 down leave it 0.04 mm clear, 0.08 mm from the goal. When no rounding is
     valid the nearest is kept (the prescription then fails, naming the condition)."""
-    from planning.certify import state_margins
-    from planning.robot import forward_kinematics
-
     g = scene.geometry
     if not np.any(grads_mm > 0):
         return nearest_mm
     lo = np.where(grads_mm > 0, np.floor(goal_mm / np.where(grads_mm > 0, grads_mm, 1.0)), 0.0)
-    bits = np.array(list(itertools.product((0.0, 1.0), repeat=6)))
-    combos = np.where(grads_mm > 0, (lo + bits) * grads_mm, goal_mm)
+    combos = np.where(grads_mm > 0, (lo + _FLOOR_CEIL) * grads_mm, goal_mm)
     combos = np.concatenate([nearest_mm[None], np.unique(combos, axis=0)])
     n = combos.shape[0]
     fk = forward_kinematics(
