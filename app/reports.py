@@ -140,4 +140,6 @@ def prescription_text(schedule: dict[str, Any]) -> str | None:
     if schedule.get("duration_set_by"):
         foot.append(f"Duration set by {schedule['duration_set_by']}.")
     foot += [w["message"] for w in schedule.get("swaps") or []]
+    if schedule.get("final_readings_note"):
+        foot.append(f"Final readings: {schedule['final_readings_note']}.")
     return "\n".join(lines + (["", *foot] if foot else [])) + "\n"

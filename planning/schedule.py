@@ -42,9 +42,17 @@ a multiple of ``graduation_mm``).
   ``resolution_mm`` (default 0.05 mm; strut steps sized from the Jacobian,
   refined if the bound is missed), so the certificate's between-sample bound
   costs at most half of that in margin.
-* The last setting is the goal's lengths rounded to the graduation; the final
-  pose error this leaves is reported and flagged when above
+* The last setting is the goal's lengths rounded to the graduation (the valid
+  rounding nearest the goal when the nearest is not valid, :func:`_clear_final_setting`);
+  the final pose error this leaves is reported and flagged when above
   ``final_position_tolerance_mm`` / ``final_rotation_tolerance_deg``.
+* Endgame: when no safe order leads on and every strut is within one graduation of
+  the goal's rounding (a docked goal: the settings there are just clear or in the
+  bone, and one strut's turn tilts the fragment), the settings next to the goal are
+  searched breadth first by single-strut moves (:func:`_endgame`), and the
+  prescription ends at the setting nearest the goal, valid and within the final
+  tolerance, that they reach (``final_readings_note`` says so when it is not the
+  nearest valid rounding); only when none is reached does it fail.
 * Every reading outside the strut range is flagged with its day and session.
 
 Structures at risk (:mod:`planning.treatment`, from ``scene.treatment``)
@@ -545,6 +553,9 @@ class FixatorSchedule:
     position_tolerance_mm : float or None
         The final position tolerance applied (``None``: the settings'); with strut sizes
         and no explicit tolerance, one graduation of the coarsest active scale.
+    final_readings_note : str
+        Why the last settings are what they are when the search next to the goal chose
+        them (:func:`_endgame`; JSON ``final_readings_note``, ``None`` otherwise).
     """
 
     settings: FixatorSettings
@@ -570,6 +581,7 @@ class FixatorSchedule:
     strut_sizes: tuple[StrutSize, ...] = ()
     start_strut_sizes: tuple[str, ...] = ()
     position_tolerance_mm: float | None = None
+    final_readings_note: str = ""
 
     @property
     def max_day_travel_mm(self) -> float:
@@ -714,6 +726,7 @@ class FixatorSchedule:
             ),
             "final_rotation_tolerance_deg": s.final_rotation_tolerance_deg,
             "final_error_flagged": self.final_error_flagged,
+            "final_readings_note": self.final_readings_note or None,
             "flags": [f.as_dict() for f in self.flags],
             "state_worst_margins": {k: _num(v, 6) for k, v in self.state_worst_margins.items()},
             "failure": None if self.failure is None else self.failure.as_dict(),
@@ -1347,12 +1360,185 @@ def _clear_final_setting(
     return np.asarray(combos[int(np.argmin(err))], dtype=float)
 
 
+_ENDGAME_MAX_MOVES = 600
+"""Most single-strut moves the endgame search (:func:`_endgame`) checks (docking_shortening,
+default settings: 45)."""
+
+
+@dataclass(frozen=True)
+class _Endgame:
+    """The endgame's way to the final readings: the readings after each single-strut
+    move, in order (empty: the current readings are final), and why they are final."""
+
+    states: tuple[FloatArray, ...]
+    final_mm: FloatArray
+    note: str
+    moves_checked: int
+
+
+def _endgame(
+    scene: Scene,
+    cur_mm: FloatArray,
+    cur_p: FloatArray,
+    cur_r: FloatArray,
+    goal_mm: FloatArray,
+    final_mm: FloatArray,
+    grads_mm: FloatArray,
+    goal: Pose,
+    rho_mm: float,
+    pos_tol_mm: float,
+    rot_tol_deg: float,
+    condition_number_max: float,
+    cfg: FixatorSettings,
+) -> _Endgame | None:
+    """The readings to end at, and single-strut moves that reach them, when the
+    prescription is stuck next to the goal (no safe order towards ``final_mm``).
+
+    A docked goal sits in contact, and a single strut's turn tilts the fragment: near the
+    goal the settings on the scale are either just clear or in the bone, and the final
+    readings nearest the goal (:func:`_clear_final_setting`) may have no neighbour on the
+    scale from which one strut's turn reaches them without an edge entering the bone
+    (docking_shortening: none of the six). Any setting whose pose is valid and within the
+    final tolerance (``pos_tol_mm``, ``rot_tol_deg`` from the goal) is an acceptable end.
+
+    Applies when every strut is within one graduation of the goal's rounding down or up.
+    The settings are the lattice of each strut's reading down and up from the goal and
+    its current one (at most 3 ** 6); every single-strut move between neighbours (one
+    step on one strut) is checked as :func:`planning.fixator.plan_session` checks any,
+    breadth first from the current readings (at most :data:`_ENDGAME_MAX_MOVES`). Of the
+    acceptable settings reached, the one nearest the goal (``|dp| + rho * dtheta``, then
+    the fewest moves) is the end; the moves are those of the breadth-first tree (the
+    prescription packs them into sessions and checks each session's order again).
+    ``None`` when it does not apply or no acceptable setting is reached."""
+    if not np.all(grads_mm > 0):
+        return None
+    lo = np.floor(goal_mm / grads_mm) * grads_mm
+    hi = lo + grads_mm
+    if np.any(cur_mm < lo - grads_mm - 1e-9) or np.any(cur_mm > hi + grads_mm + 1e-9):
+        return None
+    vals = [np.unique(np.array([lo[i], hi[i], cur_mm[i]])) for i in range(6)]
+    g = scene.geometry
+    grid = np.array(list(itertools.product(*vals)), dtype=float)  # (M, 6)
+    m = grid.shape[0]
+    fk = forward_kinematics(
+        g, grid, np.repeat(goal.position_mm[None], m, 0), np.repeat(goal.rotation[None], m, 0)
+    )
+    margins = state_margins(scene, fk.position_mm, fk.rotation, condition_number_max)
+    ok = np.asarray(fk.converged, dtype=bool).copy()
+    for v in margins.values():
+        ok &= np.asarray(v) >= 0.0
+    turn = rotation_angle_rad(fk.rotation, np.repeat(goal.rotation[None], m, 0))
+    pos_err = np.linalg.norm(fk.position_mm - goal.position_mm, axis=1)
+    ok &= (pos_err <= pos_tol_mm) & (deg_from_rad(turn) <= rot_tol_deg)
+    err = pos_err + rho_mm * turn
+    acceptable = {grid[k].tobytes(): float(err[k]) for k in np.flatnonzero(ok)}
+    if not acceptable:
+        return None
+    index = [{float(x): k for k, x in enumerate(v)} for v in vals]
+    start = tuple(int(index[i][float(cur_mm[i])]) for i in range(6))
+    parent: dict[tuple[int, ...], tuple[int, ...] | None] = {start: None}
+    pose = {start: (cur_p, cur_r)}
+    depth = {start: 0}
+    queue = [start]
+    checked = 0
+    while queue and checked < _ENDGAME_MAX_MOVES:
+        node = queue.pop(0)
+        here = np.array([vals[i][node[i]] for i in range(6)])
+        for i in range(6):
+            for step in (-1, 1):
+                k = node[i] + step
+                if not 0 <= k < len(vals[i]):
+                    continue
+                nxt = (*node[:i], k, *node[i + 1 :])
+                if nxt in parent or checked >= _ENDGAME_MAX_MOVES:
+                    continue
+                there = here.copy()
+                there[i] = vals[i][k]
+                plan = plan_session(
+                    scene,
+                    here,
+                    there,
+                    *pose[node],
+                    condition_number_max,
+                    cfg.strut_step_mm,
+                    cfg.resolution_mm,
+                )
+                checked += plan.n_moves_checked
+                if plan.passed:
+                    parent[nxt] = node
+                    pose[nxt] = (plan.end_position_mm, plan.end_rotation)
+                    depth[nxt] = depth[node] + 1
+                    queue.append(nxt)
+
+    def readings(node: tuple[int, ...]) -> FloatArray:
+        return np.array([vals[i][node[i]] for i in range(6)], dtype=float)
+
+    reached = [n for n in parent if readings(n).tobytes() in acceptable]
+    if not reached:
+        return None
+    best = min(reached, key=lambda n: (acceptable[readings(n).tobytes()], depth[n]))
+    chain: list[FloatArray] = []
+    back: tuple[int, ...] | None = best
+    while back is not None and back != start:
+        chain.append(readings(back))
+        back = parent[back]
+    chain.reverse()
+    end = readings(best)
+    k_end = int(np.flatnonzero((grid == end[None]).all(axis=1))[0])
+    fmt = "-".join(f"{x:g}" for x in final_mm)
+    if np.array_equal(end, final_mm):
+        note = (
+            f"the last {len(chain)} single-strut turns to the final readings ({fmt} mm) were "
+            "found by a search of the settings next to the goal (the path's roundings "
+            "had no safe order)"
+        )
+    else:
+        note = (
+            f"the final readings nearest the goal ({fmt} mm) cannot be reached by "
+            "single-strut turns without violating a condition; the prescription ends at "
+            f"{'-'.join(f'{x:g}' for x in end)} mm, {pos_err[k_end]:.3f} mm / "
+            f"{float(deg_from_rad(turn[k_end])):.3f} deg from the goal (within the final "
+            f"tolerance {pos_tol_mm:g} mm / {rot_tol_deg:g} deg)"
+        )
+    return _Endgame(tuple(chain), end, note, checked)
+
+
 def _round_columns(x: FloatArray, grads_mm: FloatArray) -> FloatArray:
     """Each column of ``x`` ``(D, 6)`` rounded to its own graduation (0: not rounded)."""
     out = np.array(x, dtype=float)
     for i in range(out.shape[1]):
         out[:, i] = _round_to(out[:, i], float(grads_mm[i]))
     return out
+
+
+def _position_tolerance_mm(
+    cfg: FixatorSettings, geometry: HexapodGeometry, grads_mm: FloatArray
+) -> float:
+    """The final position tolerance in effect: the settings', and with strut sizes and no
+    explicit tolerance at least one graduation of the coarsest active scale."""
+    tol = cfg.position_tolerance_mm
+    if cfg.final_position_tolerance_mm is None and geometry.strut_sizes:
+        tol = max(tol, float(np.max(grads_mm)))
+    return tol
+
+
+def _endgame_candidates(
+    cur_mm: FloatArray, left: list[FloatArray], j_end: int
+) -> list[tuple[int, FloatArray]]:
+    """The endgame's next sessions to try, longest first: the readings after the first
+    ``k`` of its moves still to turn, for every ``k`` up to the first repeat of a strut
+    (a session turns each strut once)."""
+    out: list[tuple[int, FloatArray]] = []
+    moved: set[int] = set()
+    prev = cur_mm
+    for q in left:
+        changed = {int(i) for i in np.flatnonzero(np.abs(q - prev) > 1e-12)}
+        if moved & changed:
+            break
+        moved |= changed
+        out.append((j_end, q))
+        prev = q
+    return out[::-1]
 
 
 def _prescribe(
@@ -1398,6 +1584,10 @@ def _prescribe(
     moves_checked = 0
     failure: FixatorFailure | None = None
     day_no, sess_no = 1, 1
+    endgame: _Endgame | None = None  # the settings next to the goal, once searched
+    endgame_tried = False
+    endgame_left: list[FloatArray] = []
+    final_note = ""
 
     def new_day() -> _Day:
         return _Day(cfg.rate_mm_per_day, rate_rad, point_rates.copy())
@@ -1457,10 +1647,13 @@ def _prescribe(
             and bool(np.all(budget.points_mm >= point_rates))
         )
         costs = _strut_costs(scene, cur_p, cur_r, rho, points)
-        cands = _candidates(
-            target_mm, readings, j_cur, cur_mm, costs, budget, k_day - sess_no + 1, cfg, grads
-        )
-        cands = [c for c in cands if c[1].tobytes() not in visited]  # never back to a setting
+        if endgame is not None:
+            cands = _endgame_candidates(cur_mm, endgame_left, len(target_mm) - 1)
+        else:
+            cands = _candidates(
+                target_mm, readings, j_cur, cur_mm, costs, budget, k_day - sess_no + 1, cfg, grads
+            )
+            cands = [c for c in cands if c[1].tobytes() not in visited]  # never back
         att = _attempt_session(
             scene,
             cur_mm,
@@ -1474,7 +1667,13 @@ def _prescribe(
             points,
         )
         moves_checked += att.moves_checked
-        if att.chosen is None and att.first_bad is None and fresh and cfg.pace_fraction < 1.0:
+        if (
+            endgame is None
+            and att.chosen is None
+            and att.first_bad is None
+            and fresh
+            and cfg.pace_fraction < 1.0
+        ):
             # nothing passes the estimate's headroom on a fresh day: let the exact check
             # decide on the full day (a one-graduation move just under a slow rate)
             full = dataclasses.replace(cfg, pace_fraction=1.0)
@@ -1499,6 +1698,30 @@ def _prescribe(
                 att = retry
         chosen, first_bad, over_budget = att.chosen, att.first_bad, att.over_budget
         if chosen is None:
+            if first_bad is not None and not over_budget and not endgame_tried:
+                # stuck next to the goal: search the settings there (module docstring)
+                endgame_tried = True
+                endgame = _endgame(
+                    scene,
+                    cur_mm,
+                    cur_p,
+                    cur_r,
+                    target_mm[-1],
+                    final_mm,
+                    grads,
+                    path.goal,
+                    rho,
+                    _position_tolerance_mm(cfg, g, grads),
+                    cfg.final_rotation_tolerance_deg,
+                    condition_number_max,
+                    cfg,
+                )
+                if endgame is not None:
+                    moves_checked += endgame.moves_checked
+                    final_mm = endgame.final_mm.copy()
+                    endgame_left = list(endgame.states)
+                    final_note = endgame.note
+                    continue  # the same session, now towards the endgame's readings
             if first_bad is not None and not over_budget:
                 failure = _failure_message(day_no, sess_no, first_bad)
                 break
@@ -1552,6 +1775,9 @@ def _prescribe(
                     worst[name] = min(worst.get(name, float("inf")), v)
             cur_mm = q.copy()
             visited.add(cur_mm.tobytes())
+            if endgame is not None:  # the endgame's moves this session turned
+                done_at = [k for k, x in enumerate(endgame_left) if np.array_equal(x, q)]
+                endgame_left = endgame_left[done_at[0] + 1 :] if done_at else endgame_left
             cur_p, cur_r = plan.end_position_mm.copy(), plan.end_rotation.copy()
             j_cur = max(j_cur, j_new)
             budget.travel_mm -= plan.travel_mm
@@ -1570,9 +1796,7 @@ def _prescribe(
     reached = np.allclose(cur_mm, final_mm, rtol=0.0, atol=1e-9)
     if not reached and failure is None and not notes:
         notes.append("the goal readings were not reached")
-    pos_tol = cfg.position_tolerance_mm
-    if cfg.final_position_tolerance_mm is None and g.strut_sizes:
-        pos_tol = max(pos_tol, float(np.max(grads)))  # one graduation of the coarsest scale
+    pos_tol = _position_tolerance_mm(cfg, g, grads)
     flagged = fin_mm > pos_tol or fin_deg > cfg.final_rotation_tolerance_deg
     if flagged and reached:
         notes.append(
@@ -1621,4 +1845,5 @@ def _prescribe(
         strut_sizes=g.strut_sizes,
         start_strut_sizes=tuple(g.strut_sizes[k].name for k in start_sizes),
         position_tolerance_mm=pos_tol,
+        final_readings_note=final_note,
     )

@@ -142,6 +142,7 @@ export function scheduleSummary(plan) {
     add("strut graduation", `${num(s.graduation_mm, 3)} mm`);
     add("worst clearance", `${num(s.worst_clearance_mm, 3)} mm over every single-strut move`);
     add("final error", `${num(s.final_position_error_mm, 3)} mm, ${num(s.final_rotation_error_deg, 3)}°${s.final_error_flagged ? " (FLAGGED)" : ""}`);
+    if (s.final_readings_note) add("final readings", String(s.final_readings_note));
     if (s.duration_set_by) add("duration set by", String(s.duration_set_by));
     if (s.start_date) add("dates", `${s.start_date} (mounting, day 0) to ${s.end_date || "—"}`);
   }
@@ -188,6 +189,7 @@ export function renderPrintView(plan, caseRecord, extra = []) {
       `${num(s.rate_mm_per_day, 3)} mm/day, strut graduation ${num(s.graduation_mm, 3)} mm`);
     if (s.start_date) add("Dates", `day 0 (readings as mounted) ${s.start_date}, last day ${s.end_date || "—"}`);
     if (s.duration_set_by) add("Pace set by", String(s.duration_set_by));
+    if (s.final_readings_note) add("Final readings", String(s.final_readings_note));
     for (const [k, val] of extra) add(k, val);
     add("Instructions", "Each session, turn the struts one at a time in the order given, each to its reading. " +
       "Day 0 gives the readings as mounted.");
