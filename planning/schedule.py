@@ -104,7 +104,12 @@ from typing import Any
 
 import numpy as np
 
-from planning.certify import DEFAULT_CONDITION_NUMBER_MAX, StateMargins, state_margins
+from planning.certify import (
+    DEFAULT_CONDITION_NUMBER_MAX,
+    STATE_UNITS,
+    StateMargins,
+    state_margins,
+)
 from planning.errors import InvalidInputError
 from planning.fixator import (
     DEFAULT_RESOLUTION_MM,
@@ -529,7 +534,8 @@ class FixatorSchedule:
     worst_clearance_mm : float
         Over every move of the prescription.
     state_worst_margins : dict of float
-        Every condition's worst margin over every move (its own unit).
+        Every condition's worst margin over every move (its own unit; JSON
+        ``state_worst_margin_units`` names each, :data:`planning.certify.STATE_UNITS`).
     final_position_error_mm, final_rotation_error_deg : float
         Actual final pose against the goal (rounding residual).
     final_error_flagged : bool
@@ -729,6 +735,9 @@ class FixatorSchedule:
             "final_readings_note": self.final_readings_note or None,
             "flags": [f.as_dict() for f in self.flags],
             "state_worst_margins": {k: _num(v, 6) for k, v in self.state_worst_margins.items()},
+            "state_worst_margin_units": {
+                k: STATE_UNITS.get(k, "") for k in self.state_worst_margins
+            },
             "failure": None if self.failure is None else self.failure.as_dict(),
             "moves_checked": self.moves_checked,
             "passed": self.passed,

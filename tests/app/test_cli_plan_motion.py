@@ -102,6 +102,10 @@ def test_paper_case_fixator_prescription(
     assert sched["usable"] is True and sched["kind"] == "fixator"
     # ... so the rounded strut settings stay clear of the real keep-out sphere
     assert sched["state_worst_margins"]["obstacle_clearance"] >= 0.0
+    units = sched["state_worst_margin_units"]  # every margin says its unit
+    assert set(units) == set(sched["state_worst_margins"])
+    assert units["obstacle_clearance"] == "mm" and units["hinge_angle"] == "deg"
+    assert all(units.values())
     assert sched["total_days"] >= int(np.floor(data["smoothed"]["path_length_mm"]))
     assert sched["max_day_travel_mm"] <= 1.0 + 1e-9
     assert sched["flags"] == []
