@@ -13,7 +13,7 @@ from app.deps import SessionDep, SettingsDep
 from app.errors import ApiError
 from app.models import Case
 from app.schemas.api_common import error_responses, json_body, paper_case
-from app.schemas.case import mesh_warnings
+from app.schemas.case import FieldProblem, mesh_warnings
 from app.schemas.cases_api import CaseList, CasePublic
 from app.services.meshes import db_mesh_source
 from app.services.records import case_public, parse_case
@@ -29,6 +29,64 @@ async def _case_data(
 ) -> dict[str, Any]:
     case = parse_case(await request.body(), settings.max_obstacles, db_mesh_source(session))
     return case.model_dump(mode="json")
+
+
+def check_follow_up(session: SessionDep, data: dict[str, Any], case_id: str | None) -> None:
+    """A ``follow_up`` block is the record of ``POST /plans/{id}/follow-ups``: a new case
+    cannot carry one, and an edited version keeps it only while it names a plan of this
+    case made from that case version (422 naming the field, the value and what it must be).
+    """
+    block = data.get("follow_up")
+    if block is None:
+        return
+    plan_id = block.get("previous_plan_id")
+    if case_id is None:
+        raise ApiError(
+            422,
+            "a new case cannot carry a follow_up block",
+            [
+                FieldProblem(
+                    field="follow_up",
+                    message="set by POST /plans/{id}/follow-ups on the plan's case; omit it "
+                    "to store this case as a new one",
+                    value=f"previous_plan_id {plan_id}",
+                    limit="absent",
+                )
+            ],
+        )
+    job = repo.get_job(session, job_id=str(plan_id), kinds=("plan",))
+    version = (
+        None if job is None else repo.get_version_by_pk(session, version_id=job.case_version_id)
+    )
+    if job is None or job.case_id != case_id:
+        raise ApiError(
+            422,
+            f"follow_up.previous_plan_id {plan_id} is not a plan of case {case_id}",
+            [
+                FieldProblem(
+                    field="follow_up.previous_plan_id",
+                    message="must name a stored plan of this case",
+                    value=plan_id,
+                    limit=f"a plan of case {case_id}",
+                )
+            ],
+        )
+    wanted = block.get("previous_case_version")
+    if version is None or version.version != wanted:
+        made_from = None if version is None else version.version
+        raise ApiError(
+            422,
+            f"follow_up.previous_case_version {wanted} is not the version plan {plan_id} "
+            f"was made from ({made_from})",
+            [
+                FieldProblem(
+                    field="follow_up.previous_case_version",
+                    message=f"must be the case version plan {plan_id} was made from",
+                    value=wanted,
+                    limit=made_from,
+                )
+            ],
+        )
 
 
 def live_case(session: SessionDep, case_id: str) -> Case:
@@ -52,6 +110,7 @@ async def create_case(request: Request, session: SessionDep, settings: SettingsD
     def work() -> dict[str, Any]:  # validation (kinematics) and the write, off the event loop
         case = parse_case(body, settings.max_obstacles, db_mesh_source(session))
         data = case.model_dump(mode="json")
+        check_follow_up(session, data, None)
         _case, version = repo.create_case(session, data=data)
         session.commit()
         return case_public(version, mesh_warnings(case))
@@ -102,6 +161,7 @@ async def update_case(
 ) -> Any:
     case = live_case(session, case_id)
     data = await _case_data(request, settings, session)
+    check_follow_up(session, data, case_id)
     try:
         version = repo.add_version(session, case=case, data=data)
         session.commit()

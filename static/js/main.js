@@ -45,9 +45,11 @@ async function saveCase() {
   const body = readCase();
   const text = JSON.stringify(body);
   if (state.caseRecord && text === state.savedJson) return state.caseRecord;
+  // a follow-up's record belongs to its case: a new case (renamed) is not a follow-up
+  const { follow_up: _record, ...fresh } = body;
   const record = state.caseRecord && state.caseRecord.case.name === body.name
     ? await api.put(`cases/${state.caseRecord.id}`, body)
-    : await api.post("cases", body);
+    : await api.post("cases", fresh);
   state.caseRecord = record;
   state.savedJson = text;
   showDerived(record);

@@ -181,6 +181,47 @@ def test_follow_up_continues_the_prescription_and_keeps_the_old_plan(setup: Setu
     assert fu2["prescription"]["last_day"] == corr2[-1]["day"]
 
 
+def test_a_follow_up_block_is_only_the_record_of_a_real_follow_up(setup: Setup) -> None:
+    """A follow_up block names the plan a version was followed up from: a new case cannot
+    carry one, an edit keeps it only while it names a plan of the case and the version that
+    plan was made from (it was accepted naming any plan, or none that exists)."""
+    c = setup.client
+    got = c.get(f"{API}/cases/{setup.case_id}", params={"version": 2})
+    if got.status_code == 404:  # run alone: make the follow-up version first
+        r = c.post(f"{API}/plans/{setup.plan_id}/follow-ups", json=setup.body())
+        assert r.status_code == 202, r.text
+        assert setup.recorder.run() == ["done"]
+        got = c.get(f"{API}/cases/{setup.case_id}", params={"version": 2})
+    v2 = got.json()["case"]
+    assert v2["follow_up"]["previous_plan_id"] == setup.plan_id
+    count = c.get(f"{API}/cases").json()["count"]
+    p = _problem(c.post(f"{API}/cases", json=v2))
+    assert p["field"] == "follow_up" and p["limit"] == "absent"
+    assert setup.plan_id in p["value"]
+    assert c.get(f"{API}/cases").json()["count"] == count  # nothing stored
+    current = c.get(f"{API}/cases/{setup.case_id}").json()["version"]
+    forged = {**v2, "follow_up": {**v2["follow_up"], "previous_plan_id": "no-such-plan"}}
+    p = _problem(c.put(f"{API}/cases/{setup.case_id}", json=forged))
+    assert (p["field"], p["value"]) == ("follow_up.previous_plan_id", "no-such-plan")
+    wrong = {**v2, "follow_up": {**v2["follow_up"], "previous_case_version": 7}}
+    p = _problem(c.put(f"{API}/cases/{setup.case_id}", json=wrong))
+    assert (p["field"], p["value"], p["limit"]) == ("follow_up.previous_case_version", 7, 1)
+    assert c.get(f"{API}/cases/{setup.case_id}").json()["version"] == current
+    # another case cannot claim this case's plan
+    other = c.post(f"{API}/cases", json=paper_case()).json()["id"]
+    p = _problem(c.put(f"{API}/cases/{other}", json=v2))
+    assert p["field"] == "follow_up.previous_plan_id" and other in p["limit"]
+    # an edit of the follow-up version that keeps its true record is stored
+    edited = {**v2, "description": "edited after the follow-up"}
+    r = c.put(f"{API}/cases/{setup.case_id}", json=edited)
+    assert r.status_code == 200, r.text
+    assert r.json()["version"] == current + 1
+    assert r.json()["case"]["follow_up"] == v2["follow_up"]
+    # without the block it is an ordinary version
+    plain = {k: v for k, v in v2.items() if k != "follow_up"}
+    assert c.post(f"{API}/cases", json=plain).status_code == 201
+
+
 def test_follow_up_routes_need_the_token(tmp_path: Path) -> None:
     client, _ = make_client(tmp_path, api_tokens=TOKEN)
     good = {"Authorization": f"Bearer {TOKEN}"}
