@@ -39,6 +39,9 @@ GJK_TOL_MM = 1e-4
 """Default gap ``upper - lower`` at which the GJK distance stops (mm)."""
 GJK_MAX_ITER = 100
 """Iteration cap; a lane still open then reports its best lower bound (still safe)."""
+SAT_BELOW_MM = 1e-3
+"""Pairs apart whose GJK lower bound is below this also get the separating-axis bound
+(:func:`convex_clearance_mm`): near contact the dual can be ``GJK_TOL_MM`` loose."""
 
 
 def capped_cylinder_sdf_mm(
@@ -421,6 +424,17 @@ def convex_clearance_mm(
         c = near[contact]
         sat = separating_axis_clearance_mm(a0[c], a1[c], ra[c], b0[c], b1[c], rb[c])
         lower[contact] = np.maximum(np.minimum(lower[contact], 0.0), sat)
+    # within the GJK's gap of contact its dual can sit up to ``tol_mm`` under the distance,
+    # 100 x the docking contact tolerance: for parallel faces a direction off the axis by
+    # the iterate's lateral error e (|x| ~ the gap) loses r e / |x| (coaxial faces 2e-7 mm
+    # apart read -8.8e-5 mm). The separating-axis candidates (both axes, their cross
+    # product, the axes' closest-point direction) are exact for such contacts; any
+    # direction's separation is a lower bound, so the larger of the two stays one.
+    close = np.flatnonzero(~np.asarray(contact, dtype=bool) & (lower < SAT_BELOW_MM))
+    if close.size:
+        c = near[close]
+        sat = separating_axis_clearance_mm(a0[c], a1[c], ra[c], b0[c], b1[c], rb[c])
+        lower[close] = np.maximum(lower[close], sat)
     out[near] = lower
     return np.asarray(out, dtype=float)
 

@@ -37,6 +37,7 @@ from planning.pose import Pose, interpolate
 from planning.robot import rod_lengths_mm
 from planning.scene import (
     BoneCylinder,
+    Box,
     FragmentCylinder,
     PlanningProblem,
     Scene,
@@ -168,6 +169,54 @@ def test_random_tilted_poses_never_overstate_and_match_within_0_01_mm(
         assert exact - 0.01 <= kernel <= exact + 1e-5
     else:  # touching or overlapping: a violation, never reported as clear
         assert kernel <= 1e-5
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    gap=st.one_of(st.floats(0.0, 1e-6), st.floats(1e-6, 9e-4)),
+    lateral=st.tuples(st.floats(-1e-9, 1e-9), st.floats(-1e-9, 1e-9)),
+    shift=st.floats(0.0, 8.0),
+    radius=st.floats(5.0, 15.0),
+)
+def test_coaxial_faces_near_contact_read_their_gap(
+    gap: float, lateral: tuple[float, float], shift: float, radius: float
+) -> None:
+    """Docking end to end: the fragment's face under the bone's, parallel, radially
+    overlapping, ``gap`` apart (the distance, exactly). The GJK's dual stops within its
+    1e-4 mm gap and read coaxial faces 2e-7 mm apart as -8.8e-5 mm: every straight
+    (axial) docking was refused at the 1e-6 mm contact tolerance. Never above the gap,
+    and within 1e-9 mm of it while the GJK's bound is within SAT_BELOW_MM of contact
+    (gaps to 0.9e-3 mm; beyond, the GJK's own 1e-4 mm, tested above)."""
+    top = BONE.z_min_mm - gap
+    a0 = np.array([[shift + lateral[0], lateral[1], top]])
+    a1 = a0 - np.array([0.0, 0.0, FRAGMENT.length_mm])
+    b0, b1 = _bone_axis()
+    kernel = float(convex_clearance_mm(a0, a1, radius, b0, b1, BONE.radius_mm)[0])
+    assert kernel <= gap + 1e-12
+    assert kernel >= gap - 1e-9
+
+
+def test_a_straight_docking_with_a_fixator_is_certified() -> None:
+    """The fixator fuzz's case c01: a fragment 5 mm straight below the bone, coaxial, no
+    rotation, docked end to end: the robot certificate refused it on every seed and every
+    recovery step ("bone_clearance -7.5e-05" 0.02 s before contact)."""
+    from planning.pipeline import MotionSettings, PipelineSettings, run_pipeline
+
+    scene = Scene(
+        workspace=Box(np.array([-20.0, -20.0, 570.0]), np.array([20.0, 20.0, 625.0])),
+        bone=BoneCylinder(np.array([0.0, 0.0]), 11.0, 600.0, 700.0, safety_distance_mm=0.5),
+        fragment=FragmentCylinder(radius_mm=11.0, length_mm=60.0),
+    )
+    start = Pose.from_euler_deg([0.0, 0.0, 595.0], [0.0, 0.0, 0.0])
+    goal = Pose.from_euler_deg([0.0, 0.0, 600.0], [0.0, 0.0, 0.0])
+    problem = docking_problem(scene, start, goal)
+    settings_ = PipelineSettings(motion=MotionSettings(schedule="fixator"), recovery=())
+    result = run_pipeline(problem, settings_, 0)
+    assert result.motion is not None
+    cert = result.motion.certificate
+    bone = next(c for c in cert.conditions if c.name == "bone_clearance")
+    assert cert.passed and bone.worst_margin >= 0.0
+    assert result.motion.fixator is not None and result.motion.fixator.passed
 
 
 point = st.tuples(st.floats(-60.0, 60.0), st.floats(-60.0, 60.0), st.floats(560.0, 760.0))
