@@ -320,9 +320,13 @@ class PipelineSettings:
         A registered planner name (:data:`planning.planners.PLANNER_NAMES`).
     postprocess : bool
         Post-process the planner's path (default true).
-    contact : bool
+    contact : bool or None
         With the post-processing, the contact optimisation of docked 6-DOF paths
-        (:attr:`planning.planners.PostprocessConfig.contact`, default true).
+        (:attr:`planning.planners.PostprocessConfig.contact`, default true). ``None``
+        (auto): with a motion and orientation "plan", the path post-processed with
+        and without it, the one whose execution measure
+        (:func:`execution_measure_mm`) is smaller (the attempt says which and why);
+        without a motion, on.
     motion : MotionSettings or None
         ``None``: plan only (no smoothing, certificate or schedule, no recovery).
     time_budget_s : float in (0, 3600]
@@ -350,7 +354,7 @@ class PipelineSettings:
 
     planner: str = "improved-rrt-star"
     postprocess: bool = True
-    contact: bool = True
+    contact: bool | None = True
     motion: MotionSettings | None = None
     time_budget_s: float = 60.0
     planner_time_limit_s: float | None = None
@@ -518,6 +522,9 @@ class Attempt:
     plan_reused_from : int or None
         Index of the earlier attempt whose plan was reused (same planner, seed and
         buffer), instead of planning again.
+    contact_choice : str or None
+        With ``contact`` auto and both post-processings made: which path was kept and
+        the two execution measures (JSON ``contact_optimisation``); else ``None``.
     """
 
     index: int
@@ -534,6 +541,7 @@ class Attempt:
     dock_approach_mm: float = 0.0
     plan_reused_from: int | None = None
     orientation: str = "interpolate"
+    contact_choice: str | None = None
 
     def as_dict(self) -> dict[str, object]:
         return {
@@ -551,6 +559,7 @@ class Attempt:
             "dock_approach_mm": self.dock_approach_mm,
             "plan_reused_from": self.plan_reused_from,
             "orientation": self.orientation,
+            "contact_optimisation": self.contact_choice,
         }
 
 
@@ -962,6 +971,64 @@ def _plan_key(
     )
 
 
+CONTACT_CHOICE_GAIN = 1e-3
+"""The auto contact optimisation (:attr:`PipelineSettings.contact` ``None``) is left out only
+when the path without it has an execution measure smaller by more than this fraction (a
+tie keeps it: on ``docking_6dof_case`` both paths measure 27.77 mm)."""
+
+
+def execution_measure_mm(positions_mm: FloatArray, rotations: FloatArray, rho_mm: float) -> float:
+    """``sum_k |dp_k| + rho_mm * dtheta_k`` over a path's motions (mm): the path length of
+    a body point ``rho_mm`` from the reference point, bounded above, to first order.
+
+    What executing a path costs: a fixator's day count is its farthest fragment point's
+    travel at the correction rate (``rho`` = :func:`planning.fixator.fragment_radius_mm`),
+    a robot's duration its rods' travel at their velocity limit, which the platform
+    joints' travel bounds (``rho`` = the joints' largest radius). The planners' metric
+    weighs a radian as the fragment's radius, far less: on ``sixdof_dock`` the contact
+    optimisation's path is shorter in it (30.6 against 34.9 mm smoothed) but turns 53 deg
+    against 23, and takes 789 fixator days against 384 (65-72 s of robot motion against
+    35-44 s)."""
+    p = np.asarray(positions_mm, dtype=float).reshape(-1, 3)
+    r = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
+    if p.shape[0] < 2:
+        return 0.0
+    turn = rotation_angle_rad(r[:-1], r[1:])
+    return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)) + rho_mm * np.sum(turn))
+
+
+def execution_radius_mm(problem: PlanningProblem, motion: MotionSettings) -> float:
+    """The ``rho`` of :func:`execution_measure_mm` for this motion: the farthest fragment
+    point for a fixator prescription, the platform joints' radius for a robot motion."""
+    from planning.fixator import fragment_radius_mm
+
+    if motion.schedule == "fixator":
+        return fragment_radius_mm(problem.scene)
+    return float(np.max(np.linalg.norm(problem.scene.geometry.platform_joints_mm, axis=1)))
+
+
+def _choose_contact(
+    problem: PlanningProblem,
+    motion: MotionSettings,
+    with_contact: PlanResult,
+    without: PlanResult,
+) -> tuple[PlanResult, str]:
+    """The post-processed path (with the contact optimisation, or the local polish only)
+    whose execution measure is smaller (by :data:`CONTACT_CHOICE_GAIN`; else with it),
+    and a sentence saying which and why."""
+    if not without.solved or without.path is None:
+        return with_contact, "on (the path without it was not found)"
+    assert with_contact.path is not None
+    rho = execution_radius_mm(problem, motion)
+    on = execution_measure_mm(with_contact.path.positions_mm, with_contact.path.rotations, rho)
+    off = execution_measure_mm(without.path.positions_mm, without.path.rotations, rho)
+    what = "farthest fragment point" if motion.schedule == "fixator" else "platform joints"
+    tail = f" (execution measure, {what} at {rho:.1f} mm: {{}} mm against {{}} mm)"
+    if off < on * (1.0 - CONTACT_CHOICE_GAIN):
+        return without, "off: the local polish" + tail.format(f"{off:.2f}", f"{on:.2f}")
+    return with_contact, "on" + tail.format(f"{on:.2f}", f"{off:.2f}")
+
+
 def _attempt(
     problem: PlanningProblem,
     settings: PipelineSettings,
@@ -975,6 +1042,7 @@ def _attempt(
     deadline_s: float | None = None,
 ) -> _AttemptOutput:
     t0 = time.perf_counter()
+    contact_choice: str | None = None
     buffer_mm = motion.buffer_mm if motion is not None else 0.0
     dock = docking_approach(inflated_problem(problem, buffer_mm), settings.dock_approach_mm)
     planning_problem = dock.problem
@@ -983,16 +1051,28 @@ def _attempt(
         result = cached[1]
     else:
         reused_from = None
-        result = plan(
-            planning_problem,
-            settings.planner,
-            seed,
-            config=_planner_config(settings, time_limit_s),
-            postprocessing=PostprocessConfig(
-                enabled=settings.postprocess, contact=settings.contact
-            ),
-            orientation=settings.orientation,
-        )
+
+        def planned(contact: bool) -> PlanResult:
+            return plan(
+                planning_problem,
+                settings.planner,
+                seed,
+                config=_planner_config(settings, time_limit_s),
+                postprocessing=PostprocessConfig(enabled=settings.postprocess, contact=contact),
+                orientation=settings.orientation,
+            )
+
+        result = planned(settings.contact is not False)
+        if (
+            settings.contact is None
+            and motion is not None
+            and settings.orientation == "plan"
+            and settings.postprocess
+            and result.solved
+            and result.path is not None
+            and not stop()
+        ):
+            result, contact_choice = _choose_contact(problem, motion, result, planned(False))
         if dock.approach_mm > 0.0 and result.path is not None and result.solved:
             # the returned path is the one smoothed: the straight stretches included
             result = dataclasses.replace(
@@ -1011,6 +1091,12 @@ def _attempt(
     elif not result.solved or result.path is None:
         failed = ("planner",)
         error = f"no path was planned ({result.status.value}: {result.reason})"
+        if buffer_mm > 0.0 and result.status in (Status.INVALID_START, Status.INVALID_GOAL):
+            # the planner's figure is against the grown zones, not the real ones
+            error += (
+                f" (planned with every keep-out zone grown by this attempt's {buffer_mm:g} mm "
+                "execution buffer)"
+            )
         reason = error
     elif stop():
         stopped, failed, reason = True, ("stopped",), "stopped before the motion stage"
@@ -1053,6 +1139,7 @@ def _attempt(
         dock_approach_mm=dock_mm,
         plan_reused_from=reused_from,
         orientation=settings.orientation,
+        contact_choice=contact_choice,
     )
     return _AttemptOutput(attempt, result, outcome, error, settings, stopped)
 

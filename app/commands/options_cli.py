@@ -36,7 +36,10 @@ def _unwrap_optional(annotation: Any) -> tuple[Any, bool]:
         args = [a for a in typing.get_args(annotation) if a is not type(None)]
         optional = len(args) < len(typing.get_args(annotation))
         if len(args) == 1:
-            return args[0], optional
+            inner = args[0]
+            if typing.get_origin(inner) is typing.Annotated:  # e.g. StrictBool | None
+                inner = typing.get_args(inner)[0]
+            return inner, optional
         return annotation, optional
     return annotation, False
 
@@ -108,9 +111,9 @@ def add_model_arguments(
         desc = (info.description or name).replace("%", "%%")
         kw: dict[str, Any] = {"dest": DEST_PREFIX + name, "default": argparse.SUPPRESS}
         if annotation is bool:
-            if default is True:
+            if default is True or (optional and default is None):
                 kw["action"] = argparse.BooleanOptionalAction
-                kw["help"] = f"{desc} (default on)"
+                kw["help"] = f"{desc} (default {'on' if default else 'unset'})"
             else:
                 kw["action"] = "store_true"
                 kw["help"] = desc

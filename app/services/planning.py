@@ -173,10 +173,14 @@ def plan_case_json(
     *,
     recovery: bool = True,
     time_budget_s: float | None = None,
+    contact_auto: bool = False,
     progress: Callable[[float], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
 ) -> PlanOutcome:
     """Plan, and with ``motion`` smooth, time, certify and schedule: the whole pipeline.
+
+    ``contact_auto`` (with the contact optimisation on in ``postprocessing``): the
+    pipeline's auto choice (:attr:`PipelineSettings.contact` ``None``).
 
     With a motion the path is planned in the scene grown by the execution buffer
     (:attr:`MotionOptions.buffer_mm`) and the motion is certified in the real
@@ -196,7 +200,7 @@ def plan_case_json(
     settings = PipelineSettings(
         planner=planner,
         postprocess=post.enabled,
-        contact=post.contact,
+        contact=None if contact_auto and post.contact else post.contact,
         motion=motion,
         recovery=DEFAULT_RECOVERY if recovery else (),
         orientation=orientation,
@@ -232,6 +236,7 @@ def plan_with_options(
         orientation=options.orientation,
         recovery=bool(getattr(options, "recovery", True)),
         time_budget_s=getattr(options, "time_budget_s", None),
+        contact_auto=options.contact_optimisation is None,
         progress=progress,
         should_stop=should_stop,
     )

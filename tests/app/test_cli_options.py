@@ -32,12 +32,14 @@ def test_every_field_has_a_flag_and_every_flag_a_field() -> None:
     plan = _plan_parser()
     group = next(g for g in plan._action_groups if g.title == MODEL_FLAGS_TITLE)
     model_flags = {s for a in group._group_actions for s in a.option_strings}
-    # a boolean that defaults to true is a BooleanOptionalAction: --x and --no-x
+    # a boolean that defaults to true, or an optional one (unset: auto), is a
+    # BooleanOptionalAction: --x and --no-x
     negated = {
         "--no-" + flag_name(name)[2:]
         for name, field in PlanOptions.model_fields.items()
-        if field.default is True
+        if field.default is True or (field.default is None and "bool" in str(field.annotation))
     }
+    assert "--no-contact-optimisation" in negated
     assert model_flags == {flag_name(f) for f in PlanOptions.model_fields} | negated
     all_flags = {s for a in plan._actions for s in a.option_strings}
     assert all_flags - model_flags == NON_MODEL_FLAGS
@@ -144,3 +146,14 @@ def test_generic_derivation() -> None:
     for bad in (["--level", "4"], ["--colour", "green"]):
         with pytest.raises(SystemExit):
             _toy(bad)
+
+
+def test_the_contact_optimisation_flag_is_three_valued() -> None:
+    # unset: auto (None, the REST body's omitted or null); --x: true; --no-x: false
+    unset, on, off = (
+        _parse(argv) for argv in ([], ["--contact-optimisation"], ["--no-contact-optimisation"])
+    )
+    assert isinstance(unset, PlanOptions) and unset.contact_optimisation is None
+    assert isinstance(on, PlanOptions) and on.contact_optimisation is True
+    assert isinstance(off, PlanOptions) and off.contact_optimisation is False
+    assert PlanOptions.model_validate({"contact_optimisation": None}) == unset

@@ -328,3 +328,24 @@ def test_the_fixator_stage_keeps_to_the_time_budget() -> None:
     assert r.motion is not None and r.motion.fixator is not None
     assert not r.motion.fixator.passed and not r.ok
     assert any("time budget" in n for n in r.motion.fixator.notes)
+
+
+def test_an_invalid_goal_in_a_grown_zone_says_the_zone_was_grown() -> None:
+    """A goal 1.5 mm clear of a keep-out sphere is invalid only in the scene grown by a
+    2 mm execution buffer: the attempt's reason says so (it read as if the real goal were
+    inside the sphere)."""
+    goal = PROBLEM.goal.position_mm
+    sphere = dataclasses.replace(
+        PROBLEM.scene.spheres[0], center_mm=goal + np.array([6.5, 0.0, 0.0]), radius_mm=5.0
+    )
+    scene = dataclasses.replace(PROBLEM.scene, spheres=(sphere,))
+    problem = dataclasses.replace(PROBLEM, scene=scene)
+    motion = dataclasses.replace(ROBOT, clearance_buffer_mm=2.0)
+    r = run_pipeline(problem, PipelineSettings(motion=motion, recovery=()), 0)
+    (attempt,) = r.attempts
+    assert attempt.status is Status.INVALID_GOAL
+    assert "grown by this attempt's 2 mm execution buffer" in attempt.reason
+    assert "grown by this attempt's 2 mm execution buffer" in r.reason
+    # without the buffer the same goal is valid: nothing is said about a buffer
+    plain = run_pipeline(problem, PipelineSettings(), 0)
+    assert plain.attempts[0].status is Status.EXACT and "buffer" not in plain.reason

@@ -350,7 +350,7 @@ def test_contact_optimisation_is_a_plan_option_stored_with_the_plan(
     ]
     assert jobs.run() == ["done", "done"]
     on, off = (client.get(f"{API}/plans/{i}").json() for i in ids)
-    assert on["options"]["contact_optimisation"] is True
+    assert on["options"]["contact_optimisation"] is None  # auto: a path alone, on
     assert off["options"]["contact_optimisation"] is False
     assert on["status"] == off["status"] == "exact"
     assert off["rotation_deg"] < 25.0 < 40.0 < on["rotation_deg"]
