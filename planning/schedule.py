@@ -941,6 +941,55 @@ def _strut_costs(
     )
 
 
+@dataclass(frozen=True)
+class GraduationUse:
+    """What one graduation of each strut alone uses of a day at a pose (first order).
+
+    ``use[i]``: the largest share of the day's allowance (the fragment's farthest point at
+    the correction rate, the rotation rate, each structure at risk at its rate) that
+    turning strut ``i`` by one graduation of its scale takes; ``limit[i]`` names that
+    allowance. When every ``use`` is above 1 no session can change a setting there (a
+    session turns whole graduations), whatever the path."""
+
+    graduation_mm: FloatArray
+    use: FloatArray
+    limit: tuple[str, ...]
+
+
+def graduation_day_use(scene: Scene, pose: Pose, settings: FixatorSettings) -> GraduationUse:
+    """:class:`GraduationUse` at the start ``pose`` (the first-order costs the schedule paces
+    by; the structures at risk taken where they are at that pose, as the schedule does at
+    its start)."""
+    g = scene.geometry
+    grads = _graduations(g, settings.graduation_mm)
+    st = scene.treatment.structures_at_risk
+    points = (
+        TrackedPoints(
+            np.stack([s.platform_point_mm(pose.position_mm, pose.rotation) for s in st]),
+            np.array([s.weight for s in st], dtype=float),
+        )
+        if st
+        else NO_POINTS
+    )
+    costs = _strut_costs(scene, pose.position_mm, pose.rotation, fragment_radius_mm(scene), points)
+    shares = [
+        (costs.travel * grads / settings.rate_mm_per_day, "the fragment's rate"),
+        (
+            costs.turn * grads / float(rad_from_deg(settings.rotation_rate_deg_per_day)),
+            "the rotation rate",
+        ),
+    ]
+    for k, s in enumerate(st):
+        shares.append((costs.points[k] * grads / s.rate_mm_per_day, f"structure '{s.name}'"))
+    table = np.stack([sh for sh, _ in shares])  # (L, 6)
+    worst = np.argmax(table, axis=0)
+    return GraduationUse(
+        grads,
+        np.asarray(table[worst, np.arange(6)], dtype=float),
+        tuple(shares[int(k)][1] for k in worst),
+    )
+
+
 def _failure_message(day: int, session: int, plan: SessionPlan) -> FixatorFailure:
     bad = plan.first_failure()
     assert bad is not None

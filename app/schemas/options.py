@@ -40,6 +40,12 @@ MAX_FIXATOR_DAYS = 3650
 """Longest fixator prescription a plan may produce, days (ten years)."""
 
 
+GRADUATION_USE_MARGIN = 0.01
+"""A graduation is refused before planning only when its first-order share of a day exceeds
+1 by more than this (the schedule's exact figure differs from it by second-order terms,
+~1e-3 for a one-graduation move)."""
+
+
 def _num(default: float, lo: float, hi: float, lo_open: bool, help_: str) -> Any:
     """A bounded, finite float field (``(lo, hi]`` or ``[lo, hi]``)."""
     if lo_open:
@@ -57,13 +63,16 @@ class PlanOptions(BaseModel):
         0, description="random seed (same seed, same result); stored with the plan"
     )
     raw: StrictBool = Field(False, description="skip the post-processing (raw planner path)")
-    contact_optimisation: StrictBool = Field(
-        True,
+    contact_optimisation: StrictBool | None = Field(
+        None,
         description="orientation 'plan' with a docked goal: move the whole path at once to "
         "the shortest one in the configuration metric (1 rad weighs as the fragment radius, "
-        "so it may add rotation: on sixdof_dock the fragment leans 10 deg further, 52 deg of "
+        "so it may add rotation: on sixdof_dock the fragment leans 10 deg further, 53 deg of "
         "rotation in all against 23); false: the local 6-DOF polish only, the rotation near "
-        "the start-goal turn",
+        "the start-goal turn; unset (auto): with smooth or a schedule, the one that executes "
+        "faster (the travel of the farthest fragment point for a fixator, of the platform "
+        "joints for a robot: sixdof_dock's fixator prescription 384 days against 789), "
+        "without, on",
     )
     edges: StrictBool = Field(False, description="include the tree/roadmap edges")
     orientation: Literal["interpolate", "plan"] = Field(
@@ -163,7 +172,9 @@ class PlanOptions(BaseModel):
     def postprocessing(self) -> PostprocessConfig:
         from planning.planners import PostprocessConfig
 
-        return PostprocessConfig(enabled=not self.raw, contact=self.contact_optimisation)
+        return PostprocessConfig(
+            enabled=not self.raw, contact=self.contact_optimisation is not False
+        )
 
     def size_problems(self, case: Any) -> list[dict[str, Any]]:
         """Requests that cannot end well, known before planning (empty list: none).
@@ -195,6 +206,7 @@ class PlanOptions(BaseModel):
             + self._buffer_problems(case)
             + self._duration_problems(case)
             + self._fixator_days_problems(case)
+            + self._fixator_graduation_problems(case)
         )
 
     def _condition_problems(self, case: Any) -> list[dict[str, Any]]:
@@ -289,6 +301,36 @@ class PlanOptions(BaseModel):
                 f"{dist / MAX_FIXATOR_DAYS:.4g} mm/day)",
                 "value": self.rate_mm_per_day,
                 "limit": MAX_FIXATOR_DAYS,
+            }
+        ]
+
+    def _fixator_graduation_problems(self, case: Any) -> list[dict[str, Any]]:
+        """One graduation of every strut alone is more than a day's allowance at the start:
+        no session can move (a session turns whole graduations), so no path can help."""
+        motion = self.motion_options()
+        if self.schedule != "fixator" or motion is None or self.graduation_mm <= 0.0:
+            return []
+        import numpy as np
+
+        from app.services.cases import problem_from_case
+        from planning.schedule import graduation_day_use
+
+        problem = problem_from_case(case)
+        use = graduation_day_use(problem.scene, problem.start, motion.fixator_settings())
+        if not np.all(use.use > 1.0 + GRADUATION_USE_MARGIN):
+            return []
+        i = int(np.argmin(use.use))
+        finest = float(use.graduation_mm[i] / use.use[i])
+        return [
+            {
+                "field": "graduation_mm",
+                "message": f"graduation_mm = {self.graduation_mm:g}: at the start, one "
+                f"graduation of any strut alone takes more than a day of "
+                f"{use.limit[i]} (the least, strut {i + 1}: {use.use[i]:.3g} days at "
+                f"rate_mm_per_day = {self.rate_mm_per_day:g}), so no day's session can turn "
+                f"one; a graduation of at most {finest:.3g} mm or a higher rate would",
+                "value": self.graduation_mm,
+                "limit": round(finest, 6),
             }
         ]
 
