@@ -124,6 +124,7 @@ from planning.fixator import (
 )
 from planning.pose import Pose, euler_deg_from_matrix, rotation_angle_rad
 from planning.robot import (
+    ForwardKinematics,
     HexapodGeometry,
     StrutSize,
     forward_kinematics,
@@ -1377,6 +1378,25 @@ def _stuck_reason(
     return best[1] + "; a finer graduation or a higher rate would let it move"
 
 
+def _settings_near_goal(
+    scene: Scene, readings_mm: FloatArray, goal: Pose, condition_number_max: float
+) -> tuple[ForwardKinematics, np.ndarray]:
+    """The poses of strut settings ``(M, 6)`` next to the goal (forward kinematics from the
+    goal pose) and which satisfy every state condition, ``(M,)`` bool."""
+    m = readings_mm.shape[0]
+    fk = forward_kinematics(
+        scene.geometry,
+        readings_mm,
+        np.repeat(goal.position_mm[None], m, 0),
+        np.repeat(goal.rotation[None], m, 0),
+    )
+    margins = state_margins(scene, fk.position_mm, fk.rotation, condition_number_max)
+    valid = np.asarray(fk.converged, dtype=bool).copy()
+    for v in margins.values():
+        valid &= np.asarray(v) >= 0.0
+    return fk, valid
+
+
 def _clear_final_setting(
     scene: Scene,
     goal_mm: FloatArray,
@@ -1395,20 +1415,13 @@ def _clear_final_setting(
     0.31 mm deep), a setting no order of turns reaches safely; struts 2, 4, 6 rounded up
     and 1, 3, 5 down leave it 0.04 mm clear, 0.08 mm from the goal. When no rounding is
     valid the nearest is kept (the prescription then fails, naming the condition)."""
-    g = scene.geometry
     if not np.any(grads_mm > 0):
         return nearest_mm
     lo = np.where(grads_mm > 0, np.floor(goal_mm / np.where(grads_mm > 0, grads_mm, 1.0)), 0.0)
     combos = np.where(grads_mm > 0, (lo + _FLOOR_CEIL) * grads_mm, goal_mm)
     combos = np.concatenate([nearest_mm[None], np.unique(combos, axis=0)])
     n = combos.shape[0]
-    fk = forward_kinematics(
-        g, combos, np.repeat(goal.position_mm[None], n, 0), np.repeat(goal.rotation[None], n, 0)
-    )
-    m = state_margins(scene, fk.position_mm, fk.rotation, condition_number_max)
-    valid = np.asarray(fk.converged, dtype=bool).copy()
-    for v in m.values():
-        valid &= np.asarray(v) >= 0.0
+    fk, valid = _settings_near_goal(scene, combos, goal, condition_number_max)
     if valid[0] or not valid.any():
         return nearest_mm
     err = np.linalg.norm(fk.position_mm - goal.position_mm, axis=1) + rho_mm * rotation_angle_rad(
@@ -1475,16 +1488,9 @@ def _endgame(
     if np.any(cur_mm < lo - grads_mm - 1e-9) or np.any(cur_mm > hi + grads_mm + 1e-9):
         return None
     vals = [np.unique(np.array([lo[i], hi[i], cur_mm[i]])) for i in range(6)]
-    g = scene.geometry
     grid = np.array(list(itertools.product(*vals)), dtype=float)  # (M, 6)
     m = grid.shape[0]
-    fk = forward_kinematics(
-        g, grid, np.repeat(goal.position_mm[None], m, 0), np.repeat(goal.rotation[None], m, 0)
-    )
-    margins = state_margins(scene, fk.position_mm, fk.rotation, condition_number_max)
-    ok = np.asarray(fk.converged, dtype=bool).copy()
-    for v in margins.values():
-        ok &= np.asarray(v) >= 0.0
+    fk, ok = _settings_near_goal(scene, grid, goal, condition_number_max)
     turn = rotation_angle_rad(fk.rotation, np.repeat(goal.rotation[None], m, 0))
     pos_err = np.linalg.norm(fk.position_mm - goal.position_mm, axis=1)
     ok &= (pos_err <= pos_tol_mm) & (deg_from_rad(turn) <= rot_tol_deg)

@@ -19,12 +19,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from strut_turns import turned_moves
 
 from app.reports import prescription_text
 from app.schemas.case import load_case
 from app.services.cases import problem_from_case
 from planning.pipeline import MotionSettings, PipelineSettings, run_pipeline
-from planning.robot import forward_kinematics_path, rod_lengths_mm
+from planning.robot import rod_lengths_mm
 from planning.scene import PlanningProblem
 from planning.schedule import FixatorSchedule
 
@@ -63,29 +64,16 @@ def _resimulate(sch: FixatorSchedule, problem: PlanningProblem) -> tuple[float, 
     f = problem.scene.fragment
     assert f is not None
     face = _face_points(f.radius_mm)
-    q = sch.start_strut_lengths_mm.copy()
-    p, r = problem.start.position_mm.copy(), problem.start.rotation.copy()
     worst = np.inf
     travel: dict[int, float] = {}
-    for s in sch.sessions:
-        assert len(set(s.order)) == len(s.order)
-        for mv in s.moves:
-            i = mv.strut - 1
-            n = max(2, int(np.ceil(abs(mv.reading_mm - q[i]) / STEP_MM)) + 1)
-            lengths = np.repeat(q[None, :], n, axis=0)
-            lengths[:, i] = np.linspace(q[i], mv.reading_mm, n)
-            fk = forward_kinematics_path(g, lengths, p, r)
-            assert fk.all_converged
-            # the near end face at the reference point, normal the fragment's axis
-            world = fk.position_mm[:, None, :] + np.einsum("nij,kj->nki", fk.rotation, face)
-            worst = min(worst, float(np.min(_bone_signed_distance_mm(world, problem))))
-            pts = np.concatenate([p[None, :], fk.position_mm])
-            travel[s.day] = travel.get(s.day, 0.0) + float(
-                np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))
-            )
-            q[i] = mv.reading_mm
-            p, r = fk.position_mm[-1], fk.rotation[-1]
-        assert np.allclose(q, s.readings_mm, atol=1e-9)
+    start = problem.start
+    for day, pts, rot in turned_moves(g, sch, start.position_mm, start.rotation, STEP_MM):
+        # the near end face at the reference point, normal the fragment's axis
+        world = pts[1:, None, :] + np.einsum("nij,kj->nki", rot, face)
+        worst = min(worst, float(np.min(_bone_signed_distance_mm(world, problem))))
+        travel[day] = travel.get(day, 0.0) + float(
+            np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))
+        )
     return worst, travel
 
 

@@ -21,6 +21,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from motion_paths import paper_problem
+from strut_turns import turned_moves
 
 from planning.certify import scene_state_margins
 from planning.errors import InvalidInputError
@@ -67,31 +68,18 @@ def _paper_path(seed: int) -> SmoothPath:
 
 def _resimulate(sch: FixatorSchedule) -> tuple[float, dict[int, float]]:
     """Execute the prescription strut by strut; (worst sphere clearance, travel per day)."""
-    g = PROBLEM.scene.geometry
     sphere = PROBLEM.scene.spheres[0]
-    q = sch.start_strut_lengths_mm.copy()
-    p, r = PROBLEM.start.position_mm.copy(), PROBLEM.start.rotation.copy()
     worst = np.inf
     travel: dict[int, float] = {}
-    for s in sch.sessions:
-        assert len(set(s.order)) == len(s.order)
-        for mv in s.moves:
-            i = mv.strut - 1
-            n = max(2, int(np.ceil(abs(mv.reading_mm - q[i]) / STEP_MM)) + 1)
-            path = np.repeat(q[None, :], n, axis=0)
-            path[:, i] = np.linspace(q[i], mv.reading_mm, n)
-            fk = forward_kinematics_path(g, path, p, r)
-            assert fk.all_converged
-            pts = np.concatenate([p[None, :], fk.position_mm])
-            clear = np.linalg.norm(pts - sphere.center_mm, axis=1) - sphere.radius_mm
-            worst = min(worst, float(np.min(clear)))
-            travel[s.day] = travel.get(s.day, 0.0) + float(
-                np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))
-            )
-            q[i] = mv.reading_mm
-            p, r = fk.position_mm[-1], fk.rotation[-1]
-        assert np.allclose(q, s.readings_mm, atol=1e-9)  # the row's readings are the moves'
-        assert np.allclose(p, s.position_mm, atol=1e-4)
+    start = PROBLEM.start
+    for day, pts, _ in turned_moves(
+        PROBLEM.scene.geometry, sch, start.position_mm, start.rotation, STEP_MM
+    ):
+        clear = np.linalg.norm(pts - sphere.center_mm, axis=1) - sphere.radius_mm
+        worst = min(worst, float(np.min(clear)))
+        travel[day] = travel.get(day, 0.0) + float(
+            np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))
+        )
     return worst, travel
 
 
