@@ -201,12 +201,15 @@ class PlanOptions(BaseModel):
         """
         if not self.motion_requested:
             return []
+        days = self._fixator_days_problems(case)
         return (
             self._condition_problems(case)
             + self._buffer_problems(case)
             + self._duration_problems(case)
-            + self._fixator_days_problems(case)
-            + self._fixator_graduation_problems(case)
+            + days
+            # one problem per cause: a rate too slow for the days limit is too slow for a
+            # graduation as well
+            + ([] if days else self._fixator_graduation_problems(case))
         )
 
     def _condition_problems(self, case: Any) -> list[dict[str, Any]]:
