@@ -323,8 +323,8 @@ class PipelineSettings:
     contact : bool or None
         With the post-processing, the contact optimisation of docked 6-DOF paths
         (:attr:`planning.planners.PostprocessConfig.contact`, default true). ``None``
-        (auto): with a motion and orientation "plan", the path post-processed with
-        and without it, the one whose execution measure
+        (auto): with a motion and orientation "plan", the planner runs twice with the
+        same seed (post-processed with and without it) and the path whose execution measure
         (:func:`execution_measure_mm`) is smaller (the attempt says which and why);
         without a motion, on.
     motion : MotionSettings or None
