@@ -325,7 +325,7 @@ class PipelineSettings:
         (:attr:`planning.planners.PostprocessConfig.contact`, default true). ``None``
         (auto): with a motion and orientation "plan", the planner runs twice with the
         same seed (post-processed with and without it) and the path whose execution measure
-        (:func:`execution_measure_mm`) is smaller (the attempt says which and why);
+        (:func:`execution_measure_mm`) is smaller is kept (the attempt says which and why);
         without a motion, on.
     motion : MotionSettings or None
         ``None``: plan only (no smoothing, certificate or schedule, no recovery).
