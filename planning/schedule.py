@@ -957,16 +957,19 @@ class GraduationUse:
     limit: tuple[str, ...]
 
 
-def graduation_day_use(scene: Scene, pose: Pose, settings: FixatorSettings) -> GraduationUse:
-    """:class:`GraduationUse` at the start ``pose`` (the first-order costs the schedule paces
-    by; the structures at risk taken where they are at that pose, as the schedule does at
-    its start)."""
+def graduation_day_use(
+    scene: Scene, pose: Pose, settings: FixatorSettings, start: Pose | None = None
+) -> GraduationUse:
+    """:class:`GraduationUse` at ``pose`` (the first-order costs the schedule paces by). The
+    structures at risk are fixed to the platform where they are at ``start`` (default
+    ``pose``), as the schedule takes them at the path's start."""
     g = scene.geometry
     grads = _graduations(g, settings.graduation_mm)
     st = scene.treatment.structures_at_risk
+    at = pose if start is None else start
     points = (
         TrackedPoints(
-            np.stack([s.platform_point_mm(pose.position_mm, pose.rotation) for s in st]),
+            np.stack([s.platform_point_mm(at.position_mm, at.rotation) for s in st]),
             np.array([s.weight for s in st], dtype=float),
         )
         if st

@@ -308,8 +308,9 @@ class PlanOptions(BaseModel):
         ]
 
     def _fixator_graduation_problems(self, case: Any) -> list[dict[str, Any]]:
-        """One graduation of every strut alone is more than a day's allowance at the start:
-        no session can move (a session turns whole graduations), so no path can help."""
+        """One graduation of every strut alone is more than a day's allowance at the start
+        or at the goal: no session can move there (after the first, a session turns whole
+        graduations; the last ones end at the goal), so no path can help."""
         motion = self.motion_options()
         if self.schedule != "fixator" or motion is None or self.graduation_mm <= 0.0:
             return []
@@ -319,15 +320,21 @@ class PlanOptions(BaseModel):
         from planning.schedule import graduation_day_use
 
         problem = problem_from_case(case)
-        use = graduation_day_use(problem.scene, problem.start, motion.fixator_settings())
-        if not np.all(use.use > 1.0 + GRADUATION_USE_MARGIN):
+        fixator = motion.fixator_settings()
+        for where in ("start", "goal"):
+            use = graduation_day_use(
+                problem.scene, getattr(problem, where), fixator, start=problem.start
+            )
+            if np.all(use.use > 1.0 + GRADUATION_USE_MARGIN):
+                break
+        else:
             return []
         i = int(np.argmin(use.use))
         finest = float(use.graduation_mm[i] / use.use[i])
         return [
             {
                 "field": "graduation_mm",
-                "message": f"graduation_mm = {self.graduation_mm:g}: at the start, one "
+                "message": f"graduation_mm = {self.graduation_mm:g}: at the {where}, one "
                 f"graduation of any strut alone takes more than a day of "
                 f"{use.limit[i]} (the least, strut {i + 1}: {use.use[i]:.3g} days at "
                 f"rate_mm_per_day = {self.rate_mm_per_day:g}), so no day's session can turn "

@@ -79,3 +79,17 @@ def test_the_limit_it_names_is_where_one_graduation_fits(rate: float) -> None:
         problem.scene, problem.start, FixatorSettings(graduation_mm=finest, rate_mm_per_day=rate)
     )
     assert float(np.min(at.use)) == pytest.approx(1.0, abs=1e-5)
+
+
+def test_the_goal_is_checked_too() -> None:
+    """docking_shortening: one graduation fits a day at the start up to 0.943 mm, at the goal
+    only up to 0.899 mm; 0.92 mm is refused naming the goal (the prescription, run anyway,
+    stopped on day 6: "changes strut 3 by 0.92 mm, which alone moves the fragment about
+    1.00 mm"). The check is necessary, not sufficient: 0.88 mm passes it."""
+    (p,) = PlanOptions(schedule="fixator", graduation_mm=0.92).size_problems(DOCK)
+    assert p["field"] == "graduation_mm" and "at the goal" in p["message"]
+    assert 0.88 < p["limit"] < 0.92
+    assert PlanOptions(schedule="fixator", graduation_mm=0.88).size_problems(DOCK) == []
+    problem = problem_from_case(DOCK)
+    at_start = graduation_day_use(problem.scene, problem.start, FixatorSettings(graduation_mm=0.92))
+    assert float(np.min(at_start.use)) < 1.0  # the start alone would let it through
