@@ -966,15 +966,7 @@ def graduation_day_use(
     g = scene.geometry
     grads = _graduations(g, settings.graduation_mm)
     st = scene.treatment.structures_at_risk
-    at = pose if start is None else start
-    points = (
-        TrackedPoints(
-            np.stack([s.platform_point_mm(at.position_mm, at.rotation) for s in st]),
-            np.array([s.weight for s in st], dtype=float),
-        )
-        if st
-        else NO_POINTS
-    )
+    points = _tracked_points(scene, pose if start is None else start)
     costs = _strut_costs(scene, pose.position_mm, pose.rotation, fragment_radius_mm(scene), points)
     shares = [
         (costs.travel * grads / settings.rate_mm_per_day, "the fragment's rate"),
@@ -1322,12 +1314,12 @@ def _attempt_session(
     return out
 
 
-def _tracked_points(scene: Scene, path: SmoothPath) -> TrackedPoints:
-    """The structures at risk as platform points fixed at the start pose, weighted."""
+def _tracked_points(scene: Scene, start: Pose) -> TrackedPoints:
+    """The structures at risk as platform points fixed at the ``start`` pose, weighted."""
     st = scene.treatment.structures_at_risk
     if not st:
         return NO_POINTS
-    p0, r0 = path.start.position_mm, path.start.rotation
+    p0, r0 = start.position_mm, start.rotation
     return TrackedPoints(
         np.stack([s.platform_point_mm(p0, r0) for s in st]),
         np.array([s.weight for s in st], dtype=float),
@@ -1618,7 +1610,7 @@ def _prescribe(
     g = scene.geometry
     k_day = cfg.adjustments_per_day
     rho = fragment_radius_mm(scene)
-    points = _tracked_points(scene, path)
+    points = _tracked_points(scene, path.start)
     point_rates = np.array(
         [s.rate_mm_per_day for s in scene.treatment.structures_at_risk], dtype=float
     )
@@ -1654,7 +1646,6 @@ def _prescribe(
     endgame: _Endgame | None = None  # the settings next to the goal, once searched
     endgame_tried = False
     endgame_left: list[FloatArray] = []
-    final_note = ""
 
     def new_day() -> _Day:
         return _Day(cfg.rate_mm_per_day, rate_rad, point_rates.copy())
@@ -1787,7 +1778,6 @@ def _prescribe(
                     moves_checked += endgame.moves_checked
                     final_mm = endgame.final_mm.copy()
                     endgame_left = list(endgame.states)
-                    final_note = endgame.note
                     continue  # the same session, now towards the endgame's readings
             if first_bad is not None and not over_budget:
                 failure = _failure_message(day_no, sess_no, first_bad)
@@ -1912,5 +1902,5 @@ def _prescribe(
         strut_sizes=g.strut_sizes,
         start_strut_sizes=tuple(g.strut_sizes[k].name for k in start_sizes),
         position_tolerance_mm=pos_tol,
-        final_readings_note=final_note,
+        final_readings_note=endgame.note if endgame is not None else "",
     )
